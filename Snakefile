@@ -1,0 +1,18 @@
+# In-the-wild 4D human-scene capture: the workflow. See README.md.
+from snakemake.utils import min_version
+
+min_version("9.0")
+
+
+configfile: "config.yaml"
+
+
+include: "rules/common.smk"
+include: "rules/demo.smk"
+include: "rules/scene.smk"
+
+
+rule all:
+    default_target: True
+    input:
+        scene_targets(),

@@ -1,0 +1,1 @@
+"""In-the-wild 4D human-scene capture."""

@@ -1,0 +1,1 @@
+"""Body models in SMPL's layout: the built-in stand-in, real SMPL files, and LBS in PyTorch."""

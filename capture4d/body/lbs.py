@@ -1,0 +1,91 @@
+"""SMPL forward kinematics and linear blend skinning in PyTorch, batched over frames."""
+from __future__ import annotations
+
+import torch
+
+from .model_file import BodyModelData
+from .skeleton import COCO_BODY_FROM_SMPL, NUM_JOINTS
+
+
+def axis_angle_to_matrix(aa: torch.Tensor) -> torch.Tensor:
+    """Rodrigues' formula for (..., 3) axis-angle vectors, smooth at zero angle."""
+    angle2 = (aa * aa).sum(-1, keepdim=True)
+    angle = torch.sqrt(angle2 + 1e-16)
+    # sin(x)/x and (1 - cos x)/x^2 with their Taylor series near zero.
+    small = angle2 < 1e-8
+    a = torch.where(small, 1 - angle2 / 6, torch.sin(angle) / angle)
+    b = torch.where(small, 0.5 - angle2 / 24, (1 - torch.cos(angle)) / (angle2 + 1e-16))
+    x, y, z = aa.unbind(-1)
+    zero = torch.zeros_like(x)
+    skew = torch.stack([zero, -z, y, z, zero, -x, -y, x, zero], -1).reshape(*aa.shape[:-1], 3, 3)
+    eye = torch.eye(3, dtype=aa.dtype, device=aa.device).expand_as(skew)
+    return eye + a[..., None] * skew + b[..., None] * (skew @ skew)
+
+
+class BodyModel(torch.nn.Module):
+    """An SMPL-layout model. ``forward`` returns world vertices and joints per frame.
+
+    ``global_orient`` rotates the canonical (Y-up) body about its root joint into the
+    world; ``transl`` is then added, so the pelvis lands at ``J0(betas) + transl``.
+    """
+
+    def __init__(self, data: BodyModelData, dtype: torch.dtype = torch.float32):
+        super().__init__()
+        self.data = data
+        self.parents = list(data.parents)
+        as_t = lambda a: torch.as_tensor(a, dtype=dtype)  # noqa: E731
+        self.register_buffer("v_template", as_t(data.v_template))
+        self.register_buffer("shapedirs", as_t(data.shapedirs))
+        self.register_buffer("posedirs", as_t(data.posedirs.reshape(len(data.v_template) * 3, -1).T))
+        self.register_buffer("J_regressor", as_t(data.J_regressor))
+        self.register_buffer("weights", as_t(data.weights))
+        self.register_buffer("faces", torch.as_tensor(data.faces, dtype=torch.long))
+        self.register_buffer("coco_face_vertices", torch.as_tensor(data.coco_face_vertices))
+        self.register_buffer("foot_vertices", torch.as_tensor(data.foot_vertices))
+
+    def rest_joints(self, betas: torch.Tensor) -> torch.Tensor:
+        """Joints of the shaped body in the canonical rest pose, (..., 24, 3)."""
+        v_shaped = self.v_template + torch.einsum("vck,...k->...vc", self.shapedirs, betas)
+        return torch.einsum("jv,...vc->...jc", self.J_regressor, v_shaped)
+
+    def forward(self, global_orient: torch.Tensor, body_pose: torch.Tensor, betas: torch.Tensor,
+                transl: torch.Tensor) -> dict[str, torch.Tensor]:
+        """global_orient (T,3), body_pose (T,23,3), betas (10,) or (T,10), transl (T,3)."""
+        frames = global_orient.shape[0]
+        betas = betas.expand(frames, -1) if betas.dim() == 1 else betas
+        v_shaped = self.v_template + torch.einsum("vck,tk->tvc", self.shapedirs, betas)
+        rest = torch.einsum("jv,tvc->tjc", self.J_regressor, v_shaped)
+        pose = torch.cat([global_orient[:, None], body_pose.reshape(frames, NUM_JOINTS - 1, 3)], 1)
+        rot = axis_angle_to_matrix(pose)  # (T, 24, 3, 3)
+        eye = torch.eye(3, dtype=rot.dtype, device=rot.device)
+        pose_feature = (rot[:, 1:] - eye).reshape(frames, -1)
+        v_posed = v_shaped + (pose_feature @ self.posedirs).reshape(frames, -1, 3)
+
+        # Chain the rigid transforms down the tree: G_j = G_parent [R_j | J_j - J_parent].
+        rel = rest.clone()
+        rel[:, 1:] = rest[:, 1:] - rest[:, self.parents[1:]]
+        global_rot = [rot[:, 0]]
+        global_pos = [rel[:, 0]]
+        for j in range(1, NUM_JOINTS):
+            p = self.parents[j]
+            global_rot.append(global_rot[p] @ rot[:, j])
+            global_pos.append(global_pos[p] + (global_rot[p] @ rel[:, j, :, None])[..., 0])
+        g_rot = torch.stack(global_rot, 1)
+        g_pos = torch.stack(global_pos, 1)
+        # Skinning transform of joint j maps a rest-pose point x to G_j (x - J_j).
+        skin_pos = g_pos - (g_rot @ rest[..., None])[..., 0]
+        blend_rot = torch.einsum("vj,tjab->tvab", self.weights, g_rot)
+        blend_pos = torch.einsum("vj,tja->tva", self.weights, skin_pos)
+        vertices = (blend_rot @ v_posed[..., None])[..., 0] + blend_pos + transl[:, None]
+        joints = g_pos + transl[:, None]
+        return {"vertices": vertices, "joints": joints, "joint_rotations": g_rot}
+
+    def coco17(self, vertices: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
+        """COCO-17 keypoints (T, 17, 3): the face from vertices, the body from joints."""
+        face = vertices[:, self.coco_face_vertices]
+        body = joints[:, list(COCO_BODY_FROM_SMPL)]
+        return torch.cat([face, body], 1)
+
+    def feet(self, vertices: torch.Tensor) -> torch.Tensor:
+        """Foot contact points (T, 4, 3): left heel, left toe, right heel, right toe."""
+        return vertices[:, self.foot_vertices]

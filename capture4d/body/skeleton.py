@@ -1,0 +1,27 @@
+"""SMPL's kinematic tree and the COCO-17 keypoint layout."""
+from __future__ import annotations
+
+SMPL_JOINTS = (
+    "pelvis", "left_hip", "right_hip", "spine1", "left_knee", "right_knee", "spine2",
+    "left_ankle", "right_ankle", "spine3", "left_foot", "right_foot", "neck",
+    "left_collar", "right_collar", "head", "left_shoulder", "right_shoulder",
+    "left_elbow", "right_elbow", "left_wrist", "right_wrist", "left_hand", "right_hand",
+)
+SMPL_PARENTS = (-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21)
+NUM_JOINTS = len(SMPL_JOINTS)
+NUM_BETAS = 10
+
+COCO17 = (
+    "nose", "left_eye", "right_eye", "left_ear", "right_ear",
+    "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist",
+    "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle",
+)
+COCO_FACE = COCO17[:5]
+# COCO-17 body keypoints 5..16 taken from SMPL joints of the same name.
+COCO_BODY_FROM_SMPL = tuple(SMPL_JOINTS.index(name) for name in COCO17[5:])
+# Left/right partner of each COCO-17 keypoint (for flip augmentation and swap detection).
+COCO_FLIP = (0, 2, 1, 4, 3, 6, 5, 8, 7, 10, 9, 12, 11, 14, 13, 16, 15)
+
+# Vertex indices of real SMPL (DESIGN §6): face keypoints and the foot points used for contact.
+SMPL_COCO_FACE_VERTICES = (332, 2800, 6260, 583, 4071)  # nose, left eye, right eye, left ear, right ear
+SMPL_FOOT_VERTICES = (3216, 3387, 6617, 6787)  # left heel, left toe, right heel, right toe

@@ -1,0 +1,107 @@
+"""Generate the whole demo capture: scene scan, one two-phone sequence, sheets, ground truth.
+
+Inputs go under ``data_root`` in the canonical layout (DESIGN §4); the ground truth
+goes under ``truth_root``, apart from the inputs, and no pipeline stage reads it
+except the evaluation rules.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import open3d as o3d
+import torch
+
+from ..body.lbs import BodyModel
+from ..body.model_file import STANDIN, load_body_model
+from ..body.standin import build_standin
+from ..io import atomic_path, write_json, write_npz
+from ..sheet import write_markers, write_sequences
+from .motion import demo_plan, solve_motion
+from .render import Renderer
+from .room import build_room
+from .scan import write_scan
+from .sequence import camera_paths, plan_views, write_view
+
+SKILL_OF_PHASE = {"walk": "follow", "sit": "sit", "climb": "climb"}
+
+
+@dataclass
+class DemoSettings:
+    scene: str = "demo"
+    sequence: str = "seq0"
+    seed: int = 0
+    scan_frames: int = 48
+    fps: float = 30.0
+    duration_s: float | None = None  # cut the performance short (tests); None = the whole script
+
+
+def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettings) -> dict:
+    data_root, truth_root = Path(data_root), Path(truth_root)
+    rng = np.random.default_rng(settings.seed)
+    room = build_room(settings.seed)
+    renderer = Renderer(room)
+    scene_dir = data_root / settings.scene / "scene"
+    scan_poses = write_scan(room, renderer, scene_dir, settings.scan_frames, rng)
+
+    # The performer: a plausible adult shape, the scripted motion solved by IK.
+    model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
+    betas = np.clip(rng.normal(0.0, 0.6, 10), -1.5, 1.5)
+    betas_t = torch.as_tensor(betas)
+    rest = model.rest_joints(betas_t).numpy()
+    shaped = (model.v_template + torch.einsum("vck,k->vc", model.shapedirs, betas_t)).numpy()
+    plan = demo_plan(room, ankle_height=rest[7, 1] - shaped[:, 1].min())
+    motion = solve_motion(plan, rest, settings.fps)
+    n = len(motion["transl"]) if settings.duration_s is None else int(round(settings.duration_s * settings.fps))
+    motion = {key: value[:n] for key, value in motion.items()}
+    with torch.no_grad():
+        out = model(*(torch.as_tensor(motion[k]) for k in ("global_orient", "body_pose")), betas_t,
+                    torch.as_tensor(motion["transl"]))
+    vertices, joints = out["vertices"].numpy(), out["joints"].numpy()
+    coco = model.coco17(out["vertices"], out["joints"]).numpy()
+    feet = model.feet(out["vertices"]).numpy()
+
+    paths = camera_paths(joints[:, 0], settings.fps, room.size, rng)
+    views = plan_views(paths, rng)
+    seq_dir = data_root / settings.scene / settings.sequence
+    cue = room.markers[0] + np.array([0.35, 0.35, 0.0])
+    colours = build_standin()["vertex_colors"]
+    view_truth = {}
+    for k, view in enumerate(views):
+        view_truth[view.name] = write_view(view, renderer, vertices, model.data.faces, colours, cue,
+                                           seq_dir / view.name, settings.fps, rng,
+                                           clock_offset_s=rng.uniform(100, 1000))
+
+    # Sheets: the annotation a person would make, and the markers' surveyed positions.
+    last = n - 1
+    skills = [[int(round(a * settings.fps)), min(int(round(b * settings.fps)) - 1, last), SKILL_OF_PHASE[label]]
+              for a, b, label in plan.phases if label in SKILL_OF_PHASE and a * settings.fps < last]
+    row = {"scene": settings.scene, "sequence": settings.sequence, "indoor": True,
+           "v1_start": view_truth["v1"]["start"], "v2_start": view_truth["v2"]["start"], "failed": False,
+           "contacts": json.dumps([[0, 0], [last, 1]]), "skills": json.dumps(skills)}
+    write_sequences(data_root / "sequences.tsv", [row])
+    write_markers(data_root / "markers.tsv", [{"scene": settings.scene, "id": i, "x": p[0], "y": p[1], "z": p[2]}
+                                               for i, p in room.markers.items()])
+
+    # Ground truth, apart from the inputs.
+    truth_scene = truth_root / settings.scene
+    room_v, room_f = room.mesh()
+    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(room_v), o3d.utility.Vector3iVector(room_f))
+    with atomic_path(truth_scene / "scene_mesh.ply") as tmp:
+        o3d.io.write_triangle_mesh(str(tmp), mesh)
+    write_json(truth_scene / "scene.json", {
+        "size": room.size, "markers": {str(i): p for i, p in room.markers.items()},
+        "objects": {obj.name: [[lo, hi] for lo, hi in obj.boxes] for obj in room.objects},
+        "scan_c2w": scan_poses})
+    truth_seq = truth_scene / settings.sequence
+    write_npz(truth_seq / "body.npz", global_orient=motion["global_orient"], body_pose=motion["body_pose"],
+              betas=betas, transl=motion["transl"], joints=joints, coco17=coco, feet=feet,
+              frame_ids=np.arange(n), fps=settings.fps)
+    for name, truth in view_truth.items():
+        write_npz(truth_seq / f"cameras_{name}.npz", **truth)
+    write_json(truth_seq / "sync.json", {"v1_start": view_truth["v1"]["start"],
+                                         "v2_start": view_truth["v2"]["start"], "frames": n})
+    return {"frames": n, "scan_frames": settings.scan_frames,
+            "person_pixels_min": {k: int(v["person_pixels"][v["start"]:].min()) for k, v in view_truth.items()}}

@@ -1,0 +1,85 @@
+"""Rigid-body geometry in the project's conventions (DESIGN §3).
+
+World: right-handed, metres, Z up. Cameras: camera-to-world ``c2w`` 4x4 with OpenCV
+axes (x right, y down, z forward).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+# nerfstudio / OpenGL camera axes (x right, y up, z back) -> OpenCV axes.
+OPENGL_TO_OPENCV = np.diag([1.0, -1.0, -1.0, 1.0])
+
+
+def rot_z(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def rigid(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
+    """A 4x4 transform from a 3x3 rotation and a translation."""
+    out = np.eye(4)
+    out[:3, :3] = rotation
+    out[:3, 3] = translation
+    return out
+
+
+def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0]),
+            roll: float = 0.0) -> np.ndarray:
+    """Camera-to-world (OpenCV axes) of a camera at ``eye`` looking at ``target``."""
+    forward = np.asarray(target, float) - np.asarray(eye, float)
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, up)
+    right /= np.linalg.norm(right)
+    down = np.cross(forward, right)
+    rotation = np.stack([right, down, forward], axis=1)
+    if roll:
+        c, s = np.cos(roll), np.sin(roll)
+        rotation = rotation @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return rigid(rotation, eye)
+
+
+def invert(transform: np.ndarray) -> np.ndarray:
+    """Inverse of rigid 4x4 transforms (..., 4, 4)."""
+    rot = transform[..., :3, :3]
+    out = np.zeros_like(transform)
+    out[..., :3, :3] = np.swapaxes(rot, -1, -2)
+    out[..., :3, 3] = -np.einsum("...ji,...j->...i", rot, transform[..., :3, 3])
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def project(points: np.ndarray, K: np.ndarray, c2w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Project world points (N, 3) into a camera: pixels (N, 2) and depth (N,)."""
+    w2c = invert(c2w)
+    cam = points @ w2c[:3, :3].T + w2c[:3, 3]
+    depth = cam[:, 2]
+    pix = cam @ K.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pix = pix[:, :2] / pix[:, 2:3]
+    return pix, depth
+
+
+def umeyama(source: np.ndarray, target: np.ndarray, with_scale: bool = True):
+    """Least-squares similarity with target ~ s R source + t (Umeyama 1991).
+
+    Returns (s, R, t). ``with_scale=False`` fixes s = 1.
+    """
+    mu_s, mu_t = source.mean(0), target.mean(0)
+    xs, xt = source - mu_s, target - mu_t
+    cov = xt.T @ xs / len(source)
+    u, d, vt = np.linalg.svd(cov)
+    sign = np.eye(3)
+    if np.linalg.det(u) * np.linalg.det(vt) < 0:
+        sign[2, 2] = -1
+    rotation = u @ sign @ vt
+    scale = np.trace(np.diag(d) @ sign) / xs.var(0).sum() if with_scale else 1.0
+    translation = mu_t - scale * rotation @ mu_s
+    return scale, rotation, translation
+
+
+def rotation_angle_deg(r_a: np.ndarray, r_b: np.ndarray) -> np.ndarray:
+    """Angle of the relative rotation between (..., 3, 3) rotation matrices, in degrees."""
+    rel = np.swapaxes(r_a, -1, -2) @ r_b
+    cos = (np.trace(rel, axis1=-2, axis2=-1) - 1) / 2
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))

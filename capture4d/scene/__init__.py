@@ -1,0 +1,1 @@
+"""The scene branch: scan frames, sparse COLMAP model, TSDF fusion, meshing, evaluation."""

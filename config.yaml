@@ -1,0 +1,40 @@
+# Default configuration: generate the built-in demo capture and run it end to end.
+# Every key is required (schemas/config.schema.yaml); override any of them on the
+# command line, e.g. `snakemake --cores 2 --config scene_voxel_m=0.02`, or pass your
+# own file with --configfile.
+
+data_root: data                 # inputs in the canonical layout: <data_root>/<scene>/scene, <data_root>/<scene>/<sequence>/v1, v2
+sequences: data/sequences.tsv   # the sequence sheet (schemas/sequences.schema.yaml)
+markers: data/markers.tsv       # contact markers per scene (schemas/markers.schema.yaml)
+truth_root: groundtruth         # ground truth of synthetic captures: <truth_root>/<scene>/...; "" when there is none
+
+demo:
+  enabled: true                 # generate the demo capture into data_root (overwrites its sheets)
+  scene: demo
+  sequence: seq0
+  seed: 0
+  scan_frames: 48               # RGB-D keyframes of the scene scan
+  duration_s: null              # cut the performance short (tests); null = the whole 15 s script
+
+body_model:
+  path: standin                 # "standin" (built in) or your SMPL_NEUTRAL.pkl / .npz
+
+scene:
+  colmap:
+    matcher: exhaustive         # exhaustive, or sequential for long scans
+    sequential_overlap: 10
+    max_features: 4096
+    min_points_per_image: 20    # an image counts as registered when it observes this many points
+  tsdf:
+    voxel_m: 0.01               # release default; 0.02 for a fast run
+    sdf_trunc_m: 0.1
+    depth_trunc_indoor_m: 4.0
+    depth_trunc_outdoor_m: 5.0
+  mesh:
+    min_component_m: 0.2        # drop connected pieces whose bounding-box diagonal is smaller
+    target_faces: 200000
+  heightmap:
+    cell_m: 0.05
+    max_above_floor_m: 2.0      # ignore surfaces higher than this above the floor (ceilings)
+  eval:
+    samples: 200000             # points sampled on each mesh for chamfer and F-score

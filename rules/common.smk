@@ -1,0 +1,67 @@
+# Configuration checks, the list of scenes and sequences, and path helpers.
+from pathlib import Path
+
+from capture4d.config import check_config
+from capture4d.io import InputError
+from capture4d.scene.frames import CANONICAL, NERFSTUDIO
+from capture4d.sheet import read_sequences
+
+try:
+    check_config(config, "config (config.yaml merged with --config/--configfile)")
+except InputError as err:
+    raise WorkflowError(str(err)) from None
+
+DATA = config["data_root"]
+TRUTH = config["truth_root"]
+DEMO = config["demo"]
+VERSION = "0.1.0"
+CONTAINER = f"docker://capture4d/{{}}:{VERSION}"  # built from containers/*.Dockerfile
+
+wildcard_constraints:
+    scene=r"[A-Za-z0-9_.-]+",
+    sequence=r"[A-Za-z0-9_.-]+",
+
+
+def _sheet_rows():
+    """(scene, sequence) pairs to process; the demo's are known before it is generated."""
+    if DEMO["enabled"]:
+        return [(DEMO["scene"], DEMO["sequence"])]
+    try:
+        rows = read_sequences(config["sequences"])
+    except InputError as err:
+        raise WorkflowError(str(err)) from None
+    return [(row["scene"], row["sequence"]) for row in rows if not row["failed"]]
+
+
+SEQUENCES = _sheet_rows()
+SCENES = sorted({scene for scene, _ in SEQUENCES})
+
+
+def is_demo(scene):
+    return DEMO["enabled"] and scene == DEMO["scene"]
+
+
+def has_truth(scene):
+    if not TRUTH:
+        return False
+    return is_demo(scene) or Path(TRUTH, scene, "scene_mesh.ply").is_file()
+
+
+def scan_manifest(wildcards):
+    """The scan's manifest: canonical cameras.json, or nerfstudio's transforms.json."""
+    folder = Path(DATA, wildcards.scene, "scene")
+    if is_demo(wildcards.scene) or (folder / CANONICAL).is_file():
+        return str(folder / CANONICAL)
+    if (folder / NERFSTUDIO).is_file():
+        return str(folder / NERFSTUDIO)
+    raise WorkflowError(f"{folder} (scene {wildcards.scene!r}): no {CANONICAL} or {NERFSTUDIO} in the scan folder")
+
+
+def scene_targets():
+    targets = []
+    for scene in SCENES:
+        base = f"results/{scene}/scene"
+        targets += [f"{base}/mesh.ply", f"{base}/heightmap.npz", f"{base}/sparse"]
+        if has_truth(scene):
+            targets.append(f"{base}/eval.json")
+    return targets

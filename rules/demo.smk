@@ -1,0 +1,31 @@
+# The built-in demo capture, generated when config demo.enabled is true.
+if DEMO["enabled"]:
+
+    rule demo_capture:
+        """Render the demo room's scan and a two-phone sequence; write sheets and ground truth."""
+        output:
+            sequences=config["sequences"],
+            markers=config["markers"],
+            scan=f"{DATA}/{DEMO['scene']}/scene/cameras.json",
+            v1=f"{DATA}/{DEMO['scene']}/{DEMO['sequence']}/v1/trajectory.json",
+            v2=f"{DATA}/{DEMO['scene']}/{DEMO['sequence']}/v2/trajectory.json",
+            truth_mesh=f"{TRUTH}/{DEMO['scene']}/scene_mesh.ply",
+            truth_body=f"{TRUTH}/{DEMO['scene']}/{DEMO['sequence']}/body.npz",
+        params:
+            data_root=lambda wildcards, output: str(Path(output.scan).parents[2]),
+            truth_root=lambda wildcards, output: str(Path(output.truth_mesh).parents[1]),
+            settings=DEMO,
+        log:
+            "logs/demo_capture.log",
+        benchmark:
+            "benchmarks/demo_capture.tsv"
+        threads: 1
+        resources:
+            mem_mb=4000,
+            runtime=30,
+        conda:
+            "../envs/demo.yaml"
+        container:
+            CONTAINER.format("demo")
+        script:
+            "../scripts/demo_capture.py"

@@ -1,0 +1,73 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+title: workflow configuration (config.yaml)
+type: object
+additionalProperties: false
+required: [data_root, sequences, markers, truth_root, demo, body_model, scene]
+$defs:
+  positive: {type: number, exclusiveMinimum: 0}
+  count: {type: integer, minimum: 1}
+properties:
+  data_root: {type: string, minLength: 1}
+  sequences: {type: string, minLength: 1}
+  markers: {type: string, minLength: 1}
+  truth_root: {type: string}
+  demo:
+    type: object
+    additionalProperties: false
+    required: [enabled, scene, sequence, seed, scan_frames, duration_s]
+    properties:
+      enabled: {type: boolean}
+      scene: {type: string, pattern: "^[A-Za-z0-9_.-]+$"}
+      sequence: {type: string, pattern: "^[A-Za-z0-9_.-]+$"}
+      seed: {type: integer, minimum: 0}
+      scan_frames: {type: integer, minimum: 4}
+      duration_s: {oneOf: [{type: "null"}, {$ref: "#/$defs/positive"}]}
+  body_model:
+    type: object
+    additionalProperties: false
+    required: [path]
+    properties:
+      path: {type: string, minLength: 1}
+  scene:
+    type: object
+    additionalProperties: false
+    required: [colmap, tsdf, mesh, heightmap, eval]
+    properties:
+      colmap:
+        type: object
+        additionalProperties: false
+        required: [matcher, sequential_overlap, max_features, min_points_per_image]
+        properties:
+          matcher: {enum: [exhaustive, sequential]}
+          sequential_overlap: {$ref: "#/$defs/count"}
+          max_features: {type: integer, minimum: 256}
+          min_points_per_image: {$ref: "#/$defs/count"}
+      tsdf:
+        type: object
+        additionalProperties: false
+        required: [voxel_m, sdf_trunc_m, depth_trunc_indoor_m, depth_trunc_outdoor_m]
+        properties:
+          voxel_m: {type: number, minimum: 0.002, maximum: 0.2}
+          sdf_trunc_m: {$ref: "#/$defs/positive"}
+          depth_trunc_indoor_m: {$ref: "#/$defs/positive"}
+          depth_trunc_outdoor_m: {$ref: "#/$defs/positive"}
+      mesh:
+        type: object
+        additionalProperties: false
+        required: [min_component_m, target_faces]
+        properties:
+          min_component_m: {type: number, minimum: 0}
+          target_faces: {type: integer, minimum: 100}
+      heightmap:
+        type: object
+        additionalProperties: false
+        required: [cell_m, max_above_floor_m]
+        properties:
+          cell_m: {$ref: "#/$defs/positive"}
+          max_above_floor_m: {$ref: "#/$defs/positive"}
+      eval:
+        type: object
+        additionalProperties: false
+        required: [samples]
+        properties:
+          samples: {type: integer, minimum: 1000}

@@ -1,0 +1,38 @@
+"""Rule scene_eval: mesh accuracy against ground truth, and the sparse model's figures."""
+import _checkout  # noqa: F401  (puts this checkout's package on the path)
+import logging
+
+import numpy as np
+
+from capture4d.io import read_json, write_json
+from capture4d.logs import run_stage
+from capture4d.scene.evaluate import mesh_accuracy, sample_surface, visible_from
+from capture4d.scene.frames import scan_from_json
+from capture4d.scene.ply import read_mesh
+from capture4d.sheet import scene_is_indoor
+
+
+def main():
+    p = snakemake.params
+    scene = snakemake.wildcards.scene
+    rng = np.random.default_rng(0)
+    scan = scan_from_json(read_json(snakemake.input.frames))
+    depth_trunc = p.tsdf["depth_trunc_indoor_m" if scene_is_indoor(snakemake.input.sheet, scene)
+                         else "depth_trunc_outdoor_m"]
+    truth_v, truth_f = read_mesh(snakemake.input.truth)
+    truth = sample_surface(truth_v, truth_f, p.samples, rng)
+    cameras = [(f.K, f.c2w, f.width, f.height) for f in scan.frames]
+    seen = visible_from(truth, truth_v, truth_f, cameras, depth_trunc)
+    result = {"truth_points_seen": int(seen.sum()), "truth_points_sampled": len(truth)}
+    for key in ("mesh", "mesh_raw"):
+        v, f = read_mesh(snakemake.input[key])
+        pred = sample_surface(v, f, p.samples, rng)
+        result[key] = mesh_accuracy(pred, (v, f), truth[seen], (truth_v, truth_f))
+    result.update(chamfer_m=result["mesh"]["chamfer_m"], fscore_2cm=result["mesh"]["fscore_2cm"],
+                  fscore_5cm=result["mesh"]["fscore_5cm"])
+    result.update(read_json(snakemake.input.colmap))
+    logging.getLogger("capture4d").info("scene %s: %s", scene, result)
+    write_json(snakemake.output[0], result)
+
+
+run_stage(snakemake.log[0], main)
