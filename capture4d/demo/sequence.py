@@ -57,7 +57,7 @@ def camera_paths(pelvis: np.ndarray, fps: float, room_size, rng: np.random.Gener
     aim = gaussian_filter1d(pelvis, 0.3 * fps, axis=0, mode="nearest") + np.array([0.0, 0.0, 0.05])
     n = len(pelvis)
     eyes = [
-        np.stack([np.clip(track[:, 0] + 0.3, 0.8, sx - 1.6), np.full(n, 0.55), np.full(n, 1.45)], 1),
+        np.stack([np.clip(track[:, 0] - 0.6, 0.8, sx - 1.6), np.full(n, 0.55), np.full(n, 1.45)], 1),
         np.stack([np.full(n, sx - 0.65), np.clip(track[:, 1] - 0.9, 0.6, 2.7), np.full(n, 1.40)], 1),
     ]
     paths = []

@@ -1,0 +1,132 @@
+"""Scene-branch benchmark: accuracy, sparse-model figures, time and memory.
+
+  ./run python bench/scene.py [--force] [--data ../shared/data]
+
+1. The demo capture through the workflow: mesh accuracy against the true room,
+   the sparse model's figures, and each rule's wall time and peak memory.
+2. 7-Scenes 'head' (real Kinect depth): TSDF fusion at the given poses, then the
+   fused mesh rendered back at those poses against the input depth.
+3. Herz-Jesu P8: pycolmap incremental reconstruction against the true cameras,
+   after a similarity alignment of the camera centres.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import open3d as o3d
+
+from _common import ROOT, SHARED_DATA, print_table, rule_benchmarks, run_workflow
+from capture4d.geometry import invert, rotation_angle_deg, umeyama
+from capture4d.io import read_depth
+from capture4d.scene.colmap import reconstruct_incremental
+from capture4d.scene.frames import Scan, ScanFrame
+from capture4d.scene.tsdf import fuse
+
+
+def demo(force: bool) -> None:
+    run_workflow(["results/demo/scene/eval.json"], force)
+    result = json.loads((ROOT / "results/demo/scene/eval.json").read_text())
+    rows = [(key, result[key]["chamfer_m"] * 100, result[key]["fscore_2cm"], result[key]["fscore_5cm"],
+             result[key]["accuracy_m"] * 100, result[key]["completeness_m"] * 100) for key in ("mesh", "mesh_raw")]
+    print_table("Demo scene mesh vs ground truth (visible surface)",
+                ("mesh", "chamfer_cm", "F@2cm", "F@5cm", "accuracy_cm", "completeness_cm"), rows)
+    print_table("Demo sparse model", ("points", "mean_reproj_px", "mean_track_length", "registered/images"),
+                [(result["colmap_points"], result["colmap_mean_reproj_px"], result["colmap_mean_track_length"],
+                  f"{result['colmap_registered']}/{result['colmap_images']}")])
+    rows = rule_benchmarks(ROOT / "benchmarks")
+    rows = [r for r in rows if r[0] == "demo_capture" or r[0].startswith("demo/scene")]
+    rows.append(("total", sum(r[1] for r in rows), max(r[2] for r in rows)))
+    print_table("Demo per-rule wall time and peak memory (benchmark: files)", ("rule", "wall_s", "max_rss_MiB"), rows)
+
+
+def seven_scenes(folder: Path) -> None:
+    frames_dir = folder / "frames"
+    K = np.loadtxt(folder / "camera-intrinsics.txt")
+    frames = []
+    for pose in sorted(frames_dir.glob("frame-*.pose.txt")):
+        stem = pose.name.replace(".pose.txt", "")
+        frames.append(ScanFrame(f"{stem}.color.jpg", f"{stem}.depth.png", K, 640, 480, np.loadtxt(pose)))
+    scan = Scan(frames_dir, frames, 0.001)
+    start = time.perf_counter()
+    mesh = fuse(scan, "7scenes-head", voxel_m=0.01, sdf_trunc_m=0.04, depth_trunc_m=4.0)
+    fuse_s = time.perf_counter() - start
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(mesh))
+    errors, coverage = [], []
+    for frame in frames:
+        depth = read_depth(frames_dir / frame.depth, 0.001)
+        depth[depth > 10] = 0  # 65535 marks no reading in 7-Scenes
+        rays = scene.create_rays_pinhole(o3d.core.Tensor(K), o3d.core.Tensor(invert(frame.c2w)), 640, 480)
+        hit = scene.cast_rays(rays)["t_hit"].numpy()
+        direction = rays.numpy()[..., 3:]
+        forward = frame.c2w[:3, 2]
+        rendered = hit * (direction @ forward)  # distance along the optical axis
+        valid = (depth > 0) & (depth < 4.0)
+        both = valid & np.isfinite(rendered)
+        errors.append(np.abs(rendered[both] - depth[both]))
+        coverage.append(both.sum() / max(valid.sum(), 1))
+    err = np.concatenate(errors)
+    print_table("7-Scenes head: fused mesh rendered back vs input Kinect depth",
+                ("frames", "triangles", "fuse_s", "median_abs_mm", "p90_abs_mm", "rendered/valid_px"),
+                [(len(frames), len(mesh.triangles), fuse_s, np.median(err) * 1000, np.percentile(err, 90) * 1000,
+                  float(np.mean(coverage)))])
+
+
+def herzjesu(folder: Path) -> None:
+    truth = {}
+    for path in sorted((folder / "gt_dense_cameras").glob("*.camera")):
+        rows = np.loadtxt(path, max_rows=8)  # the 9th row, width and height, has two columns
+        truth[path.name.replace(".camera", "")] = (rows[0:3], rows[4:7], rows[7])  # K, R (c2w), centre
+    K = next(iter(truth.values()))[0]
+    params = f"{K[0, 0]},{K[1, 1]},{K[0, 2]},{K[1, 2]}"
+    with tempfile.TemporaryDirectory() as work:
+        start = time.perf_counter()
+        model = reconstruct_incremental(folder / "images", Path(work), threads=2, camera_params=params)
+        sfm_s = time.perf_counter() - start
+    names, est_c, est_r, gt_c, gt_r = [], [], [], [], []
+    for image in model.images.values():
+        if image.name not in truth or not image.has_pose:
+            continue
+        c2w = invert(np.vstack([image.cam_from_world().matrix(), [0, 0, 0, 1]]))
+        names.append(image.name)
+        est_c.append(c2w[:3, 3])
+        est_r.append(c2w[:3, :3])
+        gt_c.append(truth[image.name][2])
+        gt_r.append(truth[image.name][1])
+    est_c, gt_c = np.array(est_c), np.array(gt_c)
+    scale, rot, trans = umeyama(est_c, gt_c)
+    centre_err = np.linalg.norm(scale * est_c @ rot.T + trans - gt_c, axis=1)
+    rot_err = rotation_angle_deg(rot @ np.array(est_r), np.array(gt_r))
+    extent = np.linalg.norm(gt_c.max(0) - gt_c.min(0))
+    print_table("Herz-Jesu P8: pycolmap incremental SfM vs ground-truth cameras (similarity-aligned)",
+                ("registered", "points", "reproj_px", "sfm_s", "centre_err_median_m", "centre_err_max_m",
+                 "rot_err_median_deg", "rot_err_max_deg", "camera_extent_m"),
+                [(f"{len(names)}/{len(truth)}", model.num_points3D(), model.compute_mean_reprojection_error(),
+                  sfm_s, float(np.median(centre_err)), float(centre_err.max()), float(np.median(rot_err)),
+                  float(rot_err.max()), float(extent))])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--data", type=Path, default=SHARED_DATA, help="folder with rgbd-7scenes-head, herzjesu-p8")
+    parser.add_argument("--force", action="store_true", help="re-run the demo workflow from scratch")
+    parser.add_argument("--only", choices=("demo", "7scenes", "herzjesu"))
+    args = parser.parse_args()
+    if args.only in (None, "demo"):
+        demo(args.force)
+    if args.only in (None, "7scenes"):
+        seven_scenes(args.data / "rgbd-7scenes-head")
+    if args.only in (None, "herzjesu"):
+        herzjesu(args.data / "herzjesu-p8")
+    print(f"\npeak memory of this script: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB "
+          f"(children: {resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024:.0f} MiB)")
+
+
+if __name__ == "__main__":
+    main()

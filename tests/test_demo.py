@@ -1,0 +1,74 @@
+import numpy as np
+import pytest
+import torch
+
+from capture4d.body.lbs import BodyModel
+from capture4d.body.model_file import STANDIN, load_body_model
+from capture4d.demo.motion import demo_plan, solve_motion
+from capture4d.demo.room import build_room
+from capture4d.demo.sequence import UPRIGHT_TO_SENSOR, camera_paths, plan_views, phone_trajectory
+
+FPS = 30.0
+
+
+@pytest.fixture(scope="module")
+def performance():
+    room = build_room(0)
+    model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
+    betas = torch.zeros(10, dtype=torch.float64)
+    rest = model.rest_joints(betas).numpy()
+    plan = demo_plan(room, ankle_height=rest[7, 1] - model.v_template[:, 1].min().item())
+    motion = solve_motion(plan, rest, FPS)
+    out = model(*(torch.as_tensor(motion[k]) for k in ("global_orient", "body_pose")), betas,
+                torch.as_tensor(motion["transl"]))
+    return room, plan, motion, out["joints"].numpy(), model.feet(out["vertices"]).numpy()
+
+
+def test_script_covers_the_issue_and_fits_in_15_s(performance):
+    _, plan, motion, _, _ = performance
+    labels = [label for _, _, label in plan.phases]
+    assert labels[0] == "stand" and labels[-1] == "stand"
+    for label in ("walk", "sit", "climb"):
+        assert label in labels
+    assert 8.0 <= len(motion["transl"]) / FPS <= 15.0
+
+
+def test_feet_rest_on_the_floor_and_do_not_slide(performance):
+    _, _, _, _, feet = performance
+    assert feet[..., 2].min() > -0.005
+    speed = np.linalg.norm(np.diff(feet[..., :2], axis=0), axis=-1) * FPS
+    planted = feet[1:, :, 2] < 0.015  # contact points sit up to 1 cm above the sole
+    assert np.median(speed[planted]) < 1e-6
+
+
+def test_performer_sits_on_the_seat_and_stands_on_the_box(performance):
+    room, plan, _, joints, feet = performance
+    for start, end, label in plan.phases:
+        middle = int((start + end) / 2 * FPS)
+        if label == "sit":
+            seat_top = room.chair_seat[1][2]
+            assert joints[middle, 0, 2] == pytest.approx(seat_top + 0.17, abs=0.03)
+    top = room.step_box[1][2]
+    assert np.any(np.all(np.abs(feet[:, :, 2] - top) < 0.01, axis=1)), "both feet on the box at some point"
+
+
+def test_phones_are_60_to_120_degrees_apart_and_trajectories_are_in_their_own_world(performance):
+    room, _, _, joints, _ = performance
+    rng = np.random.default_rng(0)
+    paths = camera_paths(joints[:, 0], FPS, room.size, rng)
+    to_cam = [(p[:, :3, 3] - joints[:, 0])[:, :2] for p in paths]
+    cos = (to_cam[0] * to_cam[1]).sum(1) / np.linalg.norm(to_cam[0], axis=1) / np.linalg.norm(to_cam[1], axis=1)
+    angle = np.degrees(np.arccos(cos))
+    assert angle.min() >= 60 and angle.max() <= 120
+    views = plan_views(paths, rng)
+    for view in views:
+        phone = phone_trajectory(view)
+        # Without drift the phone world is one rigid transform of the scene world.
+        undrifted = phone.copy()
+        undrifted[:, :3, 3] -= view.drift
+        np.testing.assert_allclose(undrifted, view.phone_from_scene @ view.c2w, atol=1e-9)
+        travelled = np.linalg.norm(np.diff(view.c2w[:, :3, 3], axis=0), axis=1).sum()
+        assert np.linalg.norm(view.drift[-1]) == pytest.approx(0.01 * travelled, rel=1e-6)
+        # Sensor axes are the upright camera turned by 90 degrees about the optical axis.
+        upright = view.c2w[view.lead_in] @ np.linalg.inv(UPRIGHT_TO_SENSOR)
+        assert upright[2, 1] < -0.9  # the upright image's y (down) points down in the world

@@ -1,0 +1,146 @@
+"""The real ``snakemake`` command on a tiny generated capture."""
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.workflow
+
+
+def tiny_config() -> dict:
+    config = yaml.safe_load((ROOT / "config.yaml").read_text())
+    config["demo"].update(scan_frames=16, duration_s=0.5)
+    config["scene"]["colmap"]["max_features"] = 1024
+    config["scene"]["tsdf"].update(voxel_m=0.03, sdf_trunc_m=0.09)
+    config["scene"]["mesh"]["target_faces"] = 20000
+    config["scene"]["eval"]["samples"] = 20000
+    return config
+
+
+def snakemake(workdir: Path, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"),
+                           "--directory", str(workdir), "--cores", "2", *args],
+                          capture_output=True, text=True, timeout=1200)
+
+
+def write_config(workdir: Path, config: dict) -> None:
+    workdir.mkdir(parents=True, exist_ok=True)
+    (workdir / "config.yaml").write_text(yaml.safe_dump(config))
+
+
+@pytest.fixture(scope="module")
+def demo_run(tmp_path_factory):
+    workdir = tmp_path_factory.mktemp("demo_run")
+    write_config(workdir, tiny_config())
+    result = snakemake(workdir)
+    assert result.returncode == 0, result.stderr[-5000:]
+    return workdir
+
+
+def test_demo_and_scene_branch_outputs(demo_run):
+    scene = demo_run / "results/demo/scene"
+    for name in ("frames.json", "mesh_raw.ply", "mesh.ply", "heightmap.npz", "colmap.json", "database.db",
+                 "eval.json", "sparse/cameras.bin", "sparse/images.bin", "sparse/points3D.bin"):
+        assert (scene / name).is_file(), name
+    evaluation = json.loads((scene / "eval.json").read_text())
+    assert evaluation["fscore_5cm"] > 0.9
+    assert evaluation["chamfer_m"] < 0.02
+    assert evaluation["colmap_mean_reproj_px"] < 1.0
+    assert evaluation["colmap_registered"] >= 8 and evaluation["colmap_points"] > 200
+    grid = np.load(scene / "heightmap.npz")
+    assert grid["height"].shape == (len(grid["y"]), len(grid["x"])) and abs(float(grid["floor_z"])) < 0.05
+    for rule in ("demo_capture", "demo/scene_colmap", "demo/scene_tsdf", "demo/scene_mesh", "demo/scene_eval"):
+        assert (demo_run / "benchmarks" / f"{rule}.tsv").is_file()
+        assert (demo_run / "logs" / f"{rule}.log").is_file()
+    assert "COLMAP" in (demo_run / "logs/demo/scene_colmap.log").read_text() or \
+        (demo_run / "logs/demo/scene_colmap.log").stat().st_size > 0
+
+
+def test_sparse_model_is_colmap_binary_in_the_scan_world(demo_run):
+    import pycolmap
+
+    model = pycolmap.Reconstruction(str(demo_run / "results/demo/scene/sparse"))
+    truth = json.loads((demo_run / "groundtruth/demo/scene.json").read_text())
+    assert model.num_images() == 16
+    xyz = np.array([p.xyz for p in model.points3D.values()])
+    lo, hi = np.array([-0.2, -0.2, -0.2]), np.array(truth["size"]) + 0.2
+    assert np.mean(np.all((xyz > lo) & (xyz < hi), axis=1)) > 0.95  # metric, Z-up room coordinates
+
+
+def test_demo_capture_layout_and_sheet(demo_run):
+    from capture4d.sheet import read_markers, read_sequences
+
+    data = demo_run / "data"
+    row = read_sequences(data / "sequences.tsv")[0]
+    truth = json.loads((demo_run / "groundtruth/demo/seq0/sync.json").read_text())
+    assert (row["v1_start"], row["v2_start"]) == (truth["v1_start"], truth["v2_start"])
+    assert row["v1_start"] != row["v2_start"]
+    assert len(read_markers(data / "markers.tsv")) == 2
+    for view in ("v1", "v2"):
+        folder = data / "demo/seq0" / view
+        intrinsics = json.loads((folder / "intrinsics.json").read_text())
+        assert intrinsics["rotate_upright_cw"] == 90 and intrinsics["width"] > intrinsics["height"]
+        frames = sorted((folder / "images").glob("*.jpg"))
+        trajectory = json.loads((folder / "trajectory.json").read_text())["frames"]
+        assert len(frames) == row[f"{view}_start"] + truth["frames"] + (12 if view == "v1" else 19)
+        assert 0 < len(frames) - len(trajectory) <= 5 + max(len(frames) // 50, 1)  # a gap and a few drops, as from SLAM
+    assert not any((data / "demo").rglob("*.npz")), "ground truth must stay out of the inputs"
+
+
+def test_rerun_is_a_no_op_and_forcerun_repeats_one_rule(demo_run):
+    dry = snakemake(demo_run, "-n")
+    assert dry.returncode == 0 and "Nothing to be done" in dry.stdout + dry.stderr
+    forced = snakemake(demo_run, "-n", "--forcerun", "scene_mesh")
+    text = forced.stdout + forced.stderr
+    assert "scene_mesh" in text and "scene_colmap " not in text.split("Job stats")[-1]
+
+
+def test_bad_config_stops_before_anything_runs(tmp_path):
+    config = tiny_config()
+    config["scene"]["tsdf"]["voxel_m"] = "fine"
+    write_config(tmp_path, config)
+    result = snakemake(tmp_path)
+    assert result.returncode != 0
+    assert "field 'scene.tsdf.voxel_m': 'fine' is not of type 'number'" in result.stdout + result.stderr
+    assert not (tmp_path / "results").exists() and not (tmp_path / "data").exists()
+
+
+def test_bad_sheet_row_stops_before_anything_runs(tmp_path):
+    config = tiny_config()
+    config["demo"]["enabled"] = False
+    write_config(tmp_path, config)
+    (tmp_path / "data").mkdir()
+    (tmp_path / "data/sequences.tsv").write_text(
+        "scene\tsequence\tindoor\tv1_start\tv2_start\tfailed\tcontacts\tskills\n"
+        "office\ttake1\ttrue\t10\tsoon\tfalse\t[]\t[]\n")
+    result = snakemake(tmp_path)
+    assert result.returncode != 0
+    assert ("data/sequences.tsv, line 2 (scene 'office', sequence 'take1'), field 'v2_start': "
+            "expected a whole frame index or empty, got 'soon'") in result.stdout + result.stderr
+    assert not (tmp_path / "results").exists()
+
+
+def test_one_broken_scene_does_not_stop_the_others(demo_run, tmp_path):
+    """A user's own data (demo off): a good scene and one with a missing image, --keep-going."""
+    config = tiny_config()
+    config["demo"]["enabled"] = False
+    config["truth_root"] = ""
+    write_config(tmp_path, config)
+    for scene in ("good", "broken"):
+        shutil.copytree(demo_run / "data/demo/scene", tmp_path / "data" / scene / "scene")
+    (tmp_path / "data/broken/scene/images/000004.jpg").unlink()
+    rows = "".join(f"{s}\ttake1\ttrue\t1\t1\tfalse\t[]\t[]\n" for s in ("good", "broken"))
+    (tmp_path / "data/sequences.tsv").write_text(
+        "scene\tsequence\tindoor\tv1_start\tv2_start\tfailed\tcontacts\tskills\n" + rows)
+    result = snakemake(tmp_path, "--keep-going")
+    assert result.returncode != 0
+    assert (tmp_path / "results/good/scene/mesh.ply").is_file()
+    assert not (tmp_path / "results/broken/scene/frames.json").exists()
+    log = (tmp_path / "logs/broken/scene_frames.log").read_text()
+    assert "data/broken/scene/images/000004.jpg (scene 'broken', field frames[4].image): file not found" in log
