@@ -11,7 +11,7 @@ SHARED_DATA = ROOT.parent / "shared" / "data"
 
 
 def run_workflow(targets: list[str], force: bool, extra: list[str] = ()) -> None:
-    command = [sys.executable, "-m", "snakemake", "--cores", "2", "--quiet", "rules", *extra, *targets]
+    command = [sys.executable, "-m", "snakemake", "--cores", "2", *extra, *targets, "--quiet", "rules"]
     if force:
         command.append("--forceall")
     subprocess.run(command, cwd=ROOT, check=True)

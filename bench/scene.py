@@ -54,7 +54,7 @@ def seven_scenes(folder: Path) -> None:
         frames.append(ScanFrame(f"{stem}.color.jpg", f"{stem}.depth.png", K, 640, 480, np.loadtxt(pose)))
     scan = Scan(frames_dir, frames, 0.001)
     start = time.perf_counter()
-    mesh = fuse(scan, "7scenes-head", voxel_m=0.01, sdf_trunc_m=0.04, depth_trunc_m=4.0)
+    mesh = fuse(scan, "7scenes-head", voxel_m=0.01, sdf_trunc_m=0.1, depth_trunc_m=4.0)  # release defaults
     fuse_s = time.perf_counter() - start
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(mesh))

@@ -1,0 +1,1 @@
+"""Per-phone views: frames upright, the phone's trajectory, synchronisation."""
