@@ -10,9 +10,12 @@ configfile: "config.yaml"
 include: "rules/common.smk"
 include: "rules/demo.smk"
 include: "rules/scene.smk"
+include: "rules/views.smk"
+include: "rules/human.smk"
 
 
 rule all:
     default_target: True
     input:
         scene_targets(),
+        sequence_targets(),

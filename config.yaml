@@ -38,3 +38,19 @@ scene:
     max_above_floor_m: 2.0      # ignore surfaces higher than this above the floor (ceilings)
   eval:
     samples: 200000             # points sampled on each mesh for chamfer and F-score
+
+views:
+  scale: 1.0                    # upright frames are scaled by this (1.0 = as recorded)
+  jpeg_quality: 92
+
+sync:
+  window: 5                     # frames on each side that must agree that the cue vanished
+  max_disagreement_frames: 3    # warn when the sheet's start differs from the proposal by more
+
+keypoints:
+  backend: simulated            # simulated (synthetic captures: truth projected with noise), mediapipe, import
+  simulated:
+    sigma_px: 3.0
+    dropout: 0.05
+    swap_frames: 0.02
+    seed: 0

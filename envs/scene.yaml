@@ -1,4 +1,4 @@
-# Scene branch: COLMAP (pycolmap), TSDF fusion (Open3D), meshing (pymeshlab).
+# Scene branch and views: COLMAP (pycolmap), TSDF fusion (Open3D), meshing (pymeshlab), frames and sync plots.
 # Versions match uv.lock (tests/test_environments.py keeps them in step).
 name: capture4d-scene
 channels: [conda-forge]
@@ -14,3 +14,4 @@ dependencies:
       - open3d==0.19.0
       - pycolmap==4.2.1
       - pymeshlab==2025.7.post1
+      - matplotlib==3.11.2

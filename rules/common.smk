@@ -17,9 +17,12 @@ DEMO = config["demo"]
 VERSION = "0.1.0"
 CONTAINER = f"docker://capture4d/{{}}:{VERSION}"  # built from containers/*.Dockerfile
 
+VIEWS = ("v1", "v2")
+
 wildcard_constraints:
     scene=r"[A-Za-z0-9_.-]+",
     sequence=r"[A-Za-z0-9_.-]+",
+    view=r"v1|v2",
 
 
 def _sheet_rows():
@@ -55,6 +58,19 @@ def scan_manifest(wildcards):
     if (folder / NERFSTUDIO).is_file():
         return str(folder / NERFSTUDIO)
     raise WorkflowError(f"{folder} (scene {wildcards.scene!r}): no {CANONICAL} or {NERFSTUDIO} in the scan folder")
+
+
+def view_input(name):
+    """A file of a phone's recording folder, as an input function."""
+    return lambda wildcards: f"{DATA}/{wildcards.scene}/{wildcards.sequence}/{wildcards.view}/{name}"
+
+
+def sequence_targets():
+    targets = []
+    for scene, sequence in SEQUENCES:
+        base = f"results/{scene}/{sequence}"
+        targets += [f"{base}/sync.json"] + [f"{base}/{view}/keypoints.npz" for view in VIEWS]
+    return targets
 
 
 def scene_targets():

@@ -7,8 +7,11 @@ if DEMO["enabled"]:
             sequences=config["sequences"],
             markers=config["markers"],
             scan=f"{DATA}/{DEMO['scene']}/scene/cameras.json",
-            v1=f"{DATA}/{DEMO['scene']}/{DEMO['sequence']}/v1/trajectory.json",
-            v2=f"{DATA}/{DEMO['scene']}/{DEMO['sequence']}/v2/trajectory.json",
+            views=expand(
+                f"{DATA}/{DEMO['scene']}/{DEMO['sequence']}/{{view}}/{{name}}",
+                view=VIEWS,
+                name=("intrinsics.json", "trajectory.json"),
+            ),
             truth_mesh=f"{TRUTH}/{DEMO['scene']}/scene_mesh.ply",
             truth_body=f"{TRUTH}/{DEMO['scene']}/{DEMO['sequence']}/body.npz",
         params:

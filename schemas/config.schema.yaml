@@ -2,7 +2,7 @@ $schema: "https://json-schema.org/draft/2020-12/schema"
 title: workflow configuration (config.yaml)
 type: object
 additionalProperties: false
-required: [data_root, sequences, markers, truth_root, demo, body_model, scene]
+required: [data_root, sequences, markers, truth_root, demo, body_model, scene, views, sync, keypoints]
 $defs:
   positive: {type: number, exclusiveMinimum: 0}
   count: {type: integer, minimum: 1}
@@ -71,3 +71,32 @@ properties:
         required: [samples]
         properties:
           samples: {type: integer, minimum: 1000}
+  views:
+    type: object
+    additionalProperties: false
+    required: [scale, jpeg_quality]
+    properties:
+      scale: {type: number, exclusiveMinimum: 0, maximum: 1}
+      jpeg_quality: {type: integer, minimum: 50, maximum: 100}
+  sync:
+    type: object
+    additionalProperties: false
+    required: [window, max_disagreement_frames]
+    properties:
+      window: {$ref: "#/$defs/count"}
+      max_disagreement_frames: {type: integer, minimum: 0}
+  keypoints:
+    type: object
+    additionalProperties: false
+    required: [backend, simulated]
+    properties:
+      backend: {enum: [simulated]}
+      simulated:
+        type: object
+        additionalProperties: false
+        required: [sigma_px, dropout, swap_frames, seed]
+        properties:
+          sigma_px: {type: number, minimum: 0}
+          dropout: {type: number, minimum: 0, maximum: 1}
+          swap_frames: {type: number, minimum: 0, maximum: 1}
+          seed: {type: integer, minimum: 0}

@@ -1,0 +1,47 @@
+"""Rule keypoints_2d: COCO-17 keypoints and a person box per synchronised frame of one view."""
+import _checkout  # noqa: F401  (puts this checkout's package on the path)
+import logging
+import zlib
+
+import numpy as np
+import torch
+
+from capture4d.body.lbs import BodyModel
+from capture4d.body.model_file import load_body_model
+from capture4d.io import read_json, read_npz, write_npz
+from capture4d.keypoints.simulated import NoiseModel, simulate
+from capture4d.logs import run_stage
+from capture4d.scene.ply import read_mesh
+from capture4d.views.frames import sensor_to_upright
+
+
+def main():
+    w, p = snakemake.wildcards, snakemake.params
+    view = read_json(snakemake.input.view)
+    sync = read_json(snakemake.input.sync)
+    start, frames = sync["start"][w.view], sync["frames"]
+    truth = read_npz(snakemake.input.truth_body, ("global_orient", "body_pose", "betas", "transl"))
+    cameras = read_npz(snakemake.input.truth_cameras, ("c2w",))
+    # After the performance the performer holds the last pose (as the capture rendered it).
+    index = np.minimum(np.arange(frames), len(truth["transl"]) - 1)
+    model = BodyModel(load_body_model(p.body_model), dtype=torch.float64)
+    with torch.no_grad():
+        out = model(*(torch.as_tensor(truth[k][index]) for k in ("global_orient", "body_pose")),
+                    torch.as_tensor(truth["betas"]), torch.as_tensor(truth["transl"][index]))
+        coco = model.coco17(out["vertices"], out["joints"]).numpy()
+    c2w = cameras["c2w"][start:start + frames] @ sensor_to_upright(view["rotate_upright_cw"])
+    scene_v, scene_f = read_mesh(snakemake.input.truth_scene)
+    s = p.simulated
+    noise = NoiseModel(s["sigma_px"], s["dropout"], s["swap_frames"])
+    rng = np.random.default_rng([s["seed"], zlib.crc32(f"{w.scene}/{w.sequence}/{w.view}".encode())])
+    keypoints, boxes = simulate(coco, out["vertices"].numpy(), model.data.faces, scene_v, scene_f,
+                                np.asarray(view["K"]), c2w, (view["width"], view["height"]), noise, rng)
+    missing = float((keypoints[..., 2] == 0).mean())
+    logging.getLogger("capture4d").info("%s/%s %s: simulated keypoints for %d frames, %.1f%% missing",
+                                        w.scene, w.sequence, w.view, frames, 100 * missing)
+    write_npz(snakemake.output[0], frame_ids=np.arange(frames), view_frame_ids=np.arange(frames) + start,
+              keypoints=keypoints, boxes=boxes, backend="simulated",
+              note="simulated detector: true keypoints projected with noise (synthetic captures only)")
+
+
+run_stage(snakemake.log[0], main)
