@@ -54,3 +54,15 @@ keypoints:
     dropout: 0.05
     swap_frames: 0.02
     seed: 0
+
+register:
+  samples: 40                   # frames per view registered into the scene's sparse model
+  max_features: 4096
+  ratio: 0.8                    # Lowe's ratio test against the scene's descriptors
+  max_error_px: 6.0             # RANSAC reprojection threshold for the absolute pose
+  min_inliers: 30
+  min_registered_ratio: 0.5     # fail the view below this fraction of sampled frames registered
+  ransac_threshold_m: 0.15      # trajectory fit: a registered camera centre this close is an inlier
+  with_scale: false             # also fit the phone trajectory's scale
+  drift_knot_spacing_s: 2.0
+  drift_smoothness: 1.0

@@ -69,7 +69,7 @@ def sequence_targets():
     targets = []
     for scene, sequence in SEQUENCES:
         base = f"results/{scene}/{sequence}"
-        targets += [f"{base}/sync.json"] + [f"{base}/{view}/keypoints.npz" for view in VIEWS]
+        targets += [f"{base}/sync.json"] + [f"{base}/{view}/cameras.npz" for view in VIEWS]
     return targets
 
 

@@ -29,3 +29,34 @@ rule keypoints_2d:
         CONTAINER.format("human")
     script:
         "../scripts/keypoints_2d.py"
+
+
+rule register_views:
+    """Register sampled frames into the scene's sparse model; fit and drift-correct the phone trajectory."""
+    input:
+        model="results/{scene}/scene/sparse",
+        database="results/{scene}/scene/database.db",
+        frames="results/{scene}/{sequence}/{view}/frames",
+        view="results/{scene}/{sequence}/{view}/view.json",
+        trajectory="results/{scene}/{sequence}/{view}/trajectory.npz",
+        keypoints="results/{scene}/{sequence}/{view}/keypoints.npz",
+        sync="results/{scene}/{sequence}/sync.json",
+    output:
+        cameras="results/{scene}/{sequence}/{view}/cameras.npz",
+        report="results/{scene}/{sequence}/{view}/registration.json",
+    params:
+        **config["register"],
+    log:
+        "logs/{scene}/{sequence}/{view}/register_views.log",
+    benchmark:
+        "benchmarks/{scene}/{sequence}/{view}/register_views.tsv"
+    threads: 2
+    resources:
+        mem_mb=3000,
+        runtime=30,
+    conda:
+        "../envs/scene.yaml"
+    container:
+        CONTAINER.format("scene")
+    script:
+        "../scripts/register_views.py"

@@ -2,7 +2,7 @@ $schema: "https://json-schema.org/draft/2020-12/schema"
 title: workflow configuration (config.yaml)
 type: object
 additionalProperties: false
-required: [data_root, sequences, markers, truth_root, demo, body_model, scene, views, sync, keypoints]
+required: [data_root, sequences, markers, truth_root, demo, body_model, scene, views, sync, keypoints, register]
 $defs:
   positive: {type: number, exclusiveMinimum: 0}
   count: {type: integer, minimum: 1}
@@ -100,3 +100,19 @@ properties:
           dropout: {type: number, minimum: 0, maximum: 1}
           swap_frames: {type: number, minimum: 0, maximum: 1}
           seed: {type: integer, minimum: 0}
+  register:
+    type: object
+    additionalProperties: false
+    required: [samples, max_features, ratio, max_error_px, min_inliers, min_registered_ratio, ransac_threshold_m,
+               with_scale, drift_knot_spacing_s, drift_smoothness]
+    properties:
+      samples: {type: integer, minimum: 3}
+      max_features: {type: integer, minimum: 256}
+      ratio: {type: number, exclusiveMinimum: 0, maximum: 1}
+      max_error_px: {$ref: "#/$defs/positive"}
+      min_inliers: {type: integer, minimum: 6}
+      min_registered_ratio: {type: number, minimum: 0, maximum: 1}
+      ransac_threshold_m: {$ref: "#/$defs/positive"}
+      with_scale: {type: boolean}
+      drift_knot_spacing_s: {$ref: "#/$defs/positive"}
+      drift_smoothness: {type: number, minimum: 0}

@@ -1,0 +1,55 @@
+"""Rule register_views: the phone's cameras in the scene's world for every synchronised frame."""
+import _checkout  # noqa: F401  (puts this checkout's package on the path)
+import logging
+from pathlib import Path
+
+import numpy as np
+import pycolmap
+
+from capture4d.io import InputError, read_image, read_json, read_npz, write_json, write_npz
+from capture4d.logs import run_stage
+from capture4d.views.register import align_trajectory, make_extractor, register_frame, reprojection_px, scene_bank
+
+
+def main():
+    w, p = snakemake.wildcards, snakemake.params
+    log = logging.getLogger("capture4d")
+    view = read_json(snakemake.input.view)
+    sync = read_json(snakemake.input.sync)
+    start, count = sync["start"][w.view], sync["frames"]
+    K = np.asarray(view["K"])
+    phone = read_npz(snakemake.input.trajectory, ("c2w",))["c2w"][start:start + count]
+    boxes = read_npz(snakemake.input.keypoints, ("boxes",))["boxes"]
+    bank = scene_bank(pycolmap.Reconstruction(snakemake.input.model), snakemake.input.database)
+    extractor = make_extractor(p.max_features, snakemake.threads)
+    sampled = np.unique(np.linspace(0, count - 1, min(p.samples, count)).round().astype(int))
+    registered, details = {}, {}
+    for i in sampled:
+        image = read_image(Path(snakemake.input.frames) / f"{start + i:06d}.jpg", w.scene, w.sequence)
+        result = register_frame(image, boxes[i], K, bank, extractor, p.ratio, p.max_error_px, p.min_inliers)
+        if result is not None:
+            registered[int(i)] = result["c2w"]
+            details[int(i)] = result
+    ratio = len(registered) / len(sampled)
+    log.info("%s/%s %s: %d of %d sampled frames registered", w.scene, w.sequence, w.view, len(registered), len(sampled))
+    if ratio < p.min_registered_ratio or len(registered) < 3:
+        raise InputError(f"{w.scene}/{w.sequence} view {w.view}: only {len(registered)} of {len(sampled)} sampled "
+                         f"frames registered into the scene's sparse model (need {p.min_registered_ratio:.0%}); "
+                         "check that the scene scan covers what this phone filmed")
+    rng = np.random.default_rng(0)
+    c2w, report = align_trajectory(phone, registered, view["fps"], p.ransac_threshold_m, p.with_scale,
+                                   p.drift_knot_spacing_s, p.drift_smoothness, rng)
+    reproj_registered = np.concatenate([reprojection_px(d["c2w"], K, d["points2D"], d["points3D"]) for d in details.values()])
+    reproj_final = np.concatenate([reprojection_px(c2w[i], K, d["points2D"], d["points3D"]) for i, d in details.items()])
+    report.update(sampled=len(sampled), registered=len(registered), registered_ratio=ratio,
+                  inliers_per_frame_median=float(np.median([d["inliers"] for d in details.values()])),
+                  reprojection_px_registered_median=float(np.median(reproj_registered)),
+                  reprojection_px_trajectory_median=float(np.median(reproj_final)))
+    log.info("%s/%s %s registration: %s", w.scene, w.sequence, w.view, report)
+    write_npz(snakemake.output.cameras, frame_ids=np.arange(count), view_frame_ids=np.arange(count) + start,
+              c2w=c2w, K=K, width=view["width"], height=view["height"],
+              registered_frames=np.array(sorted(registered)))
+    write_json(snakemake.output.report, report)
+
+
+run_stage(snakemake.log[0], main)
