@@ -66,3 +66,28 @@ register:
   with_scale: false             # also fit the phone trajectory's scale
   drift_knot_spacing_s: 2.0
   drift_smoothness: 1.0
+
+triangulate:
+  min_conf: 0.6                 # release threshold per view
+  min_product: 0.36             # release threshold on the product of both views' confidences
+  gate_px: 20.0                 # drop a joint whose reprojection error in a view exceeds this
+  bone_weight: 100.0
+  smooth_weight: 10000.0
+  robust_px: 10.0
+  iterations: 200
+
+fit:
+  device: auto                  # auto (CUDA when present), cpu, cuda
+  iterations_stage_a: 60        # global orientation and translation
+  iterations_stage_b: 300       # everything
+  gmm_prior: ""                 # optional SMPLify GMM pose prior (.npz with means, covars, weights); "" = joint limits
+  weights:
+    keypoints3d: 1.0
+    reprojection: 0.05
+    velocity: 0.0
+    acceleration: 30.0
+    pose_prior: 10.0
+    pose_l2: 0.01
+    shape: 0.1
+    feet_above_ground: 100.0
+    feet_still: 100.0

@@ -69,7 +69,9 @@ def sequence_targets():
     targets = []
     for scene, sequence in SEQUENCES:
         base = f"results/{scene}/{sequence}"
-        targets += [f"{base}/sync.json"] + [f"{base}/{view}/cameras.npz" for view in VIEWS]
+        targets += [f"{base}/sync.json", f"{base}/body.npz"]
+        if has_truth(scene):
+            targets.append(f"{base}/eval.json")
     return targets
 
 

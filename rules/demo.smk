@@ -13,7 +13,10 @@ if DEMO["enabled"]:
                 name=("intrinsics.json", "trajectory.json"),
             ),
             truth_mesh=f"{TRUTH}/{DEMO['scene']}/scene_mesh.ply",
-            truth_body=f"{TRUTH}/{DEMO['scene']}/{DEMO['sequence']}/body.npz",
+            truth_sequence=expand(
+                f"{TRUTH}/{DEMO['scene']}/{DEMO['sequence']}/{{name}}",
+                name=("body.npz", "sync.json", "cameras_v1.npz", "cameras_v2.npz"),
+            ),
         params:
             data_root=lambda wildcards, output: str(Path(output.scan).parents[2]),
             truth_root=lambda wildcards, output: str(Path(output.truth_mesh).parents[1]),

@@ -60,3 +60,86 @@ rule register_views:
         CONTAINER.format("scene")
     script:
         "../scripts/register_views.py"
+
+
+rule triangulate:
+    """Confidence-weighted two-view DLT, swap repair, reprojection gate, refinement over the sequence."""
+    input:
+        keypoints=expand("results/{{scene}}/{{sequence}}/{view}/keypoints.npz", view=VIEWS),
+        cameras=expand("results/{{scene}}/{{sequence}}/{view}/cameras.npz", view=VIEWS),
+    output:
+        "results/{scene}/{sequence}/keypoints3d.npz",
+    params:
+        **config["triangulate"],
+    log:
+        "logs/{scene}/{sequence}/triangulate.log",
+    benchmark:
+        "benchmarks/{scene}/{sequence}/triangulate.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    conda:
+        "../envs/human.yaml"
+    container:
+        CONTAINER.format("human")
+    script:
+        "../scripts/triangulate.py"
+
+
+rule fit_body:
+    """The staged SMPL fit over the whole sequence, with scene terms from the height map."""
+    input:
+        keypoints3d="results/{scene}/{sequence}/keypoints3d.npz",
+        cameras=expand("results/{{scene}}/{{sequence}}/{view}/cameras.npz", view=VIEWS),
+        heightmap="results/{scene}/scene/heightmap.npz",
+        sync="results/{scene}/{sequence}/sync.json",
+    output:
+        "results/{scene}/{sequence}/body.npz",
+    params:
+        **config["fit"],
+        body_model=config["body_model"]["path"],
+    log:
+        "logs/{scene}/{sequence}/fit_body.log",
+    benchmark:
+        "benchmarks/{scene}/{sequence}/fit_body.tsv"
+    threads: 2
+    resources:
+        mem_mb=4000,
+        runtime=30,
+        gpu=0,
+    conda:
+        "../envs/human.yaml"
+    container:
+        CONTAINER.format("human")
+    script:
+        "../scripts/fit_body.py"
+
+
+rule evaluate:
+    """Cameras, keypoints and body against ground truth: the world-frame motion metrics."""
+    input:
+        body="results/{scene}/{sequence}/body.npz",
+        keypoints3d="results/{scene}/{sequence}/keypoints3d.npz",
+        cameras=expand("results/{{scene}}/{{sequence}}/{view}/cameras.npz", view=VIEWS),
+        views=expand("results/{{scene}}/{{sequence}}/{view}/view.json", view=VIEWS),
+        sync="results/{scene}/{sequence}/sync.json",
+        truth_body=f"{TRUTH}/{{scene}}/{{sequence}}/body.npz",
+        truth_cameras=expand(f"{TRUTH}/{{{{scene}}}}/{{{{sequence}}}}/cameras_{{view}}.npz", view=VIEWS),
+        truth_sync=f"{TRUTH}/{{scene}}/{{sequence}}/sync.json",
+    output:
+        "results/{scene}/{sequence}/eval.json",
+    log:
+        "logs/{scene}/{sequence}/evaluate.log",
+    benchmark:
+        "benchmarks/{scene}/{sequence}/evaluate.tsv"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    conda:
+        "../envs/human.yaml"
+    container:
+        CONTAINER.format("human")
+    script:
+        "../scripts/evaluate.py"

@@ -2,7 +2,7 @@ $schema: "https://json-schema.org/draft/2020-12/schema"
 title: workflow configuration (config.yaml)
 type: object
 additionalProperties: false
-required: [data_root, sequences, markers, truth_root, demo, body_model, scene, views, sync, keypoints, register]
+required: [data_root, sequences, markers, truth_root, demo, body_model, scene, views, sync, keypoints, register, triangulate, fit]
 $defs:
   positive: {type: number, exclusiveMinimum: 0}
   count: {type: integer, minimum: 1}
@@ -116,3 +116,39 @@ properties:
       with_scale: {type: boolean}
       drift_knot_spacing_s: {$ref: "#/$defs/positive"}
       drift_smoothness: {type: number, minimum: 0}
+  triangulate:
+    type: object
+    additionalProperties: false
+    required: [min_conf, min_product, gate_px, bone_weight, smooth_weight, robust_px, iterations]
+    properties:
+      min_conf: {type: number, minimum: 0, maximum: 1}
+      min_product: {type: number, minimum: 0, maximum: 1}
+      gate_px: {$ref: "#/$defs/positive"}
+      bone_weight: {type: number, minimum: 0}
+      smooth_weight: {type: number, minimum: 0}
+      robust_px: {$ref: "#/$defs/positive"}
+      iterations: {type: integer, minimum: 1}
+  fit:
+    type: object
+    additionalProperties: false
+    required: [device, iterations_stage_a, iterations_stage_b, gmm_prior, weights]
+    properties:
+      device: {enum: [auto, cpu, cuda]}
+      iterations_stage_a: {type: integer, minimum: 1}
+      iterations_stage_b: {type: integer, minimum: 2}
+      gmm_prior: {type: string}
+      weights:
+        type: object
+        additionalProperties: false
+        required: [keypoints3d, reprojection, velocity, acceleration, pose_prior, pose_l2, shape, feet_above_ground,
+                   feet_still]
+        properties:
+          keypoints3d: {type: number, minimum: 0}
+          reprojection: {type: number, minimum: 0}
+          velocity: {type: number, minimum: 0}
+          acceleration: {type: number, minimum: 0}
+          pose_prior: {type: number, minimum: 0}
+          pose_l2: {type: number, minimum: 0}
+          shape: {type: number, minimum: 0}
+          feet_above_ground: {type: number, minimum: 0}
+          feet_still: {type: number, minimum: 0}

@@ -49,17 +49,19 @@ class BodyModel(torch.nn.Module):
         return torch.einsum("jv,...vc->...jc", self.J_regressor, v_shaped)
 
     def forward(self, global_orient: torch.Tensor, body_pose: torch.Tensor, betas: torch.Tensor,
-                transl: torch.Tensor) -> dict[str, torch.Tensor]:
-        """global_orient (T,3), body_pose (T,23,3), betas (10,) or (T,10), transl (T,3)."""
+                transl: torch.Tensor, vertex_ids: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """global_orient (T,3), body_pose (T,23,3), betas (10,) or (T,10), transl (T,3).
+
+        ``vertex_ids`` skins only those vertices (fitting needs a handful, not all).
+        """
         frames = global_orient.shape[0]
-        betas = betas.expand(frames, -1) if betas.dim() == 1 else betas
-        v_shaped = self.v_template + torch.einsum("vck,tk->tvc", self.shapedirs, betas)
-        rest = torch.einsum("jv,tvc->tjc", self.J_regressor, v_shaped)
+        if betas.dim() == 1:  # one shape for the sequence: shape the template once
+            v_shaped = (self.v_template + torch.einsum("vck,k->vc", self.shapedirs, betas))[None]
+        else:
+            v_shaped = self.v_template + torch.einsum("vck,tk->tvc", self.shapedirs, betas)
+        rest = torch.einsum("jv,tvc->tjc", self.J_regressor, v_shaped).expand(frames, -1, -1)
         pose = torch.cat([global_orient[:, None], body_pose.reshape(frames, NUM_JOINTS - 1, 3)], 1)
         rot = axis_angle_to_matrix(pose)  # (T, 24, 3, 3)
-        eye = torch.eye(3, dtype=rot.dtype, device=rot.device)
-        pose_feature = (rot[:, 1:] - eye).reshape(frames, -1)
-        v_posed = v_shaped + (pose_feature @ self.posedirs).reshape(frames, -1, 3)
 
         # Chain the rigid transforms down the tree: G_j = G_parent [R_j | J_j - J_parent].
         rel = rest.clone()
@@ -72,12 +74,19 @@ class BodyModel(torch.nn.Module):
             global_pos.append(global_pos[p] + (global_rot[p] @ rel[:, j, :, None])[..., 0])
         g_rot = torch.stack(global_rot, 1)
         g_pos = torch.stack(global_pos, 1)
+        joints = g_pos + transl[:, None]
+
+        ids = slice(None) if vertex_ids is None else vertex_ids
+        weights = self.weights[ids]
+        eye = torch.eye(3, dtype=rot.dtype, device=rot.device)
+        pose_feature = (rot[:, 1:] - eye).reshape(frames, -1)
+        posedirs = self.posedirs.reshape(-1, self.v_template.shape[0], 3)[:, ids].reshape(pose_feature.shape[1], -1)
+        v_posed = v_shaped[:, ids] + (pose_feature @ posedirs).reshape(frames, -1, 3)
         # Skinning transform of joint j maps a rest-pose point x to G_j (x - J_j).
         skin_pos = g_pos - (g_rot @ rest[..., None])[..., 0]
-        blend_rot = torch.einsum("vj,tjab->tvab", self.weights, g_rot)
-        blend_pos = torch.einsum("vj,tja->tva", self.weights, skin_pos)
+        blend_rot = torch.einsum("vj,tjab->tvab", weights, g_rot)
+        blend_pos = torch.einsum("vj,tja->tva", weights, skin_pos)
         vertices = (blend_rot @ v_posed[..., None])[..., 0] + blend_pos + transl[:, None]
-        joints = g_pos + transl[:, None]
         return {"vertices": vertices, "joints": joints, "joint_rotations": g_rot}
 
     def coco17(self, vertices: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:

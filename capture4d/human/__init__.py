@@ -1,0 +1,1 @@
+"""The human branch: triangulation, the SMPL fit, and its evaluation."""

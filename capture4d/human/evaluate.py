@@ -1,0 +1,81 @@
+"""World-frame motion metrics against ground truth (as in WHAM/GVHMR and the release's
+evaluation code), camera errors, and synchronisation error.
+
+- W-MPJPE: per chunk of 100 frames, a similarity fitted on the chunk's first two frames
+  aligns the prediction, then the mean joint error over the chunk.
+- WA-MPJPE: the same with the similarity fitted on the whole chunk.
+- RTE: root trajectory error after a rigid alignment of the whole sequence, in % of the
+  true root path length.
+- Jitter: mean norm of the third finite difference of joint positions, km/s^3.
+- Foot sliding: mean displacement per frame (mm) of foot contact points on frames where
+  the true foot point is in contact (within 2 cm of the ground and moving slower than
+  0.1 m/s in the truth).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..geometry import rotation_angle_deg, umeyama
+
+CHUNK = 100
+
+
+def _align(pred: np.ndarray, fit_pred: np.ndarray, fit_truth: np.ndarray, with_scale: bool = True) -> np.ndarray:
+    s, r, t = umeyama(fit_pred.reshape(-1, 3), fit_truth.reshape(-1, 3), with_scale)
+    return s * pred @ r.T + t
+
+
+def w_mpjpe(pred: np.ndarray, truth: np.ndarray) -> float:
+    errors = []
+    for start in range(0, len(pred), CHUNK):
+        p, g = pred[start:start + CHUNK], truth[start:start + CHUNK]
+        if len(p) < 2:
+            continue
+        errors.append(np.linalg.norm(_align(p, p[:2], g[:2]) - g, axis=-1).ravel())
+    return float(np.concatenate(errors).mean() * 1000)
+
+
+def wa_mpjpe(pred: np.ndarray, truth: np.ndarray) -> float:
+    errors = []
+    for start in range(0, len(pred), CHUNK):
+        p, g = pred[start:start + CHUNK], truth[start:start + CHUNK]
+        errors.append(np.linalg.norm(_align(p, p, g) - g, axis=-1).ravel())
+    return float(np.concatenate(errors).mean() * 1000)
+
+
+def mpjpe(pred: np.ndarray, truth: np.ndarray) -> float:
+    return float(np.linalg.norm(pred - truth, axis=-1).mean() * 1000)
+
+
+def rte_percent(pred_root: np.ndarray, truth_root: np.ndarray) -> float:
+    aligned = _align(pred_root, pred_root, truth_root, with_scale=False)
+    length = np.linalg.norm(np.diff(truth_root, axis=0), axis=1).sum()
+    return float(np.linalg.norm(aligned - truth_root, axis=1).mean() / max(length, 1e-9) * 100)
+
+
+def jitter_km_s3(joints: np.ndarray, fps: float) -> float:
+    if len(joints) < 4:
+        return 0.0
+    third = joints[3:] - 3 * joints[2:-1] + 3 * joints[1:-2] - joints[:-3]
+    return float(np.linalg.norm(third, axis=-1).mean() * fps**3 / 1000)
+
+
+def truth_contact(feet: np.ndarray, fps: float, height_m: float = 0.02, speed_m_s: float = 0.1,
+                  ground: np.ndarray | None = None) -> np.ndarray:
+    """(T-1, P) contact of true foot points between consecutive frames."""
+    base = 0.0 if ground is None else ground
+    low = feet[..., 2] - base < height_m
+    speed = np.linalg.norm(np.diff(feet, axis=0), axis=-1) * fps
+    return low[1:] & low[:-1] & (speed < speed_m_s)
+
+
+def foot_sliding_mm(pred_feet: np.ndarray, contact: np.ndarray) -> float:
+    step = np.linalg.norm(np.diff(pred_feet, axis=0), axis=-1)
+    return float(step[contact].mean() * 1000) if contact.any() else 0.0
+
+
+def camera_errors(pred_c2w: np.ndarray, truth_c2w: np.ndarray) -> dict:
+    centre = np.linalg.norm(pred_c2w[:, :3, 3] - truth_c2w[:, :3, 3], axis=1)
+    rotation = rotation_angle_deg(pred_c2w[:, :3, :3], truth_c2w[:, :3, :3])
+    return {"centre_median_m": float(np.median(centre)), "centre_max_m": float(centre.max()),
+            "rotation_median_deg": float(np.median(rotation)), "rotation_max_deg": float(rotation.max())}

@@ -1,0 +1,234 @@
+"""The SMPL fit over a whole sequence, in stages, in PyTorch (CPU, or CUDA when present).
+
+Initialisation from the triangulated keypoints: the pelvis from the hips, the heading
+from the hips and shoulders. Stage (a) fits global orientation and translation to the
+torso keypoints. Stage (b) fits everything: 3D keypoints, each view's 2D keypoints
+(reprojection), joint velocity and acceleration, a pose prior (joint-angle limits, or
+a GMM the user supplies), one shape for the sequence, and scene terms from the height
+map: feet never below the surface, and feet still while in contact.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from ..body.lbs import BodyModel
+from ..body.skeleton import SMPL_JOINTS
+
+J = {name: i for i, name in enumerate(SMPL_JOINTS)}
+TORSO = (5, 6, 11, 12)  # COCO shoulders and hips
+OVERHANG_M = 0.1  # deeper below the height map than this, a foot is under something, not in it
+# Joint-angle limits (radians) on each axis-angle component of the 23 body joints,
+# the built-in pose prior: knees bend one way (+x), elbows one way each (about y).
+_LIMITS = np.tile(np.array([[-1.6, 1.6], [-1.0, 1.0], [-1.0, 1.0]]), (23, 1, 1))
+for side, sign in (("left", 1), ("right", -1)):
+    _LIMITS[J[f"{side}_knee"] - 1] = [[-0.05, 2.6], [-0.15, 0.15], [-0.15, 0.15]]
+    _LIMITS[J[f"{side}_elbow"] - 1] = [[-0.4, 0.4], sorted([-2.6 * sign, 0.1 * sign]), [-0.6, 0.6]]
+    _LIMITS[J[f"{side}_ankle"] - 1] = [[-1.6, 0.8], [-0.5, 0.5], [-0.5, 0.5]]
+    _LIMITS[J[f"{side}_shoulder"] - 1] = [[-1.6, 1.6], [-1.6, 1.6], [-1.8, 1.8]]
+
+
+@dataclass
+class FitWeights:
+    keypoints3d: float = 1.0
+    reprojection: float = 0.05
+    velocity: float = 0.0
+    acceleration: float = 30.0
+    pose_prior: float = 10.0
+    pose_l2: float = 0.01
+    shape: float = 0.1
+    feet_above_ground: float = 100.0
+    feet_still: float = 100.0
+
+
+def canonical_to_world(yaw: torch.Tensor) -> torch.Tensor:
+    """(T, 3, 3): SMPL's canonical frame (Y up, facing +Z) into the Z-up world, facing yaw."""
+    c, s = torch.cos(yaw), torch.sin(yaw)
+    zero, one = torch.zeros_like(yaw), torch.ones_like(yaw)
+    return torch.stack([torch.stack([-s, zero, c], -1), torch.stack([c, zero, s], -1),
+                        torch.stack([zero, one, zero], -1)], -2)
+
+
+def matrix_to_axis_angle(rot: torch.Tensor) -> torch.Tensor:
+    from scipy.spatial.transform import Rotation
+
+    return torch.as_tensor(Rotation.from_matrix(rot.detach().cpu().numpy()).as_rotvec(), dtype=rot.dtype,
+                           device=rot.device)
+
+
+def initial_guess(model: BodyModel, keypoints3d: torch.Tensor) -> dict[str, torch.Tensor]:
+    """Heading from hips and shoulders, pelvis from the hips, rest pose, mean shape."""
+    left = (keypoints3d[:, 11] - keypoints3d[:, 12]) + (keypoints3d[:, 5] - keypoints3d[:, 6])
+    up = torch.tensor([0.0, 0.0, 1.0], dtype=keypoints3d.dtype, device=keypoints3d.device)
+    forward = torch.linalg.cross(left, up.expand_as(left))
+    yaw = torch.atan2(forward[:, 1], forward[:, 0])
+    rot = canonical_to_world(yaw)
+    betas = torch.zeros(10, dtype=keypoints3d.dtype, device=keypoints3d.device)
+    rest = model.rest_joints(betas)
+    hip_mid = 0.5 * (rest[J["left_hip"]] + rest[J["right_hip"]])
+    pelvis = 0.5 * (keypoints3d[:, 11] + keypoints3d[:, 12]) + (rot @ (rest[0] - hip_mid))
+    frames = len(keypoints3d)
+    body_pose = torch.zeros_like(keypoints3d[:, :1]).expand(frames, 23, 3).clone()
+    for side, sign in (("left", 1), ("right", -1)):  # arms down at the sides, not SMPL's T-pose
+        body_pose[:, J[f"{side}_shoulder"] - 1, 2] = -sign * 1.2
+    return {"global_orient": matrix_to_axis_angle(rot), "body_pose": body_pose, "betas": betas,
+            "transl": pelvis - rest[0]}
+
+
+def _robust(sq: torch.Tensor, scale: float) -> torch.Tensor:
+    """Geman-McClure on squared residuals, in the residual's units squared."""
+    return scale**2 * sq / (sq + scale**2)
+
+
+def height_lookup(heightmap: dict, xy: torch.Tensor, lowest: bool = False) -> torch.Tensor:
+    """Surface height under points (..., 2), bilinear; ``lowest`` takes the lowest of the four
+    surrounding cells instead (no edge of a seat or step blurred under a foot beside it).
+    Cells with no surface read as the floor."""
+    height = torch.as_tensor(np.where(np.isfinite(heightmap["height"]), heightmap["height"], heightmap["floor_z"]),
+                             dtype=xy.dtype, device=xy.device)
+    x0, y0, cell = float(heightmap["x"][0]), float(heightmap["y"][0]), float(heightmap["cell_m"])
+    gx = ((xy[..., 0] - x0) / cell).clamp(0, height.shape[1] - 1.001)
+    gy = ((xy[..., 1] - y0) / cell).clamp(0, height.shape[0] - 1.001)
+    ix, iy = gx.floor().long(), gy.floor().long()
+    fx, fy = gx - ix, gy - iy
+    h00, h01 = height[iy, ix], height[iy, ix + 1]
+    h10, h11 = height[iy + 1, ix], height[iy + 1, ix + 1]
+    if lowest:
+        return torch.minimum(torch.minimum(h00, h01), torch.minimum(h10, h11))
+    return (1 - fy) * ((1 - fx) * h00 + fx * h01) + fy * ((1 - fx) * h10 + fx * h11)
+
+
+def _limit_penalty(body_pose: torch.Tensor) -> torch.Tensor:
+    limits = torch.as_tensor(_LIMITS, dtype=body_pose.dtype, device=body_pose.device)
+    below = torch.relu(limits[..., 0] - body_pose)
+    above = torch.relu(body_pose - limits[..., 1])
+    return (below**2 + above**2).sum(-1).sum(-1).mean()
+
+
+class GMMPrior:
+    """SMPLify's pose prior: a Gaussian mixture over the 69 body-pose values (max-mixture)."""
+
+    def __init__(self, means: np.ndarray, covars: np.ndarray, weights: np.ndarray, dtype=torch.float64):
+        self.means = torch.as_tensor(means, dtype=dtype)
+        precisions = np.linalg.inv(covars)
+        self.precisions = torch.as_tensor(precisions, dtype=dtype)
+        logdet = np.linalg.slogdet(covars)[1]
+        self.constants = torch.as_tensor(-np.log(weights) + 0.5 * logdet, dtype=dtype)
+
+    def __call__(self, body_pose: torch.Tensor) -> torch.Tensor:
+        diff = body_pose.reshape(len(body_pose), 1, -1) - self.means[None]
+        mahalanobis = torch.einsum("tki,kij,tkj->tk", diff, self.precisions, diff)
+        return (0.5 * mahalanobis + self.constants).min(dim=1).values.mean()
+
+
+def contact_frames(ankles: np.ndarray, surface: np.ndarray, fps: float, height_m: float = 0.15,
+                   speed_m_s: float = 0.3) -> np.ndarray:
+    """(T, 4) bool per foot point (left heel, left toe, right heel, right toe): the
+    triangulated ankle (T, 2, 3) low over the surface and slow means that foot is down."""
+    from scipy.ndimage import gaussian_filter1d
+
+    smooth = gaussian_filter1d(ankles, 2.0, axis=0, mode="nearest")  # speed from noisy positions
+    speed = np.zeros(ankles.shape[:2])
+    speed[1:] = np.linalg.norm(np.diff(smooth, axis=0), axis=-1) * fps
+    if len(speed) > 1:
+        speed[0] = speed[1]
+    down = (smooth[..., 2] - surface < height_m) & (speed < speed_m_s)
+    return np.repeat(down, 2, axis=1)
+
+
+def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoints2d: np.ndarray,
+        projections: np.ndarray, heightmap: dict, fps: float, fit_weights: FitWeights = FitWeights(),
+        gmm: GMMPrior | None = None, iterations: tuple[int, int] = (60, 300), device: str = "cpu") -> dict:
+    """Fit the sequence. keypoints3d (T,17,3), weights3d (T,17), keypoints2d (V,T,17,3), projections (V,T,3,4)."""
+    dtype = torch.float64 if device == "cpu" else torch.float32
+    model = model.to(device=device, dtype=dtype)
+    X = torch.as_tensor(keypoints3d, dtype=dtype, device=device)
+    w3 = torch.as_tensor(weights3d, dtype=dtype, device=device)
+    kp2 = torch.as_tensor(keypoints2d, dtype=dtype, device=device)
+    P = torch.as_tensor(projections, dtype=dtype, device=device)
+    params = {k: v.clone().requires_grad_(True) for k, v in initial_guess(model, X).items()}
+    foot_ids = model.foot_vertices
+    vertex_ids = torch.cat([model.coco_face_vertices, foot_ids])
+    fw = fit_weights
+    # Stage (b) runs twice: first with a wide robust kernel (all of the body pulls), then
+    # with a tight one (outlying keypoints stop pulling); reprojection scales along (px).
+    stages = (("stage_a", iterations[0], 1.0), ("stage_b_wide", iterations[1] // 2, 0.5),
+              ("stage_b", iterations[1], 0.05))
+    history: dict[str, list[float]] = {name: [] for name, _, _ in stages}
+
+    def evaluate(full: bool):
+        out = model(params["global_orient"], params["body_pose"] if full else params["body_pose"].detach(),
+                    params["betas"] if full else params["betas"].detach(), params["transl"], vertex_ids=vertex_ids)
+        face, feet = out["vertices"][:, :5], out["vertices"][:, 5:]
+        coco = torch.cat([face, out["joints"][:, [J[n] for n in ("left_shoulder", "right_shoulder", "left_elbow",
+                          "right_elbow", "left_wrist", "right_wrist", "left_hip", "right_hip", "left_knee",
+                          "right_knee", "left_ankle", "right_ankle")]]], 1)
+        return coco, feet, out["joints"]
+
+    def closure_for(stage: str, optimizer, scale_m: float):
+        def closure():
+            optimizer.zero_grad()
+            coco, feet, joints = evaluate(stage != "stage_a")
+            sq = ((coco - X) ** 2).sum(-1)
+            if stage == "stage_a":
+                loss = (w3[:, TORSO] * sq[:, TORSO]).sum() / w3[:, TORSO].sum().clamp(min=1e-6)
+            else:
+                loss = sum(_terms(coco, feet, joints, scale_m).values())
+            loss.backward()
+            return loss
+        return closure
+
+    surface_feet = {}
+
+    def _terms(coco, feet, joints, scale_m):
+        sq = ((coco - X) ** 2).sum(-1)
+        terms = {"keypoints3d": fw.keypoints3d * (w3 * _robust(sq, scale_m)).sum() / w3.sum().clamp(min=1e-6) * 1e4}
+        homo = torch.cat([coco, torch.ones_like(coco[..., :1])], -1)
+        pix = torch.einsum("vtik,tjk->vtji", P, homo)
+        pix = pix[..., :2] / pix[..., 2:3].clamp(min=1e-3)
+        conf = kp2[..., 2]
+        err2 = ((pix - kp2[..., :2]) ** 2).sum(-1)
+        terms["reprojection"] = fw.reprojection * (conf * _robust(err2, scale_m * 200)).sum() / conf.sum().clamp(min=1e-6)
+        if len(joints) > 2:
+            terms["velocity"] = fw.velocity * ((joints[1:] - joints[:-1]) ** 2).sum(-1).mean() * 1e2
+            terms["acceleration"] = fw.acceleration * ((joints[2:] - 2 * joints[1:-1] + joints[:-2]) ** 2).sum(-1).mean() * 1e2
+        terms["pose_prior"] = fw.pose_prior * (gmm(params["body_pose"]) if gmm is not None
+                                               else _limit_penalty(params["body_pose"]))
+        terms["pose_l2"] = fw.pose_l2 * (params["body_pose"] ** 2).sum(-1).sum(-1).mean()
+        terms["shape"] = fw.shape * (params["betas"] ** 2).sum()
+        # Scene terms only once the body is in place (the tight stage): they are stiff.
+        # A height map is 2.5-D: a foot far below the surface is under an overhang (a seat),
+        # not inside it, so only shallow penetration counts.
+        depth = height_lookup(heightmap, feet[..., :2], lowest=True) - feet[..., 2]
+        shallow = (depth < OVERHANG_M).to(depth.dtype)
+        if scale_m < 0.1:
+            terms["feet_above_ground"] = fw.feet_above_ground * (shallow * torch.relu(depth) ** 2).mean() * 1e2
+        if "contact" in surface_feet and len(feet) > 1 and scale_m < 0.1:
+            contact = surface_feet["contact"]
+            both = contact[1:] & contact[:-1]
+            step = ((feet[1:] - feet[:-1]) ** 2).sum(-1)
+            terms["feet_still"] = fw.feet_still * (step * both).sum() / both.sum().clamp(min=1) * 1e4
+        return terms
+
+    for stage, n_iter, scale_m in stages:
+        names = ["global_orient", "transl"] if stage == "stage_a" else list(params)
+        optimizer = torch.optim.LBFGS([params[n] for n in names], lr=1.0, max_iter=n_iter, history_size=50,
+                                      line_search_fn="strong_wolfe", tolerance_change=1e-12, tolerance_grad=1e-10)
+        if stage == "stage_b_wide":
+            with torch.no_grad():
+                ankles = X[:, [15, 16]]
+                surface = height_lookup(heightmap, ankles[..., :2])
+                surface_feet["contact"] = torch.as_tensor(
+                    contact_frames(ankles.cpu().numpy(), surface.cpu().numpy(), fps), device=device)
+        closure = closure_for(stage, optimizer, scale_m)
+        history[stage].append(float(closure().detach()))
+        optimizer.step(closure)
+        history[stage].append(float(closure().detach()))
+    with torch.no_grad():
+        coco, feet, joints = evaluate(True)
+        final_terms = {k: float(v) for k, v in _terms(coco, feet, joints, stages[-1][2]).items()}
+    return {**{k: v.detach().cpu().numpy() for k, v in params.items()},
+            "joints": joints.cpu().numpy(), "coco17": coco.cpu().numpy(), "feet": feet.cpu().numpy(),
+            "contact": surface_feet["contact"].cpu().numpy(), "history": history, "terms": final_terms}

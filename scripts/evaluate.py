@@ -1,0 +1,52 @@
+"""Rule evaluate: the sequence's figures against ground truth."""
+import _checkout  # noqa: F401  (puts this checkout's package on the path)
+import logging
+
+import numpy as np
+
+from capture4d.human import evaluate as metrics
+from capture4d.io import read_json, read_npz, write_json
+from capture4d.logs import run_stage
+from capture4d.views.frames import sensor_to_upright
+
+VIEWS = ("v1", "v2")
+
+
+def main():
+    w = snakemake.wildcards
+    sync = read_json(snakemake.input.sync)
+    truth_sync = read_json(snakemake.input.truth_sync)
+    truth = read_npz(snakemake.input.truth_body, ("joints", "coco17", "feet", "transl"))
+    body = read_npz(snakemake.input.body, ("joints", "feet"))
+    keypoints3d = read_npz(snakemake.input.keypoints3d, ("joints",))["joints"]
+    n = min(len(truth["joints"]), len(body["joints"]))  # the truth ends with the performance
+    fps = sync["fps"]
+    result = {"frames_evaluated": n, "views": {}}
+    for view, cams_path, truth_path in zip(VIEWS, snakemake.input.cameras, snakemake.input.truth_cameras):
+        cameras = read_npz(cams_path, ("c2w",))["c2w"]
+        view_meta = read_json(snakemake.input.views[VIEWS.index(view)])
+        truth_c2w = read_npz(truth_path, ("c2w",))["c2w"] @ sensor_to_upright(view_meta["rotate_upright_cw"])
+        start = sync["start"][view]
+        result["views"][view] = metrics.camera_errors(cameras, truth_c2w[start:start + len(cameras)])
+    result["cam_center_err_m"] = max(v["centre_median_m"] for v in result["views"].values())
+    result["cam_rot_err_deg"] = max(v["rotation_median_deg"] for v in result["views"].values())
+    joints, truth_joints = body["joints"][:n], truth["joints"][:n]
+    contact = metrics.truth_contact(truth["feet"][:n], fps)
+    result.update(
+        kp3d_mpjpe_mm=metrics.mpjpe(keypoints3d[:n], truth["coco17"][:n]),
+        mpjpe_mm=metrics.mpjpe(joints, truth_joints),
+        w_mpjpe_mm=metrics.w_mpjpe(joints, truth_joints),
+        wa_mpjpe_mm=metrics.wa_mpjpe(joints, truth_joints),
+        rte_pct=metrics.rte_percent(joints[:, 0], truth_joints[:, 0]),
+        jitter=metrics.jitter_km_s3(joints, fps),
+        jitter_truth=metrics.jitter_km_s3(truth_joints, fps),
+        foot_sliding_mm=metrics.foot_sliding_mm(body["feet"][:n], contact),
+        foot_sliding_truth_mm=metrics.foot_sliding_mm(truth["feet"][:n], contact),
+        sync_offset_err_frames=max(abs(sync["proposal"][v]["start"] - truth_sync[f"{v}_start"]) for v in VIEWS),
+        sheet_sync_err_frames=max(abs(sync["start"][v] - truth_sync[f"{v}_start"]) for v in VIEWS),
+    )
+    logging.getLogger("capture4d").info("%s/%s: %s", w.scene, w.sequence, result)
+    write_json(snakemake.output[0], result)
+
+
+run_stage(snakemake.log[0], main)
