@@ -15,8 +15,10 @@ pytestmark = pytest.mark.workflow
 
 def tiny_config() -> dict:
     config = yaml.safe_load((ROOT / "config.yaml").read_text())
-    config["demo"].update(scan_frames=16, duration_s=0.5)
-    config["scene"]["colmap"]["max_features"] = 1024
+    config["demo"].update(scan_frames=24, duration_s=0.5)
+    config["scene"]["colmap"]["max_features"] = 2048
+    config["register"].update(samples=8, min_inliers=15)
+    config["fit"].update(iterations_stage_a=20, iterations_stage_b=60)
     config["scene"]["tsdf"].update(voxel_m=0.03, sdf_trunc_m=0.09)
     config["scene"]["mesh"]["target_faces"] = 20000
     config["scene"]["eval"]["samples"] = 20000
@@ -52,7 +54,7 @@ def test_demo_and_scene_branch_outputs(demo_run):
     assert evaluation["fscore_5cm"] > 0.9
     assert evaluation["chamfer_m"] < 0.02
     assert evaluation["colmap_mean_reproj_px"] < 1.0
-    assert evaluation["colmap_registered"] >= 8 and evaluation["colmap_points"] > 200
+    assert evaluation["colmap_registered"] >= 12 and evaluation["colmap_points"] > 200
     grid = np.load(scene / "heightmap.npz")
     assert grid["height"].shape == (len(grid["y"]), len(grid["x"])) and abs(float(grid["floor_z"])) < 0.05
     for rule in ("demo_capture", "demo/scene_colmap", "demo/scene_tsdf", "demo/scene_mesh", "demo/scene_eval"):
@@ -62,12 +64,47 @@ def test_demo_and_scene_branch_outputs(demo_run):
         (demo_run / "logs/demo/scene_colmap.log").stat().st_size > 0
 
 
+def test_human_branch_outputs_and_accuracy(demo_run):
+    sequence = demo_run / "results/demo/seq0"
+    for name in ("sync.json", "sync.png", "keypoints3d.npz", "body.npz", "eval.json"):
+        assert (sequence / name).is_file(), name
+    for view in ("v1", "v2"):
+        for name in ("view.json", "trajectory.npz", "trajectory.json", "keypoints.npz", "cameras.npz",
+                     "registration.json"):
+            assert (sequence / view / name).is_file(), f"{view}/{name}"
+        assert str(np.load(sequence / view / "keypoints.npz")["backend"]) == "simulated"
+        registration = json.loads((sequence / view / "registration.json").read_text())
+        assert registration["registered_ratio"] >= 0.5
+    sync = json.loads((sequence / "sync.json").read_text())
+    body = np.load(sequence / "body.npz")
+    assert body["body_pose"].shape == (sync["frames"], 23, 3) and body["betas"].shape == (10,)
+    evaluation = json.loads((sequence / "eval.json").read_text())
+    assert evaluation["sync_offset_err_frames"] <= 1
+    assert evaluation["cam_center_err_m"] < 0.05 and evaluation["cam_rot_err_deg"] < 2.0
+    assert evaluation["kp3d_mpjpe_mm"] < 60 and evaluation["wa_mpjpe_mm"] < 80
+
+
+def test_unannotated_sync_stops_with_the_proposal(demo_run, tmp_path):
+    import shutil
+
+    shutil.copytree(demo_run, tmp_path, dirs_exist_ok=True, ignore=shutil.ignore_patterns(".snakemake"))
+    sheet = tmp_path / "data/sequences.tsv"
+    lines = sheet.read_text().splitlines()
+    header, row = lines[0].split("\t"), lines[1].split("\t")
+    row[header.index("v2_start")] = ""
+    sheet.write_text("\n".join([lines[0], "\t".join(row)]) + "\n")
+    result = snakemake(tmp_path, "--forcerun", "sync_views", "--until", "sync_views")
+    assert result.returncode != 0
+    log = (tmp_path / "logs/demo/seq0/sync_views.log").read_text()
+    assert "field 'v2_start'): not annotated yet; the cue proposes v1_start=37, v2_start=22" in log
+
+
 def test_sparse_model_is_colmap_binary_in_the_scan_world(demo_run):
     import pycolmap
 
     model = pycolmap.Reconstruction(str(demo_run / "results/demo/scene/sparse"))
     truth = json.loads((demo_run / "groundtruth/demo/scene.json").read_text())
-    assert model.num_images() == 16
+    assert model.num_images() == 24
     xyz = np.array([p.xyz for p in model.points3D.values()])
     lo, hi = np.array([-0.2, -0.2, -0.2]), np.array(truth["size"]) + 0.2
     assert np.mean(np.all((xyz > lo) & (xyz < hi), axis=1)) > 0.95  # metric, Z-up room coordinates
@@ -138,7 +175,7 @@ def test_one_broken_scene_does_not_stop_the_others(demo_run, tmp_path):
     rows = "".join(f"{s}\ttake1\ttrue\t1\t1\tfalse\t[]\t[]\n" for s in ("good", "broken"))
     (tmp_path / "data/sequences.tsv").write_text(
         "scene\tsequence\tindoor\tv1_start\tv2_start\tfailed\tcontacts\tskills\n" + rows)
-    result = snakemake(tmp_path, "--keep-going")
+    result = snakemake(tmp_path, "--keep-going", *(f"results/{s}/scene/mesh.ply" for s in ("good", "broken")))
     assert result.returncode != 0
     assert (tmp_path / "results/good/scene/mesh.ply").is_file()
     assert not (tmp_path / "results/broken/scene/frames.json").exists()

@@ -40,7 +40,7 @@ class FitWeights:
     pose_l2: float = 0.01
     shape: float = 0.1
     feet_above_ground: float = 100.0
-    feet_still: float = 100.0
+    feet_still: float = 10.0
 
 
 def canonical_to_world(yaw: torch.Tensor) -> torch.Tensor:
@@ -123,19 +123,18 @@ class GMMPrior:
         return (0.5 * mahalanobis + self.constants).min(dim=1).values.mean()
 
 
-def contact_frames(ankles: np.ndarray, surface: np.ndarray, fps: float, height_m: float = 0.15,
-                   speed_m_s: float = 0.3) -> np.ndarray:
-    """(T, 4) bool per foot point (left heel, left toe, right heel, right toe): the
-    triangulated ankle (T, 2, 3) low over the surface and slow means that foot is down."""
+def contact_frames(points: np.ndarray, surface: np.ndarray, fps: float, height_m: float = 0.03,
+                   speed_m_s: float = 0.2) -> np.ndarray:
+    """(T, P) bool: a foot point low over the surface and slow is in contact.
+    Speed is taken from positions smoothed over a few frames (they are noisy)."""
     from scipy.ndimage import gaussian_filter1d
 
-    smooth = gaussian_filter1d(ankles, 2.0, axis=0, mode="nearest")  # speed from noisy positions
-    speed = np.zeros(ankles.shape[:2])
+    smooth = gaussian_filter1d(points, 2.0, axis=0, mode="nearest")
+    speed = np.zeros(points.shape[:2])
     speed[1:] = np.linalg.norm(np.diff(smooth, axis=0), axis=-1) * fps
     if len(speed) > 1:
         speed[0] = speed[1]
-    down = (smooth[..., 2] - surface < height_m) & (speed < speed_m_s)
-    return np.repeat(down, 2, axis=1)
+    return (smooth[..., 2] - surface < height_m) & (speed < speed_m_s)
 
 
 def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoints2d: np.ndarray,
@@ -216,12 +215,12 @@ def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoi
         names = ["global_orient", "transl"] if stage == "stage_a" else list(params)
         optimizer = torch.optim.LBFGS([params[n] for n in names], lr=1.0, max_iter=n_iter, history_size=50,
                                       line_search_fn="strong_wolfe", tolerance_change=1e-12, tolerance_grad=1e-10)
-        if stage == "stage_b_wide":
+        if stage == "stage_b":  # contacts from the feet as the wide stage left them
             with torch.no_grad():
-                ankles = X[:, [15, 16]]
-                surface = height_lookup(heightmap, ankles[..., :2])
+                _, feet, _ = evaluate(True)
+                surface = height_lookup(heightmap, feet[..., :2], lowest=True)
                 surface_feet["contact"] = torch.as_tensor(
-                    contact_frames(ankles.cpu().numpy(), surface.cpu().numpy(), fps), device=device)
+                    contact_frames(feet.cpu().numpy(), surface.cpu().numpy(), fps), device=device)
         closure = closure_for(stage, optimizer, scale_m)
         history[stage].append(float(closure().detach()))
         optimizer.step(closure)

@@ -120,8 +120,8 @@ def _mirrored_frames(points: np.ndarray, usable: np.ndarray, half_window: int = 
 
 
 def refine(start: np.ndarray, keypoints: np.ndarray, P: np.ndarray,
-           bone_weight: float = 100.0, smooth_weight: float = 1000.0, robust_px: float = 10.0,
-           iterations: int = 60) -> np.ndarray:
+           bone_weight: float = 100.0, smooth_weight: float = 10000.0, robust_px: float = 10.0,
+           iterations: int = 200) -> np.ndarray:
     """Refine all 3D keypoints (T, 17, 3) jointly; joints with no start (NaN) are interpolated first.
 
     Every detection counts here, weighted by its confidence squared (low-confidence

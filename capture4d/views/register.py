@@ -13,7 +13,10 @@ smoothness penalty, and the residual is reported before and after.
 from __future__ import annotations
 
 import logging
+import shutil
+import tempfile
 from dataclasses import dataclass
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -39,6 +42,15 @@ def _unit(descriptors: np.ndarray) -> np.ndarray:
 
 
 def scene_bank(model: pycolmap.Reconstruction, database_path) -> SceneBank:
+    # COLMAP opens databases read-write (and touches them); read a private copy so the
+    # scene's database, an input of this stage, stays as it was.
+    with tempfile.TemporaryDirectory() as work:
+        copy = Path(work) / "database.db"
+        shutil.copyfile(database_path, copy)
+        return _scene_bank(model, copy)
+
+
+def _scene_bank(model: pycolmap.Reconstruction, database_path: Path) -> SceneBank:
     db = pycolmap.Database.open(database_path)
     try:
         descriptors, xyz = [], []

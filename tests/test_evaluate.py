@@ -1,0 +1,49 @@
+import numpy as np
+import pytest
+
+from capture4d.geometry import rot_z
+from capture4d.human import evaluate as m
+
+
+def _motion(frames=250, seed=0):
+    rng = np.random.default_rng(seed)
+    t = np.arange(frames)[:, None, None] / 30
+    return rng.normal(0, 0.3, (1, 24, 3)) + np.concatenate([0.8 * t, 0.3 * np.sin(t), 0 * t], -1)
+
+
+def test_similarity_transformed_motion_scores_zero():
+    truth = _motion()
+    pred = 1.1 * truth @ rot_z(0.4).T + np.array([2.0, -1.0, 0.3])
+    assert m.wa_mpjpe(pred, truth) == pytest.approx(0, abs=1e-9)
+    assert m.w_mpjpe(pred, truth) == pytest.approx(0, abs=1e-6)
+    assert m.mpjpe(pred, truth) > 100
+    assert m.rte_percent((pred / 1.1)[:, 0], truth[:, 0]) == pytest.approx(0, abs=1e-9)
+
+
+def test_w_mpjpe_sees_drift_that_wa_mpjpe_forgives():
+    truth = _motion()
+    pred = truth.copy()
+    pred[..., 0] *= 1.0 + 0.2 * np.linspace(0, 1, len(pred))[:, None]  # growing stretch
+    assert m.w_mpjpe(pred, truth) > m.wa_mpjpe(pred, truth) > 0
+
+
+def test_jitter_and_foot_sliding():
+    truth = _motion()
+    assert m.jitter_km_s3(truth, 30.0) == pytest.approx(0.0, abs=1e-2)
+    shaky = truth + np.random.default_rng(1).normal(0, 0.01, truth.shape)
+    assert m.jitter_km_s3(shaky, 30.0) > 1.0
+    feet = np.zeros((10, 2, 3))
+    feet[:, 1, 0] = np.arange(10) * 0.01  # the second point slides 1 cm per frame
+    contact = np.ones((9, 2), bool)
+    assert m.foot_sliding_mm(feet, contact) == pytest.approx(5.0)
+    assert m.truth_contact(feet, 30.0)[:, 0].all() and not m.truth_contact(feet, 30.0)[:, 1].any()  # 0.3 m/s is moving
+
+
+def test_camera_errors():
+    c2w = np.tile(np.eye(4), (5, 1, 1))
+    other = c2w.copy()
+    other[:, :3, 3] += [0.03, 0, 0]
+    other[:, :3, :3] = rot_z(np.radians(2))
+    errors = m.camera_errors(other, c2w)
+    assert errors["centre_median_m"] == pytest.approx(0.03)
+    assert errors["rotation_median_deg"] == pytest.approx(2.0)

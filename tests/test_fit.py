@@ -1,0 +1,75 @@
+import numpy as np
+import pytest
+import torch
+
+from capture4d.body.lbs import BodyModel
+from capture4d.body.model_file import STANDIN, load_body_model
+from capture4d.demo.motion import demo_plan, solve_motion
+from capture4d.demo.room import build_room
+from capture4d.human import evaluate as metrics
+from capture4d.human.fit import FitWeights, GMMPrior, contact_frames, fit, height_lookup, initial_guess
+
+
+@pytest.fixture(scope="module")
+def truth():
+    """Two seconds of the demo's walk, with a known non-zero shape."""
+    model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
+    betas = torch.tensor([0.5, -0.3, 0.4, 0, 0.2, 0, 0, 0, 0, 0], dtype=torch.float64)
+    rest = model.rest_joints(betas).numpy()
+    shaped = (model.v_template + torch.einsum("vck,k->vc", model.shapedirs, betas)).numpy()
+    motion = solve_motion(demo_plan(build_room(0), rest[7, 1] - shaped[:, 1].min()), rest, 30.0)
+    frames = slice(15, 75)
+    params = {k: torch.as_tensor(motion[k][frames]) for k in ("global_orient", "body_pose", "transl")}
+    with torch.no_grad():
+        out = model(params["global_orient"], params["body_pose"], betas, params["transl"])
+        coco = model.coco17(out["vertices"], out["joints"]).numpy()
+    return model, coco, out["joints"].numpy(), model.feet(out["vertices"]).numpy(), betas.numpy()
+
+
+def _flat_floor():
+    return {"height": np.zeros((60, 60), np.float32), "x": np.arange(60) * 0.1 - 1, "y": np.arange(60) * 0.1 - 1,
+            "cell_m": 0.1, "floor_z": 0.0}
+
+
+def test_initial_guess_faces_the_right_way(truth):
+    model, coco, joints, _, _ = truth
+    guess = initial_guess(model, torch.as_tensor(coco))
+    with torch.no_grad():
+        out = model(guess["global_orient"], guess["body_pose"], guess["betas"], guess["transl"])
+    pelvis_error = np.linalg.norm(out["joints"][:, 0].numpy() - joints[:, 0], axis=1)
+    assert np.median(pelvis_error) < 0.05
+    hips = out["joints"][:, 1] - out["joints"][:, 2]  # left minus right hip
+    truth_hips = joints[:, 1] - joints[:, 2]
+    assert np.all(np.einsum("ij,ij->i", hips.numpy(), truth_hips) > 0)
+
+
+def test_fit_recovers_known_motion_from_clean_keypoints(truth):
+    model, coco, joints, feet, betas = truth
+    result = fit(model, coco, np.ones(coco.shape[:2]), np.zeros((0, len(coco), 17, 3)),
+                 np.zeros((0, len(coco), 3, 4)), _flat_floor(), 30.0, FitWeights(reprojection=0.0))
+    assert metrics.mpjpe(result["coco17"], coco) < 10.0  # mm; the priors cost a few
+    assert metrics.mpjpe(result["joints"], joints) < 15.0
+    assert result["history"]["stage_b"][-1] < result["history"]["stage_b_wide"][0]
+    assert np.abs(result["betas"][:3] - betas[:3]).max() < 0.5
+
+
+def test_height_lookup_and_contacts():
+    grid = _flat_floor()
+    grid["height"][30:, 30:] = 0.45  # a box
+    xy = torch.tensor([[0.0, 0.0], [2.5, 2.5], [1.98, 2.5]])
+    np.testing.assert_allclose(height_lookup(grid, xy).numpy()[:2], [0.0, 0.45])
+    assert height_lookup(grid, xy, lowest=True).numpy()[2] == 0.0  # at an edge: the lower side
+    points = np.zeros((20, 2, 3))
+    points[:, 1, 2] = np.r_[np.zeros(10), np.linspace(0, 0.3, 10)]  # the second foot point lifts
+    contact = contact_frames(points, np.zeros((20, 2)), 30.0)
+    assert contact[:, 0].all() and contact[:8, 1].all() and not contact[-5:, 1].any()
+
+
+def test_gmm_prior_prefers_the_mean():
+    rng = np.random.default_rng(0)
+    means = rng.normal(0, 0.2, (3, 69))
+    covars = np.stack([np.eye(69) * 0.05] * 3)
+    prior = GMMPrior(means, covars, np.array([0.5, 0.3, 0.2]))
+    at_mean = prior(torch.as_tensor(means[:1]).reshape(1, 23, 3))
+    away = prior(torch.as_tensor(means[:1] + 0.5).reshape(1, 23, 3))
+    assert at_mean < away

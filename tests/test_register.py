@@ -1,0 +1,60 @@
+import numpy as np
+import pytest
+
+from capture4d.geometry import look_at, rigid, rot_z
+from capture4d.views.register import align_trajectory, drift_correction, fit_yaw_translation, ransac_yaw_translation
+
+
+def _path(n=120):
+    t = np.linspace(0, 4, n)
+    return np.array([look_at(np.array([np.cos(a) * 2, np.sin(a) * 1.5, 1.4 + 0.05 * np.sin(3 * a)]),
+                             np.array([0.0, 0.0, 1.0])) for a in t])
+
+
+def test_yaw_translation_scale_recovered_with_outliers():
+    rng = np.random.default_rng(0)
+    scene = _path()
+    scale, yaw_true, trans = 0.9, 1.1, np.array([3.0, -2.0, 0.4])
+    # The phone's world: scene = scale Rz(yaw) phone + trans.
+    phone_pos = (scene[:, :3, 3] - trans) @ rot_z(yaw_true) / scale
+    phone_rot = rot_z(-yaw_true) @ scene[:, :3, :3]
+    target = scene[:, :3, 3].copy()
+    outliers = rng.choice(len(target), 20, replace=False)
+    target[outliers] += rng.normal(0, 1.0, (20, 3))
+    s, yaw, t, inliers = ransac_yaw_translation(phone_pos, target, phone_rot, scene[:, :3, :3], 0.05, True, rng)
+    assert s == pytest.approx(scale, rel=1e-9)
+    assert yaw == pytest.approx(yaw_true, abs=1e-9)
+    np.testing.assert_allclose(t, trans, atol=1e-9)
+    assert inliers.sum() == 100 and not inliers[outliers].any()
+
+
+def test_closed_form_fit_without_scale_is_exact():
+    rng = np.random.default_rng(1)
+    src = rng.normal(size=(30, 3))
+    dst = src @ rot_z(-2.5).T + np.array([1.0, 2.0, 3.0])
+    s, yaw, t = fit_yaw_translation(src, dst)
+    assert s == 1.0 and yaw == pytest.approx(-2.5)
+    np.testing.assert_allclose(t, [1, 2, 3], atol=1e-12)
+
+
+def test_drift_correction_removes_smooth_drift_not_noise():
+    times = np.linspace(0, 10, 301)
+    drift = np.stack([0.02 * times, 0.01 * np.sin(times / 3), np.zeros_like(times)], 1)
+    sampled = np.arange(0, 301, 8)
+    noise = np.random.default_rng(2).normal(0, 0.002, (len(sampled), 3))
+    offsets = drift_correction(times[sampled], drift[sampled] + noise, times, 2.0, 1.0)
+    assert np.abs(offsets - drift).max() < 0.006
+
+
+def test_align_trajectory_corrects_drift_to_millimetres():
+    rng = np.random.default_rng(3)
+    scene = _path(300)
+    phone_from_scene = rigid(rot_z(0.7), np.array([-4.0, 1.0, 0.2]))
+    phone = phone_from_scene @ scene
+    travelled = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(scene[:, :3, 3], axis=0), axis=1))])
+    phone[:, :3, 3] += 0.01 * travelled[:, None] * np.array([0.6, 0.8, 0.0])  # 1% drift
+    registered = {int(f): scene[f] for f in range(0, 300, 8)}
+    c2w, report = align_trajectory(phone, registered, 30.0, 0.15, False, 2.0, 1.0, rng)
+    error = np.linalg.norm(c2w[:, :3, 3] - scene[:, :3, 3], axis=1)
+    assert report["centre_residual_before_m"]["median"] > 0.01
+    assert np.median(error) < 0.003 and report["centre_residual_after_m"]["max"] < 0.005

@@ -1,0 +1,84 @@
+import json
+
+import numpy as np
+import pytest
+
+from capture4d.geometry import look_at, project
+from capture4d.io import InputError
+from capture4d.views.frames import ViewMeta, read_meta, sensor_to_upright, upright, upright_intrinsics
+from capture4d.views.sync import common_interval, cue_scores, propose_start
+from capture4d.views.trajectory import fill, read_samples
+
+
+@pytest.mark.parametrize("rotation", [0, 90, 180, 270])
+def test_upright_frame_intrinsics_and_pose_agree(rotation):
+    """A world point lands on the same content in the sensor frame and in the turned frame."""
+    K = np.array([[460.0, 0, 319.5], [0, 455.0, 179.5], [0, 0, 1]])
+    meta = ViewMeta(K, 640, 360, 30.0, rotation)
+    c2w = look_at(np.array([0.0, 0.0, 1.5]), np.array([3.0, 0.5, 1.2]))
+    point = np.array([[3.0, 0.8, 1.6]])
+    (u, v), = project(point, K, c2w)[0]
+    image = np.zeros((360, 640), np.uint8)
+    image[int(round(v)), int(round(u))] = 255
+    K_up, w, h = upright_intrinsics(meta, 1.0)
+    turned = upright(image, rotation, (w, h))
+    (u2, v2), = project(point, K_up, c2w @ sensor_to_upright(rotation))[0]
+    row, col = np.unravel_index(np.argmax(turned), turned.shape)
+    assert (col, row) == (int(round(u2)), int(round(v2)))
+    if rotation in (90, 270):
+        assert (w, h) == (360, 640)
+
+
+def test_scaled_intrinsics_keep_pixel_centres():
+    meta = ViewMeta(np.array([[400.0, 0, 319.5], [0, 400.0, 179.5], [0, 0, 1]]), 640, 360, 30.0, 0)
+    K, w, h = upright_intrinsics(meta, 0.5)
+    assert (w, h) == (320, 180)
+    np.testing.assert_allclose(K[:2, 2], [159.5, 89.5])
+    assert K[0, 0] == 200.0
+
+
+def test_bad_rotation_names_file_and_field(tmp_path):
+    (tmp_path / "intrinsics.json").write_text(json.dumps({"K": np.eye(3).tolist(), "width": 4, "height": 4,
+                                                          "fps": 30, "rotate_upright_cw": 45}))
+    with pytest.raises(InputError, match=r"sequence 'q', field 'rotate_upright_cw'\): must be 0, 90, 180 or 270"):
+        read_meta(tmp_path, "s", "q")
+
+
+def test_trajectory_gaps_are_interpolated_and_reported(tmp_path):
+    from scipy.spatial.transform import Rotation
+
+    frames = [0, 1, 2, 6, 7]
+    poses = []
+    for f in frames:
+        pose = np.eye(4)
+        pose[:3, :3] = Rotation.from_rotvec([0, 0, 0.1 * f]).as_matrix()
+        pose[:3, 3] = [0.5 * f, 0, 1]
+        poses.append({"frame": f, "c2w": pose.tolist()})
+    path = tmp_path / "trajectory.json"
+    path.write_text(json.dumps({"frames": poses}))
+    got_frames, got = read_samples(path, "s", "q")
+    filled, report = fill(got_frames, got, 10)
+    np.testing.assert_allclose(filled[4, :3, 3], [2.0, 0, 1])
+    assert Rotation.from_matrix(filled[4, :3, :3]).as_rotvec()[2] == pytest.approx(0.4)
+    np.testing.assert_allclose(filled[9], filled[7])  # held after the last sample
+    assert report == {"frames": 10, "samples": 5, "filled": 5, "held_at_ends": 2, "longest_gap": 3}
+
+
+def test_sync_proposal_finds_the_vanishing_spot():
+    rng = np.random.default_rng(0)
+    frames = []
+    for f in range(60):
+        image = (rng.uniform(60, 140, (120, 160, 3))).astype(np.uint8)
+        if f < 23:
+            image[50:53, 70:73] = 255
+        frames.append(image)
+    scores = np.array([cue_scores(f) for f in frames])
+    proposal = propose_start(scores[:, 0], scores[:, 1])
+    assert proposal["start"] == 23 and proposal["cue"] == "spot"
+    assert common_interval({"v1": 23, "v2": 10}, {"v1": 100, "v2": 80}) == 70
+
+
+def test_sync_proposal_falls_back_to_a_flash():
+    brightness = np.r_[np.full(30, 200.0), np.full(40, 90.0)]
+    spot = np.full(70, 40.0) + np.random.default_rng(1).normal(0, 1, 70)
+    assert propose_start(spot, brightness) ["start"] == 30
