@@ -65,6 +65,20 @@ def view_input(name):
     return lambda wildcards: f"{DATA}/{wildcards.scene}/{wildcards.sequence}/{wildcards.view}/{name}"
 
 
+def keypoints_inputs(wildcards):
+    """The detector reads the frames; the simulated one reads the ground truth instead."""
+    base = f"results/{wildcards.scene}/{wildcards.sequence}"
+    inputs = {"view": f"{base}/{wildcards.view}/view.json", "sync": f"{base}/sync.json"}
+    if config["keypoints"]["backend"] == "simulated":
+        truth = f"{TRUTH}/{wildcards.scene}"
+        inputs.update(truth_body=f"{truth}/{wildcards.sequence}/body.npz",
+                      truth_cameras=f"{truth}/{wildcards.sequence}/cameras_{wildcards.view}.npz",
+                      truth_scene=f"{truth}/scene_mesh.ply")
+    else:
+        inputs["frames"] = f"{base}/{wildcards.view}/frames"
+    return inputs
+
+
 def sequence_targets():
     targets = []
     for scene, sequence in SEQUENCES:

@@ -4,11 +4,7 @@
 rule keypoints_2d:
     """One person per view, COCO-17 with confidences, and a person box per synchronised frame."""
     input:
-        view="results/{scene}/{sequence}/{view}/view.json",
-        sync="results/{scene}/{sequence}/sync.json",
-        truth_body=f"{TRUTH}/{{scene}}/{{sequence}}/body.npz",
-        truth_cameras=f"{TRUTH}/{{scene}}/{{sequence}}/cameras_{{view}}.npz",
-        truth_scene=f"{TRUTH}/{{scene}}/scene_mesh.ply",
+        unpack(keypoints_inputs),
     output:
         "results/{scene}/{sequence}/{view}/keypoints.npz",
     params:

@@ -90,7 +90,7 @@ properties:
     additionalProperties: false
     required: [backend, simulated]
     properties:
-      backend: {enum: [simulated]}
+      backend: {enum: [simulated, mediapipe]}
       simulated:
         type: object
         additionalProperties: false

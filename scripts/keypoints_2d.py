@@ -2,13 +2,15 @@
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 import zlib
+from pathlib import Path
 
 import numpy as np
 import torch
 
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import load_body_model
-from capture4d.io import read_json, read_npz, write_npz
+from capture4d.io import InputError, read_image, read_json, read_npz, write_npz
+from capture4d.keypoints.mediapipe_pose import detect
 from capture4d.keypoints.simulated import NoiseModel, simulate
 from capture4d.logs import run_stage
 from capture4d.scene.ply import read_mesh
@@ -20,6 +22,25 @@ def main():
     view = read_json(snakemake.input.view)
     sync = read_json(snakemake.input.sync)
     start, frames = sync["start"][w.view], sync["frames"]
+    if p.backend == "simulated":
+        keypoints, boxes, note = simulated(w, p, view, start, frames)
+    else:
+        images = (read_image(Path(snakemake.input.frames) / f"{start + i:06d}.jpg", w.scene, w.sequence)
+                  for i in range(frames))
+        keypoints, boxes = detect(images)
+        note = "MediaPipe BlazePose (solutions.pose, model_complexity 1), 33 landmarks mapped to COCO-17"
+        if not keypoints[..., 2].any():
+            raise InputError(f"{snakemake.input.frames} (scene {w.scene!r}, sequence {w.sequence!r}): the detector "
+                             f"found no person in any of the {frames} synchronised frames of {w.view}")
+    missing = float((keypoints[..., 2] == 0).mean())
+    logging.getLogger("capture4d").info("%s/%s %s: %s keypoints for %d frames, %.1f%% missing",
+                                        w.scene, w.sequence, w.view, p.backend, frames, 100 * missing)
+    write_npz(snakemake.output[0], frame_ids=np.arange(frames), view_frame_ids=np.arange(frames) + start,
+              keypoints=keypoints, boxes=boxes, backend=p.backend, note=note)
+
+
+def simulated(w, p, view, start, frames):
+    """The true keypoints projected with noise: synthetic captures only."""
     truth = read_npz(snakemake.input.truth_body, ("global_orient", "body_pose", "betas", "transl"))
     cameras = read_npz(snakemake.input.truth_cameras, ("c2w",))
     # After the performance the performer holds the last pose (as the capture rendered it).
@@ -36,12 +57,7 @@ def main():
     rng = np.random.default_rng([s["seed"], zlib.crc32(f"{w.scene}/{w.sequence}/{w.view}".encode())])
     keypoints, boxes = simulate(coco, out["vertices"].numpy(), model.data.faces, scene_v, scene_f,
                                 np.asarray(view["K"]), c2w, (view["width"], view["height"]), noise, rng)
-    missing = float((keypoints[..., 2] == 0).mean())
-    logging.getLogger("capture4d").info("%s/%s %s: simulated keypoints for %d frames, %.1f%% missing",
-                                        w.scene, w.sequence, w.view, frames, 100 * missing)
-    write_npz(snakemake.output[0], frame_ids=np.arange(frames), view_frame_ids=np.arange(frames) + start,
-              keypoints=keypoints, boxes=boxes, backend="simulated",
-              note="simulated detector: true keypoints projected with noise (synthetic captures only)")
+    return keypoints, boxes, "simulated detector: true keypoints projected with noise (synthetic captures only)"
 
 
 run_stage(snakemake.log[0], main)

@@ -1,0 +1,62 @@
+"""The ``mediapipe`` detector: MediaPipe's BlazePose (legacy ``solutions.pose``).
+
+mediapipe 0.10.21 is the last release whose wheel carries its models, so nothing is
+downloaded at run time. One person, tracked from frame to frame (video mode); its 33
+landmarks are mapped to COCO-17 with the landmark's visibility as the confidence,
+and the person box is the landmarks' extent with a margin.
+"""
+from __future__ import annotations
+
+from typing import Iterable
+
+import numpy as np
+
+# BlazePose landmark index of each COCO-17 keypoint.
+BLAZEPOSE_TO_COCO = (0, 2, 5, 7, 8, 11, 12, 13, 14, 15, 16, 23, 24, 25, 26, 27, 28)
+BOX_MARGIN = 0.15
+
+
+class BlazePose:
+    def __init__(self, video: bool = True, model_complexity: int = 1, min_confidence: float = 0.5):
+        import mediapipe as mp
+
+        self._pose = mp.solutions.pose.Pose(static_image_mode=not video, model_complexity=model_complexity,
+                                            min_detection_confidence=min_confidence,
+                                            min_tracking_confidence=min_confidence)
+
+    def __call__(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """COCO-17 (17, 3) as (x, y, confidence) in pixels, and a box (4,); zeros if nobody is found."""
+        height, width = rgb.shape[:2]
+        result = self._pose.process(np.ascontiguousarray(rgb))
+        keypoints, box = np.zeros((17, 3)), np.zeros(4)
+        if result.pose_landmarks is None:
+            return keypoints, box
+        marks = result.pose_landmarks.landmark
+        all_xy = np.array([(m.x * width, m.y * height) for m in marks])
+        for k, index in enumerate(BLAZEPOSE_TO_COCO):
+            mark = marks[index]
+            keypoints[k] = (mark.x * width, mark.y * height, np.clip(mark.visibility, 0.0, 1.0))
+        lo, hi = all_xy.min(0), all_xy.max(0)
+        margin = BOX_MARGIN * (hi - lo)
+        box[:2] = np.clip(lo - margin, 0, [width - 1, height - 1])
+        box[2:] = np.clip(hi + margin, 0, [width - 1, height - 1])
+        return keypoints, box
+
+    def close(self) -> None:
+        self._pose.close()
+
+
+def detect(frames: Iterable[np.ndarray], video: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Keypoints (T, 17, 3) and boxes (T, 4) over a sequence of RGB frames."""
+    detector = BlazePose(video=video)
+    try:
+        results = [detector(frame) for frame in frames]
+    finally:
+        detector.close()
+    return np.array([r[0] for r in results]).reshape(-1, 17, 3), np.array([r[1] for r in results]).reshape(-1, 4)
+
+
+def pck(predicted: np.ndarray, truth: np.ndarray, visible: np.ndarray, size: float, alpha: float = 0.05) -> float:
+    """Fraction of visible keypoints within ``alpha * size`` pixels of the truth."""
+    distance = np.linalg.norm(predicted[:, :2] - truth[:, :2], axis=1)
+    return float((distance[visible] < alpha * size).mean()) if visible.any() else float("nan")
