@@ -90,4 +90,4 @@ fit:
     pose_l2: 0.01
     shape: 0.1
     feet_above_ground: 100.0
-    feet_still: 10.0
+    feet_still: 100.0

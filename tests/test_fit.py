@@ -43,14 +43,26 @@ def test_initial_guess_faces_the_right_way(truth):
     assert np.all(np.einsum("ij,ij->i", hips.numpy(), truth_hips) > 0)
 
 
+def _fit_clean(truth, **weights):
+    model, coco, _, _, _ = truth
+    return fit(model, coco, np.ones(coco.shape[:2]), np.zeros((0, len(coco), 17, 3)),
+               np.zeros((0, len(coco), 3, 4)), _flat_floor(), 30.0, FitWeights(reprojection=0.0, **weights))
+
+
 def test_fit_recovers_known_motion_from_clean_keypoints(truth):
-    model, coco, joints, feet, betas = truth
-    result = fit(model, coco, np.ones(coco.shape[:2]), np.zeros((0, len(coco), 17, 3)),
-                 np.zeros((0, len(coco), 3, 4)), _flat_floor(), 30.0, FitWeights(reprojection=0.0))
-    assert metrics.mpjpe(result["coco17"], coco) < 10.0  # mm; the priors cost a few
-    assert metrics.mpjpe(result["joints"], joints) < 15.0
+    _, coco, joints, _, betas = truth
+    result = _fit_clean(truth, feet_still=0.0)
+    assert metrics.mpjpe(result["coco17"], coco) < 2.0  # mm
+    assert metrics.mpjpe(result["joints"], joints) < 10.0
     assert result["history"]["stage_b"][-1] < result["history"]["stage_b_wide"][0]
     assert np.abs(result["betas"][:3] - betas[:3]).max() < 0.5
+
+
+def test_scene_terms_cost_little_on_clean_keypoints(truth):
+    _, coco, joints, feet, _ = truth
+    result = _fit_clean(truth)
+    assert metrics.mpjpe(result["coco17"], coco) < 15.0  # the contact term holds heels down a little long
+    assert result["feet"][..., 2].min() > -0.025  # a soft constraint: at most a little into the floor
 
 
 def test_height_lookup_and_contacts():

@@ -40,7 +40,7 @@ class FitWeights:
     pose_l2: float = 0.01
     shape: float = 0.1
     feet_above_ground: float = 100.0
-    feet_still: float = 10.0
+    feet_still: float = 100.0
 
 
 def canonical_to_world(yaw: torch.Tensor) -> torch.Tensor:
@@ -123,8 +123,8 @@ class GMMPrior:
         return (0.5 * mahalanobis + self.constants).min(dim=1).values.mean()
 
 
-def contact_frames(points: np.ndarray, surface: np.ndarray, fps: float, height_m: float = 0.03,
-                   speed_m_s: float = 0.2) -> np.ndarray:
+def contact_frames(points: np.ndarray, surface: np.ndarray, fps: float, height_m: float = 0.08,
+                   speed_m_s: float = 0.4) -> np.ndarray:
     """(T, P) bool: a foot point low over the surface and slow is in contact.
     Speed is taken from positions smoothed over a few frames (they are noisy)."""
     from scipy.ndimage import gaussian_filter1d

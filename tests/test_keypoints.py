@@ -1,0 +1,75 @@
+import numpy as np
+import pytest
+import torch
+
+from capture4d.body.skeleton import COCO_FLIP
+from capture4d.geometry import look_at, project
+from capture4d.keypoints.mediapipe_pose import BLAZEPOSE_TO_COCO, detect, pck
+from capture4d.keypoints.simulated import NoiseModel, simulate
+
+# Positions checked by eye once on scikit-image's bundled photos (x, y in pixels).
+ASTRONAUT = {0: (223, 128), 1: (249, 112), 2: (205, 103), 5: (306, 257), 6: (113, 240)}
+CAMERAMAN = {0: (247, 170), 4: (203, 143), 6: (105, 182)}
+
+
+@pytest.mark.parametrize("name, expected", [("astronaut", ASTRONAUT), ("camera", CAMERAMAN)])
+def test_blazepose_finds_the_landmarks_on_real_photos(name, expected):
+    from skimage import data
+
+    image = getattr(data, name)()
+    if image.ndim == 2:
+        image = np.repeat(image[..., None], 3, axis=2)
+    keypoints, boxes = detect([image], video=False)
+    for index, (x, y) in expected.items():
+        assert np.hypot(keypoints[0, index, 0] - x, keypoints[0, index, 1] - y) < 15, index
+        assert keypoints[0, index, 2] > 0.9
+    x0, y0, x1, y1 = boxes[0]
+    assert x0 < min(x for x, _ in expected.values()) and x1 > max(x for x, _ in expected.values())
+
+
+def test_blazepose_reports_nobody_in_an_empty_picture():
+    keypoints, boxes = detect([np.full((240, 320, 3), 128, np.uint8)] * 2)
+    assert not keypoints.any() and not boxes.any()
+
+
+def test_landmark_map_keeps_left_and_right():
+    blaze_flip = {0: 0, 2: 5, 5: 2, 7: 8, 8: 7}
+    blaze_flip.update({i: i + 1 for i in range(11, 29, 2)})
+    blaze_flip.update({i + 1: i for i in range(11, 29, 2)})
+    assert len(BLAZEPOSE_TO_COCO) == 17
+    for coco, blaze in enumerate(BLAZEPOSE_TO_COCO):
+        assert BLAZEPOSE_TO_COCO[COCO_FLIP[coco]] == blaze_flip[blaze]
+
+
+def test_pck():
+    truth = np.array([[0, 0, 2], [10, 0, 2], [0, 0, 0]], float)
+    pred = np.array([[1, 0, 1], [0, 0, 1], [50, 50, 1]], float)
+    assert pck(pred, truth, truth[:, 2] > 0, size=100, alpha=0.05) == 0.5
+
+
+def _box_scene():
+    from capture4d.demo.room import _box
+
+    return _box((3.0, -1.0, 0.0), (3.2, 1.0, 0.5))  # a low wall in front of the legs
+
+
+def test_simulated_detector_noise_dropouts_and_occlusion():
+    K = np.array([[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]])
+    frames = 200
+    c2w = np.tile(look_at(np.array([0.0, 0.0, 1.0]), np.array([5.0, 0.0, 1.0])), (frames, 1, 1))
+    rng = np.random.default_rng(0)
+    points = np.tile(np.stack([np.full(17, 5.0), np.linspace(-0.4, 0.4, 17), np.linspace(0.1, 1.7, 17)], 1), (frames, 1, 1))
+    body = np.zeros((frames, 3, 3)) + np.array([[9.0, 9.0, 9.0]])  # far away, hides nothing
+    scene_v, scene_f = _box_scene()
+    clean, _ = simulate(points, body, np.array([[0, 1, 2]]), scene_v, scene_f, K, c2w, (640, 480),
+                        NoiseModel(sigma_px=0.0, dropout=0.0, swap_frames=0.0, occluded_sigma_scale=1.0), rng)
+    pix, _ = project(points[0], K, c2w[0])
+    np.testing.assert_allclose(clean[0, :, :2], pix)
+    hidden = 1 + (points[0, :, 2] - 1) * 3.2 / 5 < 0.5  # the ray leaves the wall (x = 3.2) below its top
+    assert clean[:, hidden, 2].max() <= 0.35 and clean[:, ~hidden, 2].min() >= 0.75
+    noisy, _ = simulate(points, body, np.array([[0, 1, 2]]), scene_v, scene_f, K, c2w, (640, 480),
+                        NoiseModel(sigma_px=3.0, dropout=0.05, swap_frames=0.0, occluded_sigma_scale=1.0), rng)
+    present = noisy[..., 2] > 0
+    assert 0.02 < 1 - present.mean() < 0.08
+    error = np.linalg.norm(noisy[..., :2] - clean[..., :2], axis=-1)[present]
+    assert np.sqrt((error**2).mean() / 2) == pytest.approx(3.0, rel=0.1)
