@@ -48,7 +48,8 @@ sync:
   max_disagreement_frames: 3    # warn when the sheet's start differs from the proposal by more
 
 keypoints:
-  backend: simulated            # simulated (synthetic captures: truth projected with noise) or mediapipe (BlazePose)
+  backend: simulated            # simulated (synthetic captures: truth projected with noise), mediapipe (BlazePose),
+                                # or import (OpenPose keypoints/ or COCO keypoints.json in each view's folder)
   simulated:
     sigma_px: 3.0
     dropout: 0.05

@@ -66,7 +66,8 @@ def view_input(name):
 
 
 def keypoints_inputs(wildcards):
-    """The detector reads the frames; the simulated one reads the ground truth instead."""
+    """The detector reads the frames, an import the recording's keypoint files, and the
+    simulated detector the ground truth."""
     base = f"results/{wildcards.scene}/{wildcards.sequence}"
     inputs = {"view": f"{base}/{wildcards.view}/view.json", "sync": f"{base}/sync.json"}
     if config["keypoints"]["backend"] == "simulated":
@@ -74,6 +75,8 @@ def keypoints_inputs(wildcards):
         inputs.update(truth_body=f"{truth}/{wildcards.sequence}/body.npz",
                       truth_cameras=f"{truth}/{wildcards.sequence}/cameras_{wildcards.view}.npz",
                       truth_scene=f"{truth}/scene_mesh.ply")
+    elif config["keypoints"]["backend"] == "import":
+        inputs["recording"] = f"{DATA}/{wildcards.scene}/{wildcards.sequence}/{wildcards.view}/intrinsics.json"
     else:
         inputs["frames"] = f"{base}/{wildcards.view}/frames"
     return inputs

@@ -90,7 +90,7 @@ properties:
     additionalProperties: false
     required: [backend, simulated]
     properties:
-      backend: {enum: [simulated, mediapipe]}
+      backend: {enum: [simulated, mediapipe, import]}
       simulated:
         type: object
         additionalProperties: false

@@ -10,11 +10,12 @@ import torch
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import load_body_model
 from capture4d.io import InputError, read_image, read_json, read_npz, write_npz
+from capture4d.keypoints.imported import boxes_from_keypoints, read_imported
 from capture4d.keypoints.mediapipe_pose import detect
 from capture4d.keypoints.simulated import NoiseModel, simulate
 from capture4d.logs import run_stage
 from capture4d.scene.ply import read_mesh
-from capture4d.views.frames import sensor_to_upright
+from capture4d.views.frames import read_meta, sensor_to_upright, upright_points
 
 
 def main():
@@ -24,6 +25,8 @@ def main():
     start, frames = sync["start"][w.view], sync["frames"]
     if p.backend == "simulated":
         keypoints, boxes, note = simulated(w, p, view, start, frames)
+    elif p.backend == "import":
+        keypoints, boxes, note = imported(w, view, start, frames)
     else:
         images = (read_image(Path(snakemake.input.frames) / f"{start + i:06d}.jpg", w.scene, w.sequence)
                   for i in range(frames))
@@ -37,6 +40,20 @@ def main():
                                         w.scene, w.sequence, w.view, p.backend, frames, 100 * missing)
     write_npz(snakemake.output[0], frame_ids=np.arange(frames), view_frame_ids=np.arange(frames) + start,
               keypoints=keypoints, boxes=boxes, backend=p.backend, note=note)
+
+
+def imported(w, view, start, frames):
+    """Keypoints from OpenPose or COCO files, in the recorded frames' pixels, turned upright."""
+    view_dir = Path(snakemake.input.recording).parent
+    keypoints = read_imported(view_dir, w.scene, w.sequence)
+    if len(keypoints) < start + frames:
+        raise InputError(f"{view_dir} (scene {w.scene!r}, sequence {w.sequence!r}): the imported keypoints cover "
+                         f"{len(keypoints)} frames, the synchronised interval needs {start + frames}")
+    keypoints = keypoints[start:start + frames].copy()
+    meta = read_meta(view_dir, w.scene, w.sequence)
+    keypoints[..., :2] = np.where(keypoints[..., 2:] > 0, upright_points(keypoints[..., :2], meta, view["scale"]), 0)
+    boxes = boxes_from_keypoints(keypoints, (view["width"], view["height"]))
+    return keypoints, boxes, "imported keypoints (OpenPose or COCO files)"
 
 
 def simulated(w, p, view, start, frames):

@@ -73,3 +73,59 @@ def test_simulated_detector_noise_dropouts_and_occlusion():
     assert 0.02 < 1 - present.mean() < 0.08
     error = np.linalg.norm(noisy[..., :2] - clean[..., :2], axis=-1)[present]
     assert np.sqrt((error**2).mean() / 2) == pytest.approx(3.0, rel=0.1)
+
+
+def test_import_openpose_body25_and_coco18_tracks_one_person(tmp_path):
+    import json
+
+    from capture4d.keypoints.imported import OPENPOSE_BODY25_TO_COCO, read_imported
+
+    folder = tmp_path / "keypoints"
+    folder.mkdir()
+    rng = np.random.default_rng(0)
+    performer = rng.uniform(100, 200, (25, 3))
+    performer[:, 2] = 0.9
+    for f in range(4):
+        bystander = performer.copy()
+        bystander[:, :2] += 300
+        bystander[:, 2] = 0.95 if f else 0.5  # less confident than the performer in the first frame
+        moving = performer.copy()
+        moving[:, 0] += 5 * f
+        people = [{"pose_keypoints_2d": p.ravel().tolist()} for p in ((bystander, moving) if f % 2 else (moving, bystander))]
+        (folder / f"take_{f:012d}_keypoints.json").write_text(json.dumps({"people": people}))
+    keypoints = read_imported(tmp_path, "s", "q")
+    assert keypoints.shape == (4, 17, 3)
+    np.testing.assert_allclose(keypoints[3, :, 0], performer[list(OPENPOSE_BODY25_TO_COCO), 0] + 15)
+
+
+def test_import_coco_file_and_bad_files(tmp_path):
+    import json
+
+    from capture4d.io import InputError
+    from capture4d.keypoints.imported import read_imported
+
+    values = np.tile([10.0, 20.0, 2.0], 17)
+    data = {"images": [{"id": 7, "file_name": "b.jpg"}, {"id": 3, "file_name": "a.jpg"}],
+            "annotations": [{"image_id": 7, "keypoints": values.tolist(), "score": 0.8}]}
+    (tmp_path / "keypoints.json").write_text(json.dumps(data))
+    keypoints = read_imported(tmp_path, "s", "q")
+    assert not keypoints[0].any() and keypoints[1, 0, 2] == pytest.approx(0.8)  # a.jpg comes first
+    data["annotations"][0]["keypoints"] = values[:30].tolist()
+    (tmp_path / "keypoints.json").write_text(json.dumps(data))
+    with pytest.raises(InputError, match=r"field 'annotations\[0\].keypoints'\): expected 17 keypoints"):
+        read_imported(tmp_path, "s", "q")
+    with pytest.raises(InputError, match="neither a keypoints/ folder"):
+        read_imported(tmp_path / "empty", "s", "q")
+
+
+@pytest.mark.parametrize("rotation", [0, 90, 180, 270])
+def test_imported_points_turn_upright_with_the_frame(rotation):
+    from capture4d.views.frames import ViewMeta, upright, upright_intrinsics, upright_points
+
+    meta = ViewMeta(np.eye(3), 64, 36, 30.0, rotation)
+    image = np.zeros((36, 64), np.uint8)
+    image[5, 40] = 255
+    _, w, h = upright_intrinsics(meta, 1.0)
+    turned = upright(image, rotation, (w, h))
+    row, col = np.unravel_index(np.argmax(turned), turned.shape)
+    np.testing.assert_allclose(upright_points(np.array([40.0, 5.0]), meta, 1.0), [col, row])

@@ -122,3 +122,17 @@ def iter_frames(view_dir: Path, scene: str, sequence: str) -> Iterator[np.ndarra
             yield cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
     finally:
         capture.release()
+
+
+def upright_points(xy: np.ndarray, meta: ViewMeta, scale: float) -> np.ndarray:
+    """Pixel positions (..., 2) in a stored frame -> in its upright, scaled version."""
+    u, v = xy[..., 0], xy[..., 1]
+    w, h = meta.width, meta.height
+    if meta.rotation == 90:
+        u, v, w, h = h - 1 - v, u, h, w
+    elif meta.rotation == 180:
+        u, v = w - 1 - u, h - 1 - v
+    elif meta.rotation == 270:
+        u, v, w, h = v, w - 1 - u, h, w
+    sx, sy = round(w * scale) / w, round(h * scale) / h
+    return np.stack([(u + 0.5) * sx - 0.5, (v + 0.5) * sy - 0.5], -1)
