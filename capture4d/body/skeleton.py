@@ -7,6 +7,7 @@ SMPL_JOINTS = (
     "left_collar", "right_collar", "head", "left_shoulder", "right_shoulder",
     "left_elbow", "right_elbow", "left_wrist", "right_wrist", "left_hand", "right_hand",
 )
+JOINT_INDEX = {name: i for i, name in enumerate(SMPL_JOINTS)}
 SMPL_PARENTS = (-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21)
 NUM_JOINTS = len(SMPL_JOINTS)
 NUM_BETAS = 10

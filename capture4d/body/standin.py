@@ -12,9 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .skeleton import NUM_BETAS, NUM_JOINTS, SMPL_JOINTS, SMPL_PARENTS
+from .skeleton import JOINT_INDEX as J, NUM_BETAS, NUM_JOINTS, SMPL_JOINTS, SMPL_PARENTS
 
-J = {name: i for i, name in enumerate(SMPL_JOINTS)}
 
 # Rest joints (metres, Y up, facing +Z, +X to the body's left); soles at y = -1.17.
 _REST_JOINTS = {

@@ -13,9 +13,8 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
-from ..body.skeleton import SMPL_JOINTS, SMPL_PARENTS
+from ..body.skeleton import JOINT_INDEX as J, SMPL_PARENTS
 
-J = {name: i for i, name in enumerate(SMPL_JOINTS)}
 STEP_TIME = 0.38  # seconds per step
 PROGRESS = 0.32  # metres the body advances per step (a foot moves twice that)
 FOOT_LATERAL = 0.09  # ankle offset from the walking line

@@ -15,9 +15,8 @@ import numpy as np
 import torch
 
 from ..body.lbs import BodyModel
-from ..body.skeleton import SMPL_JOINTS
+from ..body.skeleton import JOINT_INDEX as J
 
-J = {name: i for i, name in enumerate(SMPL_JOINTS)}
 TORSO = (5, 6, 11, 12)  # COCO shoulders and hips
 OVERHANG_M = 0.1  # deeper below the height map than this, a foot is under something, not in it
 # Joint-angle limits (radians) on each axis-angle component of the 23 body joints,
