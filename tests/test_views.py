@@ -82,3 +82,26 @@ def test_sync_proposal_falls_back_to_a_flash():
     brightness = np.r_[np.full(30, 200.0), np.full(40, 90.0)]
     spot = np.full(70, 40.0) + np.random.default_rng(1).normal(0, 1, 70)
     assert propose_start(spot, brightness) ["start"] == 30
+
+
+def test_frames_come_from_a_video_when_there_is_no_image_folder(tmp_path):
+    import cv2
+
+    from capture4d.views.frames import iter_frames
+
+    writer = cv2.VideoWriter(str(tmp_path / "video.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 30, (64, 48))
+    for f in range(12):
+        frame = np.zeros((48, 64, 3), np.uint8)
+        frame[:, : 4 * f + 4] = 200
+        writer.write(frame)
+    writer.release()
+    frames = list(iter_frames(tmp_path, "s", "q"))
+    assert len(frames) == 12
+    assert frames[0].shape == (48, 64, 3) and frames[5][:, :20].mean() > 150 > frames[5][:, 30:].mean()
+
+
+def test_a_view_without_frames_is_an_input_error(tmp_path):
+    from capture4d.views.frames import iter_frames
+
+    with pytest.raises(InputError, match=r"\(scene 's', sequence 'q'\): no images/ folder and no video"):
+        next(iter_frames(tmp_path, "s", "q"))

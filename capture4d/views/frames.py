@@ -84,17 +84,6 @@ def upright(image: np.ndarray, rotation: int, size: tuple[int, int]) -> np.ndarr
     return image
 
 
-def count_frames(view_dir: Path, scene: str, sequence: str) -> int:
-    images = sorted((view_dir / "images").glob("*.jpg")) + sorted((view_dir / "images").glob("*.png"))
-    if images:
-        return len(images)
-    video = _video(view_dir, scene, sequence)
-    capture = cv2.VideoCapture(str(video))
-    count = int(capture.get(cv2.CAP_PROP_FRAME_COUNT))
-    capture.release()
-    return count
-
-
 def _video(view_dir: Path, scene: str, sequence: str) -> Path:
     for name in VIDEO_NAMES:
         if (view_dir / name).is_file():
