@@ -8,7 +8,8 @@ import pycolmap
 
 from capture4d.io import InputError, read_image, read_json, read_npz, write_json, write_npz
 from capture4d.logs import run_stage
-from capture4d.views.register import align_trajectory, make_extractor, register_frame, reprojection_px, scene_bank
+from capture4d.views.register import (align_trajectory, make_extractor, refine_by_reprojection, register_frame,
+                                      reprojection_px, scene_bank)
 
 
 def main():
@@ -37,8 +38,10 @@ def main():
                          f"frames registered into the scene's sparse model (need {p.min_registered_ratio:.0%}); "
                          "check that the scene scan covers what this phone filmed")
     rng = np.random.default_rng(0)
-    c2w, report = align_trajectory(phone, registered, view["fps"], p.ransac_threshold_m, p.with_scale,
-                                   p.drift_knot_spacing_s, p.drift_smoothness, rng)
+    c2w, report, parameters = align_trajectory(phone, registered, view["fps"], p.ransac_threshold_m, p.with_scale,
+                                               p.drift_knot_spacing_s, p.drift_smoothness, rng)
+    c2w, refinement = refine_by_reprojection(phone, details, K, view["fps"], parameters, p.drift_smoothness)
+    report.update(refinement)
     reproj_registered = np.concatenate([reprojection_px(d["c2w"], K, d["points2D"], d["points3D"]) for d in details.values()])
     reproj_final = np.concatenate([reprojection_px(c2w[i], K, d["points2D"], d["points3D"]) for i, d in details.items()])
     report.update(sampled=len(sampled), registered=len(registered), registered_ratio=ratio,

@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 from capture4d.geometry import look_at, rigid, rot_z
-from capture4d.views.register import align_trajectory, drift_correction, fit_yaw_translation, ransac_yaw_translation
+from capture4d.views.register import (align_trajectory, drift_correction, fit_yaw_translation, offsets_at,
+                                      ransac_yaw_translation, refine_by_reprojection)
 
 
 def _path(n=120):
@@ -42,8 +43,8 @@ def test_drift_correction_removes_smooth_drift_not_noise():
     drift = np.stack([0.02 * times, 0.01 * np.sin(times / 3), np.zeros_like(times)], 1)
     sampled = np.arange(0, 301, 8)
     noise = np.random.default_rng(2).normal(0, 0.002, (len(sampled), 3))
-    offsets = drift_correction(times[sampled], drift[sampled] + noise, times, 2.0, 1.0)
-    assert np.abs(offsets - drift).max() < 0.006
+    knots, knot_offsets = drift_correction(times[sampled], drift[sampled] + noise, times, 2.0, 1.0)
+    assert np.abs(offsets_at(knots, knot_offsets, times) - drift).max() < 0.006
 
 
 def test_align_trajectory_corrects_drift_to_millimetres():
@@ -54,7 +55,31 @@ def test_align_trajectory_corrects_drift_to_millimetres():
     travelled = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(scene[:, :3, 3], axis=0), axis=1))])
     phone[:, :3, 3] += 0.01 * travelled[:, None] * np.array([0.6, 0.8, 0.0])  # 1% drift
     registered = {int(f): scene[f] for f in range(0, 300, 8)}
-    c2w, report = align_trajectory(phone, registered, 30.0, 0.15, False, 2.0, 1.0, rng)
+    c2w, report, _ = align_trajectory(phone, registered, 30.0, 0.15, False, 2.0, 1.0, rng)
     error = np.linalg.norm(c2w[:, :3, 3] - scene[:, :3, 3], axis=1)
     assert report["centre_residual_before_m"]["median"] > 0.01
     assert np.median(error) < 0.003 and report["centre_residual_after_m"]["max"] < 0.005
+
+
+def test_reprojection_refinement_fixes_a_yaw_error():
+    """Registered frames with their 2D-3D matches; start 0.5 degrees off in yaw."""
+    rng = np.random.default_rng(4)
+    K = np.array([[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]])
+    scene = _path(90)
+    points = rng.uniform([-3, -3, 0], [3, 3, 2.5], (400, 3))
+    details = {}
+    for f in range(0, 90, 6):
+        w2c = np.linalg.inv(scene[f])
+        cam = points @ w2c[:3, :3].T + w2c[:3, 3]
+        front = cam[:, 2] > 0.5
+        pix = cam[front] @ K.T
+        details[f] = {"points2D": pix[:, :2] / pix[:, 2:3] + rng.normal(0, 0.3, (front.sum(), 2)),
+                      "points3D": points[front]}
+    times = np.arange(90) / 30.0
+    knots = np.linspace(0, times[-1], 3)
+    parameters = {"scale": 1.0, "yaw": np.radians(0.5), "translation": np.zeros(3), "knots": knots,
+                  "knot_offsets": np.zeros((3, 3)), "inlier_frames": np.array(sorted(details))}
+    refined, report = refine_by_reprojection(scene, details, K, 30.0, parameters, 1.0)
+    assert report["reprojection_px_after_refinement"] < 0.5 < report["reprojection_px_before_refinement"]
+    assert abs(report["refined_yaw_deg"]) < 0.02
+    np.testing.assert_allclose(refined[:, :3, 3], scene[:, :3, 3], atol=0.005)

@@ -164,8 +164,9 @@ def ransac_yaw_translation(source: np.ndarray, target: np.ndarray, source_rot: n
 
 
 def drift_correction(times: np.ndarray, residual: np.ndarray, all_times: np.ndarray, knot_spacing_s: float,
-                     smoothness: float) -> np.ndarray:
-    """Smooth translation offsets (len(all_times), 3) that best explain ``residual`` at ``times``.
+                     smoothness: float) -> tuple[np.ndarray, np.ndarray]:
+    """Knot times and smooth translation offsets at them (K, 3) that best explain
+    ``residual`` at ``times``; :func:`offsets_at` evaluates them at any time.
 
     Offsets are linear between knots ``knot_spacing_s`` apart; a second-difference
     penalty (weight ``smoothness``) keeps the correction low-frequency, and a knot no
@@ -186,8 +187,12 @@ def drift_correction(times: np.ndarray, residual: np.ndarray, all_times: np.ndar
     a = basis(times)
     d2 = np.diff(np.eye(n_knots), n=2, axis=0) if n_knots > 2 else np.zeros((0, n_knots))
     system = a.T @ a + smoothness * d2.T @ d2 + 1e-6 * np.eye(n_knots)
-    offsets = np.linalg.solve(system, a.T @ residual)
-    return basis(all_times) @ offsets
+    return knots, np.linalg.solve(system, a.T @ residual)
+
+
+def offsets_at(knots: np.ndarray, knot_offsets: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """The drift correction at ``times``: linear between knots."""
+    return np.stack([np.interp(times, knots, knot_offsets[:, k]) for k in range(3)], 1)
 
 
 def align_trajectory(phone_c2w: np.ndarray, registered: dict[int, np.ndarray], fps: float, threshold_m: float,
@@ -204,8 +209,9 @@ def align_trajectory(phone_c2w: np.ndarray, registered: dict[int, np.ndarray], f
     aligned[:, :3, :3] /= scale  # keep rotations orthonormal; scale acts on positions only
     before = np.linalg.norm(aligned[frames, :3, 3] - dst, axis=1)
     times = np.arange(len(phone_c2w)) / fps
-    offsets = drift_correction(times[frames[inliers]], (dst - aligned[frames, :3, 3])[inliers], times,
-                               knot_spacing_s, smoothness)
+    knots, knot_offsets = drift_correction(times[frames[inliers]], (dst - aligned[frames, :3, 3])[inliers], times,
+                                           knot_spacing_s, smoothness)
+    offsets = offsets_at(knots, knot_offsets, times)
     corrected = aligned.copy()
     corrected[:, :3, 3] += offsets
     after = np.linalg.norm(corrected[frames, :3, 3] - dst, axis=1)
@@ -214,7 +220,9 @@ def align_trajectory(phone_c2w: np.ndarray, registered: dict[int, np.ndarray], f
               "centre_residual_before_m": {"median": float(np.median(before[inliers])), "max": float(before[inliers].max())},
               "centre_residual_after_m": {"median": float(np.median(after[inliers])), "max": float(after[inliers].max())},
               "drift_correction_max_m": float(np.linalg.norm(offsets, axis=1).max())}
-    return corrected, report
+    parameters = {"scale": scale, "yaw": yaw, "translation": trans, "knots": knots, "knot_offsets": knot_offsets,
+                  "inlier_frames": frames[inliers]}
+    return corrected, report, parameters
 
 
 def reprojection_px(c2w: np.ndarray, K: np.ndarray, points2D: np.ndarray, points3D: np.ndarray) -> np.ndarray:
@@ -222,3 +230,49 @@ def reprojection_px(c2w: np.ndarray, K: np.ndarray, points2D: np.ndarray, points
     cam = points3D @ w2c[:3, :3].T + w2c[:3, 3]
     pix = cam @ K.T
     return np.linalg.norm(pix[:, :2] / pix[:, 2:3] - points2D, axis=1)
+
+
+def refine_by_reprojection(phone_c2w: np.ndarray, details: dict[int, dict], K: np.ndarray, fps: float,
+                           parameters: dict, smoothness: float, robust_px: float = 2.0) -> tuple[np.ndarray, dict]:
+    """Refine yaw, translation and the drift knots on the reprojection of the scene points
+    matched in every registered frame (robust, in pixels), keeping the drift smooth."""
+    from scipy.optimize import least_squares
+
+    times = np.arange(len(phone_c2w)) / fps
+    knots, scale = parameters["knots"], parameters["scale"]
+    frames = np.array([f for f in sorted(details) if f in set(parameters["inlier_frames"].tolist())])
+    pts2d = [details[f]["points2D"] for f in frames]
+    pts3d = [details[f]["points3D"] for f in frames]
+
+    def cameras(params, at):
+        yaw_, t = params[0], params[1:4]
+        knot_offsets = params[4:].reshape(-1, 3)
+        offsets = offsets_at(knots, knot_offsets, times[at])
+        c2w = phone_c2w[at].copy()
+        c2w[:, :3, :3] = rot_z(yaw_) @ phone_c2w[at, :3, :3]
+        c2w[:, :3, 3] = scale * phone_c2w[at, :3, 3] @ rot_z(yaw_).T + t + offsets
+        return c2w
+
+    def residuals(params):
+        c2w = cameras(params, frames)
+        errors = []
+        for cam, p2, p3 in zip(c2w, pts2d, pts3d):
+            w2c = invert(cam)
+            pc = p3 @ w2c[:3, :3].T + w2c[:3, 3]
+            pix = pc @ K.T
+            errors.append((pix[:, :2] / pix[:, 2:3] - p2).ravel())
+        knot_offsets = params[4:].reshape(-1, 3)
+        smooth = np.diff(knot_offsets, n=2, axis=0).ravel() * np.sqrt(smoothness) * 1000 if len(knot_offsets) > 2 else []
+        return np.concatenate(errors + [np.asarray(smooth)])
+
+    start = np.concatenate([[parameters["yaw"]], parameters["translation"], parameters["knot_offsets"].ravel()])
+    n_points = sum(len(p) for p in pts2d)
+
+    def point_errors(params):
+        return np.linalg.norm(residuals(params)[: 2 * n_points].reshape(-1, 2), axis=1)
+
+    result = least_squares(residuals, start, loss="soft_l1", f_scale=robust_px, x_scale="jac", max_nfev=50)
+    refined = cameras(result.x, np.arange(len(phone_c2w)))
+    return refined, {"reprojection_px_before_refinement": float(np.median(point_errors(start))),
+                     "reprojection_px_after_refinement": float(np.median(point_errors(result.x))),
+                     "refined_yaw_deg": float(np.degrees(result.x[0]))}
