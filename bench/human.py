@@ -30,11 +30,11 @@ from capture4d.human.fit import FitWeights, fit
 from capture4d.human.triangulate import projection_matrices, refine, triangulate
 from capture4d.keypoints.simulated import NoiseModel, simulate
 from capture4d.scene.ply import read_mesh
+from capture4d.views import VIEWS
 from capture4d.views.frames import sensor_to_upright
 
 SEQ = ROOT / "results/demo/seq0"
 TRUTH = ROOT / "groundtruth/demo/seq0"
-VIEWS = ("v1", "v2")
 
 
 def workflow_figures(force: bool) -> None:

@@ -5,6 +5,7 @@ from capture4d.config import check_config
 from capture4d.io import InputError
 from capture4d.scene.frames import CANONICAL, NERFSTUDIO
 from capture4d.sheet import read_sequences
+from capture4d.views import VIEWS
 
 try:
     check_config(config, "config (config.yaml merged with --config/--configfile)")
@@ -16,8 +17,6 @@ TRUTH = config["truth_root"]
 DEMO = config["demo"]
 VERSION = "0.1.0"
 CONTAINER = f"docker://capture4d/{{}}:{VERSION}"  # built from containers/*.Dockerfile
-
-VIEWS = ("v1", "v2")
 
 wildcard_constraints:
     scene=r"[A-Za-z0-9_.-]+",

@@ -7,9 +7,9 @@ import numpy as np
 from capture4d.human import evaluate as metrics
 from capture4d.io import read_json, read_npz, write_json
 from capture4d.logs import run_stage
+from capture4d.views import VIEWS
 from capture4d.views.frames import sensor_to_upright
 
-VIEWS = ("v1", "v2")
 
 
 def main():

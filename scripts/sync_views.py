@@ -7,10 +7,10 @@ import numpy as np
 
 from capture4d.io import InputError, read_image, read_json, write_json
 from capture4d.logs import run_stage
+from capture4d.views import VIEWS
 from capture4d.sheet import sequence_row
 from capture4d.views.sync import common_interval, cue_scores, plot_evidence, propose_start
 
-VIEWS = ("v1", "v2")
 
 
 def main():

@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 import pycolmap
 
-from ..geometry import invert, rigid, rot_z
+from ..geometry import invert, project, rigid, rot_z
 
 log = logging.getLogger(__name__)
 
@@ -226,10 +226,7 @@ def align_trajectory(phone_c2w: np.ndarray, registered: dict[int, np.ndarray], f
 
 
 def reprojection_px(c2w: np.ndarray, K: np.ndarray, points2D: np.ndarray, points3D: np.ndarray) -> np.ndarray:
-    w2c = invert(c2w)
-    cam = points3D @ w2c[:3, :3].T + w2c[:3, 3]
-    pix = cam @ K.T
-    return np.linalg.norm(pix[:, :2] / pix[:, 2:3] - points2D, axis=1)
+    return np.linalg.norm(project(points3D, K, c2w)[0] - points2D, axis=1)
 
 
 def refine_by_reprojection(phone_c2w: np.ndarray, details: dict[int, dict], K: np.ndarray, fps: float,
@@ -255,12 +252,7 @@ def refine_by_reprojection(phone_c2w: np.ndarray, details: dict[int, dict], K: n
 
     def residuals(params):
         c2w = cameras(params, frames)
-        errors = []
-        for cam, p2, p3 in zip(c2w, pts2d, pts3d):
-            w2c = invert(cam)
-            pc = p3 @ w2c[:3, :3].T + w2c[:3, 3]
-            pix = pc @ K.T
-            errors.append((pix[:, :2] / pix[:, 2:3] - p2).ravel())
+        errors = [(project(p3, K, cam)[0] - p2).ravel() for cam, p2, p3 in zip(c2w, pts2d, pts3d)]
         knot_offsets = params[4:].reshape(-1, 3)
         smooth = np.diff(knot_offsets, n=2, axis=0).ravel() * np.sqrt(smoothness) * 1000 if len(knot_offsets) > 2 else []
         return np.concatenate(errors + [np.asarray(smooth)])
