@@ -67,6 +67,7 @@ register:
   with_scale: false             # also fit the phone trajectory's scale
   drift_knot_spacing_s: 2.0
   drift_smoothness: 1.0
+  human_weight: 0.1             # two-view human reprojection against scene-point reprojection (px for px)
 
 triangulate:
   min_conf: 0.6                 # release threshold per view

@@ -39,7 +39,7 @@ def main() -> None:
         x0, y0 = int(max(cx - half, 0)), int(max(cy - half, 0))
         x1, y1 = int(min(cx + half, image.shape[1])), int(min(cy + half, image.shape[0]))
         start = time.perf_counter()
-        keypoints, _ = detect([image[y0:y1, x0:x1]], video=False)
+        keypoints, _, _ = detect([image[y0:y1, x0:x1]], video=False)
         seconds.append(time.perf_counter() - start)
         keypoints = keypoints[0]
         keypoints[:, 0] += x0

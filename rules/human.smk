@@ -38,7 +38,7 @@ rule register_views:
         keypoints="results/{scene}/{sequence}/{view}/keypoints.npz",
         sync="results/{scene}/{sequence}/sync.json",
     output:
-        cameras="results/{scene}/{sequence}/{view}/cameras.npz",
+        fit="results/{scene}/{sequence}/{view}/registration.npz",
         report="results/{scene}/{sequence}/{view}/registration.json",
     params:
         **config["register"],
@@ -56,6 +56,35 @@ rule register_views:
         CONTAINER.format("scene")
     script:
         "../scripts/register_views.py"
+
+
+rule refine_cameras:
+    """Both phones' trajectories refined together: scene-point reprojection and two-view human consistency."""
+    input:
+        fits=expand("results/{{scene}}/{{sequence}}/{view}/registration.npz", view=VIEWS),
+        keypoints=expand("results/{{scene}}/{{sequence}}/{view}/keypoints.npz", view=VIEWS),
+        views=expand("results/{{scene}}/{{sequence}}/{view}/view.json", view=VIEWS),
+    output:
+        cameras=expand("results/{{scene}}/{{sequence}}/{view}/cameras.npz", view=VIEWS),
+        report="results/{scene}/{sequence}/cameras.json",
+    params:
+        smoothness=config["register"]["drift_smoothness"],
+        human_weight=config["register"]["human_weight"],
+        min_conf=config["triangulate"]["min_conf"],
+    log:
+        "logs/{scene}/{sequence}/refine_cameras.log",
+    benchmark:
+        "benchmarks/{scene}/{sequence}/refine_cameras.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=20,
+    conda:
+        "../envs/scene.yaml"
+    container:
+        CONTAINER.format("scene")
+    script:
+        "../scripts/refine_cameras.py"
 
 
 rule triangulate:

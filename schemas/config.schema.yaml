@@ -104,7 +104,7 @@ properties:
     type: object
     additionalProperties: false
     required: [samples, max_features, ratio, max_error_px, min_inliers, min_registered_ratio, ransac_threshold_m,
-               with_scale, drift_knot_spacing_s, drift_smoothness]
+               with_scale, drift_knot_spacing_s, drift_smoothness, human_weight]
     properties:
       samples: {type: integer, minimum: 3}
       max_features: {type: integer, minimum: 256}
@@ -116,6 +116,7 @@ properties:
       with_scale: {type: boolean}
       drift_knot_spacing_s: {$ref: "#/$defs/positive"}
       drift_smoothness: {type: number, minimum: 0}
+      human_weight: {type: number, minimum: 0}
   triangulate:
     type: object
     additionalProperties: false

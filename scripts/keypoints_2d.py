@@ -23,6 +23,7 @@ def main():
     view = read_json(snakemake.input.view)
     sync = read_json(snakemake.input.sync)
     start, frames = sync["start"][w.view], sync["frames"]
+    masks = {}  # only the real detector segments the person; the others give boxes
     if p.backend == "simulated":
         keypoints, boxes, note = simulated(w, p, view, start, frames)
     elif p.backend == "import":
@@ -30,7 +31,8 @@ def main():
     else:
         images = (read_image(Path(snakemake.input.frames) / f"{start + i:06d}.jpg", w.scene, w.sequence)
                   for i in range(frames))
-        keypoints, boxes = detect(images)
+        keypoints, boxes, person = detect(images)
+        masks = {"masks": person}
         note = "MediaPipe BlazePose (solutions.pose, model_complexity 1), 33 landmarks mapped to COCO-17"
         if not keypoints[..., 2].any():
             raise InputError(f"{snakemake.input.frames} (scene {w.scene!r}, sequence {w.sequence!r}): the detector "
@@ -39,7 +41,7 @@ def main():
     logging.getLogger("capture4d").info("%s/%s %s: %s keypoints for %d frames, %.1f%% missing",
                                         w.scene, w.sequence, w.view, p.backend, frames, 100 * missing)
     write_npz(snakemake.output[0], frame_ids=np.arange(frames), view_frame_ids=np.arange(frames) + start,
-              keypoints=keypoints, boxes=boxes, backend=p.backend, note=note)
+              keypoints=keypoints, boxes=boxes, backend=p.backend, note=note, **masks)
 
 
 def imported(w, view, start, frames):

@@ -1,4 +1,4 @@
-"""Rule register_views: the phone's cameras in the scene's world for every synchronised frame."""
+"""Rule register_views: frames into the scene's sparse model; the phone trajectory fitted to them."""
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 from pathlib import Path
@@ -8,8 +8,8 @@ import pycolmap
 
 from capture4d.io import InputError, read_image, read_json, read_npz, write_json, write_npz
 from capture4d.logs import run_stage
-from capture4d.views.register import (align_trajectory, make_extractor, refine_by_reprojection, register_frame,
-                                      reprojection_px, scene_bank)
+from capture4d.views.register import (align_trajectory, make_extractor, person_region, register_frame, reprojection_px,
+                                      scene_bank)
 
 
 def main():
@@ -20,14 +20,16 @@ def main():
     start, count = sync["start"][w.view], sync["frames"]
     K = np.asarray(view["K"])
     phone = read_npz(snakemake.input.trajectory, ("c2w",))["c2w"][start:start + count]
-    boxes = read_npz(snakemake.input.keypoints, ("boxes",))["boxes"]
+    detections = read_npz(snakemake.input.keypoints, ("boxes",))
+    boxes, masks = detections["boxes"], detections.get("masks")
     bank = scene_bank(pycolmap.Reconstruction(snakemake.input.model), snakemake.input.database)
     extractor = make_extractor(p.max_features, snakemake.threads)
     sampled = np.unique(np.linspace(0, count - 1, min(p.samples, count)).round().astype(int))
     registered, details = {}, {}
     for i in sampled:
         image = read_image(Path(snakemake.input.frames) / f"{start + i:06d}.jpg", w.scene, w.sequence)
-        result = register_frame(image, boxes[i], K, bank, extractor, p.ratio, p.max_error_px, p.min_inliers)
+        person = person_region(image.shape[:2], boxes[i], None if masks is None else masks[i])
+        result = register_frame(image, person, K, bank, extractor, p.ratio, p.max_error_px, p.min_inliers)
         if result is not None:
             registered[int(i)] = result["c2w"]
             details[int(i)] = result
@@ -40,8 +42,6 @@ def main():
     rng = np.random.default_rng(0)
     c2w, report, parameters = align_trajectory(phone, registered, view["fps"], p.ransac_threshold_m, p.with_scale,
                                                p.drift_knot_spacing_s, p.drift_smoothness, rng)
-    c2w, refinement = refine_by_reprojection(phone, details, K, view["fps"], parameters, p.drift_smoothness)
-    report.update(refinement)
     reproj_registered = np.concatenate([reprojection_px(d["c2w"], K, d["points2D"], d["points3D"]) for d in details.values()])
     reproj_final = np.concatenate([reprojection_px(c2w[i], K, d["points2D"], d["points3D"]) for i, d in details.items()])
     report.update(sampled=len(sampled), registered=len(registered), registered_ratio=ratio,
@@ -49,9 +49,13 @@ def main():
                   reprojection_px_registered_median=float(np.median(reproj_registered)),
                   reprojection_px_trajectory_median=float(np.median(reproj_final)))
     log.info("%s/%s %s registration: %s", w.scene, w.sequence, w.view, report)
-    write_npz(snakemake.output.cameras, frame_ids=np.arange(count), view_frame_ids=np.arange(count) + start,
-              c2w=c2w, K=K, width=view["width"], height=view["height"],
-              registered_frames=np.array(sorted(registered)))
+    frames = sorted(details)
+    write_npz(snakemake.output.fit, phone_c2w=phone, c2w=c2w, K=K, fps=view["fps"],
+              registered_frames=np.array(frames),
+              point_frame=np.concatenate([np.full(len(details[f]["points2D"]), f) for f in frames]),
+              points2D=np.concatenate([details[f]["points2D"] for f in frames]),
+              points3D=np.concatenate([details[f]["points3D"] for f in frames]),
+              **{f"fit_{k}": v for k, v in parameters.items()})
     write_json(snakemake.output.report, report)
 
 

@@ -19,17 +19,19 @@ def test_blazepose_finds_the_landmarks_on_real_photos(name, expected):
     image = getattr(data, name)()
     if image.ndim == 2:
         image = np.repeat(image[..., None], 3, axis=2)
-    keypoints, boxes = detect([image], video=False)
+    keypoints, boxes, masks = detect([image], video=False)
     for index, (x, y) in expected.items():
         assert np.hypot(keypoints[0, index, 0] - x, keypoints[0, index, 1] - y) < 15, index
         assert keypoints[0, index, 2] > 0.9
+        assert masks[0, y, x], f"keypoint {index} outside the person mask"
+    assert 0.1 < masks[0].mean() < 0.8 and not masks[0, :20, -20:].any()  # the top right corner is background
     x0, y0, x1, y1 = boxes[0]
     assert x0 < min(x for x, _ in expected.values()) and x1 > max(x for x, _ in expected.values())
 
 
 def test_blazepose_reports_nobody_in_an_empty_picture():
-    keypoints, boxes = detect([np.full((240, 320, 3), 128, np.uint8)] * 2)
-    assert not keypoints.any() and not boxes.any()
+    keypoints, boxes, masks = detect([np.full((240, 320, 3), 128, np.uint8)] * 2)
+    assert not keypoints.any() and not boxes.any() and not masks.any()
 
 
 def test_landmark_map_keeps_left_and_right():

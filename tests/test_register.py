@@ -3,7 +3,7 @@ import pytest
 
 from capture4d.geometry import look_at, rigid, rot_z
 from capture4d.views.register import (align_trajectory, drift_correction, fit_yaw_translation, offsets_at,
-                                      ransac_yaw_translation, refine_by_reprojection)
+                                      ransac_yaw_translation, refine_cameras, ViewFit)
 
 
 def _path(n=120):
@@ -79,7 +79,60 @@ def test_reprojection_refinement_fixes_a_yaw_error():
     knots = np.linspace(0, times[-1], 3)
     parameters = {"scale": 1.0, "yaw": np.radians(0.5), "translation": np.zeros(3), "knots": knots,
                   "knot_offsets": np.zeros((3, 3)), "inlier_frames": np.array(sorted(details))}
-    refined, report = refine_by_reprojection(scene, details, K, 30.0, parameters, 1.0)
-    assert report["reprojection_px_after_refinement"] < 0.5 < report["reprojection_px_before_refinement"]
-    assert abs(report["refined_yaw_deg"]) < 0.02
+    (refined,), report = refine_cameras([ViewFit(scene, details, K, parameters)], 30.0, 1.0)
+    assert report["scene_reprojection_px_after"] < 0.5 < report["scene_reprojection_px_before"]
+    assert abs(report["yaw_deg"][0]) < 0.02
     np.testing.assert_allclose(refined[:, :3, 3], scene[:, :3, 3], atol=0.005)
+
+
+def test_two_view_human_consistency_pulls_a_view_without_scene_matches():
+    """View 2 has no scene matches; the performer seen by both views fixes its yaw and offset."""
+    rng = np.random.default_rng(6)
+    K = np.array([[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]])
+    frames = 90
+    t = np.arange(frames) / 30.0
+    body = rng.uniform(-0.3, 0.3, (1, 17, 3)) + np.stack([0.3 * t, 0.2 * np.sin(t), 1.0 + 0 * t], 1)[:, None]
+    cams = [np.array([look_at(np.array([0.1 * s, -3.0, 1.4]), np.array([0.1 * s, 0.0, 1.0])) for s in t]),
+            np.array([look_at(np.array([3.0, 0.1 * s, 1.4]), np.array([0.0, 0.1 * s, 1.0])) for s in t])]
+    from capture4d.human.triangulate import project_points, projection_matrices
+
+    keypoints = np.stack([np.concatenate([project_points(projection_matrices(K, c), body), np.full((frames, 17, 1), 0.9)], -1)
+                          for c in cams])
+    points = rng.uniform([-3, -3, 0], [3, 3, 2.5], (300, 3))
+    details = {}
+    for f in range(0, frames, 6):
+        w2c = np.linalg.inv(cams[0][f])
+        cam = points @ w2c[:3, :3].T + w2c[:3, 3]
+        front = cam[:, 2] > 0.5
+        pix = cam[front] @ K.T
+        details[f] = {"points2D": pix[:, :2] / pix[:, 2:3], "points3D": points[front]}
+    knots = np.linspace(0, t[-1], 3)
+
+    def parameters(yaw, translation, registered):
+        return {"scale": 1.0, "yaw": yaw, "translation": np.asarray(translation, float), "knots": knots,
+                "knot_offsets": np.zeros((3, 3)), "inlier_frames": np.array(registered)}
+
+    fits = [ViewFit(cams[0], details, K, parameters(0.0, [0, 0, 0], sorted(details))),
+            ViewFit(cams[1], {}, K, parameters(np.radians(1.0), [0.05, -0.03, 0.0], []))]
+    (c1, c2), report = refine_cameras(fits, 30.0, 1.0, keypoints, human_weight=1.0)
+    assert report["human_two_view_px_after"] < 0.1 < report["human_two_view_px_before"]
+    assert abs(report["yaw_deg"][1]) < 0.1
+    # Two views fix their relative pose but not the baseline's length: only the offset
+    # across the baseline is observable from the performer alone.
+    baseline = cams[1][:, :3, 3] - cams[0][:, :3, 3]
+    baseline /= np.linalg.norm(baseline, axis=1, keepdims=True)
+    error = c2[:, :3, 3] - cams[1][:, :3, 3]
+    across = error - np.einsum("ij,ij->i", error, baseline)[:, None] * baseline
+    assert np.linalg.norm(across, axis=1).max() < 0.01 < np.linalg.norm(error, axis=1).max()
+
+
+def test_person_region_prefers_the_mask_and_pads_it():
+    from capture4d.views.register import person_region
+
+    mask = np.zeros((100, 80), bool)
+    mask[40:60, 30:40] = True
+    region = person_region((100, 80), np.array([0, 0, 79, 99]), mask, pad_px=5)
+    assert region[35, 35] and region[50, 44] and not region[20, 35] and not region[50, 50]
+    boxed = person_region((100, 80), np.array([10, 20, 30, 40]), None, pad_px=5)
+    assert boxed[15, 5] and boxed[45, 35] and not boxed[50, 50]
+    assert not person_region((100, 80), None, None).any()

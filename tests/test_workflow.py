@@ -66,15 +66,18 @@ def test_demo_and_scene_branch_outputs(demo_run):
 
 def test_human_branch_outputs_and_accuracy(demo_run):
     sequence = demo_run / "results/demo/seq0"
-    for name in ("sync.json", "sync.png", "keypoints3d.npz", "body.npz", "eval.json"):
+    for name in ("sync.json", "sync.png", "cameras.json", "keypoints3d.npz", "body.npz", "eval.json"):
         assert (sequence / name).is_file(), name
     for view in ("v1", "v2"):
-        for name in ("view.json", "trajectory.npz", "trajectory.json", "keypoints.npz", "cameras.npz",
-                     "registration.json"):
+        for name in ("view.json", "trajectory.npz", "trajectory.json", "keypoints.npz", "registration.npz",
+                     "registration.json", "cameras.npz"):
             assert (sequence / view / name).is_file(), f"{view}/{name}"
         assert str(np.load(sequence / view / "keypoints.npz")["backend"]) == "simulated"
         registration = json.loads((sequence / view / "registration.json").read_text())
         assert registration["registered_ratio"] >= 0.5
+    refinement = json.loads((sequence / "cameras.json").read_text())
+    assert refinement["scene_reprojection_px_after"] <= refinement["scene_reprojection_px_before"] + 1e-6
+    assert "human_two_view_px_after" in refinement
     sync = json.loads((sequence / "sync.json").read_text())
     body = np.load(sequence / "body.npz")
     assert body["body_pose"].shape == (sync["frames"], 23, 3) and body["betas"].shape == (10,)

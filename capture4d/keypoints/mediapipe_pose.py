@@ -3,7 +3,8 @@
 mediapipe 0.10.21 is the last release whose wheel carries its models, so nothing is
 downloaded at run time. One person, tracked from frame to frame (video mode); its 33
 landmarks are mapped to COCO-17 with the landmark's visibility as the confidence,
-and the person box is the landmarks' extent with a margin.
+the person box is the landmarks' extent with a margin, and the person mask is
+BlazePose's segmentation.
 """
 from __future__ import annotations
 
@@ -21,16 +22,19 @@ class BlazePose:
         import mediapipe as mp
 
         self._pose = mp.solutions.pose.Pose(static_image_mode=not video, model_complexity=model_complexity,
-                                            min_detection_confidence=min_confidence,
+                                            enable_segmentation=True, min_detection_confidence=min_confidence,
                                             min_tracking_confidence=min_confidence)
 
-    def __call__(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """COCO-17 (17, 3) as (x, y, confidence) in pixels, and a box (4,); zeros if nobody is found."""
+    def __call__(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """COCO-17 (17, 3) as (x, y, confidence) in pixels, a box (4,) and a mask (H, W);
+        zeros if nobody is found."""
         height, width = rgb.shape[:2]
         result = self._pose.process(np.ascontiguousarray(rgb))
-        keypoints, box = np.zeros((17, 3)), np.zeros(4)
+        keypoints, box, mask = np.zeros((17, 3)), np.zeros(4), np.zeros((height, width), bool)
         if result.pose_landmarks is None:
-            return keypoints, box
+            return keypoints, box, mask
+        if result.segmentation_mask is not None:
+            mask = np.asarray(result.segmentation_mask) > 0.5
         marks = result.pose_landmarks.landmark
         all_xy = np.array([(m.x * width, m.y * height) for m in marks])
         for k, index in enumerate(BLAZEPOSE_TO_COCO):
@@ -40,20 +44,21 @@ class BlazePose:
         margin = BOX_MARGIN * (hi - lo)
         box[:2] = np.clip(lo - margin, 0, [width - 1, height - 1])
         box[2:] = np.clip(hi + margin, 0, [width - 1, height - 1])
-        return keypoints, box
+        return keypoints, box, mask
 
     def close(self) -> None:
         self._pose.close()
 
 
-def detect(frames: Iterable[np.ndarray], video: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    """Keypoints (T, 17, 3) and boxes (T, 4) over a sequence of RGB frames."""
+def detect(frames: Iterable[np.ndarray], video: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Keypoints (T, 17, 3), boxes (T, 4) and person masks (T, H, W) over RGB frames of one size."""
     detector = BlazePose(video=video)
     try:
         results = [detector(frame) for frame in frames]
     finally:
         detector.close()
-    return np.array([r[0] for r in results]).reshape(-1, 17, 3), np.array([r[1] for r in results]).reshape(-1, 4)
+    return (np.array([r[0] for r in results]).reshape(-1, 17, 3), np.array([r[1] for r in results]).reshape(-1, 4),
+            np.array([r[2] for r in results]))
 
 
 def pck(predicted: np.ndarray, truth: np.ndarray, visible: np.ndarray, size: float, alpha: float = 0.05) -> float:

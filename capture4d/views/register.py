@@ -87,16 +87,28 @@ def make_extractor(max_features: int, threads: int):
     return pycolmap.FeatureExtractor.create(options, pycolmap.Device.cpu)
 
 
-def register_frame(image: np.ndarray, box: np.ndarray | None, K: np.ndarray, bank: SceneBank, extractor,
+def person_region(shape: tuple[int, int], box: np.ndarray | None, mask: np.ndarray | None,
+                  pad_px: int = 15) -> np.ndarray:
+    """Pixels to keep scene features away from: the person's mask, or else its box, padded."""
+    region = np.zeros(shape, bool)
+    if mask is not None and mask.any():
+        region = cv2.dilate(mask.astype(np.uint8), np.ones((2 * pad_px + 1, 2 * pad_px + 1), np.uint8)) > 0
+    elif box is not None and np.any(box):
+        x0, y0, x1, y1 = np.round(box).astype(int)
+        region[max(y0 - pad_px, 0):y1 + pad_px + 1, max(x0 - pad_px, 0):x1 + pad_px + 1] = True
+    return region
+
+
+def register_frame(image: np.ndarray, person: np.ndarray, K: np.ndarray, bank: SceneBank, extractor,
                    ratio: float, max_error_px: float, min_inliers: int) -> dict | None:
-    """Absolute pose of one frame in the scene world, or None when it does not register."""
+    """Absolute pose of one frame in the scene world, or None when it does not register.
+    ``person`` (H, W) marks the pixels whose features are left out."""
     gray = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY) if image.ndim == 3 else image
     xy, descriptors = _features(np.ascontiguousarray(gray), extractor)
-    if box is not None and np.any(box):
-        x0, y0, x1, y1 = box
-        pad_x, pad_y = 0.1 * (x1 - x0), 0.1 * (y1 - y0)
-        outside = ~((xy[:, 0] > x0 - pad_x) & (xy[:, 0] < x1 + pad_x) & (xy[:, 1] > y0 - pad_y) & (xy[:, 1] < y1 + pad_y))
-        xy, descriptors = xy[outside], descriptors[outside]
+    col = np.clip(np.round(xy[:, 0]).astype(int), 0, gray.shape[1] - 1)
+    row = np.clip(np.round(xy[:, 1]).astype(int), 0, gray.shape[0] - 1)
+    outside = ~person[row, col]
+    xy, descriptors = xy[outside], descriptors[outside]
     if len(xy) < min_inliers:
         return None
     pairs = bank.matcher.knnMatch(descriptors, k=2)
@@ -229,42 +241,96 @@ def reprojection_px(c2w: np.ndarray, K: np.ndarray, points2D: np.ndarray, points
     return np.linalg.norm(project(points3D, K, c2w)[0] - points2D, axis=1)
 
 
-def refine_by_reprojection(phone_c2w: np.ndarray, details: dict[int, dict], K: np.ndarray, fps: float,
-                           parameters: dict, smoothness: float, robust_px: float = 2.0) -> tuple[np.ndarray, dict]:
-    """Refine yaw, translation and the drift knots on the reprojection of the scene points
-    matched in every registered frame (robust, in pixels), keeping the drift smooth."""
+@dataclass
+class ViewFit:
+    """One phone's trajectory fit: what the joint refinement starts from."""
+
+    phone_c2w: np.ndarray  # (T, 4, 4) the phone's own poses per synchronised frame
+    details: dict[int, dict]  # registered frame -> {"points2D", "points3D"} (RANSAC inliers)
+    K: np.ndarray
+    parameters: dict  # from align_trajectory
+
+
+def _view_cameras(fit: ViewFit, params: np.ndarray, times: np.ndarray) -> np.ndarray:
+    yaw, t, knot_offsets = params[0], params[1:4], params[4:].reshape(-1, 3)
+    c2w = fit.phone_c2w.copy()
+    c2w[:, :3, :3] = rot_z(yaw) @ fit.phone_c2w[:, :3, :3]
+    c2w[:, :3, 3] = (fit.parameters["scale"] * fit.phone_c2w[:, :3, 3] @ rot_z(yaw).T + t
+                     + offsets_at(fit.parameters["knots"], knot_offsets, times))
+    return c2w
+
+
+def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints: np.ndarray | None = None,
+                   human_weight: float = 0.1, min_conf: float = 0.6, every: int = 5,
+                   robust_px: float = 2.0) -> tuple[list[np.ndarray], dict]:
+    """Refine every view's yaw, translation and drift knots together on
+
+    - the reprojection of the scene points matched in each registered frame, and
+    - when ``keypoints`` (V, T, 17, 3) are given, the two-view consistency of the human:
+      joints both views see (confidence >= ``min_conf``, every ``every``-th frame) are
+      triangulated with the current cameras and their reprojection error counts, scaled
+      by ``human_weight`` (detections are noisier than SIFT points),
+
+    robustly (soft L1, pixels), with the drift kept smooth. Returns the cameras per view
+    and a report of the residuals before and after.
+    """
     from scipy.optimize import least_squares
 
-    times = np.arange(len(phone_c2w)) / fps
-    knots, scale = parameters["knots"], parameters["scale"]
-    frames = np.array([f for f in sorted(details) if f in set(parameters["inlier_frames"].tolist())])
-    pts2d = [details[f]["points2D"] for f in frames]
-    pts3d = [details[f]["points3D"] for f in frames]
+    from ..human.triangulate import dlt, project_points, projection_matrices
 
-    def cameras(params, at):
-        yaw_, t = params[0], params[1:4]
-        knot_offsets = params[4:].reshape(-1, 3)
-        offsets = offsets_at(knots, knot_offsets, times[at])
-        c2w = phone_c2w[at].copy()
-        c2w[:, :3, :3] = rot_z(yaw_) @ phone_c2w[at, :3, :3]
-        c2w[:, :3, 3] = scale * phone_c2w[at, :3, 3] @ rot_z(yaw_).T + t + offsets
-        return c2w
+    times = np.arange(len(fits[0].phone_c2w)) / fps
+    frames, pts2d, pts3d = [], [], []
+    for fit in fits:
+        inliers = set(fit.parameters["inlier_frames"].tolist())
+        kept = [f for f in sorted(fit.details) if f in inliers]
+        frames.append(np.array(kept, dtype=int))
+        pts2d.append([fit.details[f]["points2D"] for f in kept])
+        pts3d.append([fit.details[f]["points3D"] for f in kept])
+    sizes = [4 + fit.parameters["knot_offsets"].size for fit in fits]
+    splits = np.cumsum(sizes)[:-1]
+    human_frames = np.arange(0, len(times), every)
+    if keypoints is not None:
+        conf = keypoints[:, human_frames][..., 2]
+        weights = np.where(conf >= min_conf, conf, 0.0)
+        both = (weights > 0).all(0)
+
+    def scene_errors(cams):
+        return [np.linalg.norm(project(p3, fit.K, cams[v][f])[0] - p2, axis=1)
+                for v, fit in enumerate(fits) for f, p2, p3 in zip(frames[v], pts2d[v], pts3d[v])]
+
+    def human_errors(cams):
+        P = np.stack([projection_matrices(fit.K, cams[v][human_frames]) for v, fit in enumerate(fits)])
+        points = dlt(P, keypoints[:, human_frames, :, :2], weights)
+        errors = [np.linalg.norm(project_points(P[v], np.nan_to_num(points)) - keypoints[v, human_frames, :, :2], axis=-1)
+                  for v in range(len(fits))]
+        return np.stack(errors)[:, both]
 
     def residuals(params):
-        c2w = cameras(params, frames)
-        errors = [(project(p3, K, cam)[0] - p2).ravel() for cam, p2, p3 in zip(c2w, pts2d, pts3d)]
-        knot_offsets = params[4:].reshape(-1, 3)
-        smooth = np.diff(knot_offsets, n=2, axis=0).ravel() * np.sqrt(smoothness) * 1000 if len(knot_offsets) > 2 else []
-        return np.concatenate(errors + [np.asarray(smooth)])
+        cams = [_view_cameras(fit, x, times) for fit, x in zip(fits, np.split(params, splits))]
+        out = []
+        for v, fit in enumerate(fits):
+            c2w = cams[v][frames[v]]
+            out += [(project(p3, fit.K, cam)[0] - p2).ravel() for cam, p2, p3 in zip(c2w, pts2d[v], pts3d[v])]
+            knot_offsets = np.split(params, splits)[v][4:].reshape(-1, 3)
+            if len(knot_offsets) > 2:
+                out.append(np.diff(knot_offsets, n=2, axis=0).ravel() * np.sqrt(smoothness) * 1000)
+        if keypoints is not None and both.any():
+            out.append(human_weight * human_errors(cams).ravel())
+        return np.concatenate(out)
 
-    start = np.concatenate([[parameters["yaw"]], parameters["translation"], parameters["knot_offsets"].ravel()])
-    n_points = sum(len(p) for p in pts2d)
+    start = np.concatenate([np.concatenate([[f.parameters["yaw"]], f.parameters["translation"],
+                                            f.parameters["knot_offsets"].ravel()]) for f in fits])
 
-    def point_errors(params):
-        return np.linalg.norm(residuals(params)[: 2 * n_points].reshape(-1, 2), axis=1)
+    def report(params, tag):
+        cams = [_view_cameras(fit, x, times) for fit, x in zip(fits, np.split(params, splits))]
+        out = {f"scene_reprojection_px_{tag}": float(np.median(np.concatenate(scene_errors(cams))))}
+        if keypoints is not None and both.any():
+            out[f"human_two_view_px_{tag}"] = float(np.median(human_errors(cams)))
+        return cams, out
 
+    _, summary = report(start, "before")
     result = least_squares(residuals, start, loss="soft_l1", f_scale=robust_px, x_scale="jac", max_nfev=50)
-    refined = cameras(result.x, np.arange(len(phone_c2w)))
-    return refined, {"reprojection_px_before_refinement": float(np.median(point_errors(start))),
-                     "reprojection_px_after_refinement": float(np.median(point_errors(result.x))),
-                     "refined_yaw_deg": float(np.degrees(result.x[0]))}
+    cams, after = report(result.x, "after")
+    summary.update(after)
+    summary["yaw_deg"] = [float(np.degrees(x[0])) for x in np.split(result.x, splits)]
+    return cams, summary
