@@ -51,6 +51,11 @@ def workflow_figures(force: bool) -> None:
                     [(f"{reg['registered']}/{reg['sampled']}", reg["inliers_per_frame_median"],
                       reg["centre_residual_before_m"]["median"], reg["centre_residual_after_m"]["median"],
                       reg["reprojection_px_registered_median"], reg["reprojection_px_trajectory_median"])])
+    refined = json.loads((SEQ / "cameras.json").read_text())
+    print_table("Joint camera refinement (both views)", ("scene_px_before", "scene_px_after", "human_two_view_px_before",
+                                                         "human_two_view_px_after"),
+                [(refined["scene_reprojection_px_before"], refined["scene_reprojection_px_after"],
+                  refined["human_two_view_px_before"], refined["human_two_view_px_after"])])
     rows = [r for r in rule_benchmarks(ROOT / "benchmarks") if r[0].startswith("demo/seq0")]
     rows.append(("total (sequence stages)", sum(r[1] for r in rows), max(r[2] for r in rows)))
     print_table("Per-rule wall time and peak memory (benchmark: files)", ("rule", "wall_s", "max_rss_MiB"), rows)
