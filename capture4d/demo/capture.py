@@ -69,7 +69,7 @@ def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettin
     cue = room.markers[0] + np.array([0.35, 0.35, 0.0])
     colours = build_standin()["vertex_colors"]
     view_truth = {}
-    for k, view in enumerate(views):
+    for view in views:
         view_truth[view.name] = write_view(view, renderer, vertices, model.data.faces, colours, cue,
                                            seq_dir / view.name, settings.fps, rng,
                                            clock_offset_s=rng.uniform(100, 1000))
