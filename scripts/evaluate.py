@@ -22,9 +22,10 @@ def main():
     n = min(len(truth["joints"]), len(body["joints"]))  # the truth ends with the performance
     fps = sync["fps"]
     result = {"frames_evaluated": n, "views": {}}
-    for view, cams_path, truth_path in zip(VIEWS, snakemake.input.cameras, snakemake.input.truth_cameras):
+    for view, cams_path, truth_path, meta_path in zip(VIEWS, snakemake.input.cameras, snakemake.input.truth_cameras,
+                                                      snakemake.input.views):
         cameras = read_npz(cams_path, ("c2w",))["c2w"]
-        view_meta = read_json(snakemake.input.views[VIEWS.index(view)])
+        view_meta = read_json(meta_path)
         truth_c2w = read_npz(truth_path, ("c2w",))["c2w"] @ sensor_to_upright(view_meta["rotate_upright_cw"])
         start = sync["start"][view]
         result["views"][view] = metrics.camera_errors(cameras, truth_c2w[start:start + len(cameras)])

@@ -1,6 +1,8 @@
 """SMPL's kinematic tree and the COCO-17 keypoint layout."""
 from __future__ import annotations
 
+import numpy as np
+
 SMPL_JOINTS = (
     "pelvis", "left_hip", "right_hip", "spine1", "left_knee", "right_knee", "spine2",
     "left_ankle", "right_ankle", "spine3", "left_foot", "right_foot", "neck",
@@ -26,3 +28,11 @@ COCO_FLIP = (0, 2, 1, 4, 3, 6, 5, 8, 7, 10, 9, 12, 11, 14, 13, 16, 15)
 # Vertex indices of real SMPL (DESIGN §6): face keypoints and the foot points used for contact.
 SMPL_COCO_FACE_VERTICES = (332, 2800, 6260, 583, 4071)  # nose, left eye, right eye, left ear, right ear
 SMPL_FOOT_VERTICES = (3216, 3387, 6617, 6787)  # left heel, left toe, right heel, right toe
+
+
+def canonical_to_world(yaw) -> np.ndarray:
+    """Rotation(s) (..., 3, 3) from SMPL's canonical frame (Y up, facing +Z) into the
+    Z-up world, facing ``yaw`` (a scalar or an array of angles)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    zero, one = np.zeros_like(c), np.ones_like(c)
+    return np.stack([np.stack([-s, zero, c], -1), np.stack([c, zero, s], -1), np.stack([zero, one, zero], -1)], -2)

@@ -13,19 +13,13 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
-from ..body.skeleton import JOINT_INDEX as J, SMPL_PARENTS
+from ..body.skeleton import JOINT_INDEX as J, SMPL_PARENTS, canonical_to_world
 
 STEP_TIME = 0.38  # seconds per step
 PROGRESS = 0.32  # metres the body advances per step (a foot moves twice that)
 FOOT_LATERAL = 0.09  # ankle offset from the walking line
 STAND_PELVIS = 0.93  # pelvis height above the ground when standing
 REACH = 0.975  # fraction of the leg's length it may extend to
-
-
-def canonical_to_world(yaw: float) -> np.ndarray:
-    """Rotation from SMPL's canonical frame (Y up, facing +Z) into the Z-up world, facing yaw."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[-s, 0.0, c], [c, 0.0, s], [0.0, 1.0, 0.0]])
 
 
 @dataclass

@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from ..body.lbs import BodyModel
-from ..body.skeleton import JOINT_INDEX as J
+from ..body.skeleton import JOINT_INDEX as J, canonical_to_world
 
 TORSO = (5, 6, 11, 12)  # COCO shoulders and hips
 OVERHANG_M = 0.1  # deeper below the height map than this, a foot is under something, not in it
@@ -42,14 +42,6 @@ class FitWeights:
     feet_still: float = 100.0
 
 
-def canonical_to_world(yaw: torch.Tensor) -> torch.Tensor:
-    """(T, 3, 3): SMPL's canonical frame (Y up, facing +Z) into the Z-up world, facing yaw."""
-    c, s = torch.cos(yaw), torch.sin(yaw)
-    zero, one = torch.zeros_like(yaw), torch.ones_like(yaw)
-    return torch.stack([torch.stack([-s, zero, c], -1), torch.stack([c, zero, s], -1),
-                        torch.stack([zero, one, zero], -1)], -2)
-
-
 def matrix_to_axis_angle(rot: torch.Tensor) -> torch.Tensor:
     from scipy.spatial.transform import Rotation
 
@@ -63,7 +55,7 @@ def initial_guess(model: BodyModel, keypoints3d: torch.Tensor) -> dict[str, torc
     up = torch.tensor([0.0, 0.0, 1.0], dtype=keypoints3d.dtype, device=keypoints3d.device)
     forward = torch.linalg.cross(left, up.expand_as(left))
     yaw = torch.atan2(forward[:, 1], forward[:, 0])
-    rot = canonical_to_world(yaw)
+    rot = torch.as_tensor(canonical_to_world(yaw.cpu().numpy()), dtype=keypoints3d.dtype, device=keypoints3d.device)
     betas = torch.zeros(10, dtype=keypoints3d.dtype, device=keypoints3d.device)
     rest = model.rest_joints(betas)
     hip_mid = 0.5 * (rest[J["left_hip"]] + rest[J["right_hip"]])

@@ -295,7 +295,7 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
         both = (weights > 0).all(0)
 
     def scene_errors(cams):
-        return [np.linalg.norm(project(p3, fit.K, cams[v][f])[0] - p2, axis=1)
+        return [reprojection_px(cams[v][f], fit.K, p2, p3)
                 for v, fit in enumerate(fits) for f, p2, p3 in zip(frames[v], pts2d[v], pts3d[v])]
 
     def human_errors(cams):
@@ -306,12 +306,13 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
         return np.stack(errors)[:, both]
 
     def residuals(params):
-        cams = [_view_cameras(fit, x, times) for fit, x in zip(fits, np.split(params, splits))]
+        per_view = np.split(params, splits)
+        cams = [_view_cameras(fit, x, times) for fit, x in zip(fits, per_view)]
         out = []
         for v, fit in enumerate(fits):
             c2w = cams[v][frames[v]]
             out += [(project(p3, fit.K, cam)[0] - p2).ravel() for cam, p2, p3 in zip(c2w, pts2d[v], pts3d[v])]
-            knot_offsets = np.split(params, splits)[v][4:].reshape(-1, 3)
+            knot_offsets = per_view[v][4:].reshape(-1, 3)
             if len(knot_offsets) > 2:
                 out.append(np.diff(knot_offsets, n=2, axis=0).ravel() * np.sqrt(smoothness) * 1000)
         if keypoints is not None and both.any():
