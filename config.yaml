@@ -96,7 +96,7 @@ fit:
     pose_l2: 0.01
     shape: 0.1
     feet_above_ground: 100.0
-    feet_still: 100.0
+    feet_still: 10.0
 
 contact:                        # the paper's contact-marker alignment (align_contact)
   method: closed_form           # closed_form (exact least squares), or gradient_descent (the paper's)
@@ -118,7 +118,7 @@ export:                         # simulator export (export_scene, export_sim) an
     method: coacd               # coacd (CoACD per tile, as the release), or slabs (flat patches, ~30x faster)
     target_faces: 20000         # the mesh is decimated to this first
     tile_m: 1.5                 # decomposed tile by tile, so no hull bridges floor and walls
-    coacd: {threshold: 0.03, preprocess_resolution: 40, resolution: 1000, mcts_iterations: 50, mcts_nodes: 10,
+    coacd: {thickness_m: 0.03, threshold: 0.03, resolution: 1000, mcts_iterations: 50, mcts_nodes: 10,
             mcts_max_depth: 2, seed: 0}
     slabs: {flatness_m: 0.03, max_gap_m: 0.15, thickness_m: 0.05, min_part_m: 0.15, noise_m2: 0.005}
   replay:

@@ -8,13 +8,17 @@
    after, how well the known transform is undone, the projection change, the time.
 2. Export and replay through the workflow (export_scene, export_sim, replay_sim):
    collider figures, MJCF load time, replay speed, penetration, foot contact and
-   sliding, tracking and skill rewards, and each rule's time and memory.
+   sliding, tracking and skill rewards, and each rule's time and memory. The true motion
+   (ground truth, its own humanoid) replayed in the same colliders and scored on the same
+   plan is the reference: what the proxies and colliders cost, without the fit's error.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import tempfile
 import time
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -28,7 +32,9 @@ from capture4d.body.soles import feet_centre, foot_vertex_sets
 from capture4d.geometry import project, rotation_angle_deg
 from capture4d.human import contact
 from capture4d.sheet import read_markers, sequence_row
-from capture4d.sim.replay import ReplayEnv
+from capture4d.sim.humanoid import humanoid_mjcf
+from capture4d.sim.motion import smpl_to_qpos
+from capture4d.sim.replay import ReplayEnv, segment_rewards
 from capture4d.views import VIEWS
 
 SEQ = ROOT / "results/demo/seq0"
@@ -100,11 +106,33 @@ def export_figures(force: bool) -> None:
                 [(replay["frames"], replay["replay_fps"], 100 * pen["median"], 100 * pen["p95"], 100 * pen["max"],
                   "/".join(f"{r:.2f}" for r in replay["foot_contact_ratio"]), replay["foot_sliding_mm"],
                   replay["tracking_self"]["min"], replay["tracking_perturbed"]["mean"])])
-    print_table("Skill rewards of the clip's own segments", ("skill", "start", "end", "mean", "max"),
-                [(s["skill"], s["start"], s["end"], s["mean"], s["max"]) for s in replay["skills"]])
+    truth_pen, truth_skills = truth_replay(replay["fps"])
+    print_table("Penetration (cm): the fit against the true motion, same colliders", ("motion", "median", "p95",
+                                                                                      "max"),
+                [("fitted", 100 * pen["median"], 100 * pen["p95"], 100 * pen["max"]),
+                 ("truth", *(100 * np.percentile(truth_pen, [50, 95])), 100 * truth_pen.max())])
+    print_table("Skill rewards of the clip's own segments", ("skill", "start", "end", "mean", "max", "truth_mean"),
+                [(s["skill"], s["start"], s["end"], s["mean"], s["max"], t["mean"])
+                 for s, t in zip(replay["skills"], truth_skills)])
     rows = [r for r in rule_benchmarks(ROOT / "benchmarks/demo")
             if r[0].split("/")[-1] in ("export_scene", "export_sim", "replay_sim", "align_contact", "scene_markers")]
     print_table("Rules (wall s, peak RSS MiB)", ("rule", "s", "max_rss_mib"), rows)
+
+
+def truth_replay(fps: float) -> tuple[np.ndarray, list[dict]]:
+    """The true motion replayed in the exported colliders: penetration per frame, and the
+    plan's skill rewards."""
+    model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
+    with np.load(ROOT / "groundtruth/demo/seq0/body.npz") as data:
+        truth = {k: data[k] for k in ("global_orient", "body_pose", "betas", "joints")}
+    plan = json.loads((SIM / "plan.json").read_text())["segments"]
+    with tempfile.TemporaryDirectory() as folder:
+        humanoid = Path(folder) / "humanoid.xml"
+        humanoid.write_text(humanoid_mjcf(model, truth["betas"]))
+        env = ReplayEnv(humanoid, ROOT / "results/demo/sim/scene.xml")
+    states = env.replay(smpl_to_qpos(truth["global_orient"], truth["body_pose"], truth["joints"][:, 0]), fps)
+    within = [s for s in plan if s["end"] < len(truth["joints"])]
+    return states["penetration_m"], segment_rewards(states, within, fps)
 
 
 def main():

@@ -1,6 +1,8 @@
 """Convex scene colliders (MuJoCo): time, hull count and how well they match the mesh.
 
-  ./run python bench/scene_colliders.py [MESH] [--tile 1.5] [--flatness 0.03] ...
+  ./run python bench/scene_colliders.py [MESH] [--method coacd|slabs] [--tile 1.5]
+
+The decomposition's parameters are config.yaml's (export.colliders).
 
 - false solid: sample points in free space that fall inside a hull. Free space, from the
   mesh's height map: points 0.9-2.0 m above the floor, more than 0.15 m from the mesh and
@@ -19,13 +21,14 @@ import time
 import mujoco
 import numpy as np
 import open3d as o3d
+import yaml
 from scipy.spatial import ConvexHull
 
 from _common import ROOT, print_table
 from capture4d.scene.evaluate import sample_surface
 from capture4d.scene.mesh import height_map
 from capture4d.scene.ply import read_mesh
-from capture4d.sim.scene import convex_decomposition, scene_mjcf
+from capture4d.sim.scene import DECOMPOSITIONS, scene_mjcf
 
 RADIUS = 0.1
 
@@ -112,19 +115,17 @@ def rest_heights(xml: str, hmap, count: int, rng) -> np.ndarray:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("mesh", nargs="?", default=str(ROOT / "results/demo/scene/mesh.ply"))
-    parser.add_argument("--faces", type=int, default=20000)
-    parser.add_argument("--tile", type=float, default=1.5)
-    parser.add_argument("--flatness", type=float, default=0.03)
-    parser.add_argument("--gap", type=float, default=0.15)
-    parser.add_argument("--thickness", type=float, default=0.05)
+    config = yaml.safe_load((ROOT / "config.yaml").read_text())["export"]["colliders"]
+    parser.add_argument("--method", choices=sorted(DECOMPOSITIONS), default=config["method"])
+    parser.add_argument("--tile", type=float, default=config["tile_m"])
     parser.add_argument("--spheres", type=int, default=200)
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     vertices, faces = read_mesh(args.mesh)
 
     start = time.perf_counter()
-    hulls = convex_decomposition(vertices, faces, target_faces=args.faces, tile_m=args.tile,
-                                 flatness_m=args.flatness, max_gap_m=args.gap, thickness_m=args.thickness)
+    hulls = DECOMPOSITIONS[args.method](vertices, faces, target_faces=config["target_faces"], tile_m=args.tile,
+                                        **config[args.method])
     decompose_s = time.perf_counter() - start
     start = time.perf_counter()
     xml = scene_mjcf(hulls)
@@ -143,7 +144,7 @@ def main() -> None:
     outside = outside_distance(hulls, planes, surface)
     rest = rest_heights(xml, hmap, args.spheres, rng)
 
-    print_table(f"Scene colliders for {args.mesh} ({len(faces)} faces)",
+    print_table(f"Scene colliders ({args.method}) for {args.mesh} ({len(faces)} faces)",
                 ("decompose_s", "mjcf+load_s", "hulls", "mesh_geoms", "mean_hull_verts"),
                 [(decompose_s, load_s, len(hulls), model.ngeom, np.mean([len(V) for V, _ in hulls]))])
     print_table("False solid: free-space points inside a hull", ("points", "count", "inside_%"),

@@ -201,10 +201,10 @@ properties:
           coacd:
             type: object
             additionalProperties: false
-            required: [threshold, preprocess_resolution, resolution, mcts_iterations, mcts_nodes, mcts_max_depth, seed]
+            required: [thickness_m, threshold, resolution, mcts_iterations, mcts_nodes, mcts_max_depth, seed]
             properties:
+              thickness_m: {$ref: "#/$defs/positive"}
               threshold: {type: number, exclusiveMinimum: 0, maximum: 1}
-              preprocess_resolution: {$ref: "#/$defs/count"}
               resolution: {$ref: "#/$defs/count"}
               mcts_iterations: {$ref: "#/$defs/count"}
               mcts_nodes: {$ref: "#/$defs/count"}

@@ -51,6 +51,23 @@ def test_performer_sits_on_the_seat_and_stands_on_the_box(performance):
     assert np.any(np.all(np.abs(feet[:, :, 2] - top) < 0.01, axis=1)), "both feet on the box at some point"
 
 
+def test_body_stays_out_of_the_furniture(performance):
+    # The simulator replays this motion in this room: sitting, stepping up and turning by
+    # the chair, no vertex of the body is more than a centimetre inside a box.
+    room, _, motion, _, _ = performance
+    model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
+    with torch.no_grad():
+        vertices = model(*(torch.as_tensor(motion[k]) for k in ("global_orient", "body_pose")),
+                         torch.zeros(10, dtype=torch.float64), torch.as_tensor(motion["transl"]))["vertices"].numpy()
+    depth = np.zeros(len(vertices))
+    for obj in room.objects:
+        for lo, hi in obj.boxes:  # depth inside the box: distance to its nearest face
+            inside = np.minimum(vertices - lo, hi - vertices).min(-1)
+            depth = np.maximum(depth, inside.max(-1))
+    assert depth.max() < 0.012
+    assert np.percentile(depth, 95) < 0.002
+
+
 def test_phones_are_60_to_120_degrees_apart_and_trajectories_are_in_their_own_world(performance):
     room, _, _, joints, _ = performance
     rng = np.random.default_rng(0)

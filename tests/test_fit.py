@@ -6,6 +6,7 @@ from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import STANDIN, load_body_model
 from capture4d.demo.capture import demo_motion
 from capture4d.demo.room import build_room
+from capture4d.body.soles import foot_vertex_sets
 from capture4d.human import evaluate as metrics
 from capture4d.human.fit import FitWeights, GMMPrior, contact_frames, fit, height_lookup, initial_guess
 
@@ -61,6 +62,22 @@ def test_scene_terms_cost_little_on_clean_keypoints(truth):
     result = _fit_clean(truth)
     assert metrics.mpjpe(result["coco17"], coco) < 15.0  # the contact term holds heels down a little long
     assert result["feet"][..., 2].min() > -0.025  # a soft constraint: at most a little into the floor
+
+
+def test_no_foot_vertex_sinks_into_a_raised_floor(truth):
+    # The keypoints put the soles on z = 0; the scene says the floor is 2 cm higher. The
+    # scene term covers every vertex of both feet (toes and heel edges included), not just
+    # their heel and toe points, and keeps them within a few millimetres of the surface.
+    model, coco, _, _, _ = truth
+    floor = _flat_floor()
+    floor["height"] += 0.02
+    result = fit(model, coco, np.ones(coco.shape[:2]), np.zeros((0, len(coco), 17, 3)),
+                 np.zeros((0, len(coco), 3, 4)), floor, 30.0, FitWeights(reprojection=0.0, feet_still=0.0))
+    with torch.no_grad():
+        out = model(*(torch.as_tensor(result[k]) for k in ("global_orient", "body_pose", "betas", "transl")))
+    feet = out["vertices"][:, np.concatenate(foot_vertex_sets(model.weights.numpy()))].numpy()
+    assert feet[..., 2].min() > 0.02 - 0.005
+    assert metrics.mpjpe(result["coco17"], coco) < 25.0  # mm: the body rose with its feet
 
 
 def test_height_lookup_and_contacts():

@@ -7,7 +7,7 @@ import open3d as o3d
 import pytest
 from scipy.spatial import ConvexHull
 
-from capture4d.sim.scene import DECOMPOSITIONS, scene_mjcf, scene_urdf, write_obj
+from capture4d.sim.scene import DECOMPOSITIONS, closed_shell, scene_mjcf, scene_urdf, write_obj
 
 
 def _grid(corner, e1, e2, cells: int) -> tuple[np.ndarray, np.ndarray]:
@@ -72,7 +72,7 @@ def test_urdf_references_the_obj():
 
 
 def test_decomposition_keeps_free_space_free(hulls):
-    assert 6 <= len(hulls) <= 100
+    assert 6 <= len(hulls) <= 200
     g = np.linspace(0.3, 2.7, 25)
     gx, gy = np.meshgrid(g, g)
     middle = np.stack([gx.ravel(), gy.ravel()], 1)
@@ -86,6 +86,36 @@ def test_decomposition_keeps_free_space_free(hulls):
     assert not _inside_any(hulls, np.concatenate([low, on_cube, doorway])).any()
     # and the surfaces are solid: just below the floor and the cube's top
     assert _inside_any(hulls, np.array([[0.5, 2.5, -0.01], [2.5, 0.5, -0.01], [1.25, 1.25, 0.49]])).all()
+
+
+def test_hull_tops_lie_on_the_surface(hulls):
+    # What a foot or a seated body rests on: the colliders' top over the floor (z 0) and
+    # the cube (z 0.5), against the reconstruction's 2 mm noise (slabs stand on the highest
+    # vertex of their band; CoACD's own manifold remeshing stood 1.2 cm proud).
+    scene = o3d.t.geometry.RaycastingScene()
+    for vertices, faces in hulls:
+        scene.add_triangles(o3d.core.Tensor(vertices.astype(np.float32)), o3d.core.Tensor(faces.astype(np.uint32)))
+    rng = np.random.default_rng(1)
+    floor = rng.uniform([0.2, 2.0], [2.8, 2.8], (200, 2))
+    cube = rng.uniform([1.05, 1.05], [1.45, 1.45], (100, 2))
+    xy = np.concatenate([floor, cube])
+    rays = np.column_stack([xy, np.full(len(xy), 2.4), np.zeros((len(xy), 2)), -np.ones(len(xy))])
+    top = 2.4 - scene.cast_rays(o3d.core.Tensor(rays.astype(np.float32)))["t_hit"].numpy()
+    surface = np.r_[np.zeros(len(floor)), np.full(len(cube), 0.5)]
+    assert np.abs(np.median(top - surface)) < 0.006
+    assert np.percentile(np.abs(top - surface), 95) < 0.01
+
+
+def test_closed_shell_of_an_open_surface():
+    vertices, faces = _grid((0, 0, 0), np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), 4)  # facing +z
+    shell_v, shell_f = closed_shell(vertices, faces, 0.05)
+    edges = np.sort(np.concatenate([shell_f[:, [0, 1]], shell_f[:, [1, 2]], shell_f[:, [2, 0]]]), axis=1)
+    _, uses = np.unique(edges, axis=0, return_counts=True)
+    assert (uses == 2).all()  # closed: every edge between two triangles
+    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(shell_v), o3d.utility.Vector3iVector(shell_f))
+    assert mesh.is_orientable() and mesh.is_watertight()
+    assert mesh.get_volume() == pytest.approx(0.05, rel=1e-6)  # 1 m^2 x 5 cm, the outside out
+    np.testing.assert_allclose(shell_v[len(vertices):, 2], -0.05)  # behind the surface, not in front
 
 
 def test_spheres_rest_on_the_floor_and_the_cube(hulls, tmp_path):

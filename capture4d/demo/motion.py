@@ -19,7 +19,13 @@ STEP_TIME = 0.38  # seconds per step
 PROGRESS = 0.32  # metres the body advances per step (a foot moves twice that)
 FOOT_LATERAL = 0.09  # ankle offset from the walking line
 STAND_PELVIS = 0.93  # pelvis height above the ground when standing
-SEATED_PELVIS = 0.17  # pelvis above the seat when sitting: hip joint plus thigh radius
+SEATED_PELVIS = 0.18  # pelvis above the seat when sitting: the buttocks rest on it
+# Seated, the ankles are this far in front of the seat's front edge: under the knees, so
+# the thighs rise from the seat over its edge instead of pressing into it.
+SEATED_FEET_M = 0.10
+SEAT_APPROACH_M = 0.15  # the performer turns this far in front of the seated stance (toes clear of the chair), then steps back
+SWING_LIFT_M = 0.10  # a swinging foot's lift above the straight line between its footholds
+STEP_RISE = 3.0  # onto a step the foot rises in the first 1/STEP_RISE of its swing (off one, in the last): toes clear the edge
 REACH = 0.975  # fraction of the leg's length it may extend to
 
 
@@ -116,7 +122,7 @@ class Plan:
             for side in (first, second):
                 sign = 1 if side == "left" else -1
                 ground = self.feet[side][0][2] - self.ankle_height
-                self.step(side, centre + sign * FOOT_LATERAL * lateral, target, ground, 0.3)
+                self.step(side, centre + sign * FOOT_LATERAL * lateral, target, ground, 0.25)
 
 
 def demo_plan(room, ankle_height: float, sole_forward: float = 0.0) -> Plan:
@@ -131,11 +137,13 @@ def demo_plan(room, ankle_height: float, sole_forward: float = 0.0) -> Plan:
     step_lo, step_hi = room.step_box
     start, end = room.markers[0][:2], room.markers[1][:2]
     seat_centre = 0.5 * (seat_lo + seat_hi)
-    in_front = np.array([seat_centre[0], seat_lo[1] - 0.20])
+    in_front = np.array([seat_centre[0], seat_lo[1] - SEATED_FEET_M])
     start_yaw = np.arctan2(*(in_front - start)[::-1])
     plan.place(start - sole_forward * np.array([np.cos(start_yaw), np.sin(start_yaw)]), start_yaw)
     plan.hold(0.4, "stand")
-    plan.walk_to(in_front, final_yaw=-np.pi / 2)
+    plan.walk_to(in_front - [0, SEAT_APPROACH_M], final_yaw=-np.pi / 2)
+    for side, sign in (("left", 1), ("right", -1)):  # back up to the chair (facing -y, the left foot is at +x)
+        plan.step(side, in_front + [sign * FOOT_LATERAL, 0], -np.pi / 2, duration=0.35)
     # Sit: lean forward while the pelvis moves back over the seat and down; then sit upright.
     seated_xy = np.array([seat_centre[0], seat_centre[1] + 0.02])
     seated_height = seat_hi[2] + SEATED_PELVIS
@@ -166,11 +174,11 @@ def demo_plan(room, ankle_height: float, sole_forward: float = 0.0) -> Plan:
         plan.step("left", centre + along * forward + lateral, heading, ground, 0.5)
         plan.step("right", centre + along * forward - lateral, heading, ground, 0.5)
         if ground:
-            plan.hold(0.3)
+            plan.hold(0.2)
     plan.phases.append((t0, plan.t, "climb"))
     approach = (end - plan.centre()[:2]) / np.linalg.norm(end - plan.centre()[:2])
     plan.walk_to(end - sole_forward * approach)
-    plan.hold(0.9, "stand")
+    plan.hold(0.6, "stand")
     return plan
 
 
@@ -195,8 +203,8 @@ def _feet_at(plan: Plan, side: str, times: np.ndarray):
         p = swing.from_pos + e * (swing.to_pos - swing.from_pos)
         # Up early onto a step, down late off it: the foot clears the edge either way.
         climbing = swing.to_pos[2] >= swing.from_pos[2]
-        rise = _smoothstep(np.clip(1.8 * s if climbing else 1.8 * s - 0.8, 0, 1))
-        p[:, 2] = swing.from_pos[2] + rise * (swing.to_pos[2] - swing.from_pos[2]) + 0.07 * np.sin(np.pi * s)
+        rise = _smoothstep(np.clip(STEP_RISE * s if climbing else STEP_RISE * s - (STEP_RISE - 1), 0, 1))
+        p[:, 2] = swing.from_pos[2] + rise * (swing.to_pos[2] - swing.from_pos[2]) + SWING_LIFT_M * np.sin(np.pi * s)
         pos[during] = p
         dyaw = np.angle(np.exp(1j * (swing.to_yaw - swing.from_yaw)))
         yaw[during] = swing.from_yaw + e[:, 0] * dyaw

@@ -15,6 +15,7 @@ from ..scene.markers import marker_image
 
 TEXEL_M = 0.005
 MARKER_SIDE_M = 0.30  # printed ArUco markers on the floor (black square, without the white margin)
+SEAT_TOP_M = 0.38  # the chair's seat height: the performer's knees (0.44 m) stay above it when seated
 # Matte print in room light: far from the laser spot's saturated white, so the sync cue
 # stays the brightest small spot in view (capture4d.views.sync), yet plenty for ArUco.
 PRINT_BLACK, PRINT_WHITE = 0.30, 0.70
@@ -132,12 +133,12 @@ def build_room(seed: int = 0) -> Room:
         SceneObject("wall_west", [(A([-t, 0, 0]), A([0, sy, sz]))], ((0.85, 0.80, 0.55), (0.30, 0.50, 0.40))),
         SceneObject("wall_east", [(A([sx, 0, 0]), A([sx + t, sy, sz]))], ((0.60, 0.70, 0.85), (0.70, 0.55, 0.35))),
     ]
-    # Chair facing -y (the performer sits looking into the room), seat top at 0.46 m.
-    cx, cy, half = 1.3, 4.1, 0.24
-    legs = [(A([cx + dx - 0.025, cy + dy - 0.025, 0]), A([cx + dx + 0.025, cy + dy + 0.025, 0.42]))
+    # Chair facing -y (the performer sits looking into the room).
+    cx, cy, half, top = 1.3, 4.1, 0.24, SEAT_TOP_M
+    legs = [(A([cx + dx - 0.025, cy + dy - 0.025, 0]), A([cx + dx + 0.025, cy + dy + 0.025, top - 0.04]))
             for dx in (-half + 0.03, half - 0.03) for dy in (-half + 0.03, half - 0.03)]
-    seat = (A([cx - half, cy - half, 0.42]), A([cx + half, cy + half, 0.46]))
-    back = (A([cx - half, cy + half - 0.05, 0.46]), A([cx + half, cy + half, 0.95]))
+    seat = (A([cx - half, cy - half, top - 0.04]), A([cx + half, cy + half, top]))
+    back = (A([cx - half, cy + half - 0.05, top]), A([cx + half, cy + half, 0.95]))
     objects.append(SceneObject("chair", legs + [seat, back], ((0.45, 0.25, 0.15), (0.90, 0.75, 0.40))))
     step = (A([2.4, 3.15, 0.0]), A([3.0, 3.75, 0.25]))
     objects.append(SceneObject("step_box", [step], ((0.25, 0.45, 0.30), (0.85, 0.85, 0.55))))

@@ -5,7 +5,9 @@ from the hips and shoulders. Stage (a) fits global orientation and translation t
 torso keypoints. Stage (b) fits everything: 3D keypoints, each view's 2D keypoints
 (reprojection), joint velocity and acceleration, a pose prior (joint-angle limits, or
 a GMM the user supplies), one shape for the sequence, and scene terms from the height
-map: feet never below the surface, and feet still while in contact.
+map: no vertex of either foot below the surface (COCO-17 has no foot keypoints, so only
+this keeps a sole flat on the floor and the toes of a rolling foot out of a step), and
+feet still while in contact.
 """
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ import numpy as np
 import torch
 
 from ..body.lbs import BodyModel
+from ..body.soles import foot_vertex_sets
 from ..body.skeleton import JOINT_INDEX as J, canonical_to_world
 
 TORSO = (5, 6, 11, 12)  # COCO shoulders and hips
@@ -39,7 +42,7 @@ class FitWeights:
     pose_l2: float = 0.01
     shape: float = 0.1
     feet_above_ground: float = 100.0
-    feet_still: float = 100.0
+    feet_still: float = 10.0
 
 
 def matrix_to_axis_angle(rot: torch.Tensor) -> torch.Tensor:
@@ -139,8 +142,10 @@ def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoi
     kp2 = torch.as_tensor(keypoints2d, dtype=dtype, device=device)
     P = torch.as_tensor(projections, dtype=dtype, device=device)
     params = {k: v.clone().requires_grad_(True) for k, v in initial_guess(model, X).items()}
-    foot_ids = model.foot_vertices
-    vertex_ids = torch.cat([model.coco_face_vertices, foot_ids])
+    face_ids, contact_ids = model.coco_face_vertices, model.foot_vertices
+    sole_ids = torch.as_tensor(np.concatenate(foot_vertex_sets(model.weights.cpu().numpy())), device=device)
+    vertex_ids = torch.cat([face_ids, contact_ids, sole_ids])
+    feet_at = slice(len(face_ids), len(face_ids) + len(contact_ids))
     fw = fit_weights
     # Stage (b) runs twice: first with a wide robust kernel (all of the body pulls), then
     # with a tight one (outlying keypoints stop pulling); reprojection scales along (px).
@@ -151,28 +156,28 @@ def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoi
     def evaluate(full: bool):
         out = model(params["global_orient"], params["body_pose"] if full else params["body_pose"].detach(),
                     params["betas"] if full else params["betas"].detach(), params["transl"], vertex_ids=vertex_ids)
-        face, feet = out["vertices"][:, :5], out["vertices"][:, 5:]
+        face, feet, soles = out["vertices"][:, :feet_at.start], out["vertices"][:, feet_at], out["vertices"][:, feet_at.stop:]
         coco = torch.cat([face, out["joints"][:, [J[n] for n in ("left_shoulder", "right_shoulder", "left_elbow",
                           "right_elbow", "left_wrist", "right_wrist", "left_hip", "right_hip", "left_knee",
                           "right_knee", "left_ankle", "right_ankle")]]], 1)
-        return coco, feet, out["joints"]
+        return coco, feet, soles, out["joints"]
 
     def closure_for(stage: str, optimizer, scale_m: float):
         def closure():
             optimizer.zero_grad()
-            coco, feet, joints = evaluate(stage != "stage_a")
+            coco, feet, soles, joints = evaluate(stage != "stage_a")
             sq = ((coco - X) ** 2).sum(-1)
             if stage == "stage_a":
                 loss = (w3[:, TORSO] * sq[:, TORSO]).sum() / w3[:, TORSO].sum().clamp(min=1e-6)
             else:
-                loss = sum(_terms(coco, feet, joints, scale_m).values())
+                loss = sum(_terms(coco, feet, soles, joints, scale_m).values())
             loss.backward()
             return loss
         return closure
 
     surface_feet = {}
 
-    def _terms(coco, feet, joints, scale_m):
+    def _terms(coco, feet, soles, joints, scale_m):
         sq = ((coco - X) ** 2).sum(-1)
         terms = {"keypoints3d": fw.keypoints3d * (w3 * _robust(sq, scale_m)).sum() / w3.sum().clamp(min=1e-6) * 1e4}
         homo = torch.cat([coco, torch.ones_like(coco[..., :1])], -1)
@@ -190,11 +195,12 @@ def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoi
         terms["shape"] = fw.shape * (params["betas"] ** 2).sum()
         # Scene terms only once the body is in place (the tight stage): they are stiff.
         # A height map is 2.5-D: a foot far below the surface is under an overhang (a seat),
-        # not inside it, so only shallow penetration counts.
-        depth = height_lookup(heightmap, feet[..., :2], lowest=True) - feet[..., 2]
+        # not inside it, so only shallow penetration counts. Summed over a foot's vertices:
+        # a whole sole a centimetre down costs as much as a keypoint a few centimetres off.
+        depth = height_lookup(heightmap, soles[..., :2], lowest=True) - soles[..., 2]
         shallow = (depth < OVERHANG_M).to(depth.dtype)
         if scale_m < 0.1:
-            terms["feet_above_ground"] = fw.feet_above_ground * (shallow * torch.relu(depth) ** 2).mean() * 1e2
+            terms["feet_above_ground"] = fw.feet_above_ground * (shallow * torch.relu(depth) ** 2).sum(-1).mean() * 1e2
         if "contact" in surface_feet and len(feet) > 1 and scale_m < 0.1:
             contact = surface_feet["contact"]
             both = contact[1:] & contact[:-1]
@@ -208,7 +214,7 @@ def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoi
                                       line_search_fn="strong_wolfe", tolerance_change=1e-12, tolerance_grad=1e-10)
         if stage == "stage_b":  # contacts from the feet as the wide stage left them
             with torch.no_grad():
-                _, feet, _ = evaluate(True)
+                _, feet, _, _ = evaluate(True)
                 surface = height_lookup(heightmap, feet[..., :2], lowest=True)
                 surface_feet["contact"] = torch.as_tensor(
                     contact_frames(feet.cpu().numpy(), surface.cpu().numpy(), fps), device=device)
@@ -217,8 +223,8 @@ def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoi
         optimizer.step(closure)
         history[stage].append(float(closure().detach()))
     with torch.no_grad():
-        coco, feet, joints = evaluate(True)
-        final_terms = {k: float(v) for k, v in _terms(coco, feet, joints, stages[-1][2]).items()}
+        coco, feet, soles, joints = evaluate(True)
+        final_terms = {k: float(v) for k, v in _terms(coco, feet, soles, joints, stages[-1][2]).items()}
     return {**{k: v.detach().cpu().numpy() for k, v in params.items()},
             "joints": joints.cpu().numpy(), "coco17": coco.cpu().numpy(), "feet": feet.cpu().numpy(),
             "contact": surface_feet["contact"].cpu().numpy(), "history": history, "terms": final_terms}

@@ -124,7 +124,7 @@ def slab_decomposition(vertices: np.ndarray, faces: np.ndarray, target_faces: in
 
 
 def coacd_decomposition(vertices: np.ndarray, faces: np.ndarray, target_faces: int = 20000,
-                        tile_m: float = 1.5, threshold: float = 0.03, preprocess_resolution: int = 40,
+                        tile_m: float = 1.5, thickness_m: float = 0.03, threshold: float = 0.03,
                         resolution: int = 1000, mcts_iterations: int = 50, mcts_nodes: int = 10,
                         mcts_max_depth: int = 2, seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
     """CoACD's approximate convex decomposition, run tile by tile.
@@ -133,21 +133,39 @@ def coacd_decomposition(vertices: np.ndarray, faces: np.ndarray, target_faces: i
     room even 0.1 lets hulls bridge floor and walls and fill free space (measured on the
     demo: 69% of the points just above the open floor fell inside a hull). Cut into
     ``tile_m`` xy tiles of the simplified mesh (by triangle centre, so neighbouring tiles
-    share edges), each tile's pieces stay close to the surface. CoACD closes each open
-    tile into a manifold first (``preprocess_resolution``); the other parameters are its
-    own, set lower than its defaults for speed.
+    share edges), each tile's pieces stay close to the surface. CoACD decomposes solids:
+    each open tile is closed by :func:`closed_shell` (``thickness_m`` behind the surface)
+    rather than by CoACD's own manifold remeshing, whose voxel shell stands a third of a
+    voxel proud of the surface (1.2 cm over the demo's floor at its resolution 40). The
+    other parameters are CoACD's own, set lower than its defaults for speed.
     """
     coacd.set_log_level("error")
     simple_v, simple_f = _simplified(vertices, faces, target_faces)
     hulls = []
     for ids in _tiles(simple_v[simple_f].mean(axis=1), tile_m):
         used, local = np.unique(simple_f[ids], return_inverse=True)
-        parts = coacd.run_coacd(coacd.Mesh(simple_v[used], local.reshape(-1, 3)), threshold=threshold,
-                                preprocess_resolution=preprocess_resolution, resolution=resolution,
-                                mcts_iterations=mcts_iterations, mcts_nodes=mcts_nodes,
+        shell_v, shell_f = closed_shell(simple_v[used], local.reshape(-1, 3), thickness_m)
+        parts = coacd.run_coacd(coacd.Mesh(shell_v, shell_f), threshold=threshold, preprocess_mode="off",
+                                resolution=resolution, mcts_iterations=mcts_iterations, mcts_nodes=mcts_nodes,
                                 mcts_max_depth=mcts_max_depth, seed=seed)
         hulls += [(np.asarray(v, float), np.asarray(f, np.int64)) for v, f in parts]
     return hulls
+
+
+def closed_shell(vertices: np.ndarray, faces: np.ndarray, thickness_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """An oriented open surface made a solid: the surface, a copy of it ``thickness_m``
+    behind (along the vertex normals) with its triangles reversed, and a wall of two
+    triangles on each boundary edge joining the two."""
+    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(np.asarray(vertices, float)),
+                                     o3d.utility.Vector3iVector(np.asarray(faces, np.int32)))
+    mesh.compute_vertex_normals()
+    back = np.asarray(mesh.vertices) - thickness_m * np.asarray(mesh.vertex_normals)
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    _, edge_id, uses = np.unique(np.sort(edges, axis=1), axis=0, return_inverse=True, return_counts=True)
+    a, b = edges[uses[edge_id.ravel()] == 1].T  # boundary edges, as their triangle runs them
+    n = len(vertices)
+    walls = np.concatenate([np.c_[b, a, a + n], np.c_[b, a + n, b + n]])
+    return np.concatenate([vertices, back]), np.concatenate([faces, faces[:, ::-1] + n, walls])
 
 
 def _simplified(vertices: np.ndarray, faces: np.ndarray, target_faces: int) -> tuple[np.ndarray, np.ndarray]:
