@@ -115,7 +115,7 @@ export:                         # simulator export (export_scene, export_sim) an
     kp: 1000.0                  # PD gains of the 69 hinge actuators (N m/rad, N m s/rad)
     kd: 50.0
   colliders:                    # MuJoCo collides each mesh geom as its convex hull
-    method: coacd               # coacd (CoACD per tile, as the release), or slabs (flat patches, ~30x faster)
+    method: coacd               # coacd (CoACD per tile, as the release), or slabs (flat patches, ~15x faster, 8 mm proud)
     target_faces: 20000         # the mesh is decimated to this first
     tile_m: 1.5                 # decomposed tile by tile, so no hull bridges floor and walls
     coacd: {thickness_m: 0.03, threshold: 0.03, resolution: 1000, mcts_iterations: 50, mcts_nodes: 10,

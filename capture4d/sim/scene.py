@@ -3,11 +3,12 @@ colliders in an MJCF (MuJoCo, which collides every mesh geom as its convex hull)
 
 The scene is a thin, open, oriented surface (TSDF meshes face the observed free space).
 Two decompositions keep free space free: :func:`coacd_decomposition` (the default, as
-the release) runs CoACD tile by tile; :func:`slab_decomposition` cuts the surface into
-nearly flat patches and turns each into a prism that reaches ``flatness_m`` at most into
-free space and ``thickness_m`` behind the surface, thirty times faster. CoACD on the
-whole room at once fills free space: a hull over the floor and a wall fills the corner
-between them.
+the release) runs CoACD tile by tile, each tile closed into a thin solid; and
+:func:`slab_decomposition` cuts the surface into nearly flat patches and turns each into
+a prism that reaches ``flatness_m`` at most into free space and ``thickness_m`` behind
+the surface, some fifteen times faster but standing on the highest vertex of each patch
+(8 mm above the demo's floor, CoACD 0.7 mm). CoACD on the whole room at once fills free
+space: a hull over the floor and a wall fills the corner between them.
 """
 from __future__ import annotations
 
