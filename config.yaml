@@ -85,7 +85,7 @@ triangulate:
 fit:
   device: auto                  # auto (CUDA when present), cpu, cuda
   iterations_stage_a: 60        # global orientation and translation
-  iterations_stage_b: 300       # everything
+  iterations_stage_b: 1000      # everything (at 300 the seated demo pelvis stayed 5 cm high: not converged)
   gmm_prior: ""                 # optional SMPLify GMM pose prior (.npz with means, covars, weights); "" = joint limits
   weights:
     keypoints3d: 1.0

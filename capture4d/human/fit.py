@@ -133,7 +133,7 @@ def contact_frames(points: np.ndarray, surface: np.ndarray, fps: float, height_m
 
 def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoints2d: np.ndarray,
         projections: np.ndarray, heightmap: dict, fps: float, fit_weights: FitWeights = FitWeights(),
-        gmm: GMMPrior | None = None, iterations: tuple[int, int] = (60, 300), device: str = "cpu") -> dict:
+        gmm: GMMPrior | None = None, iterations: tuple[int, int] = (60, 1000), device: str = "cpu") -> dict:
     """Fit the sequence. keypoints3d (T,17,3), weights3d (T,17), keypoints2d (V,T,17,3), projections (V,T,3,4)."""
     dtype = torch.float64 if device == "cpu" else torch.float32
     model = model.to(device=device, dtype=dtype)
