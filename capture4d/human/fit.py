@@ -2,12 +2,12 @@
 
 Initialisation from the triangulated keypoints: the pelvis from the hips, the heading
 from the hips and shoulders. Stage (a) fits global orientation and translation to the
-torso keypoints. Stage (b) fits everything: 3D keypoints, each view's 2D keypoints
-(reprojection), joint velocity and acceleration, a pose prior (joint-angle limits, or
-a GMM the user supplies), one shape for the sequence, and scene terms from the height
-map: no vertex of either foot below the surface (COCO-17 has no foot keypoints, so only
-this keeps a sole flat on the floor and the toes of a rolling foot out of a step), and
-feet still while in contact.
+torso keypoints. Stage (b) fits everything (its tight pass all but the shape): 3D
+keypoints, each view's 2D keypoints (reprojection), joint velocity and acceleration, a
+pose prior (joint-angle limits, or a GMM the user supplies), one shape for the
+sequence, and scene terms from the height map: no vertex of either foot below the
+surface (COCO-17 has no foot keypoints, so only this keeps a sole flat on the floor and
+the toes of a rolling foot out of a step), and feet still while in contact.
 """
 from __future__ import annotations
 
@@ -210,6 +210,11 @@ def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoi
 
     for stage, n_iter, scale_m in stages:
         names = ["global_orient", "transl"] if stage == "stage_a" else list(params)
+        if stage == "stage_b":
+            # The shape stays as the wide stage left it: shared by every frame, it would
+            # otherwise take up the scene terms, shortening the legs to lift all feet out of
+            # the floor at once (on the demo by 2 cm, the ankles 2 cm above their keypoints).
+            names.remove("betas")
         optimizer = torch.optim.LBFGS([params[n] for n in names], lr=1.0, max_iter=n_iter, history_size=50,
                                       line_search_fn="strong_wolfe", tolerance_change=1e-12, tolerance_grad=1e-10)
         if stage == "stage_b":  # contacts from the feet as the wide stage left them
