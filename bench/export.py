@@ -42,12 +42,6 @@ SIM = SEQ / "sim"
 BODY_KEYS = ("global_orient", "body_pose", "betas", "transl", "joints", "coco17", "feet")
 
 
-def _forward(model, body):
-    with torch.no_grad():
-        out = model(*(torch.as_tensor(body[k]) for k in ("global_orient", "body_pose", "betas", "transl")))
-    return out["vertices"].numpy(), out["joints"].numpy()
-
-
 def alignment_figures(yaw_deg: float, offset: np.ndarray) -> None:
     config = yaml.safe_load((ROOT / "config.yaml").read_text())["contact"]
     model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
@@ -63,7 +57,8 @@ def alignment_figures(yaw_deg: float, offset: np.ndarray) -> None:
     annotated = sequence_row(ROOT / "data/sequences.tsv", "demo", "seq0")["contacts"]
     contacts = contact.resolve_contacts(annotated, markers, len(body["transl"]), "demo/seq0")
     feet = foot_vertex_sets(model.weights.numpy())
-    shifted_vertices, shifted_joints = _forward(model, shifted)
+    shifted_posed = model.pose(shifted)
+    shifted_vertices, shifted_joints = shifted_posed["vertices"], shifted_posed["joints"]
     centres = feet_centre(shifted_vertices, feet)
     rows = []
     for method in ("closed_form", "gradient_descent"):
@@ -72,7 +67,7 @@ def alignment_figures(yaw_deg: float, offset: np.ndarray) -> None:
         seconds = time.perf_counter() - started
         undone = M @ error
         moved = contact.move_body(M, shifted, pelvis_rest)
-        _, moved_joints = _forward(model, moved)
+        moved_joints = model.pose(moved)["joints"]
         change = max(np.abs(project(moved_joints[i], cam["K"], M @ c2w[i])[0]
                             - project(shifted_joints[i], cam["K"], c2w[i])[0]).max()
                      for cam, c2w in zip(cameras, shifted_c2w) for i in range(len(moved_joints)))

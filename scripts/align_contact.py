@@ -31,12 +31,6 @@ def _markers(scene: str) -> tuple[dict, dict]:
     return positions, sources
 
 
-def _forward(model: BodyModel, body: dict) -> dict:
-    with torch.no_grad():
-        out = model(*(torch.as_tensor(body[k]) for k in ("global_orient", "body_pose", "betas", "transl")))
-    return {k: v.numpy() for k, v in out.items()}
-
-
 def main():
     w, p = snakemake.wildcards, snakemake.params
     log = logging.getLogger("capture4d")
@@ -46,7 +40,7 @@ def main():
     fps = read_json(snakemake.input.sync)["fps"]
     model = BodyModel(load_body_model(p.body_model), dtype=torch.float64)
     feet = foot_vertex_sets(model.weights.numpy())
-    vertices = _forward(model, body)["vertices"]
+    vertices = model.pose(body)["vertices"]
     soles = sole_points(vertices, feet)
     centres = soles.mean(1)
 
@@ -76,7 +70,7 @@ def main():
 
     aligned = contact.move_body(M, body, model.rest_joints(torch.as_tensor(body["betas"]))[0].numpy())
     # Check the promise: the re-posed body seen by the moved cameras projects where it did.
-    moved_joints = _forward(model, aligned)["joints"]
+    moved_joints = model.pose(aligned)["joints"]
     new_c2w = [contact.transform_cameras(M, cam["c2w"]) for cam in cameras]
     change = max(np.abs(project(moved_joints[i], cam["K"], c2w[i])[0] - project(body["joints"][i], cam["K"],
                                                                                    cam["c2w"][i])[0]).max()

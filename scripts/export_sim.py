@@ -25,9 +25,8 @@ def main():
     body = read_npz(snakemake.input.body, BODY_KEYS)
     fps = read_json(snakemake.input.sync)["fps"]
     model = BodyModel(load_body_model(p.body_model), dtype=torch.float64)
-    with torch.no_grad():
-        posed = model(*(torch.as_tensor(body[k]) for k in ("global_orient", "body_pose", "betas", "transl")))
-    joints, rotations = posed["joints"].numpy(), posed["joint_rotations"].numpy()
+    posed = model.pose(body)
+    joints, rotations = posed["joints"], posed["joint_rotations"]
 
     with atomic_path(out.humanoid) as tmp:
         tmp.write_text(humanoid_mjcf(model, body["betas"], kp=p.humanoid["kp"], kd=p.humanoid["kd"],

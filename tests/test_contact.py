@@ -32,12 +32,6 @@ def performance():
     return model, body, room
 
 
-def _forward(model, body):
-    with torch.no_grad():
-        out = model(*(torch.as_tensor(body[k]) for k in ("global_orient", "body_pose", "betas", "transl")))
-    return out["vertices"].numpy(), out["joints"].numpy()
-
-
 def test_sole_point_is_the_centre_of_the_flat_part_of_the_foot():
     foot = np.array([[0.0, 0, 0.00], [0.2, 0, 0.005], [0.1, 0.1, 0.01], [0.1, 0, 0.08]])
     points = sole_points(np.concatenate([foot, foot + [0, 1, 0]])[None], (np.arange(4), np.arange(4, 8)))
@@ -47,7 +41,7 @@ def test_sole_point_is_the_centre_of_the_flat_part_of_the_foot():
 
 def test_the_demo_performer_starts_and_ends_on_the_markers(performance):
     model, body, room = performance
-    vertices, _ = _forward(model, {k: v[[0, -1]] if v.ndim > 1 else v for k, v in body.items()})
+    vertices = model.pose({k: v[[0, -1]] if v.ndim > 1 else v for k, v in body.items()})["vertices"]
     centres = feet_centre(vertices, foot_vertex_sets(model.weights.numpy()))
     np.testing.assert_allclose(centres[0], room.markers[0], atol=0.01)
     np.testing.assert_allclose(centres[1], room.markers[1], atol=0.01)
@@ -92,7 +86,8 @@ def test_alignment_moves_body_and_cameras_without_changing_any_projection(perfor
     model, body, _ = performance
     frames = slice(0, 40)
     clip = {k: (v[frames] if v.ndim > 1 else v) for k, v in body.items()}
-    vertices, joints = _forward(model, clip)
+    posed = model.pose(clip)
+    vertices, joints = posed["vertices"], posed["joints"]
     cameras = np.array([look_at(joints[i, 0] + [2.5 * np.cos(i / 10), 2.5 * np.sin(i / 10), 0.4], joints[i, 0])
                         for i in range(len(joints))])
     M = contact.yaw_transform(0.7, np.array([-0.3, 1.2, 0.04]))
@@ -100,7 +95,7 @@ def test_alignment_moves_body_and_cameras_without_changing_any_projection(perfor
     rest_pelvis = model.rest_joints(torch.as_tensor(clip["betas"]))[0].numpy()
     moved["global_orient"], moved["transl"] = contact.transform_body(M, clip["global_orient"], clip["transl"],
                                                                      rest_pelvis)
-    moved_vertices, _ = _forward(model, moved)
+    moved_vertices = model.pose(moved)["vertices"]
     np.testing.assert_allclose(moved_vertices, contact.transform_points(M, vertices), atol=1e-9)
     moved_cameras = contact.transform_cameras(M, cameras)
     worst = max(np.abs(project(moved_vertices[i], K, moved_cameras[i])[0] - project(vertices[i], K, cameras[i])[0]).max()
@@ -123,7 +118,7 @@ def test_a_known_misplacement_is_undone_onto_the_markers(performance):
     shifted = dict(ends)
     shifted["global_orient"], shifted["transl"] = contact.transform_body(error, ends["global_orient"],
                                                                          ends["transl"], rest_pelvis)
-    centres = feet_centre(_forward(model, shifted)[0], feet)
+    centres = feet_centre(model.pose(shifted)["vertices"], feet)
     targets = np.array([room.markers[0], room.markers[1]])
     assert contact.rms_distance(centres, targets) > 0.05
     phi, shift = contact.fit_yaw_translation(centres, targets)
@@ -147,7 +142,7 @@ def test_contacts_resolve_markers_and_points_and_name_the_bad_field():
 
 def test_contacts_are_proposed_where_the_performer_stands_on_a_marker(performance):
     model, body, room = performance
-    vertices, _ = _forward(model, body)
+    vertices = model.pose(body)["vertices"]
     soles = sole_points(vertices, foot_vertex_sets(model.weights.numpy()))
     proposed = contact.propose_contacts(soles, room.markers, 30.0, still_speed_mps=0.05, near_m=0.3,
                                         min_still_s=0.3, window_s=2.0)

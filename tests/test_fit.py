@@ -73,9 +73,7 @@ def test_no_foot_vertex_sinks_into_a_raised_floor(truth):
     floor["height"] += 0.02
     result = fit(model, coco, np.ones(coco.shape[:2]), np.zeros((0, len(coco), 17, 3)),
                  np.zeros((0, len(coco), 3, 4)), floor, 30.0, FitWeights(reprojection=0.0, feet_still=0.0))
-    with torch.no_grad():
-        out = model(*(torch.as_tensor(result[k]) for k in ("global_orient", "body_pose", "betas", "transl")))
-    feet = out["vertices"][:, np.concatenate(foot_vertex_sets(model.weights.numpy()))].numpy()
+    feet = model.pose(result)["vertices"][:, np.concatenate(foot_vertex_sets(model.weights.numpy()))]
     assert feet[..., 2].min() > 0.02 - 0.005
     assert metrics.mpjpe(result["coco17"], coco) < 25.0  # mm: the body rose with its feet
 

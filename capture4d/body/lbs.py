@@ -1,6 +1,7 @@
 """SMPL forward kinematics and linear blend skinning in PyTorch, batched over frames."""
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from .model_file import BodyModelData
@@ -88,6 +89,14 @@ class BodyModel(torch.nn.Module):
         blend_pos = torch.einsum("vj,tja->tva", weights, skin_pos)
         vertices = (blend_rot @ v_posed[..., None])[..., 0] + blend_pos + transl[:, None]
         return {"vertices": vertices, "joints": joints, "joint_rotations": g_rot}
+
+    def pose(self, body: dict) -> dict[str, np.ndarray]:
+        """The posed ``vertices``, ``joints`` and ``joint_rotations`` (arrays, no gradient) of
+        SMPL parameters given as arrays: ``global_orient``, ``body_pose``, ``betas``, ``transl``."""
+        with torch.no_grad():
+            out = self(*(torch.as_tensor(body[k], dtype=self.v_template.dtype)
+                         for k in ("global_orient", "body_pose", "betas", "transl")))
+        return {k: v.cpu().numpy() for k, v in out.items()}
 
     def coco17(self, vertices: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
         """COCO-17 keypoints (T, 17, 3): the face from vertices, the body from joints."""
