@@ -39,7 +39,7 @@ from capture4d.views import VIEWS
 
 SEQ = ROOT / "results/demo/seq0"
 SIM = SEQ / "sim"
-BODY_KEYS = ("global_orient", "body_pose", "betas", "transl", "joints", "coco17", "feet")
+BODY_KEYS = ("global_orient", "body_pose", "betas", "transl", "joints", "keypoints", "feet")
 
 
 def alignment_figures(yaw_deg: float, offset: np.ndarray) -> None:

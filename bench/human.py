@@ -26,7 +26,7 @@ from _common import ROOT, print_table, rule_benchmarks, run_workflow
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import STANDIN, load_body_model
 from capture4d.human import evaluate as metrics
-from capture4d.human.fit import FitWeights, fit
+from capture4d.human.fit import FitWeights, fit, keypoint_weights
 from capture4d.human.triangulate import projection_matrices, refine, triangulate
 from capture4d.keypoints.simulated import NoiseModel, simulate
 from capture4d.scene.ply import read_mesh
@@ -40,7 +40,8 @@ TRUTH = ROOT / "groundtruth/demo/seq0"
 def workflow_figures(force: bool) -> None:
     run_workflow(["results/demo/seq0/eval.json"], force)
     result = json.loads((SEQ / "eval.json").read_text())
-    keys = ("cam_center_err_m", "cam_rot_err_deg", "kp3d_mpjpe_mm", "mpjpe_mm", "w_mpjpe_mm", "wa_mpjpe_mm",
+    keys = ("cam_center_err_m", "cam_rot_err_deg", "kp3d_mpjpe_mm", "kp3d_feet_mpjpe_mm", "feet_contact_points_mm",
+            "mpjpe_mm", "w_mpjpe_mm", "wa_mpjpe_mm",
             "rte_pct", "jitter", "jitter_truth", "foot_sliding_mm", "sync_offset_err_frames")
     print_table("Demo seq0 against ground truth (eval.json, simulated detector at the default 3 px)",
                 ("metric", "value"), [(k, result[k]) for k in keys])
@@ -73,7 +74,7 @@ def _inputs():
 def _evaluate(body_joints, feet, keypoints3d, truth, fps):
     n = len(truth["joints"])
     contact = metrics.truth_contact(truth["feet"], fps)
-    return {"kp3d_mpjpe_mm": metrics.mpjpe(keypoints3d[:n], truth["coco17"]),
+    return {"kp3d_mpjpe_mm": metrics.mpjpe(keypoints3d[:n, :17], truth["keypoints"][:, :17]),
             "w_mpjpe_mm": metrics.w_mpjpe(body_joints[:n], truth["joints"]),
             "wa_mpjpe_mm": metrics.wa_mpjpe(body_joints[:n], truth["joints"]),
             "foot_sliding_mm": metrics.foot_sliding_mm(feet[:n], contact),
@@ -91,7 +92,7 @@ def _pipeline(keypoints, P, heightmap, model, fps):
                     tri["robust_px"], tri["iterations"])
     timings["triangulate_s"] = time.perf_counter() - start
     start = time.perf_counter()
-    body = fit(model, joints, np.where(result["valid"], 1.0, 0.5), result["keypoints"], P, heightmap, fps,
+    body = fit(model, joints, keypoint_weights(result["valid"]), result["keypoints"], P, heightmap, fps,
                FitWeights(**fitting["weights"]), None, (fitting["iterations_stage_a"], fitting["iterations_stage_b"]))
     timings["fit_s"] = time.perf_counter() - start
     return joints, body, timings
@@ -105,7 +106,7 @@ def noise_sweep(sigmas) -> None:
     with torch.no_grad():
         out = model(*(torch.as_tensor(truth[k][index]) for k in ("global_orient", "body_pose")),
                     torch.as_tensor(truth["betas"]), torch.as_tensor(truth["transl"][index]))
-        coco = model.coco17(out["vertices"], out["joints"]).numpy()
+        coco = model.keypoints(out["vertices"], out["joints"]).numpy()
     scene_v, scene_f = read_mesh(ROOT / "groundtruth/demo/scene_mesh.ply")
     heightmap = dict(np.load(ROOT / "results/demo/scene/heightmap.npz"))
     P = np.stack([projection_matrices(c["K"], c["c2w"]) for c in cameras])

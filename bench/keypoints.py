@@ -41,7 +41,7 @@ def main() -> None:
         start = time.perf_counter()
         keypoints, _, _ = detect([image[y0:y1, x0:x1]], video=False)
         seconds.append(time.perf_counter() - start)
-        keypoints = keypoints[0]
+        keypoints = keypoints[0, :17]  # the photos are annotated with COCO-17
         keypoints[:, 0] += x0
         keypoints[:, 1] += y0
         truth = np.array(person["keypoints"], float).reshape(17, 3)

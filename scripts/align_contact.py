@@ -14,7 +14,7 @@ from capture4d.io import read_json, read_npz, write_json, write_npz
 from capture4d.logs import run_stage
 from capture4d.sheet import read_markers, sequence_row
 
-BODY_KEYS = ("global_orient", "body_pose", "betas", "transl", "joints", "coco17", "feet")
+BODY_KEYS = ("global_orient", "body_pose", "betas", "transl", "joints", "keypoints", "feet")
 
 
 def _markers(scene: str) -> tuple[dict, dict]:

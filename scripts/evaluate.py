@@ -16,7 +16,7 @@ def main():
     w = snakemake.wildcards
     sync = read_json(snakemake.input.sync)
     truth_sync = read_json(snakemake.input.truth_sync)
-    truth = read_npz(snakemake.input.truth_body, ("joints", "coco17", "feet", "transl"))
+    truth = read_npz(snakemake.input.truth_body, ("joints", "keypoints", "feet", "transl"))
     body = read_npz(snakemake.input.body, ("joints", "feet"))
     keypoints3d = read_npz(snakemake.input.keypoints3d, ("joints",))["joints"]
     n = min(len(truth["joints"]), len(body["joints"]))  # the truth ends with the performance
@@ -34,7 +34,9 @@ def main():
     joints, truth_joints = body["joints"][:n], truth["joints"][:n]
     contact = metrics.truth_contact(truth["feet"][:n], fps)
     result.update(
-        kp3d_mpjpe_mm=metrics.mpjpe(keypoints3d[:n], truth["coco17"][:n]),
+        kp3d_mpjpe_mm=metrics.mpjpe(keypoints3d[:n, :17], truth["keypoints"][:n, :17]),  # COCO-17
+        kp3d_feet_mpjpe_mm=metrics.mpjpe(keypoints3d[:n, 17:], truth["keypoints"][:n, 17:]),
+        feet_contact_points_mm=metrics.mpjpe(body["feet"][:n], truth["feet"][:n]),
         mpjpe_mm=metrics.mpjpe(joints, truth_joints),
         w_mpjpe_mm=metrics.w_mpjpe(joints, truth_joints),
         wa_mpjpe_mm=metrics.wa_mpjpe(joints, truth_joints),

@@ -7,7 +7,7 @@ import torch
 
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import load_body_model
-from capture4d.human.fit import FitWeights, GMMPrior, fit
+from capture4d.human.fit import FitWeights, GMMPrior, fit, keypoint_weights
 from capture4d.human.triangulate import projection_matrices
 from capture4d.io import read_json, read_npz, write_npz
 from capture4d.logs import run_stage
@@ -26,15 +26,14 @@ def main():
     if p.gmm_prior:
         prior = read_npz(p.gmm_prior, ("means", "covars", "weights"))
         gmm = GMMPrior(prior["means"], prior["covars"], prior["weights"])
-    weights3d = np.where(triangulated["valid"], 1.0, 0.5)  # refined-only joints count half
     model = BodyModel(load_body_model(p.body_model), dtype=torch.float64)
-    result = fit(model, triangulated["joints"], weights3d, triangulated["keypoints2d"], P, heightmap,
-                 read_json(snakemake.input.sync)["fps"], FitWeights(**p.weights), gmm,
+    result = fit(model, triangulated["joints"], keypoint_weights(triangulated["valid"]), triangulated["keypoints2d"],
+                 P, heightmap, read_json(snakemake.input.sync)["fps"], FitWeights(**p.weights), gmm,
                  (p.iterations_stage_a, p.iterations_stage_b), device)
     log.info("%s/%s: fitted %d frames on %s; final terms %s; loss per stage %s", w.scene, w.sequence,
              len(result["transl"]), device, result["terms"], result["history"])
     write_npz(snakemake.output[0], global_orient=result["global_orient"], body_pose=result["body_pose"],
-              betas=result["betas"], transl=result["transl"], joints=result["joints"], coco17=result["coco17"],
+              betas=result["betas"], transl=result["transl"], joints=result["joints"], keypoints=result["keypoints"],
               feet=result["feet"], contact=result["contact"], frame_ids=np.arange(len(result["transl"])),
               loss_terms=np.array(list(result["terms"].items()), dtype=object).astype(str),
               stage_losses=np.array([[k, *v] for k, v in result["history"].items()], dtype=str))

@@ -68,7 +68,7 @@ def simulated(w, p, view, start, frames):
     with torch.no_grad():
         out = model(*(torch.as_tensor(truth[k][index]) for k in ("global_orient", "body_pose")),
                     torch.as_tensor(truth["betas"]), torch.as_tensor(truth["transl"][index]))
-        coco = model.coco17(out["vertices"], out["joints"]).numpy()
+        coco = model.keypoints(out["vertices"], out["joints"]).numpy()
     c2w = cameras["c2w"][start:start + frames] @ sensor_to_upright(view["rotate_upright_cw"])
     scene_v, scene_f = read_mesh(snakemake.input.truth_scene)
     s = p.simulated

@@ -20,7 +20,7 @@ def main():
         cameras={v: read_npz(path, ("c2w", "K")) for v, path in zip(VIEWS, i.cameras)},
         aligned_cameras={v: read_npz(path, ("c2w", "K")) for v, path in zip(VIEWS, i.aligned_cameras)},
         keypoints3d=read_npz(i.keypoints3d, ("joints", "keypoints2d")),
-        body=read_npz(i.body, ("joints", "coco17", "feet", "contact", "stage_losses", "loss_terms")),
+        body=read_npz(i.body, ("joints", "keypoints", "feet", "contact", "stage_losses", "loss_terms")),
         sync=read_json(i.sync), contact=contact,
         heightmap=read_npz(i.heightmap, ("height", "x", "y", "cell_m")),
         thresholds=snakemake.params.thresholds,

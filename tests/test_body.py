@@ -8,7 +8,7 @@ import torch
 
 from capture4d.body.lbs import BodyModel, axis_angle_to_matrix
 from capture4d.body.model_file import STANDIN, load_body_model
-from capture4d.body.skeleton import NUM_JOINTS, SMPL_JOINTS, SMPL_PARENTS
+from capture4d.body.skeleton import KEYPOINTS, NUM_JOINTS, SMPL_JOINTS, SMPL_PARENTS
 from capture4d.body.standin import build_standin, rest_joints
 from capture4d.io import InputError
 
@@ -116,16 +116,22 @@ def test_axis_angle_matches_scipy_and_is_smooth_at_zero():
     assert torch.isfinite(aa.grad).all()
 
 
-def test_coco_and_feet_come_from_the_vertex_map(model):
+def test_keypoints_and_feet_come_from_the_vertex_map(model):
     out = model(*_zeros(1))
-    coco = model.coco17(out["vertices"], out["joints"])[0].numpy()
-    assert coco.shape == (17, 3)
-    assert coco[0, 2] > coco[3, 2]  # nose in front of the left ear (+Z is forward)
-    assert coco[1, 0] > 0 > coco[2, 0]  # left eye on the left
-    feet = model.feet(out["vertices"])[0].numpy()
+    keypoints = model.keypoints(out["vertices"], out["joints"])[0].numpy()
+    assert keypoints.shape == (len(KEYPOINTS), 3)
+    assert keypoints[0, 2] > keypoints[3, 2]  # nose in front of the left ear (+Z is forward)
+    assert keypoints[1, 0] > 0 > keypoints[2, 0]  # left eye on the left
+    k = {name: keypoints[i] for i, name in enumerate(KEYPOINTS)}
     soles = model.v_template[:, 1].min().item()
-    assert np.all(feet[:, 1] < soles + 0.02)
-    assert feet[1, 2] > feet[0, 2]  # toe in front of heel
+    for side, outward in (("left", 1), ("right", -1)):
+        big, small, heel = k[f"{side}_big_toe"], k[f"{side}_small_toe"], k[f"{side}_heel"]
+        assert max(big[1], small[1], heel[1]) < soles + 0.02  # on the sole
+        assert big[2] > k[f"{side}_ankle"][2] + 0.1 and big[2] > heel[2] + 0.15  # toes ahead of the ankle and heel
+        assert outward * (small[0] - big[0]) > 0.01  # the small toe on the outside
+    feet = model.feet(out["vertices"])[0].numpy()  # heel and big toe of each foot
+    contact = [k[f"{side}_{point}"] for side in ("left", "right") for point in ("heel", "big_toe")]
+    np.testing.assert_array_equal(feet, np.stack(contact))
 
 
 # --- model files -----------------------------------------------------------------
@@ -159,7 +165,8 @@ def test_loads_pickle_with_chumpy_objects_without_chumpy(tmp_path):
                 "posedirs": chumpy.ch.Ch(arrays["posedirs"]), "weights": chumpy.ch.Ch(arrays["weights"]),
                 "J_regressor": scipy.sparse.csc_matrix(arrays["J_regressor"]), "f": arrays["f"],
                 "kintree_table": arrays["kintree_table"], "bs_style": "lbs",
-                "coco_face_vertices": arrays["coco_face_vertices"], "foot_vertices": arrays["foot_vertices"]}
+                "coco_face_vertices": arrays["coco_face_vertices"],
+                "foot_keypoint_vertices": arrays["foot_keypoint_vertices"]}
         path = tmp_path / "SMPL_NEUTRAL.pkl"
         path.write_bytes(pickle.dumps(data, protocol=2))
     finally:

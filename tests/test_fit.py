@@ -6,6 +6,7 @@ from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import STANDIN, load_body_model
 from capture4d.demo.capture import demo_motion
 from capture4d.demo.room import build_room
+from capture4d.body.skeleton import KEYPOINTS
 from capture4d.body.soles import foot_vertex_sets
 from capture4d.human import evaluate as metrics
 from capture4d.human.fit import FitWeights, GMMPrior, contact_frames, fit, height_lookup, initial_guess
@@ -21,7 +22,7 @@ def truth():
     params = {k: torch.as_tensor(motion[k][frames]) for k in ("global_orient", "body_pose", "transl")}
     with torch.no_grad():
         out = model(params["global_orient"], params["body_pose"], betas, params["transl"])
-        coco = model.coco17(out["vertices"], out["joints"]).numpy()
+        coco = model.keypoints(out["vertices"], out["joints"]).numpy()
     return model, coco, out["joints"].numpy(), model.feet(out["vertices"]).numpy(), betas.numpy()
 
 
@@ -44,14 +45,14 @@ def test_initial_guess_faces_the_right_way(truth):
 
 def _fit_clean(truth, **weights):
     model, coco, _, _, _ = truth
-    return fit(model, coco, np.ones(coco.shape[:2]), np.zeros((0, len(coco), 17, 3)),
+    return fit(model, coco, np.ones(coco.shape[:2]), np.zeros((0, len(coco), len(KEYPOINTS), 3)),
                np.zeros((0, len(coco), 3, 4)), _flat_floor(), 30.0, FitWeights(reprojection=0.0, **weights))
 
 
 def test_fit_recovers_known_motion_from_clean_keypoints(truth):
     _, coco, joints, _, betas = truth
     result = _fit_clean(truth, feet_still=0.0)
-    assert metrics.mpjpe(result["coco17"], coco) < 2.0  # mm
+    assert metrics.mpjpe(result["keypoints"], coco) < 2.0  # mm
     assert metrics.mpjpe(result["joints"], joints) < 10.0
     assert result["history"]["stage_b"][-1] < result["history"]["stage_b_wide"][0]
     assert np.abs(result["betas"][:3] - betas[:3]).max() < 0.5
@@ -60,7 +61,7 @@ def test_fit_recovers_known_motion_from_clean_keypoints(truth):
 def test_scene_terms_cost_little_on_clean_keypoints(truth):
     _, coco, joints, feet, _ = truth
     result = _fit_clean(truth)
-    assert metrics.mpjpe(result["coco17"], coco) < 15.0  # the contact term holds heels down a little long
+    assert metrics.mpjpe(result["keypoints"], coco) < 15.0  # the contact term holds heels down a little long
     assert result["feet"][..., 2].min() > -0.025  # a soft constraint: at most a little into the floor
 
 
@@ -71,11 +72,11 @@ def test_no_foot_vertex_sinks_into_a_raised_floor(truth):
     model, coco, _, _, _ = truth
     floor = _flat_floor()
     floor["height"] += 0.02
-    result = fit(model, coco, np.ones(coco.shape[:2]), np.zeros((0, len(coco), 17, 3)),
+    result = fit(model, coco, np.ones(coco.shape[:2]), np.zeros((0, len(coco), len(KEYPOINTS), 3)),
                  np.zeros((0, len(coco), 3, 4)), floor, 30.0, FitWeights(reprojection=0.0, feet_still=0.0))
     feet = model.pose(result)["vertices"][:, np.concatenate(foot_vertex_sets(model.weights.numpy()))]
     assert feet[..., 2].min() > 0.02 - 0.005
-    assert metrics.mpjpe(result["coco17"], coco) < 25.0  # mm: the body rose with its feet
+    assert metrics.mpjpe(result["keypoints"], coco) < 25.0  # mm: the body rose with its feet
 
 
 def test_height_lookup_and_contacts():
@@ -98,3 +99,17 @@ def test_gmm_prior_prefers_the_mean():
     at_mean = prior(torch.as_tensor(means[:1]).reshape(1, 23, 3))
     away = prior(torch.as_tensor(means[:1] + 0.5).reshape(1, 23, 3))
     assert at_mean < away
+
+
+def test_foot_keypoints_set_the_feet_orientation(truth):
+    # The ankles alone leave a foot free to turn about its ankle; the heel and toe keypoints fix it.
+    model, keypoints, _, feet, _ = truth
+    errors = {}
+    ankles_only = np.ones(keypoints.shape[:2])
+    ankles_only[:, 17:] = 0.0
+    for name, weights in (("with feet", np.ones(keypoints.shape[:2])), ("ankles only", ankles_only)):
+        result = fit(model, keypoints, weights, np.zeros((0, len(keypoints), len(KEYPOINTS), 3)),
+                     np.zeros((0, len(keypoints), 3, 4)), _flat_floor(), 30.0, FitWeights(reprojection=0.0))
+        errors[name] = np.linalg.norm(result["feet"] - feet, axis=-1).mean()
+    assert errors["with feet"] < 0.005
+    assert errors["with feet"] < 0.5 * errors["ankles only"]

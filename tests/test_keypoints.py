@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 import torch
 
-from capture4d.body.skeleton import COCO_FLIP
+from capture4d.body.skeleton import KEYPOINT_FLIP, KEYPOINTS
 from capture4d.geometry import look_at, project
-from capture4d.keypoints.mediapipe_pose import BLAZEPOSE_TO_COCO, detect, pck
+from capture4d.keypoints.mediapipe_pose import BLAZEPOSE_TO_KEYPOINTS, detect, pck
 from capture4d.keypoints.simulated import NoiseModel, simulate
 
 # Positions checked by eye once on scikit-image's bundled photos (x, y in pixels).
@@ -36,11 +36,12 @@ def test_blazepose_reports_nobody_in_an_empty_picture():
 
 def test_landmark_map_keeps_left_and_right():
     blaze_flip = {0: 0, 2: 5, 5: 2, 7: 8, 8: 7}
-    blaze_flip.update({i: i + 1 for i in range(11, 29, 2)})
-    blaze_flip.update({i + 1: i for i in range(11, 29, 2)})
-    assert len(BLAZEPOSE_TO_COCO) == 17
-    for coco, blaze in enumerate(BLAZEPOSE_TO_COCO):
-        assert BLAZEPOSE_TO_COCO[COCO_FLIP[coco]] == blaze_flip[blaze]
+    blaze_flip.update({i: i + 1 for i in range(11, 33, 2)})
+    blaze_flip.update({i + 1: i for i in range(11, 33, 2)})
+    blaze_flip[None] = None
+    assert len(BLAZEPOSE_TO_KEYPOINTS) == len(KEYPOINTS)
+    for k, blaze in enumerate(BLAZEPOSE_TO_KEYPOINTS):
+        assert BLAZEPOSE_TO_KEYPOINTS[KEYPOINT_FLIP[k]] == blaze_flip[blaze]
 
 
 def test_pck():
@@ -60,7 +61,9 @@ def test_simulated_detector_noise_dropouts_and_occlusion():
     frames = 200
     c2w = np.tile(look_at(np.array([0.0, 0.0, 1.0]), np.array([5.0, 0.0, 1.0])), (frames, 1, 1))
     rng = np.random.default_rng(0)
-    points = np.tile(np.stack([np.full(17, 5.0), np.linspace(-0.4, 0.4, 17), np.linspace(0.1, 1.7, 17)], 1), (frames, 1, 1))
+    n = len(KEYPOINTS)
+    line = np.stack([np.full(n, 5.0), np.linspace(-0.4, 0.4, n), np.linspace(0.1, 1.7, n)], 1)
+    points = np.tile(line, (frames, 1, 1))
     body = np.zeros((frames, 3, 3)) + np.array([[9.0, 9.0, 9.0]])  # far away, hides nothing
     scene_v, scene_f = _box_scene()
     clean, _ = simulate(points, body, np.array([[0, 1, 2]]), scene_v, scene_f, K, c2w, (640, 480),
@@ -80,7 +83,7 @@ def test_simulated_detector_noise_dropouts_and_occlusion():
 def test_import_openpose_body25_and_coco18_tracks_one_person(tmp_path):
     import json
 
-    from capture4d.keypoints.imported import OPENPOSE_BODY25_TO_COCO, read_imported
+    from capture4d.keypoints.imported import OPENPOSE_BODY25_TO_KEYPOINTS, read_imported
 
     folder = tmp_path / "keypoints"
     folder.mkdir()
@@ -96,8 +99,9 @@ def test_import_openpose_body25_and_coco18_tracks_one_person(tmp_path):
         people = [{"pose_keypoints_2d": p.ravel().tolist()} for p in ((bystander, moving) if f % 2 else (moving, bystander))]
         (folder / f"take_{f:012d}_keypoints.json").write_text(json.dumps({"people": people}))
     keypoints = read_imported(tmp_path, "s", "q")
-    assert keypoints.shape == (4, 17, 3)
-    np.testing.assert_allclose(keypoints[3, :, 0], performer[list(OPENPOSE_BODY25_TO_COCO), 0] + 15)
+    assert keypoints.shape == (4, 23, 3)
+    np.testing.assert_allclose(keypoints[3, :, 0], performer[list(OPENPOSE_BODY25_TO_KEYPOINTS), 0] + 15)
+    assert keypoints[3, KEYPOINTS.index("left_heel"), 0] == performer[21, 0] + 15  # BODY_25's LHeel
 
 
 def test_import_coco_file_and_bad_files(tmp_path):
@@ -111,10 +115,19 @@ def test_import_coco_file_and_bad_files(tmp_path):
             "annotations": [{"image_id": 7, "keypoints": values.tolist(), "score": 0.8}]}
     (tmp_path / "keypoints.json").write_text(json.dumps(data))
     keypoints = read_imported(tmp_path, "s", "q")
+    assert keypoints.shape == (2, 23, 3)
     assert not keypoints[0].any() and keypoints[1, 0, 2] == pytest.approx(0.8)  # a.jpg comes first
+    assert not keypoints[1, 17:].any()  # COCO-17 alone: the feet are missing
+    data["annotations"][0]["foot_kpts"] = np.tile([30.0, 40.0, 2.0], 6).tolist()  # COCO-WholeBody's feet
+    (tmp_path / "keypoints.json").write_text(json.dumps(data))
+    np.testing.assert_allclose(read_imported(tmp_path, "s", "q")[1, 17:], np.tile([30.0, 40.0, 0.8], (6, 1)))
+    del data["annotations"][0]["foot_kpts"]
+    data["annotations"][0]["keypoints"] = np.tile([50.0, 60.0, 2.0], 133).tolist()  # a whole-body detector's
+    (tmp_path / "keypoints.json").write_text(json.dumps(data))
+    np.testing.assert_allclose(read_imported(tmp_path, "s", "q")[1], np.tile([50.0, 60.0, 0.8], (23, 1)))
     data["annotations"][0]["keypoints"] = values[:30].tolist()
     (tmp_path / "keypoints.json").write_text(json.dumps(data))
-    with pytest.raises(InputError, match=r"field 'annotations\[0\].keypoints'\): expected 17 keypoints"):
+    with pytest.raises(InputError, match=r"field 'annotations\[0\].keypoints'\): 10 keypoints; expected COCO-17"):
         read_imported(tmp_path, "s", "q")
     with pytest.raises(InputError, match="neither a keypoints/ folder"):
         read_imported(tmp_path / "empty", "s", "q")

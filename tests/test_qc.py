@@ -109,7 +109,7 @@ def _synthetic_sequence(frames=12):
     feet = np.zeros((frames, 4, 3))
     feet[:, :, 0] = np.arange(frames)[:, None] * 0.001  # 1 mm per frame
     body = {"joints": np.repeat(joints[:, :1], 24, axis=1),
-            "coco17": joints, "feet": feet, "contact": np.ones((frames, 4), bool),
+            "keypoints": joints, "feet": feet, "contact": np.ones((frames, 4), bool),
             "stage_losses": np.array([["stage_a", "2.0", "1.0"], ["stage_b", "1.0", "0.5"]]),
             "loss_terms": np.array([["keypoints3d", "0.4"], ["shape", "0.1"]])}
     registrations = {v: {"registered_ratio": ratio, "reprojection_px_registered_median": 0.3,

@@ -5,7 +5,7 @@ import numpy as np
 import torch
 
 from .model_file import BodyModelData
-from .skeleton import COCO_BODY_FROM_SMPL, NUM_JOINTS
+from .skeleton import COCO_BODY_FROM_SMPL, FOOT_CONTACT_FROM_KEYPOINTS, NUM_JOINTS
 
 
 def axis_angle_to_matrix(aa: torch.Tensor) -> torch.Tensor:
@@ -42,7 +42,8 @@ class BodyModel(torch.nn.Module):
         self.register_buffer("weights", as_t(data.weights))
         self.register_buffer("faces", torch.as_tensor(data.faces, dtype=torch.long))
         self.register_buffer("coco_face_vertices", torch.as_tensor(data.coco_face_vertices))
-        self.register_buffer("foot_vertices", torch.as_tensor(data.foot_vertices))
+        self.register_buffer("foot_keypoint_vertices", torch.as_tensor(data.foot_keypoint_vertices))
+        self.register_buffer("foot_vertices", self.foot_keypoint_vertices[list(FOOT_CONTACT_FROM_KEYPOINTS)])
 
     def rest_joints(self, betas: torch.Tensor) -> torch.Tensor:
         """Joints of the shaped body in the canonical rest pose, (..., 24, 3)."""
@@ -98,11 +99,11 @@ class BodyModel(torch.nn.Module):
                          for k in ("global_orient", "body_pose", "betas", "transl")))
         return {k: v.cpu().numpy() for k, v in out.items()}
 
-    def coco17(self, vertices: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
-        """COCO-17 keypoints (T, 17, 3): the face from vertices, the body from joints."""
+    def keypoints(self, vertices: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
+        """Keypoints (T, 23, 3) in the KEYPOINTS layout: face and feet from vertices, the rest from joints."""
         face = vertices[:, self.coco_face_vertices]
         body = joints[:, list(COCO_BODY_FROM_SMPL)]
-        return torch.cat([face, body], 1)
+        return torch.cat([face, body, vertices[:, self.foot_keypoint_vertices]], 1)
 
     def feet(self, vertices: torch.Tensor) -> torch.Tensor:
         """Foot contact points (T, 4, 3): left heel, left toe, right heel, right toe."""

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io import InputError
-from .skeleton import NUM_BETAS, NUM_JOINTS, SMPL_COCO_FACE_VERTICES, SMPL_FOOT_VERTICES, SMPL_PARENTS
+from .skeleton import NUM_BETAS, NUM_JOINTS, SMPL_COCO_FACE_VERTICES, SMPL_FOOT_KEYPOINT_VERTICES, SMPL_PARENTS
 
 STANDIN = "standin"
 REQUIRED = ("v_template", "shapedirs", "posedirs", "J_regressor", "weights", "f")
@@ -35,7 +35,7 @@ class BodyModelData:
     faces: np.ndarray  # (F, 3)
     parents: tuple[int, ...]
     coco_face_vertices: np.ndarray  # (5,) nose, left eye, right eye, left ear, right ear
-    foot_vertices: np.ndarray  # (4,) left heel, left toe, right heel, right toe
+    foot_keypoint_vertices: np.ndarray  # (6,) big toe, small toe, heel: left, then right
     name: str
 
 
@@ -154,10 +154,10 @@ def _validate(arrays: dict[str, np.ndarray], name: str) -> BodyModelData:
         if parents != SMPL_PARENTS:
             raise InputError(f"{name}: kinematic tree differs from SMPL's")
     face = arrays.get("coco_face_vertices", np.array(SMPL_COCO_FACE_VERTICES))
-    feet = arrays.get("foot_vertices", np.array(SMPL_FOOT_VERTICES))
+    feet = arrays.get("foot_keypoint_vertices", np.array(SMPL_FOOT_KEYPOINT_VERTICES))
     if max(face.max(), feet.max()) >= n:
         raise InputError(f"{name}: model has {n} vertices; keypoint vertex map needs "
-                         f"{max(face.max(), feet.max()) + 1} (give coco_face_vertices and foot_vertices)")
+                         f"{max(face.max(), feet.max()) + 1} (give coco_face_vertices and foot_keypoint_vertices)")
     return BodyModelData(
         v_template=v, shapedirs=shapedirs,
         posedirs=np.asarray(arrays["posedirs"], dtype=np.float64),
@@ -165,4 +165,4 @@ def _validate(arrays: dict[str, np.ndarray], name: str) -> BodyModelData:
         weights=np.asarray(arrays["weights"], dtype=np.float64),
         faces=np.asarray(arrays["f"], dtype=np.int64),
         parents=SMPL_PARENTS, coco_face_vertices=np.asarray(face, dtype=np.int64),
-        foot_vertices=np.asarray(feet, dtype=np.int64), name=name)
+        foot_keypoint_vertices=np.asarray(feet, dtype=np.int64), name=name)

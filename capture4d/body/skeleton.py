@@ -1,4 +1,4 @@
-"""SMPL's kinematic tree and the COCO-17 keypoint layout."""
+"""SMPL's kinematic tree and the keypoint layout: COCO-WholeBody's body and feet (COCO-17, then six foot keypoints)."""
 from __future__ import annotations
 
 import numpy as np
@@ -19,15 +19,23 @@ COCO17 = (
     "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist",
     "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle",
 )
+# COCO-17 says nothing about a foot's orientation; COCO-WholeBody (and OpenPose BODY_25,
+# Halpe, BlazePose's heel and toe) add the toes and the heel, in this order, as 17..22.
+FOOT_KEYPOINTS = ("left_big_toe", "left_small_toe", "left_heel", "right_big_toe", "right_small_toe", "right_heel")
+KEYPOINTS = COCO17 + FOOT_KEYPOINTS
+KEYPOINT_INDEX = {name: i for i, name in enumerate(KEYPOINTS)}
 COCO_FACE = COCO17[:5]
 # COCO-17 body keypoints 5..16 taken from SMPL joints of the same name.
 COCO_BODY_FROM_SMPL = tuple(SMPL_JOINTS.index(name) for name in COCO17[5:])
-# Left/right partner of each COCO-17 keypoint (for flip augmentation and swap detection).
-COCO_FLIP = (0, 2, 1, 4, 3, 6, 5, 8, 7, 10, 9, 12, 11, 14, 13, 16, 15)
+# Left/right partner of each keypoint (for flip augmentation and swap detection).
+KEYPOINT_FLIP = tuple(KEYPOINT_INDEX[n.replace("left", "@").replace("right", "left").replace("@", "right")]
+                      for n in KEYPOINTS)
+# Each foot's contact points (heel, then big toe), as indices into FOOT_KEYPOINTS: left, right.
+FOOT_CONTACT_FROM_KEYPOINTS = (2, 0, 5, 3)
 
-# Vertex indices of real SMPL (DESIGN §6): face keypoints and the foot points used for contact.
+# Vertex indices of real SMPL (DESIGN §6), as in SMPL-X's vertex_ids for SMPL: face and foot keypoints.
 SMPL_COCO_FACE_VERTICES = (332, 2800, 6260, 583, 4071)  # nose, left eye, right eye, left ear, right ear
-SMPL_FOOT_VERTICES = (3216, 3387, 6617, 6787)  # left heel, left toe, right heel, right toe
+SMPL_FOOT_KEYPOINT_VERTICES = (3216, 3226, 3387, 6617, 6624, 6787)  # big toe, small toe, heel: left, right
 
 
 def canonical_to_world(yaw) -> np.ndarray:

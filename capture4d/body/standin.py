@@ -335,10 +335,12 @@ def build_standin() -> dict[str, np.ndarray]:
     face = [head_verts[np.argmin(np.linalg.norm(v_template[head_verts] - (joints[head] + p), axis=1))]
             for p in _FACE_POINTS]
     feet = []
-    for side in ("left", "right"):
+    for side, medial in (("left", -1.0), ("right", 1.0)):  # the midline is at -x of the left foot
         foot_verts = np.where(np.concatenate(weights)[:, [J[f"{side}_ankle"], J[f"{side}_foot"]]].sum(1) > 0.99)[0]
         low = foot_verts[v_template[foot_verts, 1] < v_template[foot_verts, 1].min() + 0.01]
-        feet += [low[np.argmin(v_template[low, 2])], low[np.argmax(v_template[low, 2])]]  # heel, toe
+        front = low[v_template[low, 2] > v_template[low, 2].max() - 0.025]
+        toes = front[np.argsort(medial * v_template[front, 0])]
+        feet += [toes[-1], toes[0], low[np.argmin(v_template[low, 2])]]  # big toe, small toe, heel
 
     return {
         "v_template": v_template,
@@ -350,6 +352,6 @@ def build_standin() -> dict[str, np.ndarray]:
         "kintree_table": np.array([[2**32 - 1 if p < 0 else p for p in SMPL_PARENTS],
                                    list(range(NUM_JOINTS))], dtype=np.int64),
         "coco_face_vertices": np.array(face, dtype=np.int64),
-        "foot_vertices": np.array(feet, dtype=np.int64),
+        "foot_keypoint_vertices": np.array(feet, dtype=np.int64),
         "vertex_colors": np.concatenate(colours),
     }

@@ -185,7 +185,7 @@ def decide_alignment(centres: np.ndarray, contacts: list[dict], method: str, tol
 
 
 def move_body(M: np.ndarray, body: dict, pelvis_rest: np.ndarray,
-              world_points: tuple[str, ...] = ("joints", "coco17", "feet")) -> dict:
+              world_points: tuple[str, ...] = ("joints", "keypoints", "feet")) -> dict:
     """A copy of a fitted body (body.npz arrays) moved by M: parameters and world points."""
     moved = dict(body)
     moved["global_orient"], moved["transl"] = transform_body(M, body["global_orient"], body["transl"], pelvis_rest)

@@ -6,8 +6,9 @@ torso keypoints. Stage (b) fits everything (its tight pass all but the shape): 3
 keypoints, each view's 2D keypoints (reprojection), joint velocity and acceleration, a
 pose prior (joint-angle limits, or a GMM the user supplies), one shape for the
 sequence, and scene terms from the height map: no vertex of either foot below the
-surface (COCO-17 has no foot keypoints, so only this keeps a sole flat on the floor and
-the toes of a rolling foot out of a step), and feet still while in contact.
+surface (the foot keypoints are noisy, and a detector may give none: this keeps a sole
+flat on the floor and the toes of a rolling foot out of a step), and feet still while
+in contact.
 """
 from __future__ import annotations
 
@@ -18,17 +19,21 @@ import torch
 
 from ..body.lbs import BodyModel
 from ..body.soles import foot_vertex_sets
-from ..body.skeleton import JOINT_INDEX as J, canonical_to_world
+from ..body.skeleton import COCO_BODY_FROM_SMPL, JOINT_INDEX as J, canonical_to_world
 
 TORSO = (5, 6, 11, 12)  # COCO shoulders and hips
 OVERHANG_M = 0.1  # deeper below the height map than this, a foot is under something, not in it
 # Joint-angle limits (radians) on each axis-angle component of the 23 body joints,
-# the built-in pose prior: knees bend one way (+x), elbows one way each (about y).
+# the built-in pose prior: knees bend one way (+x), elbows one way each (about y). Ankles
+# flex (x) but hardly twist (y) or roll (z), toes flex a little: the foot keypoints are
+# noisy (a small toe 2 cm off rolls the foot 10 degrees), a rounded sole rolls without
+# the height-map term noticing, and a simulator's box foot then digs an edge into the floor.
 _LIMITS = np.tile(np.array([[-1.6, 1.6], [-1.0, 1.0], [-1.0, 1.0]]), (23, 1, 1))
 for side, sign in (("left", 1), ("right", -1)):
     _LIMITS[J[f"{side}_knee"] - 1] = [[-0.05, 2.6], [-0.15, 0.15], [-0.15, 0.15]]
     _LIMITS[J[f"{side}_elbow"] - 1] = [[-0.4, 0.4], sorted([-2.6 * sign, 0.1 * sign]), [-0.6, 0.6]]
-    _LIMITS[J[f"{side}_ankle"] - 1] = [[-1.6, 0.8], [-0.5, 0.5], [-0.5, 0.5]]
+    _LIMITS[J[f"{side}_ankle"] - 1] = [[-1.6, 0.8], [-0.1, 0.1], [-0.1, 0.1]]
+    _LIMITS[J[f"{side}_foot"] - 1] = [[-0.35, 0.35], [-0.1, 0.1], [-0.1, 0.1]]
     _LIMITS[J[f"{side}_shoulder"] - 1] = [[-1.6, 1.6], [-1.6, 1.6], [-1.8, 1.8]]
 
 
@@ -131,10 +136,17 @@ def contact_frames(points: np.ndarray, surface: np.ndarray, fps: float, height_m
     return (smooth[..., 2] - surface < height_m) & (speed < speed_m_s)
 
 
+def keypoint_weights(valid: np.ndarray) -> np.ndarray:
+    """(T, J) weight of each 3D keypoint: 1 where triangulated, half where only the refinement
+    filled it in, 0 for a keypoint never triangulated (a detector without feet, say)."""
+    return np.where(valid, 1.0, 0.5) * valid.any(0)
+
+
 def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoints2d: np.ndarray,
         projections: np.ndarray, heightmap: dict, fps: float, fit_weights: FitWeights = FitWeights(),
         gmm: GMMPrior | None = None, iterations: tuple[int, int] = (60, 1000), device: str = "cpu") -> dict:
-    """Fit the sequence. keypoints3d (T,17,3), weights3d (T,17), keypoints2d (V,T,17,3), projections (V,T,3,4)."""
+    """Fit the sequence. keypoints3d (T,23,3), weights3d (T,23), keypoints2d (V,T,23,3), projections (V,T,3,4),
+    keypoints in the KEYPOINTS layout (a weight of 0 ignores a keypoint)."""
     dtype = torch.float64 if device == "cpu" else torch.float32
     model = model.to(device=device, dtype=dtype)
     X = torch.as_tensor(keypoints3d, dtype=dtype, device=device)
@@ -142,10 +154,11 @@ def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoi
     kp2 = torch.as_tensor(keypoints2d, dtype=dtype, device=device)
     P = torch.as_tensor(projections, dtype=dtype, device=device)
     params = {k: v.clone().requires_grad_(True) for k, v in initial_guess(model, X).items()}
-    face_ids, contact_ids = model.coco_face_vertices, model.foot_vertices
+    face_ids, toe_heel_ids, contact_ids = model.coco_face_vertices, model.foot_keypoint_vertices, model.foot_vertices
     sole_ids = torch.as_tensor(np.concatenate(foot_vertex_sets(model.weights.cpu().numpy())), device=device)
-    vertex_ids = torch.cat([face_ids, contact_ids, sole_ids])
-    feet_at = slice(len(face_ids), len(face_ids) + len(contact_ids))
+    vertex_ids = torch.cat([face_ids, toe_heel_ids, contact_ids, sole_ids])
+    toes_at = slice(len(face_ids), len(face_ids) + len(toe_heel_ids))
+    feet_at = slice(toes_at.stop, toes_at.stop + len(contact_ids))
     fw = fit_weights
     # Stage (b) runs twice: first with a wide robust kernel (all of the body pulls), then
     # with a tight one (outlying keypoints stop pulling); reprojection scales along (px).
@@ -156,31 +169,30 @@ def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoi
     def evaluate(full: bool):
         out = model(params["global_orient"], params["body_pose"] if full else params["body_pose"].detach(),
                     params["betas"] if full else params["betas"].detach(), params["transl"], vertex_ids=vertex_ids)
-        face, feet, soles = out["vertices"][:, :feet_at.start], out["vertices"][:, feet_at], out["vertices"][:, feet_at.stop:]
-        coco = torch.cat([face, out["joints"][:, [J[n] for n in ("left_shoulder", "right_shoulder", "left_elbow",
-                          "right_elbow", "left_wrist", "right_wrist", "left_hip", "right_hip", "left_knee",
-                          "right_knee", "left_ankle", "right_ankle")]]], 1)
-        return coco, feet, soles, out["joints"]
+        vertices = out["vertices"]
+        face, feet, soles = vertices[:, :toes_at.start], vertices[:, feet_at], vertices[:, feet_at.stop:]
+        keypoints = torch.cat([face, out["joints"][:, list(COCO_BODY_FROM_SMPL)], vertices[:, toes_at]], 1)
+        return keypoints, feet, soles, out["joints"]
 
     def closure_for(stage: str, optimizer, scale_m: float):
         def closure():
             optimizer.zero_grad()
-            coco, feet, soles, joints = evaluate(stage != "stage_a")
-            sq = ((coco - X) ** 2).sum(-1)
+            keypoints, feet, soles, joints = evaluate(stage != "stage_a")
+            sq = ((keypoints - X) ** 2).sum(-1)
             if stage == "stage_a":
                 loss = (w3[:, TORSO] * sq[:, TORSO]).sum() / w3[:, TORSO].sum().clamp(min=1e-6)
             else:
-                loss = sum(_terms(coco, feet, soles, joints, scale_m).values())
+                loss = sum(_terms(keypoints, feet, soles, joints, scale_m).values())
             loss.backward()
             return loss
         return closure
 
     surface_feet = {}
 
-    def _terms(coco, feet, soles, joints, scale_m):
-        sq = ((coco - X) ** 2).sum(-1)
+    def _terms(keypoints, feet, soles, joints, scale_m):
+        sq = ((keypoints - X) ** 2).sum(-1)
         terms = {"keypoints3d": fw.keypoints3d * (w3 * _robust(sq, scale_m)).sum() / w3.sum().clamp(min=1e-6) * 1e4}
-        homo = torch.cat([coco, torch.ones_like(coco[..., :1])], -1)
+        homo = torch.cat([keypoints, torch.ones_like(keypoints[..., :1])], -1)
         pix = torch.einsum("vtik,tjk->vtji", P, homo)
         pix = pix[..., :2] / pix[..., 2:3].clamp(min=1e-3)
         conf = kp2[..., 2]
@@ -228,8 +240,8 @@ def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoi
         optimizer.step(closure)
         history[stage].append(float(closure().detach()))
     with torch.no_grad():
-        coco, feet, soles, joints = evaluate(True)
-        final_terms = {k: float(v) for k, v in _terms(coco, feet, soles, joints, stages[-1][2]).items()}
+        keypoints, feet, soles, joints = evaluate(True)
+        final_terms = {k: float(v) for k, v in _terms(keypoints, feet, soles, joints, stages[-1][2]).items()}
     return {**{k: v.detach().cpu().numpy() for k, v in params.items()},
-            "joints": joints.cpu().numpy(), "coco17": coco.cpu().numpy(), "feet": feet.cpu().numpy(),
+            "joints": joints.cpu().numpy(), "keypoints": keypoints.cpu().numpy(), "feet": feet.cpu().numpy(),
             "contact": surface_feet["contact"].cpu().numpy(), "history": history, "terms": final_terms}

@@ -1,4 +1,4 @@
-"""Two-view triangulation of COCO-17 keypoints, with left/right-swap repair, a
+"""Two-view triangulation of keypoints (COCO-17 and the feet), with left/right-swap repair, a
 reprojection gate and a refinement over the whole sequence.
 
 1. Per frame, each view's keypoints are tried as given and with left and right
@@ -9,7 +9,8 @@ reprojection gate and a refinement over the whole sequence.
 3. A joint whose reprojection error in any view exceeds the gate is dropped.
 4. Refinement of all 3D keypoints together: confidence-weighted robust reprojection,
    bone-length constancy and temporal smoothness; dropped joints are filled from
-   their neighbours in time through the smoothness term.
+   their neighbours in time through the smoothness term. A keypoint never triangulated
+   in the whole sequence (a detector without feet) has no bones and stays as filled.
 """
 from __future__ import annotations
 
@@ -18,12 +19,14 @@ import warnings
 import numpy as np
 import torch
 
-from ..body.skeleton import COCO_FLIP
+from ..body.skeleton import KEYPOINT_FLIP
 from ..geometry import invert
 
-# COCO-17 bones whose length stays constant over a sequence.
+# Bones whose length stays constant over a sequence (KEYPOINTS indices); each foot: ankle to
+# heel and big toe, heel to big toe, big to small toe.
 BONES = ((5, 7), (7, 9), (6, 8), (8, 10), (11, 13), (13, 15), (12, 14), (14, 16), (5, 6), (11, 12),
-         (5, 11), (6, 12), (1, 3), (2, 4), (0, 1), (0, 2))
+         (5, 11), (6, 12), (1, 3), (2, 4), (0, 1), (0, 2),
+         (15, 19), (15, 17), (19, 17), (17, 18), (16, 22), (16, 20), (22, 20), (20, 21))
 
 
 def projection_matrices(K: np.ndarray, c2w: np.ndarray) -> np.ndarray:
@@ -60,7 +63,7 @@ def _errors(P, keypoints, points):
 
 def triangulate(keypoints: np.ndarray, P: np.ndarray, min_conf: float = 0.6, min_product: float = 0.36,
                 gate_px: float = 20.0) -> dict[str, np.ndarray]:
-    """keypoints (V, T, 17, 3) with confidences, P (V, T, 3, 4) -> joints, confidence, residuals, swaps."""
+    """keypoints (V, T, J, 3) with confidences, P (V, T, 3, 4) -> joints, confidence, residuals, swaps."""
     views = len(keypoints)
     keypoints = keypoints.copy()
     # 1. Left/right repair: for each view but the first, keep whichever side assignment agrees better.
@@ -70,21 +73,21 @@ def triangulate(keypoints: np.ndarray, P: np.ndarray, min_conf: float = 0.6, min
         for flip in (False, True):
             kp = keypoints.copy()
             if flip:
-                kp[v] = kp[v][:, list(COCO_FLIP)]
+                kp[v] = kp[v][:, list(KEYPOINT_FLIP)]
             weights = np.where(kp[..., 2] >= min_conf, kp[..., 2], 0.0)
             points = dlt(P, kp[..., :2], weights)
             err = _errors(P, kp, np.nan_to_num(points))
             usable = (weights > 0).all(0)
             trial[flip] = np.where(usable, err.max(0), 0).sum(1) / np.maximum(usable.sum(1), 1)
         flip_better = trial[True] < 0.5 * trial[False]
-        keypoints[v, flip_better] = keypoints[v, flip_better][:, list(COCO_FLIP)]
+        keypoints[v, flip_better] = keypoints[v, flip_better][:, list(KEYPOINT_FLIP)]
         swapped[v] = flip_better
     # A frame where every view was swapped triangulates mirrored: compare with its neighbours.
     conf = keypoints[..., 2]
     weights = np.where(conf >= min_conf, conf, 0.0)
     points = dlt(P, keypoints[..., :2], weights)
     mirrored = _mirrored_frames(points, (weights > 0).all(0))
-    keypoints[:, mirrored] = keypoints[:, mirrored][:, :, list(COCO_FLIP)]
+    keypoints[:, mirrored] = keypoints[:, mirrored][:, :, list(KEYPOINT_FLIP)]
     swapped[:, mirrored] = ~swapped[:, mirrored]
     conf = keypoints[..., 2]
     weights = np.where(conf >= min_conf, conf, 0.0)
@@ -114,7 +117,7 @@ def _mirrored_frames(points: np.ndarray, usable: np.ndarray, half_window: int = 
             warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN joints are expected
             reference = np.nanmedian(pts[lo:hi], axis=0)
             direct = np.nanmean(np.linalg.norm(pts[t] - reference, axis=-1))
-            flipped = np.nanmean(np.linalg.norm(pts[t][list(COCO_FLIP)] - reference, axis=-1))
+            flipped = np.nanmean(np.linalg.norm(pts[t][list(KEYPOINT_FLIP)] - reference, axis=-1))
         mirrored[t] = flipped < 0.5 * direct
     return mirrored
 
@@ -122,7 +125,7 @@ def _mirrored_frames(points: np.ndarray, usable: np.ndarray, half_window: int = 
 def refine(start: np.ndarray, keypoints: np.ndarray, P: np.ndarray,
            bone_weight: float = 100.0, smooth_weight: float = 10000.0, robust_px: float = 10.0,
            iterations: int = 200) -> np.ndarray:
-    """Refine all 3D keypoints (T, 17, 3) jointly; joints with no start (NaN) are interpolated first.
+    """Refine all 3D keypoints (T, J, 3) jointly; joints with no start (NaN) are interpolated first.
 
     Every detection counts here, weighted by its confidence squared (low-confidence
     ones too: hidden joints are noisier, not useless); the robust (Cauchy) loss and the
@@ -133,12 +136,13 @@ def refine(start: np.ndarray, keypoints: np.ndarray, P: np.ndarray,
     P_t = torch.as_tensor(P, dtype=torch.float64)
     kp = torch.as_tensor(keypoints[..., :2], dtype=torch.float64)
     w = torch.as_tensor(keypoints[..., 2], dtype=torch.float64) ** 2
-    bones = torch.tensor(BONES)
+    seen = valid.any(0)
+    bones = torch.tensor([bone for bone in BONES if seen[list(bone)].all()], dtype=torch.long).reshape(-1, 2)
     with torch.no_grad():
         lengths = torch.linalg.norm(x[:, bones[:, 0]] - x[:, bones[:, 1]], dim=-1)
-        mask = torch.as_tensor(valid[:, BONES].all(-1))
-        target = torch.stack([lengths[mask[:, b], b].median() if mask[:, b].any() else lengths[:, b].median()
-                              for b in range(len(BONES))])
+        mask = torch.as_tensor(valid[:, bones.numpy()].all(-1))
+        target = torch.tensor([lengths[mask[:, b], b].median() if mask[:, b].any() else lengths[:, b].median()
+                               for b in range(len(bones))], dtype=torch.float64)
     optimizer = torch.optim.LBFGS([x], lr=1.0, max_iter=iterations, line_search_fn="strong_wolfe")
 
     def closure():
@@ -149,7 +153,7 @@ def refine(start: np.ndarray, keypoints: np.ndarray, P: np.ndarray,
         err2 = ((pix - kp) ** 2).sum(-1)
         reproj = (w * robust_px**2 * torch.log1p(err2 / robust_px**2)).sum() / w.sum().clamp(min=1)
         length = torch.linalg.norm(x[:, bones[:, 0]] - x[:, bones[:, 1]], dim=-1)
-        bone = ((length - target) ** 2).mean()
+        bone = ((length - target) ** 2).mean() if len(bones) else 0.0
         smooth = ((x[2:] - 2 * x[1:-1] + x[:-2]) ** 2).sum(-1).mean() if len(x) > 2 else x.sum() * 0
         loss = reproj + bone_weight * bone + smooth_weight * smooth
         loss.backward()

@@ -1,6 +1,6 @@
 """The ``simulated`` detector, for synthetic captures only.
 
-It projects the true COCO-17 keypoints into a view and corrupts them as a real
+It projects the true keypoints (COCO-17 and the feet) into a view and corrupts them as a real
 detector would: Gaussian pixel noise, lower confidence and more noise where the
 keypoint is hidden (by the scene or by the body itself), random dropouts, and whole
 frames with left and right swapped. It stands in for a learned detector so that the
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import open3d as o3d
 
-from ..body.skeleton import COCO_FLIP
+from ..body.skeleton import KEYPOINT_FLIP
 from ..geometry import project
 
 
@@ -48,32 +48,32 @@ def _occluded(scene_mesh, body_vertices, body_faces, eye: np.ndarray, points: np
 def simulate(keypoints_world: np.ndarray, body_vertices: np.ndarray, body_faces: np.ndarray,
              scene_vertices: np.ndarray, scene_faces: np.ndarray, K: np.ndarray, c2w: np.ndarray,
              size: tuple[int, int], noise: NoiseModel, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Keypoints (T, 17, 3) and person boxes (T, 4: x0, y0, x1, y1) for one view.
+    """Keypoints (T, J, 3) and person boxes (T, 4: x0, y0, x1, y1) for one view.
 
-    ``keypoints_world`` (T, 17, 3), ``body_vertices`` (T, V, 3) and ``c2w`` (T, 4, 4) are
+    ``keypoints_world`` (T, J, 3) in the KEYPOINTS layout, ``body_vertices`` (T, V, 3) and ``c2w`` (T, 4, 4) are
     per synchronised frame; ``K`` and ``size`` are the upright image's.
     """
     width, height = size
     scene_mesh = o3d.t.geometry.TriangleMesh(o3d.core.Tensor(scene_vertices.astype(np.float32)),
                                              o3d.core.Tensor(scene_faces.astype(np.int32)))
-    frames = len(keypoints_world)
-    out = np.zeros((frames, 17, 3))
+    frames, joints = keypoints_world.shape[:2]
+    out = np.zeros((frames, joints, 3))
     boxes = np.zeros((frames, 4))
     for t in range(frames):
         pix, depth = project(keypoints_world[t], K, c2w[t])
         by_scene, by_body = _occluded(scene_mesh, body_vertices[t], body_faces, c2w[t][:3, 3], keypoints_world[t])
-        sigma = np.full(17, noise.sigma_px)
+        sigma = np.full(joints, noise.sigma_px)
         sigma[by_scene | by_body] *= noise.occluded_sigma_scale
-        conf = rng.uniform(0.75, 0.98, 17)
+        conf = rng.uniform(0.75, 0.98, joints)
         conf[by_body] = rng.uniform(0.3, 0.6, by_body.sum())
         conf[by_scene] = rng.uniform(0.05, 0.35, by_scene.sum())
-        xy = pix + rng.normal(0, 1, (17, 2)) * sigma[:, None]
+        xy = pix + rng.normal(0, 1, (joints, 2)) * sigma[:, None]
         inside = (depth > 0.1) & (xy[:, 0] >= 0) & (xy[:, 0] < width) & (xy[:, 1] >= 0) & (xy[:, 1] < height)
-        conf[~inside | (rng.random(17) < noise.dropout)] = 0.0
+        conf[~inside | (rng.random(joints) < noise.dropout)] = 0.0
         out[t, :, :2] = np.where(conf[:, None] > 0, xy, 0.0)
         out[t, :, 2] = conf
         if rng.random() < noise.swap_frames:
-            out[t] = out[t, list(COCO_FLIP)]
+            out[t] = out[t, list(KEYPOINT_FLIP)]
         vpix, vdepth = project(body_vertices[t], K, c2w[t])
         vpix = vpix[vdepth > 0.1]
         if len(vpix):

@@ -1,7 +1,7 @@
 """QC of one sequence: the numbers behind its figures, pass/warn checks, and the figures themselves.
 
 Reprojection errors count keypoints at least ``min_keypoint_conf`` confident. Fitted joints
-(COCO-17 of the aligned body) are seen by the aligned cameras; triangulated joints by the
+(keypoints of the aligned body) are seen by the aligned cameras; triangulated joints by the
 refined cameras they were triangulated with. Both are measured against the 2D keypoints
 the triangulation kept (left/right swaps repaired).
 """
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..body.skeleton import COCO17
+from ..body.skeleton import KEYPOINTS
 from . import figures
 from .metrics import FOOT_POINTS, check, foot_sliding_mm, path_length_m, reprojection_px
 
@@ -44,24 +44,24 @@ def _registration(registrations: dict, thresholds: dict, path) -> tuple[dict, di
 def _keypoints(keypoints3d: dict, cameras: dict, aligned_cameras: dict, body: dict, fps: float, thresholds: dict,
                path) -> tuple[dict, dict]:
     views = list(cameras)
-    observed = keypoints3d["keypoints2d"]  # (V, T, 17, 3)
-    fitted = np.stack([reprojection_px(body["coco17"], aligned_cameras[v]["K"], aligned_cameras[v]["c2w"],
+    observed = keypoints3d["keypoints2d"]  # (V, T, 23, 3)
+    fitted = np.stack([reprojection_px(body["keypoints"], aligned_cameras[v]["K"], aligned_cameras[v]["c2w"],
                                        observed[i]) for i, v in enumerate(views)])
     triangulated = np.stack([reprojection_px(keypoints3d["joints"], cameras[v]["K"], cameras[v]["c2w"],
                                              observed[i]) for i, v in enumerate(views)])
     confidence = observed[..., 2]
     trusted = confidence >= thresholds["min_keypoint_conf"]
-    figures.keypoints(path, views, list(COCO17), fps, confidence, fitted, triangulated,
+    figures.keypoints(path, views, list(KEYPOINTS), fps, confidence, fitted, triangulated,
                       thresholds["min_keypoint_conf"], thresholds["max_reprojection_px"])
     numbers, checks = {}, {}
     for i, view in enumerate(views):
         fitted_trusted = np.where(trusted[i], fitted[i], np.nan)
         numbers[view] = {
             "confident_fraction": float(trusted[i].mean()),
-            "confidence_per_joint": dict(zip(COCO17, confidence[i].mean(0).tolist())),
+            "confidence_per_joint": dict(zip(KEYPOINTS, confidence[i].mean(0).tolist())),
             "fitted_px": _summary(fitted_trusted),
             "triangulated_px": _summary(triangulated[i][trusted[i]]),
-            "fitted_px_per_joint": dict(zip(COCO17, [_summary(column)["median"] for column in fitted_trusted.T])),
+            "fitted_px_per_joint": dict(zip(KEYPOINTS, [_summary(column)["median"] for column in fitted_trusted.T])),
         }
         checks[f"reprojection_px_{view}"] = check(numbers[view]["fitted_px"]["median"],
                                                   thresholds["max_reprojection_px"], at_most=True)

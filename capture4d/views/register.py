@@ -266,7 +266,7 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
     """Refine every view's yaw, translation and drift knots together on
 
     - the reprojection of the scene points matched in each registered frame, and
-    - when ``keypoints`` (V, T, 17, 3) are given, the two-view consistency of the human:
+    - when ``keypoints`` (V, T, J, 3) are given, the two-view consistency of the human:
       joints both views see (confidence >= ``min_conf``, every ``every``-th frame) are
       triangulated with the current cameras and their reprojection error counts, scaled
       by ``human_weight`` (detections are noisier than SIFT points),
