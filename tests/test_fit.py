@@ -9,7 +9,7 @@ from capture4d.demo.room import build_room
 from capture4d.body.skeleton import KEYPOINTS
 from capture4d.body.soles import foot_vertex_sets
 from capture4d.human import evaluate as metrics
-from capture4d.human.fit import FitWeights, GMMPrior, contact_frames, fit, height_lookup, initial_guess
+from capture4d.human.fit import FitWeights, GMMPrior, contact_frames, fit, ground_for_feet, height_lookup, initial_guess
 
 
 @pytest.fixture(scope="module")
@@ -84,7 +84,12 @@ def test_height_lookup_and_contacts():
     grid["height"][30:, 30:] = 0.45  # a box
     xy = torch.tensor([[0.0, 0.0], [2.5, 2.5], [1.98, 2.5]])
     np.testing.assert_allclose(height_lookup(grid, xy).numpy()[:2], [0.0, 0.45])
-    assert height_lookup(grid, xy, lowest=True).numpy()[2] == 0.0  # at an edge: the lower side
+    assert height_lookup(grid, xy).numpy()[2] > 0.3  # beside the box, interpolation raises the floor
+    ground = ground_for_feet(grid)
+    assert height_lookup(ground, xy).numpy()[2] == 0.0  # the feet's ground does not
+    # ... and it is continuous across the cells, which the lowest of four corners is not.
+    across = torch.stack([torch.linspace(1.9, 2.2, 301), torch.full((301,), 2.5)], -1)
+    assert np.abs(np.diff(height_lookup(ground, across).numpy())).max() < 1.01 * 0.45 * 0.001 / 0.1  # the slope
     points = np.zeros((20, 2, 3))
     points[:, 1, 2] = np.r_[np.zeros(10), np.linspace(0, 0.3, 10)]  # the second foot point lifts
     contact = contact_frames(points, np.zeros((20, 2)), 30.0)

@@ -81,10 +81,20 @@ def _robust(sq: torch.Tensor, scale: float) -> torch.Tensor:
     return scale**2 * sq / (sq + scale**2)
 
 
-def height_lookup(heightmap: dict, xy: torch.Tensor, lowest: bool = False) -> torch.Tensor:
-    """Surface height under points (..., 2), bilinear; ``lowest`` takes the lowest of the four
-    surrounding cells instead (no edge of a seat or step blurred under a foot beside it).
-    Cells with no surface read as the floor."""
+def ground_for_feet(heightmap: dict) -> dict:
+    """The height map with each cell the lowest of its 3 x 3 neighbourhood, cells with no
+    surface reading as the floor. Interpolated, it never raises a step's edge under a foot
+    beside the step (as interpolating the map itself does, half a cell out), and unlike the
+    lowest of the four surrounding cells it is continuous: the fit's line search stalled
+    on that one's jumps (on one demo input after 24 of 1000 iterations, feet sliding 6 mm)."""
+    from scipy.ndimage import minimum_filter
+
+    height = np.where(np.isfinite(heightmap["height"]), heightmap["height"], heightmap["floor_z"])
+    return {**heightmap, "height": minimum_filter(height, size=3, mode="nearest")}
+
+
+def height_lookup(heightmap: dict, xy: torch.Tensor) -> torch.Tensor:
+    """Surface height under points (..., 2), bilinear. Cells with no surface read as the floor."""
     height = torch.as_tensor(np.where(np.isfinite(heightmap["height"]), heightmap["height"], heightmap["floor_z"]),
                              dtype=xy.dtype, device=xy.device)
     x0, y0, cell = float(heightmap["x"][0]), float(heightmap["y"][0]), float(heightmap["cell_m"])
@@ -94,8 +104,6 @@ def height_lookup(heightmap: dict, xy: torch.Tensor, lowest: bool = False) -> to
     fx, fy = gx - ix, gy - iy
     h00, h01 = height[iy, ix], height[iy, ix + 1]
     h10, h11 = height[iy + 1, ix], height[iy + 1, ix + 1]
-    if lowest:
-        return torch.minimum(torch.minimum(h00, h01), torch.minimum(h10, h11))
     return (1 - fy) * ((1 - fx) * h00 + fx * h01) + fy * ((1 - fx) * h10 + fx * h11)
 
 
@@ -154,6 +162,7 @@ def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoi
     kp2 = torch.as_tensor(keypoints2d, dtype=dtype, device=device)
     P = torch.as_tensor(projections, dtype=dtype, device=device)
     params = {k: v.clone().requires_grad_(True) for k, v in initial_guess(model, X).items()}
+    ground = ground_for_feet(heightmap)
     face_ids, toe_heel_ids, contact_ids = model.coco_face_vertices, model.foot_keypoint_vertices, model.foot_vertices
     sole_ids = torch.as_tensor(np.concatenate(foot_vertex_sets(model.weights.cpu().numpy())), device=device)
     vertex_ids = torch.cat([face_ids, toe_heel_ids, contact_ids, sole_ids])
@@ -209,7 +218,7 @@ def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoi
         # A height map is 2.5-D: a foot far below the surface is under an overhang (a seat),
         # not inside it, so only shallow penetration counts. Summed over a foot's vertices:
         # a whole sole a centimetre down costs as much as a keypoint a few centimetres off.
-        depth = height_lookup(heightmap, soles[..., :2], lowest=True) - soles[..., 2]
+        depth = height_lookup(ground, soles[..., :2]) - soles[..., 2]
         shallow = (depth < OVERHANG_M).to(depth.dtype)
         if scale_m < 0.1:
             terms["feet_above_ground"] = fw.feet_above_ground * (shallow * torch.relu(depth) ** 2).sum(-1).mean() * 1e2
@@ -232,7 +241,7 @@ def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoi
         if stage == "stage_b":  # contacts from the feet as the wide stage left them
             with torch.no_grad():
                 _, feet, _, _ = evaluate(True)
-                surface = height_lookup(heightmap, feet[..., :2], lowest=True)
+                surface = height_lookup(ground, feet[..., :2])
                 surface_feet["contact"] = torch.as_tensor(
                     contact_frames(feet.cpu().numpy(), surface.cpu().numpy(), fps), device=device)
         closure = closure_for(stage, optimizer, scale_m)
