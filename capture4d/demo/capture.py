@@ -83,7 +83,7 @@ def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettin
         out = model(*(torch.as_tensor(motion[k]) for k in ("global_orient", "body_pose")), betas_t,
                     torch.as_tensor(motion["transl"]))
     vertices, joints = out["vertices"].numpy(), out["joints"].numpy()
-    coco = model.keypoints(out["vertices"], out["joints"]).numpy()
+    keypoints = model.keypoints(out["vertices"], out["joints"]).numpy()
     feet = model.feet(out["vertices"]).numpy()
 
     paths = camera_paths(joints[:, 0], settings.fps, room.size, rng)
@@ -120,7 +120,7 @@ def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettin
         "scan_c2w": scan_poses})
     truth_seq = truth_scene / settings.sequence
     write_npz(truth_seq / "body.npz", global_orient=motion["global_orient"], body_pose=motion["body_pose"],
-              betas=betas, transl=motion["transl"], joints=joints, keypoints=coco, feet=feet,
+              betas=betas, transl=motion["transl"], joints=joints, keypoints=keypoints, feet=feet,
               frame_ids=np.arange(n), fps=settings.fps)
     for name, truth in view_truth.items():
         write_npz(truth_seq / f"cameras_{name}.npz", **truth)

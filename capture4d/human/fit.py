@@ -19,7 +19,7 @@ import torch
 
 from ..body.lbs import BodyModel
 from ..body.soles import foot_vertex_sets
-from ..body.skeleton import COCO_BODY_FROM_SMPL, JOINT_INDEX as J, canonical_to_world
+from ..body.skeleton import COCO_BODY_FROM_SMPL, FOOT_CONTACT_FROM_KEYPOINTS, JOINT_INDEX as J, canonical_to_world
 
 TORSO = (5, 6, 11, 12)  # COCO shoulders and hips
 OVERHANG_M = 0.1  # deeper below the height map than this, a foot is under something, not in it
@@ -163,11 +163,10 @@ def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoi
     P = torch.as_tensor(projections, dtype=dtype, device=device)
     params = {k: v.clone().requires_grad_(True) for k, v in initial_guess(model, X).items()}
     ground = ground_for_feet(heightmap)
-    face_ids, toe_heel_ids, contact_ids = model.coco_face_vertices, model.foot_keypoint_vertices, model.foot_vertices
+    face_ids, toe_heel_ids = model.coco_face_vertices, model.foot_keypoint_vertices
     sole_ids = torch.as_tensor(np.concatenate(foot_vertex_sets(model.weights.cpu().numpy())), device=device)
-    vertex_ids = torch.cat([face_ids, toe_heel_ids, contact_ids, sole_ids])
+    vertex_ids = torch.cat([face_ids, toe_heel_ids, sole_ids])
     toes_at = slice(len(face_ids), len(face_ids) + len(toe_heel_ids))
-    feet_at = slice(toes_at.stop, toes_at.stop + len(contact_ids))
     fw = fit_weights
     # Stage (b) runs twice: first with a wide robust kernel (all of the body pulls), then
     # with a tight one (outlying keypoints stop pulling); reprojection scales along (px).
@@ -179,9 +178,9 @@ def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoi
         out = model(params["global_orient"], params["body_pose"] if full else params["body_pose"].detach(),
                     params["betas"] if full else params["betas"].detach(), params["transl"], vertex_ids=vertex_ids)
         vertices = out["vertices"]
-        face, feet, soles = vertices[:, :toes_at.start], vertices[:, feet_at], vertices[:, feet_at.stop:]
-        keypoints = torch.cat([face, out["joints"][:, list(COCO_BODY_FROM_SMPL)], vertices[:, toes_at]], 1)
-        return keypoints, feet, soles, out["joints"]
+        face, toes_heels, soles = vertices[:, :toes_at.start], vertices[:, toes_at], vertices[:, toes_at.stop:]
+        keypoints = torch.cat([face, out["joints"][:, list(COCO_BODY_FROM_SMPL)], toes_heels], 1)
+        return keypoints, toes_heels[:, list(FOOT_CONTACT_FROM_KEYPOINTS)], soles, out["joints"]
 
     def closure_for(stage: str, optimizer, scale_m: float):
         def closure():
