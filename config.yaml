@@ -46,6 +46,10 @@ scene:
 views:
   scale: 1.0                    # upright frames are scaled by this (1.0 = as recorded)
   jpeg_quality: 92
+  max_gap_frames: 2             # frames missing from images/ (or dropped from the video): a gap up to this long is
+                                # filled with the nearest recorded frame (listed in view.json's "filled"); longer is an error
+  min_trajectory_coverage: 0.9  # the phone's trajectory must have a sample for this share of the frames
+  max_trajectory_gap_frames: 30 # and no run of frames without a sample longer than this (ends included)
 
 sync:
   window: 5                     # frames on each side that must agree that the cue vanished

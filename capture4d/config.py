@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import yaml
+
 from .io import InputError
 from .schema import load_schema, validate
 
@@ -12,6 +14,46 @@ def check_config(config: dict[str, Any], source: str = "config") -> dict[str, An
     validate(config, load_schema("config.schema.yaml"), source)
     tsdf = config["scene"]["tsdf"]
     if tsdf["sdf_trunc_m"] < 2 * tsdf["voxel_m"]:
-        raise InputError(f"{source}, field 'scene.tsdf.sdf_trunc_m': must be at least twice voxel_m "
+        err = InputError(f"{source}, field 'scene.tsdf.sdf_trunc_m': must be at least twice voxel_m "
                          f"({tsdf['sdf_trunc_m']} < 2 x {tsdf['voxel_m']})")
+        err.field = ("scene", "tsdf", "sdf_trunc_m")
+        raise err
     return config
+
+
+def typed_overrides(values: Any, schema: dict | None = None, root: dict | None = None) -> Any:
+    """``--config`` values with their types. Snakemake reads a nested override such as
+    ``--config 'scene={tsdf: {voxel_m: 0.02}}'`` as YAML without types, so every leaf is a
+    string: a leaf whose field the schema says is not a string is read again as YAML."""
+    root = root or schema or load_schema("config.schema.yaml")
+    schema = root if schema is None else schema
+    if "$ref" in schema:
+        schema = root["$defs"][schema["$ref"].rsplit("/", 1)[-1]]
+    if isinstance(values, dict):
+        properties = schema.get("properties", {})
+        return {key: typed_overrides(value, properties.get(key, {}), root) for key, value in values.items()}
+    if isinstance(values, list):
+        return [typed_overrides(value, schema.get("items", {}), root) for value in values]
+    types = schema.get("type", [])
+    types = [types] if isinstance(types, str) else types
+    if isinstance(values, str) and types and "string" not in types:
+        try:
+            return yaml.safe_load(values)
+        except yaml.YAMLError:
+            return values
+    return values
+
+
+def value_source(field: tuple, sources: list[tuple[str, dict]]) -> str | None:
+    """The name of the last source (config file or --config) that sets ``field``: the one whose value won."""
+    for name, values in reversed(sources):
+        node = values
+        for key in field:
+            if not isinstance(node, (dict, list)) or (isinstance(node, dict) and key not in node):
+                break
+            if isinstance(node, list) and not (isinstance(key, int) and key < len(node)):
+                break
+            node = node[key]
+        else:
+            return name
+    return None

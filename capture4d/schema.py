@@ -29,4 +29,6 @@ def validate(document: Any, schema: dict, where: str) -> None:
     errors = sorted(validator.iter_errors(document), key=lambda e: (len(e.absolute_path), list(map(str, e.absolute_path))))
     if errors:
         best = jsonschema.exceptions.best_match(errors)
-        raise InputError(f"{where}, field {_field(best)!r}: {best.message}")
+        err = InputError(f"{where}, field {_field(best)!r}: {best.message}")
+        err.field = tuple(best.absolute_path)  # for callers that name where the value came from
+        raise err

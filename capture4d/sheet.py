@@ -72,9 +72,11 @@ def _read_table(path: Path, columns: tuple[str, ...], types: dict, schema_name: 
                 label=lambda row: "") -> list[tuple[str, dict[str, Any]]]:
     """(where, row) per data line; ``where`` is 'file, line N' for later messages."""
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8-sig")  # a spreadsheet's byte-order mark is not part of the header
     except FileNotFoundError:
         raise InputError(f"{path}: file not found") from None
+    except UnicodeDecodeError as err:
+        raise InputError(f"{path}: not UTF-8 text ({err.reason} at byte {err.start})") from None
     reader = csv.DictReader(io.StringIO(text), delimiter="\t")
     header = reader.fieldnames or []
     missing = [c for c in columns if c not in header]
@@ -105,9 +107,11 @@ def _sequence_label(row) -> str:
 
 
 def read_sequences(path: str | Path) -> list[dict[str, Any]]:
-    """All rows of the sequence sheet, typed and validated."""
+    """All rows of the sequence sheet, typed and validated; a sheet without rows is an error."""
     path = Path(path)
     rows = _read_table(path, SEQUENCE_COLUMNS, _SEQUENCE_TYPES, "sequences.schema.yaml", _sequence_label)
+    if not rows:
+        raise InputError(f"{path}: the sheet has a header but no sequences")
     seen = set()
     for where, row in rows:
         key = (row["scene"], row["sequence"])

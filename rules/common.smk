@@ -1,16 +1,34 @@
 # Configuration checks, the list of scenes and sequences, and path helpers.
 from pathlib import Path
 
-from capture4d.config import check_config
+import yaml
+from snakemake.utils import update_config
+
+from capture4d.config import check_config, typed_overrides, value_source
 from capture4d.io import InputError
 from capture4d.scene.frames import CANONICAL, NERFSTUDIO
-from capture4d.sheet import read_sequences
+from capture4d.sheet import read_markers, read_sequences
 from capture4d.views import VIEWS
+from capture4d.views.frames import VIDEO_NAMES
 
-try:
-    check_config(config, "config (config.yaml merged with --config/--configfile)")
-except InputError as err:
-    raise WorkflowError(str(err)) from None
+
+def _check_config():
+    """Give --config's nested values their types, then validate; an error names the file (or
+    --config) that set the bad value."""
+    overrides = typed_overrides(workflow.config_settings.config)
+    update_config(config, overrides)
+    try:
+        check_config(config, "config")
+    except InputError as err:
+        sources = [(str(path), yaml.safe_load(Path(path).read_text()) or {})
+                   for path in ["config.yaml", *workflow.config_settings.configfiles] if Path(path).is_file()]
+        sources += [("--config", overrides)] if overrides else []
+        source = value_source(getattr(err, "field", ()), sources) or "config"
+        merged = ", ".join(name for name, _ in sources)
+        raise WorkflowError(str(err).replace("config, field", f"{source} (config merged from {merged}), field", 1)) from None
+
+
+_check_config()
 
 DATA = config["data_root"]
 TRUTH = config["truth_root"]
@@ -18,21 +36,36 @@ DEMO = config["demo"]
 VERSION = "0.1.0"
 CONTAINER = f"docker://capture4d/{{}}:{VERSION}"  # built from containers/*.Dockerfile
 
+NAME = r"[A-Za-z0-9_][A-Za-z0-9_.-]*"  # one path component, not hidden, never "." or ".." (as the schemas)
+
 wildcard_constraints:
-    scene=r"[A-Za-z0-9_.-]+",
-    sequence=r"[A-Za-z0-9_.-]+",
+    scene=NAME,
+    sequence=NAME,
     view=r"v1|v2",
 
 
+def _inside_results(scene, sequence):
+    results = Path("results").resolve()
+    if not (results / scene / sequence).resolve().is_relative_to(results):
+        raise WorkflowError(f"{config['sequences']} (scene {scene!r}, sequence {sequence!r}): outputs would "
+                            f"leave {results}")
+
+
 def _sheet_rows():
-    """(scene, sequence) pairs to process; the demo's are known before it is generated."""
+    """(scene, sequence) pairs to process; the demo's are known before it is generated. The sheet and
+    markers.tsv are checked here, before anything runs."""
     if DEMO["enabled"]:
         return [(DEMO["scene"], DEMO["sequence"])]
     try:
         rows = read_sequences(config["sequences"])
+        if Path(config["markers"]).is_file():
+            read_markers(config["markers"])
     except InputError as err:
         raise WorkflowError(str(err)) from None
-    return [(row["scene"], row["sequence"]) for row in rows if not row["failed"]]
+    pairs = [(row["scene"], row["sequence"]) for row in rows if not row["failed"]]
+    for scene, sequence in pairs:
+        _inside_results(scene, sequence)
+    return pairs
 
 
 SEQUENCES = _sheet_rows()
@@ -50,18 +83,63 @@ def has_truth(scene):
 
 
 def scan_manifest(wildcards):
-    """The scan's manifest: canonical cameras.json, or nerfstudio's transforms.json."""
+    """The scan's manifest: canonical cameras.json, or nerfstudio's transforms.json; none when the
+    folder has neither, so that scene_frames fails for this scene alone (named in its log)."""
     folder = Path(DATA, wildcards.scene, "scene")
     if is_demo(wildcards.scene) or (folder / CANONICAL).is_file():
         return str(folder / CANONICAL)
     if (folder / NERFSTUDIO).is_file():
         return str(folder / NERFSTUDIO)
-    raise WorkflowError(f"{folder} (scene {wildcards.scene!r}): no {CANONICAL} or {NERFSTUDIO} in the scan folder")
+    return []
 
 
-def view_input(name):
-    """A file of a phone's recording folder, as an input function."""
-    return lambda wildcards: f"{DATA}/{wildcards.scene}/{wildcards.sequence}/{wildcards.view}/{name}"
+RECORDING = {"intrinsics": "intrinsics.json", "trajectory": "trajectory.json"}
+
+
+def recording_files(scene, sequence, view):
+    """A phone's recording files that exist (the frames: images/ or a video), by role. A missing
+    one is left out, so that check_recording fails for this sequence alone rather than the DAG
+    for all; the demo's are all there once it is generated."""
+    folder = Path(DATA, scene, sequence, view)
+    if is_demo(scene):
+        return {role: str(folder / name) for role, name in RECORDING.items()}
+    files = {role: str(folder / name) for role, name in RECORDING.items() if (folder / name).is_file()}
+    sources = [name for name in ("images", *VIDEO_NAMES) if (folder / name).exists()]
+    if sources:
+        files["frames"] = str(folder / sources[0])
+    return files
+
+
+def missing_recording(scene, sequence):
+    """What check_recording will miss, known before anything runs: [] when all is there."""
+    if is_demo(scene):
+        return []
+    missing = []
+    for view in VIEWS:
+        files = recording_files(scene, sequence, view)
+        missing += [f"{DATA}/{scene}/{sequence}/{view}/{name}" for role, name in RECORDING.items() if role not in files]
+        if "frames" not in files:
+            missing.append(f"{DATA}/{scene}/{sequence}/{view}/images (or a video)")
+    return missing
+
+
+def view_inputs(*roles):
+    """Input function: the checked recording of a view and its files in ``roles`` that exist."""
+    def inputs(wildcards):
+        files = recording_files(wildcards.scene, wildcards.sequence, wildcards.view)
+        return {"checked": f"results/{wildcards.scene}/{wildcards.sequence}/recording.json",
+                **{role: files[role] for role in roles if role in files}}
+    return inputs
+
+
+def failures(scene, sequence):
+    """Why a sequence did not finish, as far as is known now: its missing recording files, else the
+    one-line message of every stage of the scene or the sequence whose last run failed."""
+    missing = missing_recording(scene, sequence)
+    if missing:
+        return [f"missing {', '.join(missing)}"]
+    records = sorted(Path("logs", scene).glob("*.failed")) + sorted(Path("logs", scene, sequence).rglob("*.failed"))
+    return [f"{path.relative_to('logs').with_suffix('')}: {path.read_text().strip()}" for path in records]
 
 
 def keypoints_inputs(wildcards):

@@ -58,11 +58,17 @@ rule qc:
         "../scripts/qc.py"
 
 
+def finished():
+    """The sequences not known to have failed (see failures): the statistics run over these."""
+    return [(scene, sequence) for scene, sequence in SEQUENCES if not failures(scene, sequence)]
+
+
 rule dataset_stats:
-    """Figure 3's histograms over the sheet's sequences, their statistics, and a table with failed and warned ones."""
+    """Figure 3's histograms over the sequences that finished, their statistics, and a table with the
+    failed ones (the sheet's, and those whose inputs are missing or whose last run failed, with the reason)."""
     input:
-        qc=[f"results/{scene}/{sequence}/qc/qc.json" for scene, sequence in SEQUENCES],
-        heightmaps=[f"results/{scene}/scene/heightmap.npz" for scene in SCENES],
+        qc=lambda w: [f"results/{scene}/{sequence}/qc/qc.json" for scene, sequence in finished()],
+        heightmaps=lambda w: [f"results/{scene}/scene/heightmap.npz" for scene in sorted({s for s, _ in finished()})],
         sheet=config["sequences"],
     output:
         stats="results/dataset/stats.json",
@@ -71,8 +77,10 @@ rule dataset_stats:
         table_html=report("results/dataset/sequences.html", caption="../report/dataset_sequences.rst",
                           category="Dataset"),
     params:
-        sequences=SEQUENCES,
-        scenes=SCENES,
+        sequences=lambda w: finished(),
+        scenes=lambda w: sorted({scene for scene, _ in finished()}),
+        failed=lambda w: [(scene, sequence, "; ".join(failures(scene, sequence)))
+                          for scene, sequence in SEQUENCES if failures(scene, sequence)],
     log:
         "logs/dataset_stats.log",
     benchmark:

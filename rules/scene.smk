@@ -7,6 +7,8 @@ rule scene_frames:
         manifest=scan_manifest,
     output:
         "results/{scene}/scene/frames.json",
+    params:
+        folder=lambda w: f"{DATA}/{w.scene}/scene",
     log:
         "logs/{scene}/scene_frames.log",
     benchmark:

@@ -1,15 +1,42 @@
 # Per sequence and phone: frames upright, the phone's trajectory per frame; then both views synchronised.
 
 
+rule check_recording:
+    """Both phones' recordings are there and readable (intrinsics, trajectory, frames), checked in a
+    rule of its own so that a sequence with a missing or bad file fails alone under --keep-going."""
+    input:
+        unpack(lambda w: {f"{view}_{role}": path for view in VIEWS
+                          for role, path in recording_files(w.scene, w.sequence, view).items()}),
+    output:
+        "results/{scene}/{sequence}/recording.json",
+    params:
+        folders=lambda w: {view: f"{DATA}/{w.scene}/{w.sequence}/{view}" for view in VIEWS},
+    log:
+        "logs/{scene}/{sequence}/check_recording.log",
+    benchmark:
+        "benchmarks/{scene}/{sequence}/check_recording.tsv"
+    threads: 1
+    resources:
+        mem_mb=500,
+        runtime=5,
+    conda:
+        "../envs/scene.yaml"
+    container:
+        CONTAINER.format("scene")
+    script:
+        "../scripts/check_recording.py"
+
+
 rule view_frames:
     """Frames from the phone's images/ or video, turned upright and scaled; intrinsics of the stored image."""
     input:
-        intrinsics=view_input("intrinsics.json"),
+        unpack(view_inputs("intrinsics", "frames")),
     output:
         frames=directory("results/{scene}/{sequence}/{view}/frames"),
         view="results/{scene}/{sequence}/{view}/view.json",
     params:
         **config["views"],
+        folder=lambda w: f"{DATA}/{w.scene}/{w.sequence}/{w.view}",
     log:
         "logs/{scene}/{sequence}/{view}/view_frames.log",
     benchmark:
@@ -29,11 +56,14 @@ rule view_frames:
 rule view_trajectory:
     """The phone's own SLAM trajectory, one upright-camera pose per frame, gaps filled and reported."""
     input:
-        trajectory=view_input("trajectory.json"),
+        unpack(view_inputs("trajectory")),
         view="results/{scene}/{sequence}/{view}/view.json",
     output:
         poses="results/{scene}/{sequence}/{view}/trajectory.npz",
         report="results/{scene}/{sequence}/{view}/trajectory.json",
+    params:
+        min_trajectory_coverage=config["views"]["min_trajectory_coverage"],
+        max_trajectory_gap_frames=config["views"]["max_trajectory_gap_frames"],
     log:
         "logs/{scene}/{sequence}/{view}/view_trajectory.log",
     benchmark:

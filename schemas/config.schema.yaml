@@ -17,8 +17,8 @@ properties:
     required: [enabled, scene, sequence, seed, scan_frames, duration_s]
     properties:
       enabled: {type: boolean}
-      scene: {type: string, pattern: "^[A-Za-z0-9_.-]+$"}
-      sequence: {type: string, pattern: "^[A-Za-z0-9_.-]+$"}
+      scene: {type: string, pattern: "^[A-Za-z0-9_][A-Za-z0-9_.-]*$"}
+      sequence: {type: string, pattern: "^[A-Za-z0-9_][A-Za-z0-9_.-]*$"}
       seed: {type: integer, minimum: 0}
       scan_frames: {type: integer, minimum: 4}
       duration_s: {oneOf: [{type: "null"}, {$ref: "#/$defs/positive"}]}
@@ -81,10 +81,13 @@ properties:
   views:
     type: object
     additionalProperties: false
-    required: [scale, jpeg_quality]
+    required: [scale, jpeg_quality, max_gap_frames, min_trajectory_coverage, max_trajectory_gap_frames]
     properties:
       scale: {type: number, exclusiveMinimum: 0, maximum: 1}
       jpeg_quality: {type: integer, minimum: 50, maximum: 100}
+      max_gap_frames: {type: integer, minimum: 0}
+      min_trajectory_coverage: {type: number, minimum: 0, maximum: 1}
+      max_trajectory_gap_frames: {type: integer, minimum: 0}
   sync:
     type: object
     additionalProperties: false

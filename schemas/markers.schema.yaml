@@ -5,7 +5,7 @@ type: object
 required: [scene, id, x, y, z]
 additionalProperties: false
 properties:
-  scene: {type: string, pattern: "^[A-Za-z0-9_.-]+$"}
+  scene: {type: string, pattern: "^[A-Za-z0-9_][A-Za-z0-9_.-]*$"}
   id: {type: integer, minimum: 0}
   x: {type: number}
   y: {type: number}

@@ -7,8 +7,8 @@ type: object
 required: [scene, sequence, indoor, v1_start, v2_start, failed, contacts, skills]
 additionalProperties: false
 properties:
-  scene: {type: string, pattern: "^[A-Za-z0-9_.-]+$"}
-  sequence: {type: string, pattern: "^[A-Za-z0-9_.-]+$"}
+  scene: {type: string, pattern: "^[A-Za-z0-9_][A-Za-z0-9_.-]*$"}
+  sequence: {type: string, pattern: "^[A-Za-z0-9_][A-Za-z0-9_.-]*$"}
   indoor: {type: boolean}
   v1_start: {type: ["integer", "null"], minimum: 0, description: "frame where the sync cue vanishes in view 1; empty = not annotated"}
   v2_start: {type: ["integer", "null"], minimum: 0}

@@ -1,10 +1,10 @@
-"""Rule dataset_stats: Figure 3's histograms, statistics and a per-sequence table over the sheet."""
+"""Rule dataset_stats: Figure 3's histograms, statistics and a per-sequence table over what finished."""
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 
 from capture4d.io import atomic_path, read_json, read_npz, write_json
 from capture4d.logs import run_stage
-from capture4d.qc.dataset import dataset_stats, plot_figure3, sequence_table, write_tsv
+from capture4d.qc.dataset import FAILED_REASON, dataset_stats, plot_figure3, sequence_table, write_tsv
 from capture4d.qc.metrics import floor_area_m2
 from capture4d.qc.overview import page_html, table_html
 from capture4d.sheet import read_sequences
@@ -18,7 +18,8 @@ def main():
     for scene, path in zip(p.scenes, i.heightmaps):
         heightmap = read_npz(path, ("height", "cell_m", "floor_z"))
         floor_areas[scene] = floor_area_m2(heightmap["height"], float(heightmap["cell_m"]), float(heightmap["floor_z"]))
-    failed = [(row["scene"], row["sequence"]) for row in read_sequences(i.sheet) if row["failed"]]
+    failed = [(row["scene"], row["sequence"], FAILED_REASON) for row in read_sequences(i.sheet) if row["failed"]]
+    failed += [tuple(f) for f in p.failed]
     stats = dataset_stats(qcs, floor_areas, failed)
     plot_figure3(o.figure3, stats)
     columns, rows = sequence_table(stats, VIEWS)

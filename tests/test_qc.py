@@ -166,7 +166,7 @@ def _qc_report(duration_s, cameras, human, warn=()):
 def test_dataset_stats_on_two_sequences(tmp_path):
     qcs = {("a", "s1"): _qc_report(10.0, {"v1": 3.0, "v2": 4.0}, 6.0),
            ("b", "s2"): _qc_report(20.0, {"v1": 5.0, "v2": 2.0}, 8.0, warn=("reprojection_px_v2",))}
-    stats = dataset_stats(qcs, {"a": 12.5, "b": 30.0}, failed=[("b", "s3")])
+    stats = dataset_stats(qcs, {"a": 12.5, "b": 30.0}, failed=[("b", "s3", FAILED_REASON)])
     quantities = stats["quantities"]
     assert quantities["camera trajectory length (m)"]["values"] == [3.0, 4.0, 5.0, 2.0]
     assert quantities["human trajectory length (m)"]["mean"] == pytest.approx(7.0)

@@ -58,7 +58,7 @@ def test_scan_errors_name_file_scene_and_field(scan_dir, tmp_path):
         read_scan(tmp_path, "room")
     data["frames"][3]["c2w"] = np.diag([1.0, 1.0, -1.0, 1.0]).tolist()
     (tmp_path / "cameras.json").write_text(json.dumps(data))
-    with pytest.raises(InputError, match=r"field frames\[3\]\.c2w\): not a rigid"):
+    with pytest.raises(InputError, match=r"field frames\[3\]\.c2w\): not a rotation \(reflected"):
         read_scan(tmp_path, "room")
     with pytest.raises(InputError, match=r"no cameras.json or transforms.json"):
         read_scan(tmp_path / "nowhere", "room")

@@ -61,7 +61,8 @@ def test_trajectory_gaps_are_interpolated_and_reported(tmp_path):
     np.testing.assert_allclose(filled[4, :3, 3], [2.0, 0, 1])
     assert Rotation.from_matrix(filled[4, :3, :3]).as_rotvec()[2] == pytest.approx(0.4)
     np.testing.assert_allclose(filled[9], filled[7])  # held after the last sample
-    assert report == {"frames": 10, "samples": 5, "filled": 5, "held_at_ends": 2, "longest_gap": 3}
+    assert report == {"frames": 10, "samples": 5, "filled": 5, "held_at_ends": 2, "longest_gap": 3,
+                      "gaps": [[3, 5], [8, 9]], "samples_after_last_frame": 0}
 
 
 def test_sync_proposal_finds_the_vanishing_spot():
@@ -95,8 +96,8 @@ def test_frames_come_from_a_video_when_there_is_no_image_folder(tmp_path):
         frame[:, : 4 * f + 4] = 200
         writer.write(frame)
     writer.release()
-    frames = list(iter_frames(tmp_path, "s", "q"))
-    assert len(frames) == 12
+    numbers, frames = zip(*iter_frames(tmp_path, "s", "q", (64, 48)))
+    assert numbers == tuple(range(12))  # numbered by their timestamps
     assert frames[0].shape == (48, 64, 3) and frames[5][:, :20].mean() > 150 > frames[5][:, 30:].mean()
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io import InputError
+from ..io import InputError, read_npz
 from .skeleton import NUM_BETAS, NUM_JOINTS, SMPL_COCO_FACE_VERTICES, SMPL_FOOT_KEYPOINT_VERTICES, SMPL_PARENTS
 
 STANDIN = "standin"
@@ -103,7 +103,7 @@ def _as_array(value) -> np.ndarray:
 def read_pickle_model(path: Path) -> dict[str, np.ndarray]:
     try:
         data = _ModelUnpickler(io.BytesIO(path.read_bytes()), encoding="latin1").load()
-    except (pickle.UnpicklingError, EOFError, AttributeError, ValueError, TypeError) as err:
+    except (pickle.UnpicklingError, EOFError, AttributeError, ValueError, TypeError, KeyError, IndexError) as err:
         raise InputError(f"{path}: not a body-model file: {err}") from None
     if not isinstance(data, dict):
         raise InputError(f"{path}: not a body-model file: the pickle holds a {type(data).__name__}, not a dict")
@@ -122,8 +122,7 @@ def load_body_model(path: str | Path) -> BodyModelData:
             raise InputError(f"{path}: body-model file not found (SMPL cannot be shipped: "
                              "download SMPL_NEUTRAL.pkl from the SMPL site and set body_model.path)")
         if path.suffix == ".npz":
-            with np.load(path, allow_pickle=False) as data:
-                arrays = {key: data[key] for key in data.files}
+            arrays = read_npz(path)
         elif path.suffix == ".pkl":
             arrays = read_pickle_model(path)
         else:

@@ -32,9 +32,9 @@ def _summary(values: list[float]) -> dict:
 
 
 def dataset_stats(qcs: dict[tuple[str, str], dict], floor_areas: dict[str, float],
-                  failed: list[tuple[str, str]]) -> dict:
-    """Statistics from each processed sequence's QC report (keyed by (scene, sequence)), each scene's
-    floor area, and the sheet's failed sequences."""
+                  failed: list[tuple[str, str, str]]) -> dict:
+    """Statistics from each finished sequence's QC report (keyed by (scene, sequence)), each scene's
+    floor area, and the failed sequences as (scene, sequence, reason): the sheet's and the workflow's."""
     sequences, warned = [], []
     for (scene, sequence), qc in qcs.items():
         warnings = [name for name, c in qc["checks"].items() if c["flag"] == "warn"]
@@ -55,7 +55,7 @@ def dataset_stats(qcs: dict[tuple[str, str], dict], floor_areas: dict[str, float
                         "floor_area": "height-map cells within floor_tolerance_m of the floor level, times the "
                                       "cell area (floor seen from above; not under furniture)"},
         "per_sequence": sequences,
-        "failed": [{"scene": scene, "sequence": sequence, "reason": FAILED_REASON} for scene, sequence in failed],
+        "failed": [{"scene": scene, "sequence": sequence, "reason": reason} for scene, sequence, reason in failed],
         "warned": warned,
     }
 

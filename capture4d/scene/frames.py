@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..geometry import OPENGL_TO_OPENCV
-from ..io import InputError, read_json
+from ..io import InputError, check_rigid, read_json
 
 CANONICAL = "cameras.json"
 NERFSTUDIO = "transforms.json"
@@ -49,12 +49,6 @@ def _matrix(value, shape, where: str) -> np.ndarray:
     return array
 
 
-def _check_rigid(c2w: np.ndarray, where: str) -> None:
-    rot = c2w[:3, :3]
-    if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-4) or np.linalg.det(rot) < 0:
-        raise InputError(f"{where}: not a rigid camera-to-world transform")
-
-
 def read_scan(scene_dir: str | Path, scene: str) -> Scan:
     """Read a scene scan folder, picking the adapter from the manifest it holds."""
     scene_dir = Path(scene_dir)
@@ -85,7 +79,7 @@ def _read_canonical(path: Path, scene: str) -> Scan:
             frame = ScanFrame(entry["image"], entry.get("depth"), K, int(entry["width"]), int(entry["height"]), c2w)
         except KeyError as err:
             raise InputError(f"{where}): missing key {err}") from None
-        _check_rigid(c2w, where + ".c2w)")
+        check_rigid(c2w, where + ".c2w)")
         frames.append(frame)
     return Scan(path.parent, frames, float(data.get("depth_scale", 0.001)))
 
@@ -101,7 +95,7 @@ def _read_nerfstudio(path: Path, scene: str) -> Scan:
             raise InputError(f"{where}): missing {missing or ['file_path/transform_matrix']}")
         K = np.array([[intr["fl_x"], 0, intr["cx"]], [0, intr["fl_y"], intr["cy"]], [0, 0, 1]], float)
         c2w = _matrix(entry["transform_matrix"], (4, 4), where + ".transform_matrix)") @ OPENGL_TO_OPENCV
-        _check_rigid(c2w, where + ".transform_matrix)")
+        check_rigid(c2w, where + ".transform_matrix)")
         frames.append(ScanFrame(entry["file_path"], entry.get("depth_file_path"), K,
                                 int(intr["w"]), int(intr["h"]), c2w))
     return Scan(path.parent, frames, float(data.get("depth_unit_scale_factor", 0.001)))

@@ -9,8 +9,32 @@ import open3d as o3d
 from ..io import InputError
 
 
+def _header_counts(path: Path) -> dict[str, int]:
+    """The element counts a PLY header promises ({'vertex': N, 'face': M})."""
+    counts = {}
+    with open(path, "rb") as handle:
+        if handle.readline().strip() != b"ply":
+            raise InputError(f"{path}: not a PLY file")
+        for line in handle:
+            words = line.split()
+            if words[:1] == [b"end_header"]:
+                return counts
+            if words[:1] == [b"element"] and len(words) == 3:
+                counts[words[1].decode()] = int(words[2])
+    raise InputError(f"{path}: not a PLY file (no end of header)")
+
+
 def read_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices and triangles; a truncated file is an error (Open3D returns what it read so far)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: file not found")
+    counts = _header_counts(path)
     mesh = o3d.io.read_triangle_mesh(str(path))
     if len(mesh.triangles) == 0:
-        raise InputError(f"{path}: missing, unreadable, or a mesh without triangles")
+        raise InputError(f"{path}: unreadable, or a mesh without triangles")
+    got = {"vertex": len(mesh.vertices), "face": len(mesh.triangles)}
+    if any(counts.get(key, n) > n for key, n in got.items()):
+        raise InputError(f"{path}: truncated or corrupt (the header promises {counts.get('vertex')} vertices and "
+                         f"{counts.get('face')} faces, the file holds {got['vertex']} and {got['face']})")
     return np.asarray(mesh.vertices, np.float64), np.asarray(mesh.triangles, np.int64)
