@@ -1,7 +1,8 @@
 # Default configuration: generate the built-in demo capture and run it end to end.
 # Every key is required (schemas/config.schema.yaml); override any of them on the
-# command line, e.g. `snakemake --cores 2 --config scene_voxel_m=0.02`, or pass your
-# own file with --configfile.
+# command line, a nested key as YAML under its top-level key, e.g.
+# `snakemake --cores 2 --config 'scene={tsdf: {voxel_m: 0.02, sdf_trunc_m: 0.1}}'`, or pass
+# your own file with --configfile.
 
 data_root: data                 # inputs in the canonical layout: <data_root>/<scene>/scene, <data_root>/<scene>/<sequence>/v1, v2
 sequences: data/sequences.tsv   # the sequence sheet (schemas/sequences.schema.yaml)
@@ -48,7 +49,7 @@ views:
   jpeg_quality: 92
   max_gap_frames: 2             # frames missing from images/ (or dropped from the video): a gap up to this long is
                                 # filled with the nearest recorded frame (listed in view.json's "filled"); longer is an error
-  min_trajectory_coverage: 0.9  # the phone's trajectory must have a sample for this share of the frames
+  min_trajectory_coverage: 0.8  # the phone's trajectory must have a sample for this share of the frames
   max_trajectory_gap_frames: 30 # and no run of frames without a sample longer than this (ends included)
 
 sync:

@@ -34,14 +34,24 @@ def typed_overrides(values: Any, schema: dict | None = None, root: dict | None =
         return {key: typed_overrides(value, properties.get(key, {}), root) for key, value in values.items()}
     if isinstance(values, list):
         return [typed_overrides(value, schema.get("items", {}), root) for value in values]
-    types = schema.get("type", [])
-    types = [types] if isinstance(types, str) else types
+    types = _types(schema, root)
     if isinstance(values, str) and types and "string" not in types:
         try:
             return yaml.safe_load(values)
         except yaml.YAMLError:
             return values
     return values
+
+
+def _types(schema: dict, root: dict) -> set[str]:
+    """The JSON types a field admits, through $ref, anyOf and oneOf."""
+    if "$ref" in schema:
+        schema = root["$defs"][schema["$ref"].rsplit("/", 1)[-1]]
+    types = schema.get("type", [])
+    types = {types} if isinstance(types, str) else set(types)
+    for option in schema.get("anyOf", []) + schema.get("oneOf", []):
+        types |= _types(option, root)
+    return types
 
 
 def value_source(field: tuple, sources: list[tuple[str, dict]]) -> str | None:

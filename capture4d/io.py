@@ -6,8 +6,10 @@ Every writer goes through a temporary file in the destination folder followed by
 from __future__ import annotations
 
 import contextlib
+import glob
 import json
 import os
+import re
 import shutil
 import tempfile
 import zipfile
@@ -32,6 +34,15 @@ def describe(path: str | Path, scene: str | None = None, sequence: str | None = 
     return f"{path}" + (f" ({where})" if where else "")
 
 
+def _remove_stale(folder: Path, prefix: str, suffix: str) -> None:
+    """Remove what a killed writer of the same output left (only one job writes an output at a
+    time): names made by ``tempfile`` from this prefix and suffix."""
+    pattern = re.compile(re.escape(prefix) + r"[a-z0-9_]{8}" + re.escape(suffix))
+    for stale in folder.glob(f"{glob.escape(prefix)}*"):
+        if pattern.fullmatch(stale.name):
+            shutil.rmtree(stale) if stale.is_dir() else stale.unlink()
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it onto ``path`` on success.
@@ -41,6 +52,7 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    _remove_stale(path.parent, f".{path.stem}.", suffix or path.suffix)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix or path.suffix,
                                dir=path.parent)
     os.close(fd)
@@ -58,6 +70,7 @@ def atomic_dir(path: str | Path) -> Iterator[Path]:
     """Yield an empty staging folder beside ``path``; on success it replaces ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    _remove_stale(path.parent, f".{path.name}.", "")
     staging = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
     try:
         yield staging

@@ -1,4 +1,6 @@
 # Configuration checks, the list of scenes and sequences, and path helpers.
+import re
+import sys
 from pathlib import Path
 
 import yaml
@@ -29,6 +31,20 @@ def _check_config():
 
 
 _check_config()
+
+
+def _check_lock():
+    """A dry run only warns about a lock and may then say "Nothing to be done": after a killed
+    run that is wrong, so a dry run in a locked directory stops with the way to resume. (Whether
+    this is a dry run is not known to the Snakefile yet: the command line says.)"""
+    locks = Path(".snakemake", "locks")
+    dry = any(arg in ("--dry-run", "--dryrun") or re.fullmatch(r"-[A-Za-z]*n[A-Za-z]*", arg) for arg in sys.argv[1:])
+    if dry and locks.is_dir() and any(locks.iterdir()):
+        raise WorkflowError(f"{locks.resolve()}: the directory is locked by a running or a killed snakemake; if "
+                            "none is running: snakemake --unlock, then snakemake --cores N --rerun-incomplete")
+
+
+_check_lock()
 
 DATA = config["data_root"]
 TRUTH = config["truth_root"]

@@ -1,48 +1,13 @@
 """The real ``snakemake`` command on a tiny generated capture."""
 import json
 import shutil
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import snakemake, tiny_config, write_config
+
 pytestmark = pytest.mark.workflow
-
-
-def tiny_config() -> dict:
-    config = yaml.safe_load((ROOT / "config.yaml").read_text())
-    config["demo"].update(scan_frames=24, duration_s=0.5)
-    config["scene"]["colmap"]["max_features"] = 2048
-    config["register"].update(samples=8, min_inliers=15)
-    config["fit"].update(iterations_stage_a=20, iterations_stage_b=60)
-    config["scene"]["tsdf"].update(voxel_m=0.03, sdf_trunc_m=0.09)
-    config["scene"]["mesh"]["target_faces"] = 20000
-    config["scene"]["eval"]["samples"] = 20000
-    return config
-
-
-def snakemake(workdir: Path, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"),
-                           "--directory", str(workdir), "--cores", "2", *args],
-                          capture_output=True, text=True, timeout=1200)
-
-
-def write_config(workdir: Path, config: dict) -> None:
-    workdir.mkdir(parents=True, exist_ok=True)
-    (workdir / "config.yaml").write_text(yaml.safe_dump(config))
-
-
-@pytest.fixture(scope="module")
-def demo_run(tmp_path_factory):
-    workdir = tmp_path_factory.mktemp("demo_run")
-    write_config(workdir, tiny_config())
-    result = snakemake(workdir)
-    assert result.returncode == 0, result.stderr[-5000:]
-    return workdir
 
 
 def test_demo_and_scene_branch_outputs(demo_run):
