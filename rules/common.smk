@@ -191,6 +191,11 @@ def truth_marker_inputs(wildcards):
     return {"markers": f"results/{wildcards.scene}/scene/markers.tsv", "truth_markers": truth}
 
 
+def finished():
+    """The sequences not known to have failed (see failures): the statistics run over these."""
+    return [(scene, sequence) for scene, sequence in SEQUENCES if not failures(scene, sequence)]
+
+
 def sequence_targets():
     targets = []
     for scene, sequence in SEQUENCES:

@@ -58,11 +58,6 @@ rule qc:
         "../scripts/qc.py"
 
 
-def finished():
-    """The sequences not known to have failed (see failures): the statistics run over these."""
-    return [(scene, sequence) for scene, sequence in SEQUENCES if not failures(scene, sequence)]
-
-
 rule dataset_stats:
     """Figure 3's histograms over the sequences that finished, their statistics, and a table with the
     failed ones (the sheet's, and those whose inputs are missing or whose last run failed, with the reason)."""
