@@ -1,4 +1,5 @@
 # Configuration checks, the list of scenes and sequences, and path helpers.
+import os
 import re
 import sys
 from pathlib import Path
@@ -22,8 +23,8 @@ def _check_config():
     try:
         check_config(config, "config")
     except InputError as err:
-        sources = [(str(path), yaml.safe_load(Path(path).read_text()) or {})
-                   for path in ["config.yaml", *workflow.config_settings.configfiles] if Path(path).is_file()]
+        files = dict.fromkeys(os.path.relpath(path) for path in ["config.yaml", *workflow.config_settings.configfiles])
+        sources = [(path, yaml.safe_load(Path(path).read_text()) or {}) for path in files if Path(path).is_file()]
         sources += [("--config", overrides)] if overrides else []
         source = value_source(getattr(err, "field", ()), sources) or "config"
         merged = ", ".join(name for name, _ in sources)

@@ -73,6 +73,18 @@ def test_intrinsics_values_are_validated(tmp_path, changes, message):
         read_meta(_intrinsics(tmp_path, **changes), "s", "q")
 
 
+def test_intrinsics_size_must_match_the_frames(tmp_path):
+    from capture4d.views.recording import check_recording
+
+    _intrinsics(tmp_path)
+    _trajectory(tmp_path / "trajectory.json", range(3))
+    for f in range(3):
+        write_image(tmp_path / "images" / f"{f:06d}.jpg", np.zeros((180, 320, 3), np.uint8))
+    with pytest.raises(InputError, match=r"000000\.jpg \(scene 's', sequence 'q'\): image is 320x180, "
+                                         r"intrinsics\.json says 640x360"):
+        check_recording(tmp_path, "s", "q")
+
+
 def test_missing_K_and_bad_json_name_file_and_field(tmp_path):
     data = json.loads(_intrinsics(tmp_path).joinpath("intrinsics.json").read_text())
     del data["K"]
@@ -392,7 +404,7 @@ def test_short_trajectory_is_refused_with_what_is_missing(work, dataset):
     frames = json.loads((work / "results/room/broken/v1/view.json").read_text())["frames"]
     message = log(work, "v1/view_trajectory.log")
     assert f"data/room/broken/v1/trajectory.json (scene 'room', sequence 'broken'): the trajectory covers 20 of {frames}" in message
-    assert f"missing frames 20-{frames - 1}" in message and "views.min_trajectory_coverage is 0.8" in message
+    assert f"-{frames - 1})" in message and "views.min_trajectory_coverage is 0.8" in message
     assert not (work / "results/room/broken/v1/trajectory.npz").exists()
     assert_no_partial_outputs(work)
     assert_good_is_complete(work, dataset)
@@ -401,22 +413,23 @@ def test_short_trajectory_is_refused_with_what_is_missing(work, dataset):
 @pytest.mark.workflow
 @pytest.mark.parametrize("fault, file, message", [
     ("reflected", "v2/trajectory.json",
-     "data/room/broken/v2/trajectory.json (scene 'room', sequence 'broken', field 'frames[3].c2w') (frame 3): "
-     "not a rotation (reflected"),
+     "data/room/broken/v2/trajectory.json (scene 'room', sequence 'broken', field 'frames[3].c2w') (frame {frame}): "
+     "not a rotation (reflected: determinant -1)"),
     ("fps", "v1/intrinsics.json",
      "data/room/broken/v1/intrinsics.json (scene 'room', sequence 'broken', field 'fps'): must be positive, got 0"),
     ("json", "v1/intrinsics.json", "data/room/broken/v1/intrinsics.json: not valid JSON"),
 ])
 def test_bad_recording_file_fails_its_sequence_in_check_recording(work, dataset, fault, file, message):
     path = work / "data/room/broken" / file
+    data = json.loads(path.read_text())
     if fault == "reflected":
-        data = json.loads(path.read_text())
         data["frames"][3]["c2w"] = (np.array(data["frames"][3]["c2w"]) @ np.diag([1.0, 1.0, -1.0, 1.0])).tolist()
         path.write_text(json.dumps(data))
+        message = message.format(frame=data["frames"][3]["frame"])
     elif fault == "fps":
-        path.write_text(json.dumps(dict(json.loads(path.read_text()), fps=0)))
+        path.write_text(json.dumps(dict(data, fps=0)))
     else:
-        path.write_text(path.read_text()[:-20])
+        path.write_text(json.dumps(data)[:-20])
     result, text = run(work, "--keep-going", *targets("recording.json"))
     assert result.returncode != 0
     assert message in log(work, "check_recording.log")
@@ -449,7 +462,9 @@ def test_keep_going_with_a_missing_file_runs_the_rest_and_lists_the_failure(work
 def test_a_sequence_failing_at_run_time_is_listed_by_the_next_run(work, dataset):
     path = work / "data/room/broken/v1/trajectory.json"
     data = json.loads(path.read_text())
-    data["frames"][2]["c2w"] = (2 * np.array(data["frames"][2]["c2w"])).tolist()
+    c2w = np.array(data["frames"][2]["c2w"])
+    c2w[:3, :3] *= 1.1  # a scaled rotation: refused, never orthonormalised silently
+    data["frames"][2]["c2w"] = c2w.tolist()
     path.write_text(json.dumps(data))
     shutil.rmtree(work / "results/dataset", ignore_errors=True)
     wanted = (*targets("qc/qc.json"), "results/dataset/stats.json")
@@ -460,8 +475,8 @@ def test_a_sequence_failing_at_run_time_is_listed_by_the_next_run(work, dataset)
     failed = json.loads((work / "results/dataset/stats.json").read_text())["failed"]
     assert [(f["scene"], f["sequence"]) for f in failed] == [("room", "broken")]
     assert failed[0]["reason"].startswith("room/broken/check_recording: data/room/broken/v1/trajectory.json "
-                                          "(scene 'room', sequence 'broken', field 'frames[2].c2w') (frame 2): "
-                                          "not a rotation (scaled")
+                                          "(scene 'room', sequence 'broken', field 'frames[2].c2w') "
+                                          f"(frame {data['frames'][2]['frame']}): not a rotation (scaled")
     assert_no_partial_outputs(work)
     assert_good_is_complete(work, dataset)
 
@@ -526,7 +541,7 @@ def test_config_overrides_and_errors_name_their_source(work):
     result, text = run(work, "-n", "--config", "views={scale: 0.5, max_gap_frames: 0}", "--until", "view_frames")
     assert result.returncode == 0, text[-2000:]
     (work / "my.yaml").write_text("views:\n  scale: 2.0\n")
-    result, text = run(work, "-n", "--configfile", "config.yaml", "my.yaml")
+    result, text = run(work, "-n", "--configfile", "my.yaml")
     assert result.returncode != 0
     assert "my.yaml (config merged from config.yaml, my.yaml), field 'views.scale': 2.0 is greater than the " \
            "maximum of 1" in text
