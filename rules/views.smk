@@ -28,14 +28,17 @@ rule check_recording:
 
 
 rule view_frames:
-    """Frames from the phone's images/ or video, turned upright and scaled; intrinsics of the stored image."""
+    """Frames from the phone's images/ or video by frame number, each decoded and checked, turned upright and
+    scaled, short gaps filled (listed in view.json); intrinsics of the stored image."""
     input:
         unpack(view_inputs("intrinsics", "frames")),
     output:
         frames=directory("results/{scene}/{sequence}/{view}/frames"),
         view="results/{scene}/{sequence}/{view}/view.json",
     params:
-        **config["views"],
+        scale=config["views"]["scale"],
+        jpeg_quality=config["views"]["jpeg_quality"],
+        max_gap_frames=config["views"]["max_gap_frames"],
         folder=lambda w: f"{DATA}/{w.scene}/{w.sequence}/{w.view}",
     log:
         "logs/{scene}/{sequence}/{view}/view_frames.log",
