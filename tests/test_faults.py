@@ -312,7 +312,7 @@ def dataset(demo_run, tmp_path_factory):
     sheet.write_text("\n".join([lines[0], *rows]) + "\n")
     stat = demo_sheet.stat()
     os.utime(sheet, (stat.st_atime, stat.st_mtime))  # as old as the results made from it
-    plan = snakemake(root, "-n", "--rerun-triggers", "mtime", "results/room/good/qc/qc.json")
+    plan = snakemake(root, "-n", "--rerun-triggers=mtime", "results/room/good/qc/qc.json")
     assert plan.returncode == 0 and "Nothing to be done" in plan.stdout + plan.stderr, plan.stdout[-3000:]
     return root
 
@@ -324,7 +324,7 @@ def work(dataset, tmp_path):
 
 
 def run(work, *args, timeout=900):
-    result = snakemake(work, "--rerun-triggers", "mtime", *args, timeout=timeout)
+    result = snakemake(work, "--rerun-triggers=mtime", *args, timeout=timeout)
     return result, result.stdout + result.stderr
 
 
@@ -334,7 +334,7 @@ def targets(*names, sequences=("good", "broken")):
 
 def assert_no_partial_outputs(work):
     """Nothing half-written: no temporary file or staging folder of the atomic writers is left."""
-    leftovers = [p for p in (work / "results").rglob(".*") if p.name != ".snakemake"]
+    leftovers = [p for p in (work / "results").rglob(".*") if p.name != ".snakemake_timestamp"]
     assert not leftovers, leftovers
 
 
@@ -554,7 +554,7 @@ def test_config_overrides_and_errors_name_their_source(work):
 def test_kill_then_unlock_and_rerun_incomplete_gives_the_same_outputs(work, dataset):
     shutil.rmtree(work / "results/room/good/v1")  # rebuilt and compared below
     command = [sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"), "--directory", str(work),
-               "--cores", "1", "--rerun-triggers", "mtime", "results/room/good/v1/view.json"]
+               "--cores", "1", "--rerun-triggers=mtime", "results/room/good/v1/view.json"]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     folder, deadline = work / "results/room/good/v1", time.time() + 300
     while time.time() < deadline and not any(folder.glob(".frames.*/000005.jpg")):
