@@ -74,13 +74,18 @@ register:
   human_weight: 0.1             # two-view human reprojection against scene-point reprojection (px for px)
 
 triangulate:
-  min_conf: 0.6                 # release threshold per view
-  min_product: 0.36             # release threshold on the product of both views' confidences
-  gate_px: 20.0                 # drop a joint whose reprojection error in a view exceeds this
-  bone_weight: 100.0
-  smooth_weight: 10000.0
-  robust_px: 10.0
-  iterations: 200
+  min_conf: 0.6                 # a "trusted" 2D keypoint for QC's reprojection figures and refine_cameras' human
+                                # term; triangulation itself weights every detection above floor_conf
+  floor_conf: 0.1               # a detection below this confidence is treated as missing
+  gate_px: 20.0                 # a view's detection this far from the refined joint disagrees with it
+  sigma_px: 5.0                 # the detector's typical error (px): the reprojection term's unit
+  robust_px: 10.0               # scale of the Huber kernel on the reprojection error (px, plus each view's median residual)
+  bone_sigma_m: 0.015           # how far a bone's length may stray from its median over the sequence
+  accel_sigma_mps2: 40.0        # typical acceleration of a joint (m/s^2): the temporal prior's unit
+  start_sigma_m: 0.2            # a weak pull towards the DLT start, for what no detection pins down
+  max_gap_s: 0.25               # a joint without two views agreeing for longer than this is dropped
+  iterations: 50                # at most; the refinement stops when the cost no longer decreases
+  tolerance: 1.0e-4             # relative decrease of the cost that counts as converged
 
 fit:
   device: auto                  # auto (CUDA when present), cpu, cuda

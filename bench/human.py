@@ -27,7 +27,8 @@ from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import STANDIN, load_body_model
 from capture4d.human import evaluate as metrics
 from capture4d.human.fit import FitWeights, fit, keypoint_weights
-from capture4d.human.triangulate import projection_matrices, refine, triangulate
+from capture4d.geometry import projection_matrices
+from capture4d.human.triangulate import Settings, triangulate
 from capture4d.keypoints.simulated import NoiseModel, simulate
 from capture4d.scene.ply import read_mesh
 from capture4d.views import VIEWS
@@ -87,9 +88,8 @@ def _pipeline(keypoints, P, heightmap, model, fps):
     tri, fitting = config["triangulate"], config["fit"]
     timings = {}
     start = time.perf_counter()
-    result = triangulate(keypoints, P, tri["min_conf"], tri["min_product"], tri["gate_px"])
-    joints = refine(result["start"], result["keypoints"], P, tri["bone_weight"], tri["smooth_weight"],
-                    tri["robust_px"], tri["iterations"])
+    result = triangulate(keypoints, P, fps, Settings.from_config(tri))
+    joints = result["joints"]
     timings["triangulate_s"] = time.perf_counter() - start
     start = time.perf_counter()
     body = fit(model, joints, keypoint_weights(result["valid"]), result["keypoints"], P, heightmap, fps,

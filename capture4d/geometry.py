@@ -62,6 +62,36 @@ def project(points: np.ndarray, K: np.ndarray, c2w: np.ndarray) -> tuple[np.ndar
     return pix, depth
 
 
+def projection_matrices(K: np.ndarray, c2w: np.ndarray) -> np.ndarray:
+    """(T, 3, 4) projection matrices K [R | t] from camera-to-world poses (T, 4, 4)."""
+    return np.einsum("ij,tjk->tik", K, invert(c2w)[:, :3, :])
+
+
+def project_points(P: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(..., J, 2) pixels of points (..., J, 3) through projection matrices (..., 3, 4), one per frame."""
+    pix = np.einsum("...ik,...jk->...ji", P[..., :3], points) + P[..., None, :, 3]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return pix[..., :2] / pix[..., 2:3]
+
+
+def dlt(P: np.ndarray, keypoints: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Weighted DLT. P (V, T, 3, 4), keypoints (V, T, J, 2), weights (V, T, J) -> (T, J, 3).
+
+    Each view adds the rows x P_3 - P_1 and y P_3 - P_2, scaled by its weight; the point is their
+    least-squares solution with the homogeneous coordinate fixed to 1 (a 3x3 solve per point,
+    where the SVD of the homogeneous form costs ten times as much for people at finite depth).
+    A joint with fewer than two views of weight above zero is NaN."""
+    rows = keypoints[..., :, None] * P[:, :, None, 2:3, :] - P[:, :, None, :2, :]  # (V, T, J, 2, 4)
+    rows = rows * weights[..., None, None]
+    normal = np.einsum("vtjai,vtjak->tjik", rows, rows)  # (T, J, 4, 4)
+    seen = (weights > 0).sum(0) >= 2
+    normal[~seen, :3, :3] = np.eye(3)  # placeholders, set to NaN below
+    normal[..., :3, :3] += 1e-12 * np.trace(normal, axis1=-2, axis2=-1)[..., None, None] * np.eye(3)  # parallel rays
+    points = np.linalg.solve(normal[..., :3, :3], -normal[..., :3, 3:])[..., 0]
+    points[~seen] = np.nan
+    return points
+
+
 def umeyama(source: np.ndarray, target: np.ndarray, with_scale: bool = True):
     """Least-squares similarity with target ~ s R source + t (Umeyama 1991).
 

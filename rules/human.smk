@@ -88,10 +88,11 @@ rule refine_cameras:
 
 
 rule triangulate:
-    """Confidence-weighted two-view DLT, swap repair, reprojection gate, refinement over the sequence."""
+    """Swap repair, confidence-weighted DLT, robust refinement over the sequence (reprojection, bones, time)."""
     input:
         keypoints=expand("results/{{scene}}/{{sequence}}/{view}/keypoints.npz", view=VIEWS),
         cameras=expand("results/{{scene}}/{{sequence}}/{view}/cameras.npz", view=VIEWS),
+        sync="results/{scene}/{sequence}/sync.json",
     output:
         "results/{scene}/{sequence}/keypoints3d.npz",
     params:

@@ -127,15 +127,20 @@ properties:
   triangulate:
     type: object
     additionalProperties: false
-    required: [min_conf, min_product, gate_px, bone_weight, smooth_weight, robust_px, iterations]
+    required: [min_conf, floor_conf, gate_px, sigma_px, robust_px, bone_sigma_m, accel_sigma_mps2,
+               start_sigma_m, max_gap_s, iterations, tolerance]
     properties:
       min_conf: {type: number, minimum: 0, maximum: 1}
-      min_product: {type: number, minimum: 0, maximum: 1}
+      floor_conf: {type: number, minimum: 0, exclusiveMaximum: 1}
       gate_px: {$ref: "#/$defs/positive"}
-      bone_weight: {type: number, minimum: 0}
-      smooth_weight: {type: number, minimum: 0}
+      sigma_px: {$ref: "#/$defs/positive"}
       robust_px: {$ref: "#/$defs/positive"}
+      bone_sigma_m: {$ref: "#/$defs/positive"}
+      accel_sigma_mps2: {$ref: "#/$defs/positive"}
+      start_sigma_m: {$ref: "#/$defs/positive"}
+      max_gap_s: {type: number, minimum: 0}
       iterations: {type: integer, minimum: 1}
+      tolerance: {$ref: "#/$defs/positive"}
   fit:
     type: object
     additionalProperties: false

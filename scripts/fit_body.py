@@ -8,7 +8,7 @@ import torch
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import load_body_model
 from capture4d.human.fit import FitWeights, GMMPrior, fit, keypoint_weights
-from capture4d.human.triangulate import projection_matrices
+from capture4d.geometry import projection_matrices
 from capture4d.io import read_json, read_npz, write_npz
 from capture4d.logs import run_stage
 

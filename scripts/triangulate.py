@@ -1,29 +1,34 @@
-"""Rule triangulate: 3D COCO-17 keypoints per synchronised frame in the scene world."""
+"""Rule triangulate: 3D keypoints per synchronised frame in the scene world."""
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 
 import numpy as np
 
-from capture4d.human.triangulate import projection_matrices, refine, triangulate
-from capture4d.io import read_npz, write_npz
+from capture4d.geometry import projection_matrices
+from capture4d.human.triangulate import KEPT, Settings, triangulate
+from capture4d.io import read_json, read_npz, write_npz
 from capture4d.logs import run_stage
 
 
 def main():
-    w, p = snakemake.wildcards, snakemake.params
+    w = snakemake.wildcards
     keypoints = np.stack([read_npz(f, ("keypoints",))["keypoints"] for f in snakemake.input.keypoints])
     cameras = [read_npz(f, ("c2w", "K")) for f in snakemake.input.cameras]
     P = np.stack([projection_matrices(c["K"], c["c2w"]) for c in cameras])
-    result = triangulate(keypoints, P, p.min_conf, p.min_product, p.gate_px)
-    joints = refine(result["start"], result["keypoints"], P,
-                    p.bone_weight, p.smooth_weight, p.robust_px, p.iterations)
-    confidence = np.where(result["valid"], np.prod(np.where(result["weights"] > 0, result["keypoints"][..., 2], 0), 0), 0)
+    result = triangulate(keypoints, P, read_json(snakemake.input.sync)["fps"], Settings.from_config(dict(snakemake.params.items())))
+    counts = dict(zip(result["status_names"].tolist(), result["status_counts"].tolist()))
+    kept = {k: v for k, v in counts.items() if k in KEPT}
+    dropped = {k: v for k, v in counts.items() if k not in KEPT}
     logging.getLogger("capture4d").info(
-        "%s/%s: %.1f%% of joints triangulated directly, %d view-frames had left/right swapped",
-        w.scene, w.sequence, 100 * result["valid"].mean(), int(result["swapped"].sum()))
-    write_npz(snakemake.output[0], frame_ids=np.arange(len(joints)), joints=joints, confidence=confidence,
-              valid=result["valid"], residual_px=result["residual_px"], swapped=result["swapped"],
-              joints_dlt=result["joints"], keypoints2d=result["keypoints"])
+        "%s/%s: %d of %d joint-frames kept %s, dropped %s; %d view-frames had left/right swapped; "
+        "refinement %s after %d iterations; views' median residual %s px", w.scene, w.sequence,
+        sum(kept.values()), sum(counts.values()), kept, dropped, int(result["swapped"].sum()),
+        "converged" if result["converged"] else "stopped", result["iterations"],
+        np.round(result["view_offset_px"], 1).tolist())
+    write_npz(snakemake.output[0], frame_ids=np.arange(len(result["joints"])),
+              **{key: result[key] for key in ("joints", "valid", "confidence", "residual_px", "swapped", "joints_dlt",
+                                              "status", "status_names", "status_counts")},
+              keypoints2d=result["keypoints"])
 
 
 run_stage(snakemake.log[0], main)

@@ -94,7 +94,7 @@ def test_two_view_human_consistency_pulls_a_view_without_scene_matches():
     body = rng.uniform(-0.3, 0.3, (1, 17, 3)) + np.stack([0.3 * t, 0.2 * np.sin(t), 1.0 + 0 * t], 1)[:, None]
     cams = [np.array([look_at(np.array([0.1 * s, -3.0, 1.4]), np.array([0.1 * s, 0.0, 1.0])) for s in t]),
             np.array([look_at(np.array([3.0, 0.1 * s, 1.4]), np.array([0.0, 0.1 * s, 1.0])) for s in t])]
-    from capture4d.human.triangulate import project_points, projection_matrices
+    from capture4d.geometry import project_points, projection_matrices
 
     keypoints = np.stack([np.concatenate([project_points(projection_matrices(K, c), body), np.full((frames, 17, 1), 0.9)], -1)
                           for c in cams])

@@ -1,177 +1,373 @@
-"""Two-view triangulation of keypoints (COCO-17 and the feet), with left/right-swap repair, a
-reprojection gate and a refinement over the whole sequence.
+"""Triangulation of keypoints (COCO-17 and the feet) from calibrated views over a whole sequence.
 
-1. Per frame, each view's keypoints are tried as given and with left and right
-   exchanged; the assignment with the lower reprojection error wins (detectors swap
-   sides now and then, and a swap in one view is a large, consistent error).
-2. Confidence-weighted DLT per joint and frame (release thresholds: each view's
-   confidence at least 0.6 and their product at least 0.36), vectorised.
-3. A joint whose reprojection error in any view exceeds the gate is dropped.
-4. Refinement of all 3D keypoints together: confidence-weighted robust reprojection,
-   bone-length constancy and temporal smoothness; dropped joints are filled from
-   their neighbours in time through the smoothness term. A keypoint never triangulated
-   in the whole sequence (a detector without feet) has no bones and stays as filled.
+1. Left/right repair: per frame, each view but the first is tried as given and with left
+   and right exchanged; the flip wins only when it reprojects clearly better on the same
+   joints (a trial with too few comparable joints never wins). A frame that every view
+   labelled mirrored is found against its neighbours in time.
+2. Start: a confidence-weighted DLT per joint and frame from every detection above
+   ``floor_conf`` (no hard 0.6 cut: a real detector's confidences cluster at 0.55-0.70).
+   A start behind a camera or far off its detections is replaced by interpolation in time.
+3. Refinement of all keypoints together, Gauss-Newton (Levenberg-Marquardt) on sparse
+   normal equations, linear in frames: reprojection weighted by confidence under a Huber
+   kernel (a wrong detection stops pulling), bone lengths held near their median over the
+   sequence, and a prior on each joint's acceleration in m/s^2 (fps-independent). Single-view
+   detections count too: the time prior gives their depth. Stops on convergence.
+4. Status per joint-frame: kept when at least two views agree with it (reprojection below
+   ``gate_px``), or when it is within ``max_gap_s`` of such a frame (one view, or none, and
+   the time prior in between); otherwise dropped, with the reason counted.
 """
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass, fields
 
 import numpy as np
-import torch
+from scipy.linalg import lapack
+from scipy.sparse.linalg import LinearOperator, cg
 
 from ..body.skeleton import KEYPOINT_FLIP
-from ..geometry import invert
+from ..geometry import dlt, project_points
 
 # Bones whose length stays constant over a sequence (KEYPOINTS indices); each foot: ankle to
 # heel and big toe, heel to big toe, big to small toe.
 BONES = ((5, 7), (7, 9), (6, 8), (8, 10), (11, 13), (13, 15), (12, 14), (14, 16), (5, 6), (11, 12),
          (5, 11), (6, 12), (1, 3), (2, 4), (0, 1), (0, 2),
          (15, 19), (15, 17), (19, 17), (17, 18), (16, 22), (16, 20), (22, 20), (20, 21))
+FLIP = list(KEYPOINT_FLIP)
+SIDED = np.array([j != f for j, f in enumerate(KEYPOINT_FLIP)])
+# Why a joint-frame was kept or dropped (the ``status`` codes, in this order).
+KEPT = ("two_views", "one_view_in_time", "filled_in_time")
+DROPPED = ("not_detected", "below_floor_conf", "one_view_only", "views_disagree")
+STATUS = KEPT + DROPPED
 
 
-def projection_matrices(K: np.ndarray, c2w: np.ndarray) -> np.ndarray:
-    """(T, 3, 4) projection matrices K [R | t] from camera-to-world poses."""
-    w2c = invert(c2w)
-    return np.einsum("ij,tjk->tik", K, w2c[:, :3, :])
+@dataclass(frozen=True)
+class Settings:
+    floor_conf: float = 0.1  # a detection below this confidence is treated as missing
+    gate_px: float = 20.0  # a view's detection this far from the refined joint disagrees with it
+    sigma_px: float = 5.0  # the detector's typical error
+    robust_px: float = 10.0  # scale of the Huber kernel on the reprojection error
+    bone_sigma_m: float = 0.015  # how much a bone's length may vary (keypoints are not rigid markers)
+    accel_sigma_mps2: float = 40.0  # typical acceleration of a joint
+    start_sigma_m: float = 0.2  # a weak pull towards the start: pins what no detection does (one view's depth)
+    max_gap_s: float = 0.25  # a joint without two-view support for longer is dropped
+    iterations: int = 50  # at most; the refinement stops when it has converged
+    tolerance: float = 1e-4  # relative decrease of the cost below which it has converged
+
+    @classmethod
+    def from_config(cls, section: dict) -> "Settings":
+        """From config.yaml's ``triangulate:`` (which also holds keys other stages read)."""
+        return cls(**{f.name: section[f.name] for f in fields(cls)})
 
 
-def project_points(P: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """(T, J, 2) pixels of (T, J, 3) points through (T, 3, 4) projections."""
-    homo = np.concatenate([points, np.ones(points.shape[:-1] + (1,))], -1)
-    pix = np.einsum("tik,tjk->tji", P, homo)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return pix[..., :2] / pix[..., 2:3]
+def triangulate(keypoints: np.ndarray, P: np.ndarray, fps: float, settings: Settings = Settings()) -> dict:
+    """keypoints (V, T, J, 3) with confidences, projections P (V, T, 3, 4) -> joints (T, J, 3) and figures."""
+    keypoints, swapped = repair_swaps(keypoints, P, settings.floor_conf)
+    conf = keypoints[..., 2]
+    weights = np.where(conf > settings.floor_conf, conf, 0.0)
+    start = dlt(P, keypoints[..., :2], weights)
+    # A view whose detections sit consistently off the others' (its calibration, the detector's
+    # view of a joint) is not an outlier: its kernel and gate start from its median residual.
+    offset = _masked_median(np.where(weights > 0, _errors(P, keypoints, start), np.nan).reshape(len(P), -1),
+                            np.ones(weights.reshape(len(P), -1).shape, bool))
+    offset = np.nan_to_num(offset)
+    gate = settings.gate_px + offset[:, None, None]
+    start[~_plausible(start, keypoints, weights, P, 2 * gate)] = np.nan
+    joints, info = refine(start, keypoints, weights, P, fps, settings, offset)
+    residual = np.where(weights > 0, _errors(P, keypoints, joints), np.nan)
+    # The kernel bounds a wrong detection's pull but does not end it: leave out those beyond the gate.
+    outliers = residual >= gate
+    if outliers.any():
+        joints, again = refine(start, keypoints, np.where(outliers, 0.0, weights), P, fps, settings, offset, joints)
+        info = {"iterations": info["iterations"] + again["iterations"], "converged": again["converged"]}
+        residual = np.where(weights > 0, _errors(P, keypoints, joints), np.nan)
+    agree = (weights > 0) & (residual < gate)
+    status = _status(agree, residual, conf, settings.max_gap_s * fps)
+    valid = status < len(KEPT)
+    confidence = np.where(valid, np.sum(np.where(agree, conf, 0), 0) / np.maximum(agree.sum(0), 1), 0.0)
+    counts = np.bincount(status.ravel(), minlength=len(STATUS))
+    return {"joints": joints, "valid": valid, "confidence": confidence, "residual_px": residual,
+            "swapped": swapped, "joints_dlt": dlt(P, keypoints[..., :2], weights), "keypoints": keypoints,
+            "status": status, "status_names": np.array(STATUS), "status_counts": counts, "view_offset_px": offset,
+            **info}
 
 
-def dlt(P: np.ndarray, keypoints: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """Weighted DLT. P (V, T, 3, 4), keypoints (V, T, J, 2), weights (V, T, J) -> (T, J, 3)."""
-    rows_x = keypoints[..., 0:1] * P[:, :, None, 2] - P[:, :, None, 0]  # (V, T, J, 4)
-    rows_y = keypoints[..., 1:2] * P[:, :, None, 2] - P[:, :, None, 1]
-    w = weights[..., None]
-    A = np.concatenate([w * rows_x, w * rows_y], axis=0)  # (2V, T, J, 4)
-    A = np.moveaxis(A, 0, 2)  # (T, J, 2V, 4)
-    _, _, vt = np.linalg.svd(A)
-    X = vt[..., -1, :]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return X[..., :3] / X[..., 3:4]
+def repair_swaps(keypoints: np.ndarray, P: np.ndarray, floor_conf: float,
+                 min_joints: int = 3, ratio: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """Keypoints with left and right exchanged where a view (or every view) had them swapped, and
+    (V, T) which view-frames were exchanged."""
+    keypoints = keypoints.copy()
+    swapped = np.zeros(keypoints.shape[:2], bool)
+    for v in range(1, len(keypoints)):
+        flipped = keypoints.copy()
+        flipped[v] = keypoints[v][:, FLIP]
+        errors = [_trial_errors(kp, P, floor_conf) for kp in (keypoints, flipped)]
+        # Compare the trials on the same sided joints, those both can triangulate.
+        common = np.isfinite(errors[0]) & np.isfinite(errors[1]) & SIDED
+        scores = [_masked_median(e, common) for e in errors]
+        better = (common.sum(1) >= min_joints) & (scores[1] < ratio * scores[0])
+        keypoints[v, better] = flipped[v, better]
+        swapped[v] = better
+    weights = np.where(keypoints[..., 2] > floor_conf, keypoints[..., 2], 0.0)
+    mirrored = _mirrored_frames(dlt(P, keypoints[..., :2], weights), min_joints, ratio)
+    keypoints[:, mirrored] = keypoints[:, mirrored][:, :, FLIP]
+    swapped[:, mirrored] = ~swapped[:, mirrored]
+    return keypoints, swapped
+
+
+def _trial_errors(keypoints, P, floor_conf):
+    """(T, J) worst view's reprojection error of the weighted DLT; NaN where fewer than two views see a joint."""
+    weights = np.where(keypoints[..., 2] > floor_conf, keypoints[..., 2], 0.0)
+    points = dlt(P, keypoints[..., :2], weights)
+    errors = np.where(weights > 0, _errors(P, keypoints, points), 0.0)
+    return errors.max(0)
+
+
+def _masked_median(values, mask):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # frames with nothing to compare are NaN
+        return np.nanmedian(np.where(mask, values, np.nan), axis=1)
 
 
 def _errors(P, keypoints, points):
-    return np.stack([np.linalg.norm(project_points(P[v], points) - keypoints[v, ..., :2], axis=-1)
-                     for v in range(len(P))])
+    return np.linalg.norm(project_points(P, points[None]) - keypoints[..., :2], axis=-1)
 
 
-def triangulate(keypoints: np.ndarray, P: np.ndarray, min_conf: float = 0.6, min_product: float = 0.36,
-                gate_px: float = 20.0) -> dict[str, np.ndarray]:
-    """keypoints (V, T, J, 3) with confidences, P (V, T, 3, 4) -> joints, confidence, residuals, swaps."""
-    views = len(keypoints)
-    keypoints = keypoints.copy()
-    # 1. Left/right repair: for each view but the first, keep whichever side assignment agrees better.
-    swapped = np.zeros(keypoints.shape[:2], bool)
-    for v in range(1, views):
-        trial = {}
-        for flip in (False, True):
-            kp = keypoints.copy()
-            if flip:
-                kp[v] = kp[v][:, list(KEYPOINT_FLIP)]
-            weights = np.where(kp[..., 2] >= min_conf, kp[..., 2], 0.0)
-            points = dlt(P, kp[..., :2], weights)
-            err = _errors(P, kp, np.nan_to_num(points))
-            usable = (weights > 0).all(0)
-            trial[flip] = np.where(usable, err.max(0), 0).sum(1) / np.maximum(usable.sum(1), 1)
-        flip_better = trial[True] < 0.5 * trial[False]
-        keypoints[v, flip_better] = keypoints[v, flip_better][:, list(KEYPOINT_FLIP)]
-        swapped[v] = flip_better
-    # A frame where every view was swapped triangulates mirrored: compare with its neighbours.
-    conf = keypoints[..., 2]
-    weights = np.where(conf >= min_conf, conf, 0.0)
-    points = dlt(P, keypoints[..., :2], weights)
-    mirrored = _mirrored_frames(points, (weights > 0).all(0))
-    keypoints[:, mirrored] = keypoints[:, mirrored][:, :, list(KEYPOINT_FLIP)]
-    swapped[:, mirrored] = ~swapped[:, mirrored]
-    conf = keypoints[..., 2]
-    weights = np.where(conf >= min_conf, conf, 0.0)
-    usable = ((weights > 0).sum(0) >= 2) & (np.prod(np.where(weights > 0, conf, 1.0), axis=0) >= min_product)
-    points = dlt(P, keypoints[..., :2], weights)
-    residual = _errors(P, keypoints, np.nan_to_num(points))
-    valid = usable & np.all(np.where(weights > 0, residual, 0) < gate_px, axis=0) & np.all(np.isfinite(points), -1)
-    # Where the thresholds reject a joint but every view saw it, a DLT over all detections
-    # is a better starting point for the refinement than interpolation in time.
-    seen = (conf > 0).all(0) & ~valid
-    loose = dlt(P, keypoints[..., :2], conf)
-    loose_residual = _errors(P, keypoints, np.nan_to_num(loose))
-    start = np.where(valid[..., None], points, np.nan)
-    fallback = seen & np.all(loose_residual < 2 * gate_px, axis=0) & np.all(np.isfinite(loose), -1)
-    start[fallback] = loose[fallback]
-    return {"joints": points, "valid": valid, "start": start, "residual_px": residual, "swapped": swapped,
-            "keypoints": keypoints, "weights": weights}
-
-
-def _mirrored_frames(points: np.ndarray, usable: np.ndarray, half_window: int = 7) -> np.ndarray:
+def _mirrored_frames(points: np.ndarray, min_joints: int, ratio: float, half_window: int = 7) -> np.ndarray:
     """Frames whose left/right labelling disagrees with the median of their neighbours."""
-    pts = np.where(usable[..., None], points, np.nan)
-    mirrored = np.zeros(len(points), bool)
-    for t in range(len(points)):
-        lo, hi = max(0, t - half_window), min(len(points), t + half_window + 1)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN joints are expected
-            reference = np.nanmedian(pts[lo:hi], axis=0)
-            direct = np.nanmean(np.linalg.norm(pts[t] - reference, axis=-1))
-            flipped = np.nanmean(np.linalg.norm(pts[t][list(KEYPOINT_FLIP)] - reference, axis=-1))
-        mirrored[t] = flipped < 0.5 * direct
-    return mirrored
+    padded = np.pad(points, ((half_window, half_window), (0, 0), (0, 0)), constant_values=np.nan)
+    windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * half_window + 1, axis=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN joints are expected
+        reference = np.nanmedian(windows, axis=-1)
+    direct = np.linalg.norm(points - reference, axis=-1)
+    flipped = np.linalg.norm(points[:, FLIP] - reference, axis=-1)
+    common = np.isfinite(direct) & np.isfinite(flipped) & SIDED
+    return (common.sum(1) >= min_joints) & (_masked_median(flipped, common) < ratio * _masked_median(direct, common))
 
 
-def refine(start: np.ndarray, keypoints: np.ndarray, P: np.ndarray,
-           bone_weight: float = 100.0, smooth_weight: float = 10000.0, robust_px: float = 10.0,
-           iterations: int = 200) -> np.ndarray:
-    """Refine all 3D keypoints (T, J, 3) jointly; joints with no start (NaN) are interpolated first.
+def _plausible(points, keypoints, weights, P, max_px):
+    """Starts in front of every camera that sees them and within ``max_px`` of every detection."""
+    depth = np.einsum("vti,tji->vtj", P[:, :, 2, :3], np.nan_to_num(points)) + P[:, :, None, 2, 3]
+    errors = _errors(P, keypoints, np.nan_to_num(points))
+    seen = weights > 0
+    return (np.isfinite(points).all(-1) & np.all(~seen | (depth > 0), 0) & np.all(~seen | (errors < max_px), 0))
 
-    Every detection counts here, weighted by its confidence squared (low-confidence
-    ones too: hidden joints are noisier, not useless); the robust (Cauchy) loss and the
-    bone and smoothness terms keep a wrong detection from pulling a joint away.
+
+def _status(agree, residual, conf, max_gap):
+    """(T, J) index into STATUS of each joint-frame."""
+    detected = np.isfinite(residual)  # above floor_conf
+    two = agree.sum(0) >= 2
+    near = _frames_to(two) <= max_gap
+    status = np.select(
+        [two, near & (agree.sum(0) == 1), near,
+         (conf <= 0).all(0), ~detected.any(0), detected.sum(0) < 2],
+        range(len(STATUS) - 1), default=len(STATUS) - 1)
+    return status
+
+
+def _frames_to(mask: np.ndarray) -> np.ndarray:
+    """(T, J) frames from each joint-frame to the nearest True of its joint (inf when none)."""
+    t = np.arange(len(mask))[:, None].astype(float)
+    before = np.maximum.accumulate(np.where(mask, t, -np.inf), axis=0)
+    after = np.minimum.accumulate(np.where(mask, t, np.inf)[::-1], axis=0)[::-1]
+    return np.minimum(t - before, after - t)
+
+
+def refine(start: np.ndarray, keypoints: np.ndarray, weights: np.ndarray, P: np.ndarray, fps: float,
+           settings: Settings = Settings(), offset_px: np.ndarray | None = None,
+           initial: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
+    """All keypoints (T, J, 3) refined together from ``start`` (NaN: no start, interpolated first),
+    or from ``initial`` when given; ``offset_px`` (V,): each view's typical residual, added to its
+    kernel's scale.
+
+    Cost: sum over detections of conf * Huber(reprojection / sigma_px) + bones + acceleration,
+    minimised by Levenberg-Marquardt on the sparse normal equations."""
+    frames, joints = start.shape[:2]
+    known = np.isfinite(start).all(-1)
+    x = _fill_invalid(start, known)
+    offset_px = np.zeros(len(P)) if offset_px is None else offset_px
+    problem = _Problem(keypoints[..., :2], weights, P, fps, settings, _bone_targets(start, known), x.copy(),
+                       offset_px)
+    x = x if initial is None else initial
+    cost = problem.cost(x)
+    damping, iterations, converged = 1e-4, 0, False
+    while iterations < settings.iterations and not converged:
+        iterations += 1
+        normal = problem.normal_equations(x)
+        while True:
+            step = problem.solve(*normal, damping)
+            trial = problem.cost(x + step)
+            if trial <= cost:
+                converged = cost - trial <= settings.tolerance * cost
+                x, cost, damping = x + step, trial, max(damping / 3, 1e-9)
+                break
+            damping *= 10
+            if damping > 1e6:  # no step lowers the cost: at the minimum to machine precision
+                converged = True
+                break
+    return x, {"iterations": iterations, "converged": converged}
+
+
+def _bone_targets(start, known):
+    """Median length of each bone over the frames where both its ends have a start; NaN if never."""
+    bones = np.array(BONES)
+    lengths = np.linalg.norm(start[:, bones[:, 0]] - start[:, bones[:, 1]], axis=-1)
+    both = known[:, bones[:, 0]] & known[:, bones[:, 1]]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmedian(np.where(both, lengths, np.nan), axis=0)
+
+
+class _Problem:
+    """Residuals and Gauss-Newton normal equations of the refinement, applied without a matrix.
+
+    H = per joint-frame 3x3 blocks (reprojection, both ends of each bone, the pull to the start)
+      + the bones' coupling between joints of a frame + the temporal differences.
+    Without the bones' coupling, H in joint-major order is banded (a joint's coordinates and its
+    two neighbours in time on each side): its banded Cholesky factor preconditions conjugate
+    gradients on the whole H. Every part is linear in frames.
     """
-    valid = np.all(np.isfinite(start), -1)
-    x = torch.tensor(_fill_invalid(start, valid), dtype=torch.float64, requires_grad=True)
-    P_t = torch.as_tensor(P, dtype=torch.float64)
-    kp = torch.as_tensor(keypoints[..., :2], dtype=torch.float64)
-    w = torch.as_tensor(keypoints[..., 2], dtype=torch.float64) ** 2
-    seen = valid.any(0)
-    bones = torch.tensor([bone for bone in BONES if seen[list(bone)].all()], dtype=torch.long).reshape(-1, 2)
-    with torch.no_grad():
-        lengths = torch.linalg.norm(x[:, bones[:, 0]] - x[:, bones[:, 1]], dim=-1)
-        mask = torch.as_tensor(valid[:, bones.numpy()].all(-1))
-        target = torch.tensor([lengths[mask[:, b], b].median() if mask[:, b].any() else lengths[:, b].median()
-                               for b in range(len(bones))], dtype=torch.float64)
-    optimizer = torch.optim.LBFGS([x], lr=1.0, max_iter=iterations, line_search_fn="strong_wolfe")
 
-    def closure():
-        optimizer.zero_grad()
-        homo = torch.cat([x, torch.ones_like(x[..., :1])], -1)
-        pix = torch.einsum("vtik,tjk->vtji", P_t, homo)
-        pix = pix[..., :2] / pix[..., 2:3].clamp(min=1e-3)
-        err2 = ((pix - kp) ** 2).sum(-1)
-        reproj = (w * robust_px**2 * torch.log1p(err2 / robust_px**2)).sum() / w.sum().clamp(min=1)
-        length = torch.linalg.norm(x[:, bones[:, 0]] - x[:, bones[:, 1]], dim=-1)
-        bone = ((length - target) ** 2).mean() if len(bones) else 0.0
-        smooth = ((x[2:] - 2 * x[1:-1] + x[:-2]) ** 2).sum(-1).mean() if len(x) > 2 else x.sum() * 0
-        loss = reproj + bone_weight * bone + smooth_weight * smooth
-        loss.backward()
-        return loss
+    band = 6  # two frames of three coordinates
 
-    optimizer.step(closure)
-    return x.detach().numpy()
+    def __init__(self, pixels, weights, P, fps, s: Settings, bone_targets, start, offset_px):
+        self.pixels, self.weights, self.P, self.s, self.start = pixels, weights, P, s, start
+        self.huber = ((s.robust_px + offset_px) / s.sigma_px)[:, None, None]
+        keep = np.isfinite(bone_targets)
+        self.bones, self.targets = np.array(BONES)[keep].reshape(-1, 2), bone_targets[keep]
+        frames, joints = pixels.shape[1:3]
+        # bone -> joint incidence of each bone's first and second end
+        self.ends = [np.eye(joints)[:, self.bones[:, e]] for e in (0, 1)]
+        # Temporal priors as differences over time (coefficients, scale): the acceleration.
+        self.temporal = [(c, scale) for c, scale in ((np.array([1.0, -2.0, 1.0]), fps**2 / s.accel_sigma_mps2),)
+                         if frames >= len(c)]
+        # The temporal part of H in upper banded storage, joint-major (column = (joint, frame, coordinate)).
+        self.time_band = np.zeros((self.band + 1, joints, frames, 3))
+        for coeff, scale in self.temporal:
+            span = len(coeff)
+            for p in range(span):
+                for q in range(p, span):
+                    self.time_band[self.band - 3 * (q - p), :, q:frames - span + 1 + q] += coeff[p] * coeff[q] * scale**2
+        self.time_band = self.time_band.reshape(self.band + 1, -1)
+        # Where each 3x3 block entry (i <= k) goes in the banded storage, joint-major.
+        i, k = np.triu_indices(3)
+        column = (np.arange(joints)[None, :, None] * frames + np.arange(frames)[:, None, None]) * 3 + k
+        self.block_ik = i, k
+        self.block_slots = ((self.band - (k - i)) * joints * frames * 3 + column).ravel()
+
+    @staticmethod
+    def _difference(x, coeff, scale):
+        span = len(coeff)
+        return scale * sum(c * x[p:len(x) - span + 1 + p] for p, c in enumerate(coeff))
+
+    def _reprojection(self, x):
+        """Pixels (V, T, J, 2), depth (V, T, J) and normalised residuals of every detection."""
+        cam = np.matmul(x[None], np.swapaxes(self.P[..., :3], -1, -2)) + self.P[:, :, None, :, 3]
+        depth = cam[..., 2]
+        ok = (self.weights > 0) & (depth > 1e-3)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            pix = cam[..., :2] / depth[..., None]
+        r = np.where(ok[..., None], (pix - self.pixels) / self.s.sigma_px, 0.0)
+        return pix, depth, ok, r
+
+    def cost(self, x) -> float:
+        _, _, ok, r = self._reprojection(x)
+        norm = np.sqrt((r**2).sum(-1))
+        k = self.huber
+        value = 0.5 * np.sum(self.weights * np.where(norm <= k, norm**2, 2 * k * norm - k**2))
+        value += 0.5 * np.sum(self.weights * ~ok * 2 * k * 1e3)  # behind a camera: a large constant
+        if len(self.bones):
+            length = np.linalg.norm(x[:, self.bones[:, 0]] - x[:, self.bones[:, 1]], axis=-1)
+            value += 0.5 * np.sum(((length - self.targets) / self.s.bone_sigma_m) ** 2)
+        for coeff, scale in self.temporal:
+            value += 0.5 * np.sum(self._difference(x, coeff, scale) ** 2)
+        value += 0.5 * np.sum(((x - self.start) / self.s.start_sigma_m) ** 2)
+        return float(value)
+
+    def normal_equations(self, x):
+        """(blocks (T, J, 3, 3), bones' u u^T (T, B, 3, 3), gradient (T, J, 3)) at x."""
+        pix, depth, ok, r = self._reprojection(x)
+        norm = np.sqrt((r**2).sum(-1))
+        w = np.where(ok, self.weights * np.minimum(1.0, self.huber / np.maximum(norm, 1e-12)), 0.0)  # IRLS, Huber
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # d pixel / d X: (P_row - pixel * P_2) / depth, divided by sigma_px for normalised residuals
+            jac = (self.P[:, :, None, :2, :3] - pix[..., :, None] * self.P[:, :, None, None, 2, :3])
+            jac = np.where(ok[..., None, None], jac * (np.sqrt(w) / (depth * self.s.sigma_px))[..., None, None], 0.0)
+        blocks = np.einsum("vtjai,vtjak->tjik", jac, jac) + np.eye(3) / self.s.start_sigma_m**2
+        grad = np.einsum("vtjai,vtja->tji", jac, r * np.sqrt(w)[..., None])
+        grad += (x - self.start) / self.s.start_sigma_m**2
+        uu = np.zeros((len(x), 0, 3, 3))
+        if len(self.bones):
+            d = x[:, self.bones[:, 0]] - x[:, self.bones[:, 1]]
+            length = np.linalg.norm(d, axis=-1)
+            u = d / np.maximum(length, 1e-9)[..., None] / self.s.bone_sigma_m
+            res = ((length - self.targets) / self.s.bone_sigma_m)[..., None] * u
+            uu = u[..., :, None] * u[..., None, :]  # (T, B, 3, 3)
+            both = self.ends[0] + self.ends[1]
+            blocks += np.matmul(both, uu.reshape(len(x), -1, 9)).reshape(blocks.shape)
+            grad += np.matmul(self.ends[0] - self.ends[1], res)
+        for coeff, scale in self.temporal:
+            res = self._difference(x, coeff, scale) * scale
+            for p, c in enumerate(coeff):
+                grad[p:len(x) - len(coeff) + 1 + p] += c * res
+        return blocks, uu, grad
+
+    def _apply(self, blocks, uu, v):
+        """H v, for v (T, J, 3)."""
+        out = np.einsum("tjik,tjk->tji", blocks, v)
+        if uu.shape[1]:
+            first, second = (np.matmul(e.T, v) for e in self.ends)
+            out -= np.matmul(self.ends[0], np.einsum("tbik,tbk->tbi", uu, second))
+            out -= np.matmul(self.ends[1], np.einsum("tbik,tbk->tbi", uu, first))
+        for coeff, scale in self.temporal:
+            res = self._difference(v, coeff, scale) * scale
+            for p, c in enumerate(coeff):
+                out[p:len(v) - len(coeff) + 1 + p] += c * res
+        return out
+
+    def solve(self, blocks, uu, grad, damping):
+        """The Levenberg-Marquardt step for the damped normal equations."""
+        frames, joints = grad.shape[:2]
+        band = self.time_band.copy()
+        i, k = self.block_ik
+        band.flat[self.block_slots] += blocks[..., i, k].ravel()
+        # Damping, and a trace of a floor for joints that no detection ever pins down.
+        extra = damping * band[-1] + 1e-9 * np.median(band[-1])
+        band[-1] += extra
+        extra = extra.reshape(joints, frames, 3).transpose(1, 0, 2)
+        factor, info = lapack.dpbtrf(band)
+        if info:
+            raise np.linalg.LinAlgError("the refinement's normal equations are not positive definite")
+
+        def precondition(v):
+            z = v.reshape(frames, joints, 3).transpose(1, 0, 2).ravel()
+            z = lapack.dpbtrs(factor, z)[0]
+            return z.reshape(joints, frames, 3).transpose(1, 0, 2).ravel()
+
+        def apply(v):
+            v = v.reshape(frames, joints, 3)
+            return (self._apply(blocks, uu, v) + extra * v).ravel()
+
+        n = grad.size
+        step, _ = cg(LinearOperator((n, n), apply), -grad.ravel(), M=LinearOperator((n, n), precondition),
+                     rtol=1e-3, maxiter=100)
+        return step.reshape(grad.shape)
 
 
 def _fill_invalid(points: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    """Linear interpolation over time of invalid joints (held at the ends)."""
+    """Linear interpolation over time of joints without a start (held at the ends); a joint
+    never started follows the centre of the others."""
     out = np.array(points, float)
     t = np.arange(len(points))
+    any_frame = valid.any(1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        centre = np.nanmean(np.where(valid[..., None], points, np.nan), axis=1)
+    for k in range(3):
+        centre[:, k] = np.interp(t, t[any_frame], centre[any_frame, k]) if any_frame.any() else 0.0
     for j in range(points.shape[1]):
         good = valid[:, j]
-        if not good.any():
-            out[:, j] = np.nanmedian(points[valid], axis=0) if valid.any() else 0.0
-            continue
         for k in range(3):
-            out[:, j, k] = np.interp(t, t[good], points[good, j, k])
+            out[:, j, k] = np.interp(t, t[good], points[good, j, k]) if good.any() else centre[:, k]
     return out

@@ -276,7 +276,7 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
     """
     from scipy.optimize import least_squares
 
-    from ..human.triangulate import dlt, project_points, projection_matrices
+    from ..geometry import dlt, project_points, projection_matrices
 
     times = np.arange(len(fits[0].phone_c2w)) / fps
     frames, pts2d, pts3d = [], [], []

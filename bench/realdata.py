@@ -1,0 +1,277 @@
+"""Triangulation on real detections: Pose2Sim's demo session S00, trial T02 (two people, four
+calibrated static phones, a real detector's BODY_25B keypoints, 100 frames at 60 fps).
+
+  ./run python bench/realdata.py [--data DIR] [--pose2sim PYTHON] [--before COMMIT]
+
+For each of the 6 camera pairs and each person: a plain confidence-weighted DLT per frame
+(every detection, weight = confidence), the project's triangulation (config.yaml's
+``triangulate:``), and, with ``--before``, the triangulation of an earlier commit, each
+against Pose2Sim's own 4-camera triangulation (the reference, itself a per-frame DLT from
+all cameras) on the 19 keypoints both layouts have. Errors are taken on the same
+joint-frames: those the plain DLT triangulates. Coverage: the share of the reference's
+joint-frames a method keeps (the plain DLT: those both views detect).
+
+Throughput on two cameras (frames/s): warm (best of 5) and the first call in a fresh
+process (imports timed apart), beside Pose2Sim's ``triangulate_all`` on the same two cameras
+and person (its own reading of the JSON files included), when ``--pose2sim`` names a Python
+that has pose2sim installed (a separate environment: ``uv venv /tmp/p2s && uv pip install
+--python /tmp/p2s pose2sim``).
+
+The keypoints are undistorted with the calibration's distortion (OpenCV's model; the
+correction is printed) for every method here; Pose2Sim runs with its default
+(``undistort_points = false``).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import itertools
+import json
+import subprocess
+import sys
+import tempfile
+import time
+import tomllib
+from pathlib import Path
+
+import cv2
+import numpy as np
+import yaml
+
+from _common import ROOT, SHARED_DATA, print_table
+from capture4d.body.skeleton import KEYPOINT_INDEX
+from capture4d.geometry import dlt
+from capture4d.human.triangulate import Settings, triangulate
+from capture4d.keypoints.imported import read_openpose
+
+FPS = 60.0
+# Reference marker -> KEYPOINTS name (the reference's Neck and Head have no KEYPOINTS entry).
+REFERENCE = {"RHip": "right_hip", "RKnee": "right_knee", "RAnkle": "right_ankle", "RBigToe": "right_big_toe",
+             "RSmallToe": "right_small_toe", "RHeel": "right_heel", "LHip": "left_hip", "LKnee": "left_knee",
+             "LAnkle": "left_ankle", "LBigToe": "left_big_toe", "LSmallToe": "left_small_toe", "LHeel": "left_heel",
+             "Nose": "nose", "RShoulder": "right_shoulder", "RElbow": "right_elbow", "RWrist": "right_wrist",
+             "LShoulder": "left_shoulder", "LElbow": "left_elbow", "LWrist": "left_wrist"}
+JOINTS = [KEYPOINT_INDEX[name] for name in REFERENCE.values()]
+# The shared data beside the checkout (or beside the worktrees' folder).
+DATA = next((d for d in (SHARED_DATA, ROOT.parents[1] / "shared" / "data") if d.is_dir()), SHARED_DATA)
+
+
+def read_calibration(path: Path) -> list[dict]:
+    cameras = []
+    for name, cam in tomllib.loads(path.read_text()).items():
+        if name == "metadata":
+            continue
+        R, _ = cv2.Rodrigues(np.asarray(cam["rotation"], float))
+        cameras.append({"name": name, "K": np.asarray(cam["matrix"], float),
+                        "dist": np.asarray(cam["distortions"], float),
+                        "Rt": np.hstack([R, np.asarray(cam["translation"], float)[:, None]])})
+    return cameras
+
+
+def read_reference(path: Path) -> np.ndarray:
+    """(T, 23, 3) reference keypoints in the calibration's world; NaN for those the reference lacks."""
+    lines = path.read_text().splitlines()
+    names = [n for n in lines[3].split("\t")[2:] if n]
+    rows = np.array([[float(v) for v in line.split("\t")[2:2 + 3 * len(names)]] for line in lines[5:] if line.strip()])
+    out = np.full((len(rows), len(KEYPOINT_INDEX), 3), np.nan)
+    for m, name in enumerate(names):
+        if name in REFERENCE:
+            x, y, z = rows[:, 3 * m:3 * m + 3].T
+            out[:, KEYPOINT_INDEX[REFERENCE[name]]] = np.stack([z, x, y], -1)  # the README's axis swap
+    return out
+
+
+def read_detections(data: Path, cameras: list[dict], person: int) -> tuple[np.ndarray, float]:
+    """(C, T, 23, 3) undistorted keypoints of ``people[person]``, and the largest correction in pixels."""
+    views, shift = [], 0.0
+    for c, cam in enumerate(cameras):
+        files = sorted((data / "keypoints" / f"cam{c + 1:02d}_json").glob("*.json"))
+        kp = read_openpose(files, f"camera {cam['name']}", layout="body_25b", person=person)
+        seen = kp[..., 2] > 0
+        pts = cv2.undistortPoints(kp[seen][:, None, :2], cam["K"], cam["dist"], P=cam["K"])[:, 0]
+        shift = max(shift, float(np.abs(pts - kp[seen][:, :2]).max()))
+        kp[seen, :2] = pts
+        views.append(kp)
+    return np.stack(views), shift
+
+
+def errors_mm(joints: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    return 1000 * np.linalg.norm(joints - reference, axis=-1)[mask]
+
+
+def load_before(commit: str):
+    """The triangulation module of an earlier commit (its own functions, its torch refinement)."""
+    source = subprocess.run(["git", "show", f"{commit}:capture4d/human/triangulate.py"], cwd=ROOT, check=True,
+                            capture_output=True, text=True).stdout
+    spec = importlib.util.spec_from_loader("capture4d.human._triangulate_before", loader=None)
+    module = importlib.util.module_from_spec(spec)
+    module.__package__ = "capture4d.human"
+    exec(compile(source, f"{commit}:capture4d/human/triangulate.py", "exec"), module.__dict__)
+    return module
+
+
+def run_before(module, keypoints, P, tri):
+    result = module.triangulate(keypoints, P, 0.6, 0.36, tri["gate_px"])
+    joints = module.refine(result["start"], result["keypoints"], P)  # the release's defaults of that commit
+    return joints, result["valid"]
+
+
+def settings(config: dict) -> Settings:
+    return Settings.from_config(config["triangulate"])
+
+
+FRESH = """
+import json, sys, time
+t0 = time.perf_counter()
+sys.path[:0] = [{root!r}, {bench!r}]
+import numpy as np
+{import_line}
+import realdata
+t1 = time.perf_counter()
+cams = realdata.read_calibration(realdata.Path({data!r}) / "calibration.toml")
+kp, _ = realdata.read_detections(realdata.Path({data!r}), cams, 0)
+P = np.stack([np.tile(c["K"] @ c["Rt"], (kp.shape[1], 1, 1)) for c in cams])[list({pair})]
+kp = kp[list({pair})]
+t2 = time.perf_counter()
+{call}
+t3 = time.perf_counter()
+print(json.dumps({{"import_s": t1 - t0, "read_s": t2 - t1, "first_call_s": t3 - t2}}))
+"""
+NEW = ("from capture4d.human.triangulate import Settings, triangulate",
+       "triangulate(kp, P, {fps}, Settings.from_config({tri!r}))")
+BEFORE = ("before = realdata.load_before({commit!r})",
+          "realdata.run_before(before, kp, P, {tri!r})")
+
+
+def time_fresh(data: Path, pair, tri: dict, which: tuple[str, str], commit: str = "") -> dict:
+    """The first call in a fresh Python process (imports and reading timed apart)."""
+    fields = dict(root=str(ROOT), bench=str(ROOT / "bench"), data=str(data), pair=pair, fps=FPS, tri=tri,
+                  commit=commit)
+    code = FRESH.format(import_line=which[0].format(**fields), call=which[1].format(**fields), **fields)
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True, cwd=ROOT)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+POSE2SIM = """
+import json, time, logging
+t0 = time.perf_counter()
+import toml
+from Pose2Sim.triangulation import triangulate_all
+t1 = time.perf_counter()
+logging.disable(logging.CRITICAL)
+config = toml.load({config!r})
+config["project"].update(project_dir={project!r}, multi_person=False, frame_range="all", frame_rate=60)
+config["pose"]["pose_model"] = "BODY_25B"
+config["triangulation"].update(make_c3d=False, undistort_points=False)
+times = []
+for _ in range(3):
+    start = time.perf_counter()
+    triangulate_all(config)
+    times.append(time.perf_counter() - start)
+print(json.dumps({{"import_s": t1 - t0, "first_call_s": times[0], "warm_s": min(times[1:])}}))
+"""
+
+
+def time_pose2sim(python: str, data: Path, pair: tuple[int, int]) -> dict:
+    """Pose2Sim's triangulate_all on two cameras, person P1 (people[0]), in a scratch project."""
+    package = subprocess.run([python, "-c", "import Pose2Sim, os; print(os.path.dirname(Pose2Sim.__file__))"],
+                             check=True, capture_output=True, text=True).stdout.strip()
+    project = Path(tempfile.mkdtemp(prefix="p2s-bench-"))
+    calibration = tomllib.loads((data / "calibration.toml").read_text())
+    lines = []
+    for k, c in enumerate(pair):
+        cam = calibration[f"cam_{c + 1:02d}"]
+        lines += [f"[cam_{k + 1:02d}]", f'name = "cam_{k + 1:02d}"']
+        lines += [f"{key} = {json.dumps(cam[key])}" for key in ("size", "matrix", "distortions", "rotation", "translation")]
+        lines += ["fisheye = false", ""]
+    (project / "calibration").mkdir()
+    (project / "calibration" / "Calib.toml").write_text("\n".join(lines + ["[metadata]", "adjusted = false",
+                                                                          "error = 0.0", ""]))
+    for folder in ("pose", "pose-associated"):
+        for k, c in enumerate(pair):
+            target = project / folder / f"cam{k + 1:02d}_json"
+            target.mkdir(parents=True)
+            for f in sorted((data / "keypoints" / f"cam{c + 1:02d}_json").glob("*.json")):
+                (target / f.name.replace(f"cam{c + 1:02d}", f"cam{k + 1:02d}")).write_bytes(f.read_bytes())
+    code = POSE2SIM.format(config=str(Path(package) / "Demo_SinglePerson" / "Config.toml"), project=str(project))
+    out = subprocess.run([python, "-c", code], capture_output=True, text=True, cwd=project)
+    if out.returncode:
+        raise RuntimeError(f"Pose2Sim failed: {out.stderr.strip().splitlines()[-1:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--data", type=Path, default=DATA / "pose2sim-s00-t02")
+    parser.add_argument("--pose2sim", default="", help="a Python with pose2sim installed (e.g. /tmp/p2s/bin/python)")
+    parser.add_argument("--before", default="", help="a commit whose triangulation is measured beside (e.g. cd4ae9e)")
+    args = parser.parse_args()
+    config = yaml.safe_load((ROOT / "config.yaml").read_text())
+    cams = read_calibration(args.data / "calibration.toml")
+    before = load_before(args.before) if args.before else None
+    rows, speed = [], []
+    for person in (0, 1):
+        keypoints, shift = read_detections(args.data, cams, person)
+        reference = read_reference(args.data / "reference" / f"P{person + 1}.trc")
+        frames = min(len(reference), keypoints.shape[1])
+        keypoints, reference = keypoints[:, :frames], reference[:frames]
+        print(f"P{person + 1}: {frames} frames, undistortion moved keypoints by at most {shift:.2f} px")
+        P_all = np.stack([np.tile(c["K"] @ c["Rt"], (frames, 1, 1)) for c in cams])
+        truth = np.zeros(reference.shape[:2], bool)
+        truth[:, JOINTS] = np.isfinite(reference[:, JOINTS]).all(-1)
+        for pair in itertools.combinations(range(len(cams)), 2):
+            kp, P = keypoints[list(pair)], P_all[list(pair)]
+            plain = dlt(P, kp[..., :2], kp[..., 2])
+            same = truth & np.isfinite(plain).all(-1)
+            result = triangulate(kp, P, FPS, settings(config))
+            timings = []
+            for _ in range(5):
+                start = time.perf_counter()
+                triangulate(kp, P, FPS, settings(config))
+                timings.append(time.perf_counter() - start)
+            e_dlt, e_new = errors_mm(plain, reference, same), errors_mm(result["joints"], reference, same)
+            row = [f"{pair[0] + 1}-{pair[1] + 1}", f"P{person + 1}",
+                   np.median(e_dlt), np.percentile(e_dlt, 90), 100 * same.sum() / truth.sum(),
+                   np.median(e_new), np.percentile(e_new, 90), 100 * (result["valid"] & truth).sum() / truth.sum(),
+                   np.median(e_new) / np.median(e_dlt), np.percentile(e_new, 90) / np.percentile(e_dlt, 90),
+                   np.median(errors_mm(result["joints"], reference, truth & result["valid"] & ~same)),
+                   int(result["swapped"].sum()), result["iterations"]]
+            if before is not None:
+                old_joints, old_valid = run_before(before, kp, P, config["triangulate"])
+                e_old = errors_mm(old_joints, reference, same)
+                row += [np.median(e_old), np.percentile(e_old, 90), 100 * (old_valid & truth).sum() / truth.sum()]
+            rows.append(tuple(row))
+            speed.append((f"{pair[0] + 1}-{pair[1] + 1}", f"P{person + 1}", frames / min(timings)))
+            if person == 0 and pair == (0, 1):
+                counts = dict(zip(result["status_names"], result["status_counts"].tolist()))
+                print(f"cameras 1-2, P1: joint-frames by status {counts}")
+    header = ["pair", "person", "dlt_med_mm", "dlt_p90_mm", "dlt_cov_%", "new_med_mm", "new_p90_mm", "new_cov_%",
+              "med_ratio", "p90_ratio", "new_med_extra_mm", "swaps", "iters"]
+    if before is not None:
+        header += ["before_med_mm", "before_p90_mm", "before_cov_%"]
+    print_table("Two-view triangulation against the 4-camera reference (errors on the joint-frames the plain DLT "
+                "has; new_med_extra_mm: the new method's joint-frames the plain DLT lacks)", tuple(header), rows)
+    ok = all(r[8] <= 0.9 and r[9] <= 0.8 and r[7] >= 95 for r in rows)
+    print(f"done criteria (median <= 0.9x, p90 <= 0.8x of the plain DLT, coverage >= 95 %) on every pair and person: {ok}")
+    print_table("Throughput, warm (best of 5), 2 cameras, 100 frames", ("pair", "person", "frames_per_s"), speed)
+    pair, tri = (0, 1), config["triangulate"]
+    fresh = [("new", time_fresh(args.data, pair, tri, NEW))]
+    if args.before:
+        fresh.append((f"before ({args.before})", time_fresh(args.data, pair, tri, BEFORE, args.before)))
+    rows = [(name, t["import_s"], t["first_call_s"], frames / t["first_call_s"]) for name, t in fresh]
+    if args.pose2sim:
+        try:
+            t = time_pose2sim(args.pose2sim, args.data, pair)
+            rows.append(("Pose2Sim triangulate_all (reads its JSON)", t["import_s"], t["first_call_s"],
+                         frames / t["first_call_s"]))
+            rows.append(("Pose2Sim triangulate_all, warm", float("nan"), t["warm_s"], frames / t["warm_s"]))
+            ours = frames / fresh[0][1]["first_call_s"]
+            print(f"first call: new / Pose2Sim = {ours / (frames / t['first_call_s']):.1f}x")
+        except (RuntimeError, subprocess.CalledProcessError, FileNotFoundError) as err:
+            print(f"Pose2Sim could not be timed: {err}")
+    print_table("First call in a fresh process, cameras 1-2, P1 (imports apart; 'new' and 'before' read the JSON "
+                "before the call)", ("method", "import_s", "call_s", "frames_per_s"), rows)
+
+
+if __name__ == "__main__":
+    main()
