@@ -53,7 +53,11 @@ sync:
 
 keypoints:
   backend: simulated            # simulated (synthetic captures: truth projected with noise), mediapipe (BlazePose),
-                                # or import (OpenPose keypoints/ or COCO keypoints.json in each view's folder)
+                                # or import (OpenPose-style JSON in pose-associated/, pose/ or keypoints/, or a COCO
+                                # keypoints.json, in each view's folder)
+  import_layout: auto           # the imported points' layout: body_25, body_25b, coco_18, coco_17, halpe_26,
+                                # wholebody_23, wholebody_133; auto where the count tells (not for 25 points)
+  import_person: auto           # several people in a frame: auto (the longest 2D track) or people[i] in every frame
   simulated:
     sigma_px: 3.0
     dropout: 0.05

@@ -3,6 +3,7 @@ from pathlib import Path
 
 from capture4d.config import check_config
 from capture4d.io import InputError
+from capture4d.keypoints.imported import keypoint_files
 from capture4d.scene.frames import CANONICAL, NERFSTUDIO
 from capture4d.sheet import read_sequences
 from capture4d.views import VIEWS
@@ -75,7 +76,12 @@ def keypoints_inputs(wildcards):
                       truth_cameras=f"{truth}/{wildcards.sequence}/cameras_{wildcards.view}.npz",
                       truth_scene=f"{truth}/scene_mesh.ply")
     elif config["keypoints"]["backend"] == "import":
-        inputs["recording"] = f"{DATA}/{wildcards.scene}/{wildcards.sequence}/{wildcards.view}/intrinsics.json"
+        view_dir = Path(DATA, wildcards.scene, wildcards.sequence, wildcards.view)
+        inputs["recording"] = str(view_dir / "intrinsics.json")
+        try:  # the keypoint files themselves, so that replacing one re-runs the import
+            inputs["imported"] = [str(f) for f in keypoint_files(view_dir, f"scene {wildcards.scene!r}")]
+        except InputError:  # none there: a missing input of this sequence, not a stop for every sequence
+            inputs["imported"] = str(view_dir / "keypoints")
     else:
         inputs["frames"] = f"{base}/{wildcards.view}/frames"
     return inputs

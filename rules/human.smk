@@ -10,6 +10,8 @@ rule keypoints_2d:
     params:
         backend=config["keypoints"]["backend"],
         simulated=config["keypoints"]["simulated"],
+        import_layout=config["keypoints"]["import_layout"],
+        import_person=config["keypoints"]["import_person"],
         body_model=config["body_model"]["path"],
     log:
         "logs/{scene}/{sequence}/{view}/keypoints_2d.log",

@@ -98,6 +98,8 @@ properties:
     required: [backend, simulated]
     properties:
       backend: {enum: [simulated, mediapipe, import]}
+      import_layout: {enum: [auto, body_25, body_25b, coco_18, coco_17, halpe_26, wholebody_23, wholebody_133]}
+      import_person: {oneOf: [{const: auto}, {type: integer, minimum: 0}]}
       simulated:
         type: object
         additionalProperties: false

@@ -27,7 +27,7 @@ def main():
     if p.backend == "simulated":
         keypoints, boxes, note = simulated(w, p, view, start, frames)
     elif p.backend == "import":
-        keypoints, boxes, note = imported(w, view, start, frames)
+        keypoints, boxes, note = imported(w, p, view, start, frames)
     else:
         images = (read_image(Path(snakemake.input.frames) / f"{start + i:06d}.jpg", w.scene, w.sequence)
                   for i in range(frames))
@@ -44,10 +44,10 @@ def main():
               keypoints=keypoints, boxes=boxes, backend=p.backend, note=note, **masks)
 
 
-def imported(w, view, start, frames):
-    """Keypoints from OpenPose or COCO files, in the recorded frames' pixels, turned upright."""
+def imported(w, p, view, start, frames):
+    """Keypoints from OpenPose-style or COCO files, in the recorded frames' pixels, turned upright."""
     view_dir = Path(snakemake.input.recording).parent
-    keypoints = read_imported(view_dir, w.scene, w.sequence)
+    keypoints = read_imported(view_dir, w.scene, w.sequence, p.import_layout, p.import_person)
     if len(keypoints) < start + frames:
         raise InputError(f"{view_dir} (scene {w.scene!r}, sequence {w.sequence!r}): the imported keypoints cover "
                          f"{len(keypoints)} frames, the synchronised interval needs {start + frames}")
@@ -55,7 +55,7 @@ def imported(w, view, start, frames):
     meta = read_meta(view_dir, w.scene, w.sequence)
     keypoints[..., :2] = np.where(keypoints[..., 2:] > 0, upright_points(keypoints[..., :2], meta, view["scale"]), 0)
     boxes = boxes_from_keypoints(keypoints, (view["width"], view["height"]))
-    return keypoints, boxes, "imported keypoints (OpenPose or COCO files)"
+    return keypoints, boxes, f"imported keypoints ({p.import_layout} layout, person {p.import_person})"
 
 
 def simulated(w, p, view, start, frames):

@@ -80,28 +80,139 @@ def test_simulated_detector_noise_dropouts_and_occlusion():
     assert np.sqrt((error**2).mean() / 2) == pytest.approx(3.0, rel=0.1)
 
 
-def test_import_openpose_body25_and_coco18_tracks_one_person(tmp_path):
+def _person(rng, shift=(0.0, 0.0), conf=0.8):
+    """A plausible 2D person (KEYPOINTS layout): shoulders above hips, the face above the shoulders."""
+    layout = {"nose": (0, -60), "left_eye": (5, -65), "right_eye": (-5, -65), "left_ear": (10, -62),
+              "right_ear": (-10, -62), "left_shoulder": (20, -40), "right_shoulder": (-20, -40),
+              "left_elbow": (25, -15), "right_elbow": (-25, -15), "left_wrist": (27, 8), "right_wrist": (-27, 8),
+              "left_hip": (12, 10), "right_hip": (-12, 10), "left_knee": (13, 50), "right_knee": (-13, 50),
+              "left_ankle": (14, 90), "right_ankle": (-14, 90), "left_big_toe": (18, 100),
+              "left_small_toe": (22, 99), "left_heel": (12, 96), "right_big_toe": (-18, 100),
+              "right_small_toe": (-22, 99), "right_heel": (-12, 96)}
+    points = np.array([layout[name] for name in KEYPOINTS], float) * 2 + [300 + shift[0], 400 + shift[1]]
+    points += rng.normal(0, 1.0, points.shape)
+    return np.concatenate([points, np.full((len(KEYPOINTS), 1), conf)], 1)
+
+
+def _in_layout(person, layout):
+    """A KEYPOINTS-layout person written in another layout's order (its extra points filled plausibly)."""
+    from capture4d.keypoints.imported import LAYOUTS
+
+    count, index = LAYOUTS[layout]
+    out = np.zeros((count, 3))
+    for k, i in enumerate(index):
+        if i is not None:
+            out[i] = person[k]
+    shoulders, hips = person[[5, 6]].mean(0), person[[11, 12]].mean(0)
+    extra = {"body_25": {1: shoulders, 8: hips}, "body_25b": {17: shoulders, 18: person[0] + [0, -20, 0]},
+             "coco_18": {1: shoulders}, "halpe_26": {17: person[0] + [0, -20, 0], 18: shoulders, 19: hips}}
+    for i, value in extra.get(layout, {}).items():
+        out[i] = value
+    if count == 133:
+        out[23:, :2], out[23:, 2] = person[0, :2], 0.5  # face and hands
+    return out
+
+
+def _write_frames(folder, frames, name="cam01.{:04d}.json"):
     import json
 
-    from capture4d.keypoints.imported import OPENPOSE_BODY25_TO_KEYPOINTS, read_imported
+    folder.mkdir(parents=True, exist_ok=True)
+    for number, people in frames.items():
+        entries = [p if isinstance(p, dict) else {"pose_keypoints_2d": p.ravel().tolist()} for p in people]
+        (folder / name.format(number)).write_text(json.dumps({"version": 1.3, "people": entries}))
 
-    folder = tmp_path / "keypoints"
-    folder.mkdir()
+
+@pytest.mark.parametrize("layout", ["body_25", "body_25b", "coco_18", "coco_17", "halpe_26", "wholebody_133"])
+def test_import_openpose_style_layouts(tmp_path, layout):
+    from capture4d.keypoints.imported import LAYOUTS, read_imported
+
     rng = np.random.default_rng(0)
-    performer = rng.uniform(100, 200, (25, 3))
-    performer[:, 2] = 0.9
-    for f in range(4):
-        bystander = performer.copy()
-        bystander[:, :2] += 300
-        bystander[:, 2] = 0.95 if f else 0.5  # less confident than the performer in the first frame
-        moving = performer.copy()
-        moving[:, 0] += 5 * f
-        people = [{"pose_keypoints_2d": p.ravel().tolist()} for p in ((bystander, moving) if f % 2 else (moving, bystander))]
-        (folder / f"take_{f:012d}_keypoints.json").write_text(json.dumps({"people": people}))
+    people = [_person(rng, (3.0 * f, 0)) for f in range(3)]
+    _write_frames(tmp_path / "keypoints", {f: [_in_layout(p, layout)] for f, p in enumerate(people)},
+                  "take_{:012d}_keypoints.json")
+    chosen = layout if LAYOUTS[layout][0] == 25 else "auto"  # auto only where the count tells
+    keypoints = read_imported(tmp_path, "s", "q", layout=chosen)
+    assert keypoints.shape == (3, 23, 3)
+    present = np.array([i is not None for i in LAYOUTS[layout][1]])
+    np.testing.assert_allclose(keypoints[:, present], np.stack(people)[:, present])
+    assert not keypoints[:, ~present].any()  # feet a layout lacks are missing, not guessed
+
+
+def test_import_refuses_25_points_of_unknown_or_wrong_layout(tmp_path):
+    from capture4d.io import InputError
+    from capture4d.keypoints.imported import read_imported
+
+    rng = np.random.default_rng(1)
+    people = [_person(rng) for _ in range(4)]
+    _write_frames(tmp_path / "pose", {f: [_in_layout(p, "body_25b")] for f, p in enumerate(people)})
+    with pytest.raises(InputError, match=r"25 keypoints per person could be body_25 or body_25b: set "
+                                         r"keypoints.import_layout.*known layouts: body_25 \(25\), body_25b"):
+        read_imported(tmp_path, "s", "q")
+    with pytest.raises(InputError, match=r"import_layout is 'body_25', but the points read as 'body_25b'"):
+        read_imported(tmp_path, "s", "q", layout="body_25")
+    np.testing.assert_allclose(read_imported(tmp_path, "s", "q", layout="body_25b"), np.stack(people))
+    with pytest.raises(InputError, match=r"25 keypoints per person, but keypoints.import_layout is 'coco_17' \(17\)"):
+        read_imported(tmp_path, "s", "q", layout="coco_17")
+    _write_frames(tmp_path / "pose", {f: [_in_layout(p, "body_25")] for f, p in enumerate(people)})
+    with pytest.raises(InputError, match=r"import_layout is 'body_25b', but the points read as 'body_25'"):
+        read_imported(tmp_path, "s", "q", layout="body_25b")
+
+
+def test_import_empty_or_missing_person_is_a_missing_frame(tmp_path):
+    from capture4d.keypoints.imported import read_imported
+
+    rng = np.random.default_rng(2)
+    people = [_person(rng, (2.0 * f, 0)) for f in range(6)]
+    frames = {f: [_in_layout(p, "coco_17")] for f, p in enumerate(people)}
+    frames[1] = [{}]  # Pose2Sim writes {} for a person it did not find
+    frames[2] = []  # nobody
+    frames[3] = [{"pose_keypoints_2d": []}]
+    del frames[4]  # no file for frame 4
+    _write_frames(tmp_path / "keypoints", frames)
     keypoints = read_imported(tmp_path, "s", "q")
-    assert keypoints.shape == (4, 23, 3)
-    np.testing.assert_allclose(keypoints[3, :, 0], performer[list(OPENPOSE_BODY25_TO_KEYPOINTS), 0] + 15)
-    assert keypoints[3, KEYPOINTS.index("left_heel"), 0] == performer[21, 0] + 15  # BODY_25's LHeel
+    assert keypoints.shape == (6, 23, 3)
+    assert not keypoints[1:5].any()
+    np.testing.assert_allclose(keypoints[[0, 5], :17], np.stack(people)[[0, 5], :17])
+
+
+def test_import_keeps_one_performer_among_several_people(tmp_path):
+    from capture4d.keypoints.imported import read_imported
+
+    rng = np.random.default_rng(3)
+    frames, performer = {}, []
+    for f in range(8):
+        me = _person(rng, (4.0 * f, 0), conf=0.6)
+        other = _person(rng, (250.0, 0), conf=0.95)  # more confident, but only in the first three frames
+        performer.append(me)
+        people = [_in_layout(me, "coco_17")] + ([_in_layout(other, "coco_17")] if f < 3 else [])
+        frames[f] = people[::-1] if f % 2 else people  # the detector's order changes between frames
+    _write_frames(tmp_path / "keypoints", frames)
+    keypoints = read_imported(tmp_path, "s", "q")
+    np.testing.assert_allclose(keypoints[:, :17], np.stack(performer)[:, :17])
+    # Pose2Sim's pose-associated files keep each person at one index: pick it from the config.
+    associated = {f: [{}, _in_layout(p, "coco_17")] if f == 2 else [_in_layout(_person(rng), "coco_17"),
+                                                                    _in_layout(p, "coco_17")]
+                  for f, p in enumerate(performer)}
+    _write_frames(tmp_path / "pose-associated" / "cam02_json", associated, "cam02.{:04d}.json")
+    keypoints = read_imported(tmp_path, "s", "q", person=1)  # pose-associated/ wins over keypoints/
+    np.testing.assert_allclose(keypoints[:, :17], np.stack(performer)[:, :17])
+    assert not read_imported(tmp_path, "s", "q", person=0)[2].any()  # {}: person 0 missing in frame 2
+
+
+def test_import_pose2sim_folder_with_several_cameras_is_refused(tmp_path):
+    from capture4d.io import InputError
+    from capture4d.keypoints.imported import keypoint_files
+
+    rng = np.random.default_rng(4)
+    for cam in ("cam01_json", "cam02_json"):
+        _write_frames(tmp_path / "pose" / cam, {0: [_in_layout(_person(rng), "coco_17")]})
+    with pytest.raises(InputError, match=r"pose \(here\): 2 camera folders \(cam01_json, cam02_json\); keep this view's one"):
+        keypoint_files(tmp_path, "here")
+    _write_frames(tmp_path / "pose" / "cam01_json", {0: [_in_layout(_person(rng), "coco_17")]}, "a.json")
+    with pytest.raises(InputError, match="neither|no frame number"):
+        from capture4d.keypoints.imported import read_openpose
+
+        read_openpose([tmp_path / "pose" / "cam01_json" / "a.json"], "here")
 
 
 def test_import_coco_file_and_bad_files(tmp_path):
@@ -127,9 +238,10 @@ def test_import_coco_file_and_bad_files(tmp_path):
     np.testing.assert_allclose(read_imported(tmp_path, "s", "q")[1], np.tile([50.0, 60.0, 0.8], (23, 1)))
     data["annotations"][0]["keypoints"] = values[:30].tolist()
     (tmp_path / "keypoints.json").write_text(json.dumps(data))
-    with pytest.raises(InputError, match=r"field 'annotations\[0\].keypoints'\): 10 keypoints; expected COCO-17"):
+    with pytest.raises(InputError, match=r"field 'annotations\[0\].keypoints'\): 10 keypoints per person; known "
+                                         r"layouts: body_25 \(25\)"):
         read_imported(tmp_path, "s", "q")
-    with pytest.raises(InputError, match="neither a keypoints/ folder"):
+    with pytest.raises(InputError, match="no pose-associated/, pose/, keypoints/ folder"):
         read_imported(tmp_path / "empty", "s", "q")
 
 

@@ -13,8 +13,8 @@ Layouts (``keypoints.import_layout``; ``auto`` picks by the number of points whe
 unambiguous): OpenPose BODY_25 and BODY_25B (25 points each: must be named), COCO-18,
 COCO-17 (RTMPose/MMPose exporters), HALPE-26, COCO-WholeBody (23 or 133). Keypoints a layout
 does not have (COCO-18's and COCO-17's feet) are written as missing. A declared 25-point layout
-is checked against the points (BODY_25's neck and mid-hip lie between its shoulders and hips;
-BODY_25B's neck is at 17): a file that reads as the other is refused, not misread.
+is checked against the points (BODY_25's eyes are 15 and 16, BODY_25B's 1 and 2: only the right
+ones lie beside the nose): a file that reads as the other is refused, not misread.
 
 Coordinates are used as written: OpenPose, MMPose and COCO put a pixel's centre at integer
 coordinates, as OpenCV and this project do.
@@ -32,8 +32,6 @@ import re
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
-
 from ..body.skeleton import KEYPOINTS
 from ..io import InputError
 
@@ -48,8 +46,9 @@ LAYOUTS = {
     "wholebody_23": (23, tuple(range(23))),
     "wholebody_133": (133, tuple(range(23))),
 }
-# Points that lie half-way between two others in a layout: (point, end, end).
-_MIDPOINTS = {"body_25": ((1, 2, 5), (8, 9, 12)), "body_25b": ((17, 5, 6),)}
+# The eyes in each 25-point layout: beside the nose in the right one; in the other, BODY_25's
+# eyes are BODY_25B's ankles and BODY_25B's eyes BODY_25's neck and right shoulder.
+_EYES = {"body_25": (15, 16), "body_25b": (1, 2)}
 FOLDERS = ("pose-associated", "pose", "keypoints")
 
 
@@ -72,30 +71,30 @@ def _layout_for(count: int, layout: str, where: str) -> str:
                      f"keypoints.import_layout to the detector's layout (known layouts: {_known()})")
 
 
-def _midpoint_error(points: np.ndarray, layout: str) -> float:
-    """Median distance of a layout's midpoints from where they should lie, in units of the ends' distance."""
-    errors = []
-    for mid, a, b in _MIDPOINTS[layout]:
-        seen = (points[:, [mid, a, b], 2] > 0).all(1)
-        span = np.linalg.norm(points[seen, a, :2] - points[seen, b, :2], axis=-1)
-        gap = np.linalg.norm(points[seen, mid, :2] - 0.5 * (points[seen, a, :2] + points[seen, b, :2]), axis=-1)
-        errors.append(gap[span > 0] / span[span > 0])
-    errors = np.concatenate(errors)
-    return float(np.median(errors)) if len(errors) else np.nan
+def _eye_spread(points: np.ndarray, layout: str) -> float:
+    """Median distance of a layout's eyes from the nose, in units of the person's size."""
+    seen = points[..., 2] > 0
+    size = np.array([np.ptp(p[s, :2], axis=0).max() if s.sum() > 1 else 0.0 for p, s in zip(points, seen)])
+    eyes = list(_EYES[layout])
+    both = seen[:, 0] & seen[:, eyes].all(1) & (size > 0)
+    if not both.any():
+        return np.nan
+    gap = np.linalg.norm(points[both][:, eyes, :2] - points[both][:, None, 0, :2], axis=-1).max(1)
+    return float(np.median(gap / size[both]))
 
 
 def _check_25(points: np.ndarray, layout: str, where: str) -> None:
     """Refuse BODY_25B read as BODY_25 and the other way round, where the points tell them apart."""
     other = "body_25b" if layout == "body_25" else "body_25"
-    mine, theirs = _midpoint_error(points, layout), _midpoint_error(points, other)
-    if mine > 0.3 and theirs < 0.15:
+    mine, theirs = _eye_spread(points, layout), _eye_spread(points, other)
+    if mine > 0.1 and theirs < mine / 3:
         raise InputError(f"{where}: keypoints.import_layout is {layout!r}, but the points read as {other!r} "
-                         f"(midpoints off by {mine:.2f} of their span as {layout}, {theirs:.2f} as {other})")
+                         f"(the eyes {mine:.2f} of the person's size from the nose as {layout}, {theirs:.2f} as {other})")
 
 
 def _convert(people: list[np.ndarray], layout: str, where: str) -> list[np.ndarray]:
     count, index = LAYOUTS[layout]
-    if layout in _MIDPOINTS and people:
+    if layout in _EYES and people:
         _check_25(np.stack(people), layout, where)
     out = []
     for person in people:
@@ -208,13 +207,15 @@ def _distance(a: np.ndarray, b: np.ndarray) -> float:
 def _longest_track(frames: list[list[np.ndarray | None]], max_jump: float = 0.5) -> list[np.ndarray | None]:
     """Link every frame's people to the tracks of the previous ones (nearest pose, at most ``max_jump``
     of a person's size away), and return the track with the most summed confidence."""
+    from scipy.optimize import linear_sum_assignment  # here: the workflow's input functions import this module
+
     tracks: list[dict] = []  # each: last pose, and the pose per frame
     for t, people in enumerate(frames):
         people = [p for p in people if p is not None]
         if not people:
             continue
-        cost = np.array([[_distance(track["last"], p) for p in people] for track in tracks]).reshape(len(tracks), -1)
-        rows, cols = linear_sum_assignment(np.where(np.isfinite(cost), cost, 1e9)) if tracks else ((), ())
+        cost = np.array([[_distance(track["last"], p) for p in people] for track in tracks]).reshape(-1, len(people))
+        rows, cols = linear_sum_assignment(np.where(np.isfinite(cost), cost, 1e9))
         taken = set()
         for r, c in zip(rows, cols):
             if cost[r, c] <= max_jump:

@@ -1,7 +1,8 @@
 """Scene-scan frames from the canonical layout or nerfstudio's ``transforms.json``.
 
 Both adapters produce the same list of :class:`ScanFrame`, which the later scene
-stages read from the canonical index ``frames.json``.
+stages read from the canonical index ``frames.json``. Intrinsics are OpenCV's: the first
+pixel's centre at (0, 0); nerfstudio's ``cx``, ``cy`` (centre at (0.5, 0.5)) are moved by half a pixel.
 """
 from __future__ import annotations
 
@@ -99,7 +100,8 @@ def _read_nerfstudio(path: Path, scene: str) -> Scan:
         missing = [key for key, value in intr.items() if value is None]
         if missing or "file_path" not in entry or "transform_matrix" not in entry:
             raise InputError(f"{where}): missing {missing or ['file_path/transform_matrix']}")
-        K = np.array([[intr["fl_x"], 0, intr["cx"]], [0, intr["fl_y"], intr["cy"]], [0, 0, 1]], float)
+        # nerfstudio (like COLMAP) puts the first pixel's centre at (0.5, 0.5), OpenCV and this project at (0, 0).
+        K = np.array([[intr["fl_x"], 0, intr["cx"] - 0.5], [0, intr["fl_y"], intr["cy"] - 0.5], [0, 0, 1]], float)
         c2w = _matrix(entry["transform_matrix"], (4, 4), where + ".transform_matrix)") @ OPENGL_TO_OPENCV
         _check_rigid(c2w, where + ".transform_matrix)")
         frames.append(ScanFrame(entry["file_path"], entry.get("depth_file_path"), K,
