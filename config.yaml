@@ -85,11 +85,11 @@ triangulate:
   sigma_px: 5.0                 # the detector's typical error (px): the reprojection term's unit
   robust_px: 10.0               # scale of the Huber kernel on the reprojection error (px, plus each view's median residual)
   bone_sigma_m: 0.015           # how far a bone's length may stray from its median over the sequence
-  accel_sigma_mps2: 40.0        # typical acceleration of a joint (m/s^2): the temporal prior's unit
+  accel_sigma_mps2: 20.0        # typical acceleration of a joint (m/s^2): the temporal prior's unit (demo: 40 -> 20 took the keypoints from 22.8 to 20.1 mm)
   start_sigma_m: 0.2            # a weak pull towards the DLT start, for what no detection pins down
   max_gap_s: 0.25               # a joint without two views agreeing for longer than this is dropped
   iterations: 50                # at most; the refinement stops when the cost no longer decreases
-  tolerance: 1.0e-4             # relative decrease of the cost that counts as converged
+  tolerance: 1.0e-3             # relative decrease of the cost that counts as converged
 
 fit:
   device: auto                  # auto (CUDA when present), cpu, cuda

@@ -125,8 +125,8 @@ import json, sys, time
 t0 = time.perf_counter()
 sys.path[:0] = [{root!r}, {bench!r}]
 import numpy as np
-{import_line}
 import realdata
+{import_line}
 t1 = time.perf_counter()
 cams = realdata.read_calibration(realdata.Path({data!r}) / "calibration.toml")
 kp, _ = realdata.read_detections(realdata.Path({data!r}), cams, 0)
@@ -155,11 +155,11 @@ def time_fresh(data: Path, pair, tri: dict, which: tuple[str, str], commit: str 
 POSE2SIM = """
 import json, time, logging
 t0 = time.perf_counter()
-import toml
+import tomllib
 from Pose2Sim.triangulation import triangulate_all
 t1 = time.perf_counter()
 logging.disable(logging.CRITICAL)
-config = toml.load({config!r})
+config = tomllib.loads(open({config!r}).read())
 config["project"].update(project_dir={project!r}, multi_person=False, frame_range="all", frame_rate=60)
 config["pose"]["pose_model"] = "BODY_25B"
 config["triangulation"].update(make_c3d=False, undistort_points=False)

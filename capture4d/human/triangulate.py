@@ -48,11 +48,11 @@ class Settings:
     sigma_px: float = 5.0  # the detector's typical error
     robust_px: float = 10.0  # scale of the Huber kernel on the reprojection error
     bone_sigma_m: float = 0.015  # how much a bone's length may vary (keypoints are not rigid markers)
-    accel_sigma_mps2: float = 40.0  # typical acceleration of a joint
+    accel_sigma_mps2: float = 20.0  # typical acceleration of a joint (walking: 5-20 m/s^2)
     start_sigma_m: float = 0.2  # a weak pull towards the start: pins what no detection does (one view's depth)
     max_gap_s: float = 0.25  # a joint without two-view support for longer is dropped
     iterations: int = 50  # at most; the refinement stops when it has converged
-    tolerance: float = 1e-4  # relative decrease of the cost below which it has converged
+    tolerance: float = 1e-3  # relative decrease of the cost below which it has converged
 
     @classmethod
     def from_config(cls, section: dict) -> "Settings":
@@ -191,21 +191,21 @@ def refine(start: np.ndarray, keypoints: np.ndarray, weights: np.ndarray, P: np.
                        offset_px)
     x = x if initial is None else initial
     cost = problem.cost(x)
-    damping, iterations, converged = 1e-4, 0, False
+    iterations, converged = 0, False
     while iterations < settings.iterations and not converged:
         iterations += 1
-        normal = problem.normal_equations(x)
-        while True:
-            step = problem.solve(*normal, damping)
+        step = problem.solve(*problem.normal_equations(x), damping=1e-3)
+        # Backtracking along the Gauss-Newton step: a cost costs far less than a solve.
+        for _ in range(6):
             trial = problem.cost(x + step)
             if trial <= cost:
-                converged = cost - trial <= settings.tolerance * cost
-                x, cost, damping = x + step, trial, max(damping / 3, 1e-9)
                 break
-            damping *= 10
-            if damping > 1e6:  # no step lowers the cost: at the minimum to machine precision
-                converged = True
-                break
+            step = step / 2
+        else:  # no step along it lowers the cost: at the minimum
+            converged = True
+            break
+        converged = cost - trial <= settings.tolerance * cost
+        x, cost = x + step, trial
     return x, {"iterations": iterations, "converged": converged}
 
 
@@ -327,7 +327,7 @@ class _Problem:
         return out
 
     def solve(self, blocks, uu, grad, damping):
-        """The Levenberg-Marquardt step for the damped normal equations."""
+        """The Gauss-Newton step for the normal equations with Levenberg-Marquardt damping."""
         frames, joints = grad.shape[:2]
         band = self.time_band.copy()
         i, k = self.block_ik
@@ -351,7 +351,7 @@ class _Problem:
 
         n = grad.size
         step, _ = cg(LinearOperator((n, n), apply), -grad.ravel(), M=LinearOperator((n, n), precondition),
-                     rtol=1e-3, maxiter=100)
+                     rtol=1e-2, maxiter=100)  # an inexact step: the outer loop corrects it
         return step.reshape(grad.shape)
 
 
