@@ -99,6 +99,18 @@ def errors_mm(joints: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> np
     return 1000 * np.linalg.norm(joints - reference, axis=-1)[mask]
 
 
+def constant_part_mm(joints: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> float:
+    """Median over joints of each joint's mean error vector: the part of the error that is the same
+    in every frame (the pair's calibration against the other cameras'), which neither a per-frame
+    nor a temporal method can change."""
+    means = [np.mean(joints[mask[:, j], j] - reference[mask[:, j], j], axis=0) for j in JOINTS if mask[:, j].any()]
+    return 1000 * float(np.median(np.linalg.norm(means, axis=-1)))
+
+
+def median(values: np.ndarray) -> float:
+    return float(np.median(values)) if len(values) else float("nan")
+
+
 def load_before(commit: str):
     """The triangulation module of an earlier commit (its own functions, its torch refinement)."""
     source = subprocess.run(["git", "show", f"{commit}:capture4d/human/triangulate.py"], cwd=ROOT, check=True,
@@ -234,7 +246,8 @@ def main() -> None:
                    np.median(e_dlt), np.percentile(e_dlt, 90), 100 * same.sum() / truth.sum(),
                    np.median(e_new), np.percentile(e_new, 90), 100 * (result["valid"] & truth).sum() / truth.sum(),
                    np.median(e_new) / np.median(e_dlt), np.percentile(e_new, 90) / np.percentile(e_dlt, 90),
-                   np.median(errors_mm(result["joints"], reference, truth & result["valid"] & ~same)),
+                   median(errors_mm(result["joints"], reference, truth & result["valid"] & ~same)),
+                   constant_part_mm(plain, reference, same),
                    int(result["swapped"].sum()), result["iterations"]]
             if before is not None:
                 old_joints, old_valid = run_before(before, kp, P, config["triangulate"])
@@ -246,11 +259,12 @@ def main() -> None:
                 counts = dict(zip(result["status_names"], result["status_counts"].tolist()))
                 print(f"cameras 1-2, P1: joint-frames by status {counts}")
     header = ["pair", "person", "dlt_med_mm", "dlt_p90_mm", "dlt_cov_%", "new_med_mm", "new_p90_mm", "new_cov_%",
-              "med_ratio", "p90_ratio", "new_med_extra_mm", "swaps", "iters"]
+              "med_ratio", "p90_ratio", "new_med_extra_mm", "dlt_constant_mm", "swaps", "iters"]
     if before is not None:
         header += ["before_med_mm", "before_p90_mm", "before_cov_%"]
     print_table("Two-view triangulation against the 4-camera reference (errors on the joint-frames the plain DLT "
-                "has; new_med_extra_mm: the new method's joint-frames the plain DLT lacks)", tuple(header), rows)
+                "has; new_med_extra_mm: on the new method's joint-frames the plain DLT lacks; dlt_constant_mm: the plain "
+                "DLT's error that is the same in every frame, see constant_part_mm)", tuple(header), rows)
     ok = all(r[8] <= 0.9 and r[9] <= 0.8 and r[7] >= 95 for r in rows)
     print(f"done criteria (median <= 0.9x, p90 <= 0.8x of the plain DLT, coverage >= 95 %) on every pair and person: {ok}")
     print_table("Throughput, warm (best of 5), 2 cameras, 100 frames", ("pair", "person", "frames_per_s"), speed)

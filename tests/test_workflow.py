@@ -233,3 +233,26 @@ def test_one_broken_scene_does_not_stop_the_others(demo_run, tmp_path):
     assert not (tmp_path / "results/broken/scene/frames.json").exists()
     log = (tmp_path / "logs/broken/scene_frames.log").read_text()
     assert "data/broken/scene/images/000004.jpg (scene 'broken', field frames[4].image): file not found" in log
+
+
+def test_imported_keypoint_files_are_inputs_of_keypoints_2d(demo_run, tmp_path):
+    shutil.copytree(demo_run, tmp_path, dirs_exist_ok=True, ignore=shutil.ignore_patterns(".snakemake"))
+    config = tiny_config()
+    config["keypoints"]["backend"] = "import"
+    write_config(tmp_path, config)
+    for view in ("v1", "v2"):
+        folder = tmp_path / "data/demo/seq0" / view / "keypoints"
+        folder.mkdir()
+        for frame in range(len(list((tmp_path / "data/demo/seq0" / view / "images").glob("*.jpg")))):
+            person = np.column_stack([100 + 5 * np.arange(17), 200 + 3 * np.arange(17), np.full(17, 0.8)])
+            (folder / f"{view}_{frame:012d}_keypoints.json").write_text(
+                json.dumps({"people": [{"pose_keypoints_2d": person.ravel().tolist()}]}))
+    result = snakemake(tmp_path, "--until", "keypoints_2d")
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert str(np.load(tmp_path / "results/demo/seq0/v1/keypoints.npz")["backend"]) == "import"
+    assert "keypoints_2d" not in snakemake(tmp_path, "-n", "--until", "keypoints_2d").stdout
+    replaced = tmp_path / "data/demo/seq0/v2/keypoints/v2_000000000003_keypoints.json"
+    replaced.write_text(json.dumps({"people": [{}]}))  # a new file for one frame of one view
+    dry = snakemake(tmp_path, "-n", "--until", "keypoints_2d")
+    assert dry.returncode == 0 and "results/demo/seq0/v2/keypoints.npz" in dry.stdout
+    assert "results/demo/seq0/v1/keypoints.npz" not in dry.stdout

@@ -7,9 +7,9 @@
 2. Start: a confidence-weighted DLT per joint and frame from every detection above
    ``floor_conf`` (no hard 0.6 cut: a real detector's confidences cluster at 0.55-0.70).
    A start behind a camera or far off its detections is replaced by interpolation in time.
-3. Refinement of all keypoints together, Gauss-Newton (Levenberg-Marquardt) on sparse
-   normal equations, linear in frames: reprojection weighted by confidence under a Huber
-   kernel (a wrong detection stops pulling), bone lengths held near their median over the
+3. Refinement of all keypoints together, Gauss-Newton on the normal equations, linear in
+   frames: reprojection weighted by confidence under a Huber kernel that ends at the gate (a
+   wrong detection stops pulling), bone lengths held near their median over the
    sequence, and a prior on each joint's acceleration in m/s^2 (fps-independent). Single-view
    detections count too: the time prior gives their depth. Stops on convergence.
 4. Status per joint-frame: kept when at least two views agree with it (reprojection below
@@ -75,12 +75,6 @@ def triangulate(keypoints: np.ndarray, P: np.ndarray, fps: float, settings: Sett
     start[~_plausible(start, keypoints, weights, P, 2 * gate)] = np.nan
     joints, info = refine(start, keypoints, weights, P, fps, settings, offset)
     residual = np.where(weights > 0, _errors(P, keypoints, joints), np.nan)
-    # The kernel bounds a wrong detection's pull but does not end it: leave out those beyond the gate.
-    outliers = residual >= gate
-    if outliers.any():
-        joints, again = refine(start, keypoints, np.where(outliers, 0.0, weights), P, fps, settings, offset, joints)
-        info = {"iterations": info["iterations"] + again["iterations"], "converged": again["converged"]}
-        residual = np.where(weights > 0, _errors(P, keypoints, joints), np.nan)
     agree = (weights > 0) & (residual < gate)
     status = _status(agree, residual, conf, settings.max_gap_s * fps)
     valid = status < len(KEPT)
@@ -175,11 +169,9 @@ def _frames_to(mask: np.ndarray) -> np.ndarray:
 
 
 def refine(start: np.ndarray, keypoints: np.ndarray, weights: np.ndarray, P: np.ndarray, fps: float,
-           settings: Settings = Settings(), offset_px: np.ndarray | None = None,
-           initial: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
-    """All keypoints (T, J, 3) refined together from ``start`` (NaN: no start, interpolated first),
-    or from ``initial`` when given; ``offset_px`` (V,): each view's typical residual, added to its
-    kernel's scale.
+           settings: Settings = Settings(), offset_px: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
+    """All keypoints (T, J, 3) refined together from ``start`` (NaN: no start, interpolated first);
+    ``offset_px`` (V,): each view's typical residual, added to its kernel's scale and its gate.
 
     Cost: sum over detections of conf * Huber(reprojection / sigma_px) + bones + acceleration,
     minimised by Levenberg-Marquardt on the sparse normal equations."""
@@ -189,7 +181,6 @@ def refine(start: np.ndarray, keypoints: np.ndarray, weights: np.ndarray, P: np.
     offset_px = np.zeros(len(P)) if offset_px is None else offset_px
     problem = _Problem(keypoints[..., :2], weights, P, fps, settings, _bone_targets(start, known), x.copy(),
                        offset_px)
-    x = x if initial is None else initial
     cost = problem.cost(x)
     iterations, converged = 0, False
     while iterations < settings.iterations and not converged:
@@ -233,7 +224,10 @@ class _Problem:
 
     def __init__(self, pixels, weights, P, fps, s: Settings, bone_targets, start, offset_px):
         self.pixels, self.weights, self.P, self.s, self.start = pixels, weights, P, s, start
+        # Huber up to the kernel's scale, linear up to the gate, constant beyond: a wrong detection
+        # beyond the gate stops pulling at all.
         self.huber = ((s.robust_px + offset_px) / s.sigma_px)[:, None, None]
+        self.gate = np.maximum((s.gate_px + offset_px) / s.sigma_px, self.huber[:, 0, 0])[:, None, None]
         keep = np.isfinite(bone_targets)
         self.bones, self.targets = np.array(BONES)[keep].reshape(-1, 2), bone_targets[keep]
         frames, joints = pixels.shape[1:3]
@@ -273,10 +267,9 @@ class _Problem:
 
     def cost(self, x) -> float:
         _, _, ok, r = self._reprojection(x)
-        norm = np.sqrt((r**2).sum(-1))
-        k = self.huber
-        value = 0.5 * np.sum(self.weights * np.where(norm <= k, norm**2, 2 * k * norm - k**2))
-        value += 0.5 * np.sum(self.weights * ~ok * 2 * k * 1e3)  # behind a camera: a large constant
+        norm = np.where(ok, np.sqrt((r**2).sum(-1)), np.inf)  # behind a camera: beyond the gate
+        k, g = self.huber, self.gate
+        value = 0.5 * np.sum(self.weights * np.where(norm <= k, norm**2, 2 * k * np.minimum(norm, g) - k**2))
         if len(self.bones):
             length = np.linalg.norm(x[:, self.bones[:, 0]] - x[:, self.bones[:, 1]], axis=-1)
             value += 0.5 * np.sum(((length - self.targets) / self.s.bone_sigma_m) ** 2)
@@ -289,7 +282,8 @@ class _Problem:
         """(blocks (T, J, 3, 3), bones' u u^T (T, B, 3, 3), gradient (T, J, 3)) at x."""
         pix, depth, ok, r = self._reprojection(x)
         norm = np.sqrt((r**2).sum(-1))
-        w = np.where(ok, self.weights * np.minimum(1.0, self.huber / np.maximum(norm, 1e-12)), 0.0)  # IRLS, Huber
+        w = np.where(ok & (norm <= self.gate), self.weights * np.minimum(1.0, self.huber / np.maximum(norm, 1e-12)),
+                     0.0)  # IRLS weights of the kernel
         with np.errstate(divide="ignore", invalid="ignore"):
             # d pixel / d X: (P_row - pixel * P_2) / depth, divided by sigma_px for normalised residuals
             jac = (self.P[:, :, None, :2, :3] - pix[..., :, None] * self.P[:, :, None, None, 2, :3])
