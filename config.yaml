@@ -81,7 +81,8 @@ triangulate:
   min_conf: 0.6                 # a "trusted" 2D keypoint for QC's reprojection figures and refine_cameras' human
                                 # term; triangulation itself weights every detection above floor_conf
   floor_conf: 0.1               # a detection below this confidence is treated as missing
-  gate_px: 20.0                 # a view's detection this far from the refined joint disagrees with it
+  gate_px: 20.0                 # a view's detection this far (plus the view's median residual) from the refined
+                                # joint disagrees with it and stops pulling it
   sigma_px: 5.0                 # the detector's typical error (px): the reprojection term's unit
   robust_px: 10.0               # scale of the Huber kernel on the reprojection error (px, plus each view's median residual)
   bone_sigma_m: 0.015           # how far a bone's length may stray from its median over the sequence

@@ -141,7 +141,7 @@ import realdata
 {import_line}
 t1 = time.perf_counter()
 cams = realdata.read_calibration(realdata.Path({data!r}) / "calibration.toml")
-kp, _ = realdata.read_detections(realdata.Path({data!r}), cams, 0)
+kp, _ = realdata.read_detections(realdata.Path({data!r}), cams, {person})
 P = np.stack([np.tile(c["K"] @ c["Rt"], (kp.shape[1], 1, 1)) for c in cams])[list({pair})]
 kp = kp[list({pair})]
 t2 = time.perf_counter()
@@ -155,10 +155,10 @@ BEFORE = ("before = realdata.load_before({commit!r})",
           "realdata.run_before(before, kp, P, {tri!r})")
 
 
-def time_fresh(data: Path, pair, tri: dict, which: tuple[str, str], commit: str = "") -> dict:
+def time_fresh(data: Path, pair, person: int, tri: dict, which: tuple[str, str], commit: str = "") -> dict:
     """The first call in a fresh Python process (imports and reading timed apart)."""
-    fields = dict(root=str(ROOT), bench=str(ROOT / "bench"), data=str(data), pair=pair, fps=FPS, tri=tri,
-                  commit=commit)
+    fields = dict(root=str(ROOT), bench=str(ROOT / "bench"), data=str(data), pair=pair, person=person, fps=FPS,
+                  tri=tri, commit=commit)
     code = FRESH.format(import_line=which[0].format(**fields), call=which[1].format(**fields), **fields)
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True, cwd=ROOT)
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -209,7 +209,10 @@ def time_pose2sim(python: str, data: Path, pair: tuple[int, int]) -> dict:
     out = subprocess.run([python, "-c", code], capture_output=True, text=True, cwd=project)
     if out.returncode:
         raise RuntimeError(f"Pose2Sim failed: {out.stderr.strip().splitlines()[-1:]}")
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    trc = sorted(project.rglob("*.trc"))
+    if not trc:
+        raise RuntimeError(f"Pose2Sim wrote no .trc in {project}")
+    return {**json.loads(out.stdout.strip().splitlines()[-1]), "trc": trc[0]}
 
 
 def main() -> None:
@@ -269,9 +272,9 @@ def main() -> None:
     print(f"done criteria (median <= 0.9x, p90 <= 0.8x of the plain DLT, coverage >= 95 %) on every pair and person: {ok}")
     print_table("Throughput, warm (best of 5), 2 cameras, 100 frames", ("pair", "person", "frames_per_s"), speed)
     pair, tri = (0, 1), config["triangulate"]
-    fresh = [("new", time_fresh(args.data, pair, tri, NEW))]
+    fresh = [(f"new, P{person + 1}", time_fresh(args.data, pair, person, tri, NEW)) for person in (0, 1)]
     if args.before:
-        fresh.append((f"before ({args.before})", time_fresh(args.data, pair, tri, BEFORE, args.before)))
+        fresh.append((f"before ({args.before}), P1", time_fresh(args.data, pair, 0, tri, BEFORE, args.before)))
     rows = [(name, t["import_s"], t["first_call_s"], frames / t["first_call_s"]) for name, t in fresh]
     if args.pose2sim:
         try:
@@ -279,12 +282,26 @@ def main() -> None:
             rows.append(("Pose2Sim triangulate_all (reads its JSON)", t["import_s"], t["first_call_s"],
                          frames / t["first_call_s"]))
             rows.append(("Pose2Sim triangulate_all, warm", float("nan"), t["warm_s"], frames / t["warm_s"]))
-            ours = frames / fresh[0][1]["first_call_s"]
-            print(f"first call: new / Pose2Sim = {ours / (frames / t['first_call_s']):.1f}x")
+            # Pose2Sim's own two-camera result against the reference, on the plain DLT's joint-frames.
+            theirs = read_reference(t["trc"])[:frames]
+            kp, reference = read_detections(args.data, cams, 0)[0][list(pair), :frames], \
+                read_reference(args.data / "reference" / "P1.trc")[:frames]
+            P = np.stack([np.tile(cams[c]["K"] @ cams[c]["Rt"], (frames, 1, 1)) for c in pair])
+            same = np.isfinite(dlt(P, kp[..., :2], kp[..., 2])).all(-1) & np.isfinite(reference).all(-1)
+            same[:, [j for j in range(same.shape[1]) if j not in JOINTS]] = False
+            same &= np.isfinite(theirs).all(-1)
+            mine = triangulate(kp, P, FPS, settings(config))["joints"]
+            print_table("Cameras 1-2, P1: Pose2Sim's own two-camera triangulation against the reference",
+                        ("method", "median_mm", "p90_mm", "joint_frames"),
+                        [(name, median(e), np.percentile(e, 90), int(same.sum()))
+                         for name, e in (("Pose2Sim triangulate_all", errors_mm(theirs, reference, same)),
+                                         ("new", errors_mm(mine, reference, same)))])
+            for name, mine in fresh[:2]:
+                print(f"first call: {name} / Pose2Sim's (P1) = {t['first_call_s'] / mine['first_call_s']:.1f}x")
         except (RuntimeError, subprocess.CalledProcessError, FileNotFoundError) as err:
             print(f"Pose2Sim could not be timed: {err}")
-    print_table("First call in a fresh process, cameras 1-2, P1 (imports apart; 'new' and 'before' read the JSON "
-                "before the call)", ("method", "import_s", "call_s", "frames_per_s"), rows)
+    print_table("First call in a fresh process, cameras 1-2 (imports apart; 'new' and 'before' read the JSON "
+                "before the call; Pose2Sim in its single-person mode triangulates P1)", ("method", "import_s", "call_s", "frames_per_s"), rows)
 
 
 if __name__ == "__main__":

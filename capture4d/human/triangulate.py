@@ -61,18 +61,19 @@ class Settings:
 
 
 def triangulate(keypoints: np.ndarray, P: np.ndarray, fps: float, settings: Settings = Settings()) -> dict:
-    """keypoints (V, T, J, 3) with confidences, projections P (V, T, 3, 4) -> joints (T, J, 3) and figures."""
+    """keypoints (V, T, J, 3) with confidences, projections P (V, T, 3, 4) -> joints (T, J, 3) and figures:
+    valid and status (T, J), confidence (T, J: the mean of the agreeing views'), residual_px (V, T, J),
+    swapped (V, T), joints_dlt (the plain weighted DLT), the repaired keypoints, the status counts."""
     keypoints, swapped = repair_swaps(keypoints, P, settings.floor_conf)
     conf = keypoints[..., 2]
     weights = np.where(conf > settings.floor_conf, conf, 0.0)
-    start = dlt(P, keypoints[..., :2], weights)
+    plain = dlt(P, keypoints[..., :2], weights)
     # A view whose detections sit consistently off the others' (its calibration, the detector's
     # view of a joint) is not an outlier: its kernel and gate start from its median residual.
-    offset = _masked_median(np.where(weights > 0, _errors(P, keypoints, start), np.nan).reshape(len(P), -1),
-                            np.ones(weights.reshape(len(P), -1).shape, bool))
-    offset = np.nan_to_num(offset)
+    errors = _errors(P, keypoints, plain).reshape(len(P), -1)
+    offset = np.nan_to_num(_masked_median(errors, (weights > 0).reshape(len(P), -1)))
     gate = settings.gate_px + offset[:, None, None]
-    start[~_plausible(start, keypoints, weights, P, 2 * gate)] = np.nan
+    start = np.where(_plausible(plain, keypoints, weights, P, 2 * gate)[..., None], plain, np.nan)
     joints, info = refine(start, keypoints, weights, P, fps, settings, offset)
     residual = np.where(weights > 0, _errors(P, keypoints, joints), np.nan)
     agree = (weights > 0) & (residual < gate)
@@ -81,7 +82,7 @@ def triangulate(keypoints: np.ndarray, P: np.ndarray, fps: float, settings: Sett
     confidence = np.where(valid, np.sum(np.where(agree, conf, 0), 0) / np.maximum(agree.sum(0), 1), 0.0)
     counts = np.bincount(status.ravel(), minlength=len(STATUS))
     return {"joints": joints, "valid": valid, "confidence": confidence, "residual_px": residual,
-            "swapped": swapped, "joints_dlt": dlt(P, keypoints[..., :2], weights), "keypoints": keypoints,
+            "swapped": swapped, "joints_dlt": plain, "keypoints": keypoints,
             "status": status, "status_names": np.array(STATUS), "status_counts": counts, "view_offset_px": offset,
             **info}
 
