@@ -9,6 +9,7 @@ from snakemake.utils import update_config
 
 from capture4d.config import check_config, typed_overrides, value_source
 from capture4d.io import InputError
+from capture4d.keypoints.imported import keypoint_files
 from capture4d.scene.frames import CANONICAL, NERFSTUDIO
 from capture4d.sheet import read_markers, read_sequences
 from capture4d.views import VIEWS
@@ -170,7 +171,12 @@ def keypoints_inputs(wildcards):
                       truth_cameras=f"{truth}/{wildcards.sequence}/cameras_{wildcards.view}.npz",
                       truth_scene=f"{truth}/scene_mesh.ply")
     elif config["keypoints"]["backend"] == "import":
-        inputs["recording"] = f"{DATA}/{wildcards.scene}/{wildcards.sequence}/{wildcards.view}/intrinsics.json"
+        view_dir = Path(DATA, wildcards.scene, wildcards.sequence, wildcards.view)
+        inputs["recording"] = str(view_dir / "intrinsics.json")
+        try:  # the keypoint files themselves, so that replacing one re-runs the import
+            inputs["imported"] = [str(f) for f in keypoint_files(view_dir, f"scene {wildcards.scene!r}")]
+        except InputError:  # none there: a missing input of this sequence, not a stop for every sequence
+            inputs["imported"] = str(view_dir / "keypoints")
     else:
         inputs["frames"] = f"{base}/{wildcards.view}/frames"
     return inputs

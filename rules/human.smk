@@ -10,6 +10,8 @@ rule keypoints_2d:
     params:
         backend=config["keypoints"]["backend"],
         simulated=config["keypoints"]["simulated"],
+        import_layout=config["keypoints"]["import_layout"],
+        import_person=config["keypoints"]["import_person"],
         body_model=config["body_model"]["path"],
     log:
         "logs/{scene}/{sequence}/{view}/keypoints_2d.log",
@@ -88,10 +90,11 @@ rule refine_cameras:
 
 
 rule triangulate:
-    """Confidence-weighted two-view DLT, swap repair, reprojection gate, refinement over the sequence."""
+    """Swap repair, confidence-weighted DLT, robust refinement over the sequence (reprojection, bones, time)."""
     input:
         keypoints=expand("results/{{scene}}/{{sequence}}/{view}/keypoints.npz", view=VIEWS),
         cameras=expand("results/{{scene}}/{{sequence}}/{view}/cameras.npz", view=VIEWS),
+        sync="results/{scene}/{sequence}/sync.json",
     output:
         "results/{scene}/{sequence}/keypoints3d.npz",
     params:
