@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from capture4d.geometry import look_at, rigid, rot_z
+from capture4d.geometry import look_at, rigid, rot_z, rotation_angle_deg
 from capture4d.views.register import (align_trajectory, drift_correction, fit_yaw_translation, offsets_at,
                                       ransac_yaw_translation, refine_cameras, ViewFit)
 
@@ -78,11 +78,13 @@ def test_reprojection_refinement_fixes_a_yaw_error():
     times = np.arange(90) / 30.0
     knots = np.linspace(0, times[-1], 3)
     parameters = {"scale": 1.0, "yaw": np.radians(0.5), "translation": np.zeros(3), "knots": knots,
-                  "knot_offsets": np.zeros((3, 3)), "inlier_frames": np.array(sorted(details))}
+                  "knot_offsets": np.zeros((3, 3)), "knot_rotations": np.zeros((3, 3)),
+                  "inlier_frames": np.array(sorted(details))}
     (refined,), report = refine_cameras([ViewFit(scene, details, K, parameters)], 30.0, 1.0)
     assert report["scene_reprojection_px_after"] < 0.5 < report["scene_reprojection_px_before"]
     assert abs(report["yaw_deg"][0]) < 0.02
     np.testing.assert_allclose(refined[:, :3, 3], scene[:, :3, 3], atol=0.005)
+    assert rotation_angle_deg(refined[:, :3, :3], scene[:, :3, :3]).max() < 0.02
 
 
 def test_two_view_human_consistency_pulls_a_view_without_scene_matches():
@@ -110,13 +112,15 @@ def test_two_view_human_consistency_pulls_a_view_without_scene_matches():
 
     def parameters(yaw, translation, registered):
         return {"scale": 1.0, "yaw": yaw, "translation": np.asarray(translation, float), "knots": knots,
-                "knot_offsets": np.zeros((3, 3)), "inlier_frames": np.array(registered)}
+                "knot_offsets": np.zeros((3, 3)), "knot_rotations": np.zeros((3, 3)),
+                "inlier_frames": np.array(registered)}
 
     fits = [ViewFit(cams[0], details, K, parameters(0.0, [0, 0, 0], sorted(details))),
             ViewFit(cams[1], {}, K, parameters(np.radians(1.0), [0.05, -0.03, 0.0], []))]
     (c1, c2), report = refine_cameras(fits, 30.0, 1.0, keypoints, human_weight=1.0)
     assert report["human_two_view_px_after"] < 0.1 < report["human_two_view_px_before"]
-    assert abs(report["yaw_deg"][1]) < 0.1
+    # The camera's heading is fixed (the rotation knots take it); the yaw of its short path is not observable.
+    assert rotation_angle_deg(c2[:, :3, :3], cams[1][:, :3, :3]).max() < 0.1
     # Two views fix their relative pose but not the baseline's length: only the offset
     # across the baseline is observable from the performer alone.
     baseline = cams[1][:, :3, 3] - cams[0][:, :3, 3]
@@ -136,3 +140,98 @@ def test_person_region_prefers_the_mask_and_pads_it():
     boxed = person_region((100, 80), np.array([10, 20, 30, 40]), None, pad_px=5)
     assert boxed[15, 5] and boxed[45, 35] and not boxed[50, 50]
     assert not person_region((100, 80), None, None).any()
+
+
+def _drifting_phone(scene: np.ndarray, heading_deg: np.ndarray, tilt_deg: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """The phone's record of ``scene`` with a known smooth drift: each camera turned about its
+    own centre (heading about z, tilt about x), its centre moved, then seen in the phone world."""
+    from scipy.spatial.transform import Rotation
+
+    turn = Rotation.from_rotvec(np.radians(np.stack([tilt_deg, 0 * tilt_deg, heading_deg], 1))).as_matrix()
+    drifted = scene.copy()
+    drifted[:, :3, :3] = turn @ scene[:, :3, :3]
+    drifted[:, :3, 3] += offset
+    return rigid(rot_z(0.7), np.array([-4.0, 1.0, 0.2])) @ drifted
+
+
+def _noisy(c2w: np.ndarray, rng: np.random.Generator, centre_m: float = 0.002, rotation_deg: float = 0.03) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    out = c2w.copy()
+    out[:3, :3] = Rotation.from_rotvec(np.radians(rng.normal(0, rotation_deg, 3))).as_matrix() @ c2w[:3, :3]
+    out[:3, 3] += rng.normal(0, centre_m, 3)
+    return out
+
+
+def _smooth_drift(n: int):
+    t = np.arange(n) / 30.0
+    heading = 1.2 * np.sin(t / 2.5) + 0.3 * t  # degrees: up to ~2.5
+    tilt = 0.15 * np.sin(t / 3.0)
+    offset = np.stack([0.01 * t, -0.008 * t + 0.01 * np.sin(t), 0.002 * t], 1)
+    return heading, tilt, offset
+
+
+def test_drift_model_recovers_a_smooth_rotation_and_translation_drift():
+    rng = np.random.default_rng(7)
+    n = 300
+    scene = _path(n)
+    heading, tilt, offset = _smooth_drift(n)
+    phone = _drifting_phone(scene, heading, tilt, offset)
+    registered = {int(f): _noisy(scene[f], rng) for f in range(0, n, 6)}
+    c2w, report, parameters = align_trajectory(phone, registered, 30.0, 0.15, False, 1.0, 1.0, rng)
+    centre = np.linalg.norm(c2w[:, :3, 3] - scene[:, :3, 3], axis=1)
+    rotation = rotation_angle_deg(c2w[:, :3, :3], scene[:, :3, :3])
+    assert report["rotation_residual_before_deg"]["median"] > 0.5
+    assert np.median(centre) < 0.002 and centre.max() < 0.01  # the largest at the ends
+    assert np.median(rotation) < 0.03 and rotation.max() < 0.08
+    assert report["inliers"] == len(registered) and report["outlier_frames"] == []
+    low, high = report["heading_correction_deg"]
+    assert high - low == pytest.approx(np.ptp(heading), abs=0.1)
+
+
+def test_a_wrong_registration_does_not_bend_the_drift():
+    """One registration 6 cm and 3 degrees off (inside the rigid fit's 15 cm RANSAC gate), one far off."""
+    n = 300
+    scene = _path(n)
+    heading, tilt, offset = _smooth_drift(n)
+    phone = _drifting_phone(scene, heading, tilt, offset)
+    rng = np.random.default_rng(8)
+    registered = {int(f): _noisy(scene[f], rng) for f in range(0, n, 6)}
+    clean, _, _ = align_trajectory(phone, registered, 30.0, 0.15, False, 1.0, 1.0, np.random.default_rng(0))
+    wrong = dict(registered)
+    wrong[150] = rigid(rot_z(np.radians(3.0)), np.array([0.0, 0.0, 0.0])) @ scene[150]
+    wrong[150][:3, 3] = scene[150, :3, 3] + np.array([0.05, -0.03, 0.01])
+    wrong[60] = scene[60] @ rigid(np.eye(3), np.array([0.4, 0.3, -0.5]))
+    c2w, report, parameters = align_trajectory(phone, wrong, 30.0, 0.15, False, 1.0, 1.0, np.random.default_rng(0))
+    assert report["outlier_frames"] == [60, 150] and 150 not in parameters["inlier_frames"]
+    assert np.linalg.norm(c2w[:, :3, 3] - clean[:, :3, 3], axis=1).max() < 0.002
+    assert rotation_angle_deg(c2w[:, :3, :3], clean[:, :3, :3]).max() < 0.03
+
+
+def test_refinement_keeps_the_centres_when_only_the_rotation_drifts():
+    """Heading drifts 2 degrees, centres do not: the refinement turns the cameras, it does
+    not move them to absorb the rotation."""
+    rng = np.random.default_rng(9)
+    K = np.array([[460.0, 0, 320], [0, 460.0, 180], [0, 0, 1]])
+    n = 240
+    scene = _path(n)
+    heading = np.linspace(0, 2.0, n) + 0.4 * np.sin(np.arange(n) / 30.0)
+    phone = _drifting_phone(scene, heading, 0 * heading, np.zeros((n, 3)))
+    points = rng.uniform([-3, -3, 0], [3, 3, 2.5], (500, 3))
+    details, registered = {}, {}
+    for f in range(0, n, 8):
+        w2c = np.linalg.inv(scene[f])
+        cam = points @ w2c[:3, :3].T + w2c[:3, 3]
+        front = cam[:, 2] > 0.5
+        pix = cam[front] @ K.T
+        details[f] = {"points2D": pix[:, :2] / pix[:, 2:3] + rng.normal(0, 0.5, (front.sum(), 2)),
+                      "points3D": points[front]}
+        registered[f] = _noisy(scene[f], rng, 0.003, 0.05)
+    start, _, parameters = align_trajectory(phone, registered, 30.0, 0.15, False, 1.0, 1.0, rng)
+    (refined,), report = refine_cameras([ViewFit(phone, details, K, parameters)], 30.0, 1.0)
+    centre = np.linalg.norm(refined[:, :3, 3] - scene[:, :3, 3], axis=1)
+    rotation = rotation_angle_deg(refined[:, :3, :3], scene[:, :3, :3])
+    assert report["scene_reprojection_px_after"] < report["scene_reprojection_px_before"]
+    assert np.median(centre) < 0.002 and centre.max() < 0.005
+    assert np.median(rotation) < 0.02 and rotation.max() < 0.08  # the largest after the last registered frame
+    assert np.median(centre) <= np.median(np.linalg.norm(start[:, :3, 3] - scene[:, :3, 3], axis=1)) + 0.0005

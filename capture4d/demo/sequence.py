@@ -3,7 +3,10 @@
 Each phone films upright (portrait) with a landscape sensor, so frames are stored
 sideways with ``rotate_upright_cw: 90``, as phone recorders write them. Each phone's
 trajectory is given in its own SLAM world: a random yaw and offset from the scene
-world plus a drift of about 1% of the distance travelled, with a few samples missing.
+world, and the drift of a phone's visual-inertial odometry (:func:`vio_drift`): heading
+about 0.25 deg and tilt about 0.03 deg per metre walked, and about 1% of the distance in
+translation, with a few samples missing. The drift changes only trajectory.json, never
+the rendered frames.
 The views start at different frames; a small bright spot is visible in both until
 the sync instant, when it vanishes.
 """
@@ -15,6 +18,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
+from scipy.spatial.transform import Rotation
 
 from ..geometry import invert, look_at, rigid, rot_z
 from ..io import write_image, write_json
@@ -39,7 +43,55 @@ class ViewPlan:
     tail: int  # frames recorded after the performance ends
     c2w: np.ndarray  # (N, 4, 4) sensor camera-to-world in the scene world, per raw frame
     phone_from_scene: np.ndarray  # (4, 4)
-    drift: np.ndarray  # (N, 3) translation drift in the phone world
+    drift: np.ndarray  # (N, 4, 4) the odometry's error per raw frame: drifted pose = drift @ c2w
+
+
+@dataclass(frozen=True)
+class DriftModel:
+    """How a phone's visual-inertial odometry drifts, per metre walked."""
+
+    heading_deg_per_m: float = 0.25  # about the vertical: the gyro's unobservable axis
+    tilt_deg_per_m: float = 0.03  # about each horizontal axis (gravity keeps it small)
+    translation: float = 0.01  # position error per metre walked, besides the rotation's
+    correlation_m: float = 2.0  # the drift rate wanders over this distance
+
+
+def _wandering_rate(travelled: np.ndarray, correlation_m: float, rng: np.random.Generator) -> np.ndarray:
+    """A smooth random rate of unit RMS along the path, at each ``travelled`` distance."""
+    step = correlation_m / 20
+    grid = np.arange(0.0, max(travelled[-1], 25 * correlation_m) + step, step)
+    rate = gaussian_filter1d(rng.normal(0, 1, len(grid)), 10.0, mode="wrap")
+    return np.interp(travelled, grid, rate / rate.std())
+
+
+def vio_drift(c2w: np.ndarray, model: DriftModel, rng: np.random.Generator, heading0: float = 0.0) -> np.ndarray:
+    """(N, 4, 4) odometry error along the camera path ``c2w``: ``drift @ c2w`` is what the phone records.
+
+    The odometry integrates each step with its current rotation error, so the error is a
+    rotation about the phone's current position, accumulated along the path: heading and
+    tilt change at rates that wander (RMS as ``model`` says, per metre walked), and each
+    step's length is off by ``model.translation`` in a slowly turning direction
+    (``heading0`` is where it starts). Standing still adds no drift.
+    """
+    position = c2w[:, :3, 3]
+    step = np.diff(position, axis=0)
+    length = np.linalg.norm(step, axis=1)
+    travelled = np.concatenate([[0.0], np.cumsum(length)])
+    middle = (travelled[1:] + travelled[:-1]) / 2
+    rates = np.stack([_wandering_rate(middle, model.correlation_m, rng) * np.radians(deg)
+                      for deg in (model.tilt_deg_per_m, model.tilt_deg_per_m, model.heading_deg_per_m)], 1)
+    heading = heading0 + np.linspace(0, 1.0, len(step))
+    direction = np.stack([np.cos(heading), np.sin(heading), np.full(len(step), 0.2)], 1)
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    error = np.eye(3)
+    drifted = position[0].copy()
+    drift = np.empty((len(c2w), 4, 4))
+    drift[0] = np.eye(4)
+    for i in range(len(step)):
+        drifted = drifted + error @ step[i] + model.translation * length[i] * direction[i]
+        error = Rotation.from_rotvec(rates[i] * length[i]).as_matrix() @ error
+        drift[i + 1] = rigid(error, drifted - error @ position[i + 1])
+    return drift
 
 
 def _track(performer_xy: np.ndarray, fps: float) -> np.ndarray:
@@ -69,7 +121,11 @@ def camera_paths(pelvis: np.ndarray, fps: float, room_size, rng: np.random.Gener
     return paths
 
 
-def plan_views(paths: list[np.ndarray], rng: np.random.Generator, lead_ins=(37, 22), tails=(12, 19)) -> list[ViewPlan]:
+def plan_views(paths: list[np.ndarray], rng: np.random.Generator, lead_ins=(37, 22), tails=(12, 19),
+               drift: DriftModel = DriftModel(), drift_seed: int = 0) -> list[ViewPlan]:
+    """The raw recordings' camera paths and phone worlds. The drift's own random numbers
+    come from ``drift_seed``, so the model can change without changing ``rng``'s draws
+    (and so the rendered frames)."""
     views = []
     for k, upright in enumerate(paths):
         lead_in, tail = lead_ins[k], tails[k]
@@ -78,19 +134,15 @@ def plan_views(paths: list[np.ndarray], rng: np.random.Generator, lead_ins=(37, 
         c2w = raw @ UPRIGHT_TO_SENSOR
         yaw = rng.uniform(-np.pi, np.pi)
         offset = np.array([*rng.uniform(-5, 5, 2), rng.uniform(-0.5, 0.5)])
-        travelled = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(c2w[:, :3, 3], axis=0), axis=1))])
-        heading = rng.uniform(-np.pi, np.pi) + np.linspace(0, 1.0, len(c2w))
-        direction = np.stack([np.cos(heading), np.sin(heading), np.full(len(c2w), 0.2)], 1)
-        drift = 0.01 * travelled[:, None] * direction / np.linalg.norm(direction, axis=1, keepdims=True)
-        views.append(ViewPlan(f"v{k + 1}", lead_in, tail, c2w, rigid(rot_z(yaw), offset), drift))
+        heading0 = rng.uniform(-np.pi, np.pi)
+        error = vio_drift(c2w, drift, np.random.default_rng([drift_seed, k]), heading0)
+        views.append(ViewPlan(f"v{k + 1}", lead_in, tail, c2w, rigid(rot_z(yaw), offset), error))
     return views
 
 
 def phone_trajectory(view: ViewPlan) -> np.ndarray:
     """The phone's own SLAM trajectory: the scene pose seen in its world, drifting."""
-    poses = view.phone_from_scene @ view.c2w
-    poses[:, :3, 3] += view.drift
-    return poses
+    return view.phone_from_scene @ view.drift @ view.c2w
 
 
 def _draw_cue(rgb: np.ndarray, depth: np.ndarray, cue: np.ndarray, K: np.ndarray, c2w: np.ndarray) -> None:

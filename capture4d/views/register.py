@@ -5,10 +5,12 @@ the frame with the person's box left out, matched against the descriptors of the
 scene images' triangulated keypoints, and an absolute pose by LO-RANSAC (pycolmap).
 The phone's own trajectory is then fitted to its registered frames: yaw and
 translation (and scale when asked) in closed form inside RANSAC, since both worlds
-are metric and gravity-aligned. A phone's SLAM drifts, so one rigid transform is not
-enough: a smooth, low-frequency translation correction (knots every few seconds,
-linear in between) is fitted to the registered frames by least squares with a
-smoothness penalty, and the residual is reported before and after.
+are metric and gravity-aligned. A phone's visual-inertial odometry drifts, in heading
+most (its gravity-free axis), a little in tilt, and in position, so one rigid transform
+is not enough: a smooth, low-frequency correction of each camera's centre and of its
+rotation (knots every second or so, linear in between) is fitted to the registered
+frames by robust, smoothness-penalised least squares that leaves out a frame whose
+registration disagrees with it, and the residuals are reported before and after.
 """
 from __future__ import annotations
 
@@ -22,7 +24,9 @@ import cv2
 import numpy as np
 import pycolmap
 
-from ..geometry import invert, project, rigid, rot_z
+from scipy.spatial.transform import Rotation
+
+from ..geometry import invert, project, rot_z, rotation_angle_deg
 
 log = logging.getLogger(__name__)
 
@@ -176,64 +180,114 @@ def ransac_yaw_translation(source: np.ndarray, target: np.ndarray, source_rot: n
 
 
 def drift_correction(times: np.ndarray, residual: np.ndarray, all_times: np.ndarray, knot_spacing_s: float,
-                     smoothness: float) -> tuple[np.ndarray, np.ndarray]:
-    """Knot times and smooth translation offsets at them (K, 3) that best explain
-    ``residual`` at ``times``; :func:`offsets_at` evaluates them at any time.
+                     smoothness: float, weights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Knot times and smooth corrections at them (K, D) that best explain ``residual``
+    (N, D) at ``times``, each residual weighted by ``weights``; :func:`offsets_at`
+    evaluates them at any time.
 
-    Offsets are linear between knots ``knot_spacing_s`` apart; a second-difference
-    penalty (weight ``smoothness``) keeps the correction low-frequency, and a knot no
-    registered frame constrains follows its neighbours.
+    Corrections are linear between knots ``knot_spacing_s`` apart; a second-difference
+    penalty (weight ``smoothness``) keeps them low-frequency, and a knot no registered
+    frame constrains follows its neighbours.
     """
     t0, t1 = all_times.min(), all_times.max()
     n_knots = max(int(np.ceil((t1 - t0) / knot_spacing_s)) + 1, 2)
     knots = np.linspace(t0, t1, n_knots)
-
-    def basis(t):
-        b = np.zeros((len(t), n_knots))
-        idx = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, n_knots - 2)
-        frac = (t - knots[idx]) / (knots[idx + 1] - knots[idx])
-        b[np.arange(len(t)), idx] = 1 - frac
-        b[np.arange(len(t)), idx + 1] = frac
-        return b
-
-    a = basis(times)
+    a = _basis(knots, times)
+    w = np.ones(len(times)) if weights is None else weights
     d2 = np.diff(np.eye(n_knots), n=2, axis=0) if n_knots > 2 else np.zeros((0, n_knots))
-    system = a.T @ a + smoothness * d2.T @ d2 + 1e-6 * np.eye(n_knots)
-    return knots, np.linalg.solve(system, a.T @ residual)
+    system = a.T @ (w[:, None] * a) + smoothness * d2.T @ d2 + 1e-6 * np.eye(n_knots)
+    return knots, np.linalg.solve(system, a.T @ (w[:, None] * residual))
 
 
-def offsets_at(knots: np.ndarray, knot_offsets: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """The drift correction at ``times``: linear between knots."""
-    return np.stack([np.interp(times, knots, knot_offsets[:, k]) for k in range(3)], 1)
+def _basis(knots: np.ndarray, times: np.ndarray) -> np.ndarray:
+    b = np.zeros((len(times), len(knots)))
+    idx = np.clip(np.searchsorted(knots, times, side="right") - 1, 0, len(knots) - 2)
+    frac = np.clip((times - knots[idx]) / (knots[idx + 1] - knots[idx]), 0.0, 1.0)
+    b[np.arange(len(times)), idx] = 1 - frac
+    b[np.arange(len(times)), idx + 1] = frac
+    return b
+
+
+def offsets_at(knots: np.ndarray, knot_values: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """The correction at ``times``: linear between knots, held beyond them."""
+    return _basis(knots, times) @ knot_values
+
+
+def _rotvec(rotations: np.ndarray) -> np.ndarray:
+    return Rotation.from_matrix(rotations).as_rotvec()
+
+
+def drifted_cameras(phone_c2w: np.ndarray, times: np.ndarray, scale: float, yaw: float, translation: np.ndarray,
+                    knots: np.ndarray, knot_offsets: np.ndarray, knot_rotations: np.ndarray,
+                    rotation_yaw: float | None = None) -> np.ndarray:
+    """Scene-world cameras from the phone's poses and its drift model.
+
+    The phone world maps to the scene by ``scale``, ``yaw`` and ``translation``; the
+    odometry's drift is a smooth offset of the camera centre and a smooth small rotation
+    of the camera about its own centre (rotation vectors, both linear between
+    ``knots``). ``rotation_yaw`` (default ``yaw``) is the yaw applied to orientations,
+    so a refinement can keep it fixed and leave constant heading to the rotation knots.
+    """
+    rz = rot_z(yaw)
+    c2w = phone_c2w.copy()
+    correction = Rotation.from_rotvec(offsets_at(knots, knot_rotations, times)).as_matrix()
+    c2w[:, :3, :3] = correction @ rot_z(yaw if rotation_yaw is None else rotation_yaw) @ phone_c2w[:, :3, :3]
+    c2w[:, :3, 3] = scale * phone_c2w[:, :3, 3] @ rz.T + translation + offsets_at(knots, knot_offsets, times)
+    return c2w
 
 
 def align_trajectory(phone_c2w: np.ndarray, registered: dict[int, np.ndarray], fps: float, threshold_m: float,
-                     with_scale: bool, knot_spacing_s: float, smoothness: float,
-                     rng: np.random.Generator) -> tuple[np.ndarray, dict]:
-    """Scene-world camera-to-world for every frame of ``phone_c2w``, and a report."""
+                     with_scale: bool, knot_spacing_s: float, smoothness: float, rng: np.random.Generator,
+                     outlier_m: float = 0.05, outlier_deg: float = 1.0) -> tuple[np.ndarray, dict, dict]:
+    """Scene-world camera-to-world for every frame of ``phone_c2w``, a report and the fit's parameters.
+
+    ``registered`` maps rows of ``phone_c2w`` (frames ``1 / fps`` apart, whichever they
+    are) to their poses in the scene. A rigid yaw and translation by RANSAC first; then
+    the smooth drift (centre offset and rotation, :func:`drifted_cameras`) fitted to
+    the registered frames by iteratively reweighted least squares (Cauchy weights at a
+    third of the gates): a frame whose centre or rotation stays more than ``outlier_m``
+    or ``outlier_deg`` from the smooth fit is a wrong registration and is left out.
+    """
     frames = np.array(sorted(registered))
     reg = np.array([registered[f] for f in frames])
     src, dst = phone_c2w[frames, :3, 3], reg[:, :3, 3]
     scale, yaw, trans, inliers = ransac_yaw_translation(src, dst, phone_c2w[frames, :3, :3], reg[:, :3, :3],
                                                         threshold_m, with_scale, rng)
-    transform = rigid(scale * rot_z(yaw), trans)
-    aligned = transform @ phone_c2w
-    aligned[:, :3, :3] /= scale  # keep rotations orthonormal; scale acts on positions only
-    before = np.linalg.norm(aligned[frames, :3, 3] - dst, axis=1)
     times = np.arange(len(phone_c2w)) / fps
-    knots, knot_offsets = drift_correction(times[frames[inliers]], (dst - aligned[frames, :3, 3])[inliers], times,
-                                           knot_spacing_s, smoothness)
-    offsets = offsets_at(knots, knot_offsets, times)
-    corrected = aligned.copy()
-    corrected[:, :3, 3] += offsets
-    after = np.linalg.norm(corrected[frames, :3, 3] - dst, axis=1)
+    centre_res = dst - (scale * src @ rot_z(yaw).T + trans)
+    rotation_res = _rotvec(reg[:, :3, :3] @ np.swapaxes(rot_z(yaw) @ phone_c2w[frames, :3, :3], 1, 2))
+    before_c, before_r = np.linalg.norm(centre_res, axis=1), np.degrees(np.linalg.norm(rotation_res, axis=1))
+    outlier_rad = np.radians(outlier_deg)
+    keep, weights = inliers, inliers.astype(float)
+    for iteration in range(10):
+        knots, knot_offsets = drift_correction(times[frames], centre_res, times, knot_spacing_s, smoothness, weights)
+        _, knot_rotations = drift_correction(times[frames], rotation_res, times, knot_spacing_s, smoothness, weights)
+        error_c = np.linalg.norm(centre_res - offsets_at(knots, knot_offsets, times[frames]), axis=1)
+        error_r = np.linalg.norm(rotation_res - offsets_at(knots, knot_rotations, times[frames]), axis=1)
+        previous, keep = keep, (error_c < outlier_m) & (error_r < outlier_rad)
+        if keep.sum() < 2:
+            raise ValueError(f"only {keep.sum()} of {len(frames)} registered frames agree with a smooth trajectory")
+        weights = keep / (1 + (3 * error_c / outlier_m) ** 2) / (1 + (3 * error_r / outlier_rad) ** 2)
+        if np.array_equal(keep, previous) and iteration > 2:
+            break
+    corrected = drifted_cameras(phone_c2w, times, scale, yaw, trans, knots, knot_offsets, knot_rotations)
+    after_c = np.linalg.norm(corrected[frames, :3, 3] - dst, axis=1)
+    after_r = rotation_angle_deg(corrected[frames, :3, :3], reg[:, :3, :3])
+    heading = np.degrees(offsets_at(knots, knot_rotations, times))
+
+    def spread(values):
+        return {"median": float(np.median(values[keep])), "max": float(values[keep].max())}
+
     report = {"yaw_deg": float(np.degrees(yaw)), "scale": scale, "translation": trans,
-              "ransac_inliers": int(inliers.sum()), "registered_frames": len(frames),
-              "centre_residual_before_m": {"median": float(np.median(before[inliers])), "max": float(before[inliers].max())},
-              "centre_residual_after_m": {"median": float(np.median(after[inliers])), "max": float(after[inliers].max())},
-              "drift_correction_max_m": float(np.linalg.norm(offsets, axis=1).max())}
+              "ransac_inliers": int(inliers.sum()), "registered_frames": len(frames), "inliers": int(keep.sum()),
+              "outlier_frames": frames[~keep].tolist(),
+              "centre_residual_before_m": spread(before_c), "centre_residual_after_m": spread(after_c),
+              "rotation_residual_before_deg": spread(before_r), "rotation_residual_after_deg": spread(after_r),
+              "drift_correction_max_m": float(np.linalg.norm(offsets_at(knots, knot_offsets, times), axis=1).max()),
+              "heading_correction_deg": [float(heading[:, 2].min()), float(heading[:, 2].max())],
+              "tilt_correction_max_deg": float(np.linalg.norm(heading[:, :2], axis=1).max())}
     parameters = {"scale": scale, "yaw": yaw, "translation": trans, "knots": knots, "knot_offsets": knot_offsets,
-                  "inlier_frames": frames[inliers]}
+                  "knot_rotations": knot_rotations, "inlier_frames": frames[keep]}
     return corrected, report, parameters
 
 
@@ -252,33 +306,34 @@ class ViewFit:
 
 
 def _view_cameras(fit: ViewFit, params: np.ndarray, times: np.ndarray) -> np.ndarray:
-    yaw, t, knot_offsets = params[0], params[1:4], params[4:].reshape(-1, 3)
-    c2w = fit.phone_c2w.copy()
-    c2w[:, :3, :3] = rot_z(yaw) @ fit.phone_c2w[:, :3, :3]
-    c2w[:, :3, 3] = (fit.parameters["scale"] * fit.phone_c2w[:, :3, 3] @ rot_z(yaw).T + t
-                     + offsets_at(fit.parameters["knots"], knot_offsets, times))
-    return c2w
+    """A view's cameras from its refined parameters: the orientations keep the fitted yaw and
+    leave any change of heading to the rotation knots, so the two never trade off."""
+    n_knots = len(fit.parameters["knots"])
+    offsets, rotations = params[4:4 + 3 * n_knots].reshape(-1, 3), params[4 + 3 * n_knots:].reshape(-1, 3)
+    return drifted_cameras(fit.phone_c2w, times, fit.parameters["scale"], params[0], params[1:4],
+                           fit.parameters["knots"], offsets, rotations, rotation_yaw=fit.parameters["yaw"])
 
 
 def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints: np.ndarray | None = None,
                    human_weight: float = 0.1, min_conf: float = 0.6, every: int = 5,
-                   robust_px: float = 2.0) -> tuple[list[np.ndarray], dict]:
-    """Refine every view's yaw, translation and drift knots together on
+                   robust_px: float = 2.0, keypoint_rows: list[np.ndarray] | None = None) -> tuple[list[np.ndarray], dict]:
+    """Refine every view's yaw, translation and drift (centre offset and rotation knots) together on
 
     - the reprojection of the scene points matched in each registered frame, and
     - when ``keypoints`` (V, T, J, 3) are given, the two-view consistency of the human:
       joints both views see (confidence >= ``min_conf``, every ``every``-th frame) are
       triangulated with the current cameras and their reprojection error counts, scaled
-      by ``human_weight`` (detections are noisier than SIFT points),
+      by ``human_weight`` (detections are noisier than SIFT points); keypoint frame ``i``
+      is row ``keypoint_rows[v][i]`` of view ``v``'s trajectory (default: row ``i``),
 
     robustly (soft L1, pixels), with the drift kept smooth. Returns the cameras per view
-    and a report of the residuals before and after.
+    (one per row of its ``phone_c2w``) and a report of the residuals before and after.
     """
     from scipy.optimize import least_squares
 
     from ..human.triangulate import dlt, project_points, projection_matrices
 
-    times = np.arange(len(fits[0].phone_c2w)) / fps
+    times = [np.arange(len(fit.phone_c2w)) / fps for fit in fits]
     frames, pts2d, pts3d = [], [], []
     for fit in fits:
         inliers = set(fit.parameters["inlier_frames"].tolist())
@@ -286,44 +341,49 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
         frames.append(np.array(kept, dtype=int))
         pts2d.append([fit.details[f]["points2D"] for f in kept])
         pts3d.append([fit.details[f]["points3D"] for f in kept])
-    sizes = [4 + fit.parameters["knot_offsets"].size for fit in fits]
-    splits = np.cumsum(sizes)[:-1]
-    human_frames = np.arange(0, len(times), every)
+    n_knots = [len(fit.parameters["knots"]) for fit in fits]
+    splits = np.cumsum([4 + 6 * k for k in n_knots])[:-1]
     if keypoints is not None:
+        human_frames = np.arange(0, keypoints.shape[1], every)
+        rows = [human_frames if keypoint_rows is None else np.asarray(keypoint_rows[v])[human_frames]
+                for v in range(len(fits))]
         conf = keypoints[:, human_frames][..., 2]
         weights = np.where(conf >= min_conf, conf, 0.0)
         both = (weights > 0).all(0)
+
+    def cameras(params):
+        return [_view_cameras(fit, x, t) for fit, x, t in zip(fits, np.split(params, splits), times)]
 
     def scene_errors(cams):
         return [reprojection_px(cams[v][f], fit.K, p2, p3)
                 for v, fit in enumerate(fits) for f, p2, p3 in zip(frames[v], pts2d[v], pts3d[v])]
 
     def human_errors(cams):
-        P = np.stack([projection_matrices(fit.K, cams[v][human_frames]) for v, fit in enumerate(fits)])
+        P = np.stack([projection_matrices(fit.K, cams[v][rows[v]]) for v, fit in enumerate(fits)])
         points = dlt(P, keypoints[:, human_frames, :, :2], weights)
         errors = [np.linalg.norm(project_points(P[v], np.nan_to_num(points)) - keypoints[v, human_frames, :, :2], axis=-1)
                   for v in range(len(fits))]
         return np.stack(errors)[:, both]
 
     def residuals(params):
-        per_view = np.split(params, splits)
-        cams = [_view_cameras(fit, x, times) for fit, x in zip(fits, per_view)]
+        cams = cameras(params)
         out = []
-        for v, fit in enumerate(fits):
+        for v, (fit, x) in enumerate(zip(fits, np.split(params, splits))):
             c2w = cams[v][frames[v]]
             out += [(project(p3, fit.K, cam)[0] - p2).ravel() for cam, p2, p3 in zip(c2w, pts2d[v], pts3d[v])]
-            knot_offsets = per_view[v][4:].reshape(-1, 3)
-            if len(knot_offsets) > 2:
-                out.append(np.diff(knot_offsets, n=2, axis=0).ravel() * np.sqrt(smoothness) * 1000)
+            if n_knots[v] > 2:  # smoothness in mm and mrad of second difference
+                knots = x[4:].reshape(2, -1, 3)
+                out.append(np.diff(knots, n=2, axis=1).ravel() * np.sqrt(smoothness) * 1000)
         if keypoints is not None and both.any():
             out.append(human_weight * human_errors(cams).ravel())
         return np.concatenate(out)
 
     start = np.concatenate([np.concatenate([[f.parameters["yaw"]], f.parameters["translation"],
-                                            f.parameters["knot_offsets"].ravel()]) for f in fits])
+                                            f.parameters["knot_offsets"].ravel(), f.parameters["knot_rotations"].ravel()])
+                            for f in fits])
 
     def report(params, tag):
-        cams = [_view_cameras(fit, x, times) for fit, x in zip(fits, np.split(params, splits))]
+        cams = cameras(params)
         out = {f"scene_reprojection_px_{tag}": float(np.median(np.concatenate(scene_errors(cams))))}
         if keypoints is not None and both.any():
             out[f"human_two_view_px_{tag}"] = float(np.median(human_errors(cams)))
@@ -333,5 +393,9 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
     result = least_squares(residuals, start, loss="soft_l1", f_scale=robust_px, x_scale="jac", max_nfev=50)
     cams, after = report(result.x, "after")
     summary.update(after)
-    summary["yaw_deg"] = [float(np.degrees(x[0])) for x in np.split(result.x, splits)]
+    per_view = np.split(result.x, splits)
+    summary["yaw_deg"] = [float(np.degrees(x[0])) for x in per_view]
+    summary["heading_correction_deg"] = [[float(np.degrees(h.min())), float(np.degrees(h.max()))] for h in
+                                         (offsets_at(f.parameters["knots"], x[4 + 3 * k:].reshape(-1, 3), t)[:, 2]
+                                          for f, x, k, t in zip(fits, per_view, n_knots, times))]
     return cams, summary
