@@ -111,7 +111,7 @@ properties:
     type: object
     additionalProperties: false
     required: [samples, max_features, ratio, max_error_px, min_inliers, min_registered_ratio, ransac_threshold_m,
-               with_scale, drift_knot_spacing_s, drift_smoothness, human_weight]
+               with_scale, drift_knot_spacing_s, drift_smoothness, outlier_m, outlier_deg, human_weight]
     properties:
       samples: {type: integer, minimum: 3}
       max_features: {type: integer, minimum: 256}
@@ -123,6 +123,8 @@ properties:
       with_scale: {type: boolean}
       drift_knot_spacing_s: {$ref: "#/$defs/positive"}
       drift_smoothness: {type: number, minimum: 0}
+      outlier_m: {$ref: "#/$defs/positive"}
+      outlier_deg: {$ref: "#/$defs/positive"}
       human_weight: {type: number, minimum: 0}
   triangulate:
     type: object

@@ -7,6 +7,7 @@ from capture4d.body.model_file import STANDIN, load_body_model
 from capture4d.demo.capture import demo_motion
 from capture4d.demo.room import build_room
 from capture4d.demo.sequence import UPRIGHT_TO_SENSOR, camera_paths, plan_views, phone_trajectory
+from capture4d.geometry import look_at, rotation_angle_deg
 
 FPS = 30.0
 
@@ -79,13 +80,42 @@ def test_phones_are_60_to_120_degrees_apart_and_trajectories_are_in_their_own_wo
     views = plan_views(paths, rng)
     for view in views:
         phone = phone_trajectory(view)
-        # Without drift the phone world is one rigid transform of the scene world.
-        undrifted = phone.copy()
-        undrifted[:, :3, 3] -= view.drift
-        np.testing.assert_allclose(undrifted, view.phone_from_scene @ view.c2w, atol=1e-9)
+        # Without drift the phone world is one rigid transform of the scene world; the drift
+        # starts at nothing and does not grow while the operator stands still (the lead-in).
+        np.testing.assert_allclose(np.linalg.inv(view.phone_from_scene @ view.drift) @ phone, view.c2w, atol=1e-9)
+        np.testing.assert_allclose(view.drift[:view.lead_in], np.broadcast_to(np.eye(4), (view.lead_in, 4, 4)),
+                                   atol=1e-12)
         travelled = np.linalg.norm(np.diff(view.c2w[:, :3, 3], axis=0), axis=1).sum()
-        assert np.linalg.norm(view.drift[-1]) == pytest.approx(0.01 * travelled, rel=1e-6)
+        drifted_centre = (view.drift[-1] @ view.c2w[-1])[:3, 3] - view.c2w[-1, :3, 3]
+        assert 0.003 * travelled < np.linalg.norm(drifted_centre) < 0.03 * travelled
+        assert 0.01 < rotation_angle_deg(view.drift[-1, :3, :3], np.eye(3)) < 2.0
         # Sensor axes are the upright camera turned by 90 degrees about the optical axis.
         upright = view.c2w[view.lead_in] @ np.linalg.inv(UPRIGHT_TO_SENSOR)
         assert upright[2, 1] < -0.9  # the upright image's y (down) points down in the world
 
+
+
+def test_vio_drift_turns_at_the_modelled_rates_per_metre():
+    """A 60 m walk after standing still: heading and tilt change at the model's RMS rates per
+    metre, each step's length is off by the translation fraction, standing still adds nothing."""
+    from scipy.spatial.transform import Rotation
+
+    from capture4d.demo.sequence import DriftModel, vio_drift
+
+    walk = np.linspace(0, 60, 3000)
+    still = np.zeros(40)
+    x = np.concatenate([still, walk])
+    c2w = np.array([look_at(np.array([p, 0.2 * np.sin(p), 1.4]), np.array([p, 3.0, 1.0])) for p in x])
+    model = DriftModel()
+    drift = vio_drift(c2w, model, np.random.default_rng(0))
+    np.testing.assert_allclose(drift[:40], np.broadcast_to(np.eye(4), (40, 4, 4)), atol=1e-12)
+    step = np.linalg.norm(np.diff(c2w[:, :3, 3], axis=0), axis=1)[40:]
+    turn = Rotation.from_matrix(drift[41:, :3, :3] @ np.swapaxes(drift[40:-1, :3, :3], 1, 2)).as_rotvec()
+    rate = np.degrees(turn) / step[:, None]
+    rms = np.sqrt((rate ** 2).mean(0))
+    assert rms[2] == pytest.approx(model.heading_deg_per_m, rel=0.4)
+    assert rms[:2] == pytest.approx([model.tilt_deg_per_m] * 2, rel=0.4)
+    moved = (drift @ c2w)[:, :3, 3]
+    intended = np.einsum("nij,nj->ni", drift[40:-1, :3, :3], np.diff(c2w[:, :3, 3], axis=0)[40:])
+    off = np.linalg.norm(np.diff(moved, axis=0)[40:] - intended, axis=1) / step
+    np.testing.assert_allclose(off, model.translation, rtol=1e-6)

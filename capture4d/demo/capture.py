@@ -87,7 +87,7 @@ def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettin
     feet = model.feet(out["vertices"]).numpy()
 
     paths = camera_paths(joints[:, 0], settings.fps, room.size, rng)
-    views = plan_views(paths, rng)
+    views = plan_views(paths, rng, drift_seed=settings.seed)
     cue = room.markers[0] + np.array([0.35, 0.35, 0.0])
     colours = build_standin()["vertex_colors"]
     view_truth = {}

@@ -330,6 +330,7 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
     (one per row of its ``phone_c2w``) and a report of the residuals before and after.
     """
     from scipy.optimize import least_squares
+    from scipy.sparse import coo_matrix
 
     from ..human.triangulate import dlt, project_points, projection_matrices
 
@@ -381,6 +382,34 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
     start = np.concatenate([np.concatenate([[f.parameters["yaw"]], f.parameters["translation"],
                                             f.parameters["knot_offsets"].ravel(), f.parameters["knot_rotations"].ravel()])
                             for f in fits])
+    first = np.concatenate([[0], splits])
+
+    def columns(v, t):
+        """The parameters view ``v``'s camera at time ``t`` depends on: yaw, translation, two knots."""
+        k = n_knots[v]
+        j = int(np.clip(np.searchsorted(fits[v].parameters["knots"], t, side="right") - 1, 0, k - 2))
+        knot = [4 + block * 3 * k + 3 * i + c for block in (0, 1) for i in (j, j + 1) for c in range(3)]
+        return first[v] + np.r_[0:4, knot]
+
+    # Which residual depends on which parameter, in the order residuals() writes them, so
+    # the finite-difference Jacobian needs a few evaluations rather than one per parameter.
+    row_cols = []
+    for v in range(len(fits)):
+        row_cols += [(p2.size, columns(v, times[v][f])) for f, p2 in zip(frames[v], pts2d[v])]
+        k = n_knots[v]
+        if k > 2:
+            row_cols += [(1, first[v] + 4 + block * 3 * k + 3 * (i + np.arange(3)) + c)
+                         for block in (0, 1) for i in range(k - 2) for c in range(3)]
+    if keypoints is not None and both.any():
+        at_frame = [np.concatenate([columns(u, times[u][rows[u][h]]) for u in range(len(fits))])
+                    for h in range(len(human_frames))]
+        row_cols += [(1, at_frame[h]) for v in range(len(fits)) for h in np.nonzero(both)[0]]
+    counts = np.array([n for n, _ in row_cols])
+    sparsity = coo_matrix((np.ones(sum(n * len(c) for n, c in row_cols)),
+                           (np.concatenate([np.repeat(np.arange(r0, r0 + n), len(c))
+                                            for (n, c), r0 in zip(row_cols, np.cumsum(counts) - counts)]),
+                            np.concatenate([np.tile(c, n) for n, c in row_cols]))),
+                          shape=(counts.sum(), len(start)))
 
     def report(params, tag):
         cams = cameras(params)
@@ -390,7 +419,8 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
         return cams, out
 
     _, summary = report(start, "before")
-    result = least_squares(residuals, start, loss="soft_l1", f_scale=robust_px, x_scale="jac", max_nfev=50)
+    result = least_squares(residuals, start, loss="soft_l1", f_scale=robust_px, x_scale="jac", max_nfev=50,
+                           jac_sparsity=sparsity.tocsr())
     cams, after = report(result.x, "after")
     summary.update(after)
     per_view = np.split(result.x, splits)
