@@ -61,7 +61,7 @@ keypoints:
     seed: 0
 
 register:
-  samples: 40                   # frames per view registered into the scene's sparse model
+  samples: 60                   # frames per view registered into the scene's sparse model (a few per drift knot)
   max_features: 4096
   ratio: 0.8                    # Lowe's ratio test against the scene's descriptors
   max_error_px: 6.0             # RANSAC reprojection threshold for the absolute pose
@@ -69,8 +69,8 @@ register:
   min_registered_ratio: 0.5     # fail the view below this fraction of sampled frames registered
   ransac_threshold_m: 0.15      # trajectory fit: a registered camera centre this close is an inlier
   with_scale: false             # also fit the phone trajectory's scale
-  drift_knot_spacing_s: 2.0     # the odometry's drift (centre offset and rotation) is linear between knots this far apart
-  drift_smoothness: 1.0         # weight of the drift's second difference against the registered frames
+  drift_knot_spacing_s: 1.0     # the odometry's drift (centre offset and rotation) is linear between knots this far apart
+  drift_smoothness: 0.3         # weight of the drift's second difference against the registered frames
   outlier_m: 0.05               # a registered frame this far from the smooth trajectory (centre) is a wrong registration
   outlier_deg: 1.0              # ... or this far in rotation
   human_weight: 0.1             # two-view human reprojection against scene-point reprojection (px for px)

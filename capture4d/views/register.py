@@ -305,21 +305,32 @@ class ViewFit:
     parameters: dict  # from align_trajectory
 
 
-def _view_cameras(fit: ViewFit, params: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """A view's cameras from its refined parameters: the orientations keep the fitted yaw and
-    leave any change of heading to the rotation knots, so the two never trade off."""
+def _view_cameras(fit: ViewFit, params: np.ndarray, times: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+    """A view's cameras (at trajectory ``rows``, default all) from its refined parameters: the
+    orientations keep the fitted yaw and leave any change of heading to the rotation knots,
+    so the two never trade off."""
+    rows = np.arange(len(fit.phone_c2w)) if rows is None else rows
     n_knots = len(fit.parameters["knots"])
     offsets, rotations = params[4:4 + 3 * n_knots].reshape(-1, 3), params[4 + 3 * n_knots:].reshape(-1, 3)
-    return drifted_cameras(fit.phone_c2w, times, fit.parameters["scale"], params[0], params[1:4],
+    return drifted_cameras(fit.phone_c2w[rows], times[rows], fit.parameters["scale"], params[0], params[1:4],
                            fit.parameters["knots"], offsets, rotations, rotation_yaw=fit.parameters["yaw"])
+
+
+def _project_each(c2w: np.ndarray, K: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Pixels of ``points`` (N, 3), each in its own camera ``c2w`` (N, 4, 4)."""
+    cam = np.einsum("nji,nj->ni", c2w[:, :3, :3], points - c2w[:, :3, 3])
+    pix = cam @ K.T
+    return pix[:, :2] / pix[:, 2:3]
 
 
 def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints: np.ndarray | None = None,
                    human_weight: float = 0.1, min_conf: float = 0.6, every: int = 5,
-                   robust_px: float = 2.0, keypoint_rows: list[np.ndarray] | None = None) -> tuple[list[np.ndarray], dict]:
+                   robust_px: float = 2.0, keypoint_rows: list[np.ndarray] | None = None,
+                   points_per_frame: int = 150) -> tuple[list[np.ndarray], dict]:
     """Refine every view's yaw, translation and drift (centre offset and rotation knots) together on
 
-    - the reprojection of the scene points matched in each registered frame, and
+    - the reprojection of the scene points matched in each registered frame (at most
+      ``points_per_frame`` of them, spread over the frame's matches), and
     - when ``keypoints`` (V, T, J, 3) are given, the two-view consistency of the human:
       joints both views see (confidence >= ``min_conf``, every ``every``-th frame) are
       triangulated with the current cameras and their reprojection error counts, scaled
@@ -335,32 +346,42 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
     from ..human.triangulate import dlt, project_points, projection_matrices
 
     times = [np.arange(len(fit.phone_c2w)) / fps for fit in fits]
-    frames, pts2d, pts3d = [], [], []
+    frames, point_row, pts2d, pts3d = [], [], [], []
     for fit in fits:
         inliers = set(fit.parameters["inlier_frames"].tolist())
         kept = [f for f in sorted(fit.details) if f in inliers]
+        picks = [np.unique(np.linspace(0, len(fit.details[f]["points2D"]) - 1, points_per_frame).astype(int))
+                 for f in kept]
         frames.append(np.array(kept, dtype=int))
-        pts2d.append([fit.details[f]["points2D"] for f in kept])
-        pts3d.append([fit.details[f]["points3D"] for f in kept])
+        point_row.append(np.concatenate([np.full(len(p), i) for i, p in enumerate(picks)] or [np.zeros(0, int)]))
+        pts2d.append(np.concatenate([fit.details[f]["points2D"][p] for f, p in zip(kept, picks)] or [np.zeros((0, 2))]))
+        pts3d.append(np.concatenate([fit.details[f]["points3D"][p] for f, p in zip(kept, picks)] or [np.zeros((0, 3))]))
     n_knots = [len(fit.parameters["knots"]) for fit in fits]
     splits = np.cumsum([4 + 6 * k for k in n_knots])[:-1]
-    if keypoints is not None:
+    human = keypoints is not None
+    if human:
         human_frames = np.arange(0, keypoints.shape[1], every)
         rows = [human_frames if keypoint_rows is None else np.asarray(keypoint_rows[v])[human_frames]
                 for v in range(len(fits))]
         conf = keypoints[:, human_frames][..., 2]
         weights = np.where(conf >= min_conf, conf, 0.0)
         both = (weights > 0).all(0)
+        human = bool(both.any())
 
     def cameras(params):
-        return [_view_cameras(fit, x, t) for fit, x, t in zip(fits, np.split(params, splits), times)]
+        """Each view's cameras at its registered frames and, with the human term, at the keypoints' frames."""
+        out = []
+        for v, (fit, x) in enumerate(zip(fits, np.split(params, splits))):
+            at = np.concatenate([frames[v], rows[v]]) if human else frames[v]
+            c2w = _view_cameras(fit, x, times[v], at)
+            out.append((c2w[:len(frames[v])], c2w[len(frames[v]):]))
+        return out
 
     def scene_errors(cams):
-        return [reprojection_px(cams[v][f], fit.K, p2, p3)
-                for v, fit in enumerate(fits) for f, p2, p3 in zip(frames[v], pts2d[v], pts3d[v])]
+        return [_project_each(cams[v][0][point_row[v]], fit.K, pts3d[v]) - pts2d[v] for v, fit in enumerate(fits)]
 
     def human_errors(cams):
-        P = np.stack([projection_matrices(fit.K, cams[v][rows[v]]) for v, fit in enumerate(fits)])
+        P = np.stack([projection_matrices(fit.K, cams[v][1]) for v, fit in enumerate(fits)])
         points = dlt(P, keypoints[:, human_frames, :, :2], weights)
         errors = [np.linalg.norm(project_points(P[v], np.nan_to_num(points)) - keypoints[v, human_frames, :, :2], axis=-1)
                   for v in range(len(fits))]
@@ -368,14 +389,11 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
 
     def residuals(params):
         cams = cameras(params)
-        out = []
-        for v, (fit, x) in enumerate(zip(fits, np.split(params, splits))):
-            c2w = cams[v][frames[v]]
-            out += [(project(p3, fit.K, cam)[0] - p2).ravel() for cam, p2, p3 in zip(c2w, pts2d[v], pts3d[v])]
+        out = [e.ravel() for e in scene_errors(cams)]
+        for v, x in enumerate(np.split(params, splits)):
             if n_knots[v] > 2:  # smoothness in mm and mrad of second difference
-                knots = x[4:].reshape(2, -1, 3)
-                out.append(np.diff(knots, n=2, axis=1).ravel() * np.sqrt(smoothness) * 1000)
-        if keypoints is not None and both.any():
+                out.append(np.diff(x[4:].reshape(2, -1, 3), n=2, axis=1).ravel() * np.sqrt(smoothness) * 1000)
+        if human:
             out.append(human_weight * human_errors(cams).ravel())
         return np.concatenate(out)
 
@@ -385,47 +403,48 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
     first = np.concatenate([[0], splits])
 
     def columns(v, t):
-        """The parameters view ``v``'s camera at time ``t`` depends on: yaw, translation, two knots."""
+        """(len(t), 16): the parameters view ``v``'s camera at each time depends on: yaw,
+        translation and the two knots around it (offset and rotation)."""
         k = n_knots[v]
-        j = int(np.clip(np.searchsorted(fits[v].parameters["knots"], t, side="right") - 1, 0, k - 2))
-        knot = [4 + block * 3 * k + 3 * i + c for block in (0, 1) for i in (j, j + 1) for c in range(3)]
-        return first[v] + np.r_[0:4, knot]
+        j = np.clip(np.searchsorted(fits[v].parameters["knots"], t, side="right") - 1, 0, k - 2)
+        knot = np.concatenate([4 + block * 3 * k + 3 * (j[:, None] + i) + np.arange(3)
+                               for block in (0, 1) for i in (0, 1)], 1)
+        return first[v] + np.concatenate([np.broadcast_to(np.arange(4), (len(t), 4)), knot], 1)
 
     # Which residual depends on which parameter, in the order residuals() writes them, so
     # the finite-difference Jacobian needs a few evaluations rather than one per parameter.
-    row_cols = []
+    blocks = []  # (columns per residual row)
     for v in range(len(fits)):
-        row_cols += [(p2.size, columns(v, times[v][f])) for f, p2 in zip(frames[v], pts2d[v])]
+        blocks.append(np.repeat(columns(v, times[v][frames[v]])[point_row[v]], 2, axis=0))
         k = n_knots[v]
         if k > 2:
-            row_cols += [(1, first[v] + 4 + block * 3 * k + 3 * (i + np.arange(3)) + c)
-                         for block in (0, 1) for i in range(k - 2) for c in range(3)]
-    if keypoints is not None and both.any():
-        at_frame = [np.concatenate([columns(u, times[u][rows[u][h]]) for u in range(len(fits))])
-                    for h in range(len(human_frames))]
-        row_cols += [(1, at_frame[h]) for v in range(len(fits)) for h in np.nonzero(both)[0]]
-    counts = np.array([n for n, _ in row_cols])
-    sparsity = coo_matrix((np.ones(sum(n * len(c) for n, c in row_cols)),
-                           (np.concatenate([np.repeat(np.arange(r0, r0 + n), len(c))
-                                            for (n, c), r0 in zip(row_cols, np.cumsum(counts) - counts)]),
-                            np.concatenate([np.tile(c, n) for n, c in row_cols]))),
-                          shape=(counts.sum(), len(start)))
+            i = np.arange(k - 2)[None, :, None, None] + np.arange(3)[None, None, None, :]
+            smooth_cols = first[v] + 4 + 3 * k * np.arange(2)[:, None, None, None] + 3 * i + np.arange(3)[None, None, :, None]
+            blocks.append(np.pad(smooth_cols.reshape(-1, 3), ((0, 0), (0, 13)), mode="edge"))
+    if human:
+        at_frame = np.concatenate([columns(u, times[u][rows[u]]) for u in range(len(fits))], 1)
+        blocks.append(np.tile(at_frame[np.nonzero(both)[0]], (len(fits), 1)))
+    blocks = [np.pad(b, ((0, 0), (0, max(c.shape[1] for c in blocks) - b.shape[1])), mode="edge") for b in blocks]
+    cols = np.concatenate(blocks)
+    sparsity = coo_matrix((np.ones(cols.size), (np.repeat(np.arange(len(cols)), cols.shape[1]), cols.ravel())),
+                          shape=(len(cols), len(start))).tocsr()
+    sparsity.data[:] = 1  # repeated columns (padding) summed above
 
     def report(params, tag):
         cams = cameras(params)
-        out = {f"scene_reprojection_px_{tag}": float(np.median(np.concatenate(scene_errors(cams))))}
-        if keypoints is not None and both.any():
+        errors = np.concatenate([np.linalg.norm(e, axis=1) for e in scene_errors(cams)])
+        out = {f"scene_reprojection_px_{tag}": float(np.median(errors))}
+        if human:
             out[f"human_two_view_px_{tag}"] = float(np.median(human_errors(cams)))
-        return cams, out
+        return out
 
-    _, summary = report(start, "before")
+    summary = report(start, "before")
     result = least_squares(residuals, start, loss="soft_l1", f_scale=robust_px, x_scale="jac", max_nfev=50,
-                           jac_sparsity=sparsity.tocsr())
-    cams, after = report(result.x, "after")
-    summary.update(after)
+                           jac_sparsity=sparsity)
+    summary.update(report(result.x, "after"))
     per_view = np.split(result.x, splits)
     summary["yaw_deg"] = [float(np.degrees(x[0])) for x in per_view]
     summary["heading_correction_deg"] = [[float(np.degrees(h.min())), float(np.degrees(h.max()))] for h in
                                          (offsets_at(f.parameters["knots"], x[4 + 3 * k:].reshape(-1, 3), t)[:, 2]
                                           for f, x, k, t in zip(fits, per_view, n_knots, times))]
-    return cams, summary
+    return [_view_cameras(fit, x, t) for fit, x, t in zip(fits, per_view, times)], summary
