@@ -23,7 +23,6 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pycolmap
-
 from scipy.spatial.transform import Rotation
 
 from ..geometry import invert, project, rot_z, rotation_angle_deg
