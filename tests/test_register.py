@@ -108,16 +108,21 @@ def test_two_view_human_consistency_pulls_a_view_without_scene_matches():
         front = cam[:, 2] > 0.5
         pix = cam[front] @ K.T
         details[f] = {"points2D": pix[:, :2] / pix[:, 2:3], "points3D": points[front]}
-    knots = np.linspace(0, t[-1], 3)
 
-    def parameters(yaw, translation, registered):
-        return {"scale": 1.0, "yaw": yaw, "translation": np.asarray(translation, float), "knots": knots,
-                "knot_offsets": np.zeros((3, 3)), "knot_rotations": np.zeros((3, 3)),
-                "inlier_frames": np.array(registered)}
+    def parameters(yaw, translation, registered, duration_s):
+        return {"scale": 1.0, "yaw": yaw, "translation": np.asarray(translation, float),
+                "knots": np.linspace(0, duration_s, 3), "knot_offsets": np.zeros((3, 3)),
+                "knot_rotations": np.zeros((3, 3)), "inlier_frames": np.array(registered)}
 
-    fits = [ViewFit(cams[0], details, K, parameters(0.0, [0, 0, 0], sorted(details))),
-            ViewFit(cams[1], {}, K, parameters(np.radians(1.0), [0.05, -0.03, 0.0], []))]
-    (c1, c2), report = refine_cameras(fits, 30.0, 1.0, keypoints, human_weight=1.0)
+    # View 2's recording starts 10 frames earlier (held still): its trajectory rows are
+    # the keypoints' frames plus 10.
+    lead = np.concatenate([np.repeat(cams[1][:1], 10, 0), cams[1]])
+    fits = [ViewFit(cams[0], details, K, parameters(0.0, [0, 0, 0], sorted(details), t[-1])),
+            ViewFit(lead, {}, K, parameters(np.radians(1.0), [0.05, -0.03, 0.0], [], (frames + 9) / 30.0))]
+    (c1, c2), report = refine_cameras(fits, 30.0, 1.0, keypoints, human_weight=1.0,
+                                      keypoint_rows=[np.arange(frames), np.arange(frames) + 10])
+    assert len(c2) == frames + 10
+    c2 = c2[10:]
     assert report["human_two_view_px_after"] < 0.1 < report["human_two_view_px_before"]
     # The camera's heading is fixed (the rotation knots take it); the yaw of its short path is not observable.
     assert rotation_angle_deg(c2[:, :3, :3], cams[1][:, :3, :3]).max() < 0.1
