@@ -240,3 +240,39 @@ def test_refinement_keeps_the_centres_when_only_the_rotation_drifts():
     assert np.median(centre) < 0.002 and centre.max() < 0.005
     assert np.median(rotation) < 0.02 and rotation.max() < 0.08  # the largest after the last registered frame
     assert np.median(centre) <= np.median(np.linalg.norm(start[:, :3, 3] - scene[:, :3, 3], axis=1)) + 0.0005
+
+
+def test_refinement_fixes_both_views_from_their_scene_points():
+    """Two views, each with scene matches and its own start error (yaw, centre offset,
+    heading knots): the joint refinement brings both back."""
+    rng = np.random.default_rng(10)
+    K = np.array([[460.0, 0, 180], [0, 460.0, 320], [0, 0, 1]])
+    n = 150
+    t = np.arange(n) / 30.0
+    points = rng.uniform([-3, -3, 0], [3, 3, 2.5], (400, 3))
+    cams = [_path(n), np.array([look_at(np.array([3.0, 0.3 * s - 0.5, 1.4]), np.array([0.0, 0.0, 1.0])) for s in t])]
+    fits = []
+    for v, scene in enumerate(cams):
+        details = {}
+        for f in range(0, n, 6):
+            w2c = np.linalg.inv(scene[f])
+            cam = points @ w2c[:3, :3].T + w2c[:3, 3]
+            front = cam[:, 2] > 0.5
+            pix = cam[front] @ K.T
+            details[f] = {"points2D": pix[:, :2] / pix[:, 2:3] + rng.normal(0, 0.3, (front.sum(), 2)),
+                          "points3D": points[front]}
+        knots = np.linspace(0, t[-1], 6)
+        rotations = np.zeros((6, 3))
+        rotations[:, 2] = np.radians([0.0, 0.2, -0.3, 0.1, 0.4, 0.0]) * (v + 1)
+        parameters = {"scale": 1.0, "yaw": np.radians(0.3 * (v + 1)), "translation": np.array([0.02, -0.01 * v, 0.0]),
+                      "knots": knots, "knot_offsets": np.zeros((6, 3)), "knot_rotations": rotations,
+                      "inlier_frames": np.array(sorted(details))}
+        # The phone's poses are the truth with the start's yaw undone, so the truth is at yaw 0.
+        phone = cams[v].copy()
+        phone[:, :3, :3] = rot_z(-parameters["yaw"]) @ phone[:, :3, :3]
+        fits.append(ViewFit(phone, details, K, parameters))
+    refined, report = refine_cameras(fits, 30.0, 0.3)
+    assert report["scene_reprojection_px_after"] < 0.5 < report["scene_reprojection_px_before"]
+    for c2w, truth in zip(refined, cams):
+        assert np.linalg.norm(c2w[:, :3, 3] - truth[:, :3, 3], axis=1).max() < 0.004
+        assert rotation_angle_deg(c2w[:, :3, :3], truth[:, :3, :3]).max() < 0.03

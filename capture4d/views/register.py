@@ -388,8 +388,9 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
 
     def residuals(params):
         cams = cameras(params)
-        out = [e.ravel() for e in scene_errors(cams)]
-        for v, x in enumerate(np.split(params, splits)):
+        out = []
+        for v, (x, scene) in enumerate(zip(np.split(params, splits), scene_errors(cams))):
+            out.append(scene.ravel())
             if n_knots[v] > 2:  # smoothness in mm and mrad of second difference
                 out.append(np.diff(x[4:].reshape(2, -1, 3), n=2, axis=1).ravel() * np.sqrt(smoothness) * 1000)
         if human:
