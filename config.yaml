@@ -48,8 +48,11 @@ views:
   jpeg_quality: 92
 
 sync:
-  window: 5                     # frames on each side that must agree that the cue vanished
+  window: 5                     # frames the laser dot must be seen in (a flash: frames on each side of its drop)
   max_disagreement_frames: 3    # warn when the sheet's start differs from the proposal by more
+  max_estimate_gap_frames: 2    # warn when the cue's and the keypoints' offsets differ by more
+  min_overlap: 0.3              # offsets tried by the keypoints: the views overlap by at least this share of the shorter
+  truncate_px: 20.0             # epipolar distance of a keypoint counted at most this (robust to wrong detections)
 
 keypoints:
   backend: simulated            # simulated (synthetic captures: truth projected with noise), mediapipe (BlazePose),

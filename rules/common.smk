@@ -66,13 +66,14 @@ def view_input(name):
 
 def keypoints_inputs(wildcards):
     """The detector reads the frames, an import the recording's keypoint files, and the
-    simulated detector the ground truth."""
+    simulated detector the ground truth (when the performance starts in the view, too)."""
     base = f"results/{wildcards.scene}/{wildcards.sequence}"
-    inputs = {"view": f"{base}/{wildcards.view}/view.json", "sync": f"{base}/sync.json"}
+    inputs = {"view": f"{base}/{wildcards.view}/view.json"}
     if config["keypoints"]["backend"] == "simulated":
         truth = f"{TRUTH}/{wildcards.scene}"
         inputs.update(truth_body=f"{truth}/{wildcards.sequence}/body.npz",
                       truth_cameras=f"{truth}/{wildcards.sequence}/cameras_{wildcards.view}.npz",
+                      truth_sync=f"{truth}/{wildcards.sequence}/sync.json",
                       truth_scene=f"{truth}/scene_mesh.ply")
     elif config["keypoints"]["backend"] == "import":
         inputs["recording"] = f"{DATA}/{wildcards.scene}/{wildcards.sequence}/{wildcards.view}/intrinsics.json"

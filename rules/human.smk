@@ -2,7 +2,7 @@
 
 
 rule keypoints_2d:
-    """One person per view, COCO-17 with confidences, and a person box per synchronised frame."""
+    """One person per view, COCO-WholeBody's body and feet with confidences, and a person box per raw frame."""
     input:
         unpack(keypoints_inputs),
     output:
@@ -28,7 +28,8 @@ rule keypoints_2d:
 
 
 rule register_views:
-    """Register sampled frames into the scene's sparse model; fit and drift-correct the phone trajectory."""
+    """Register frames sampled over the whole recording into the scene's sparse model; fit and drift-correct
+    the phone trajectory (a camera per raw frame: no sync needed)."""
     input:
         model="results/{scene}/scene/sparse",
         database="results/{scene}/scene/database.db",
@@ -36,7 +37,6 @@ rule register_views:
         view="results/{scene}/{sequence}/{view}/view.json",
         trajectory="results/{scene}/{sequence}/{view}/trajectory.npz",
         keypoints="results/{scene}/{sequence}/{view}/keypoints.npz",
-        sync="results/{scene}/{sequence}/sync.json",
     output:
         fit="results/{scene}/{sequence}/{view}/registration.npz",
         report="results/{scene}/{sequence}/{view}/registration.json",
@@ -64,6 +64,7 @@ rule refine_cameras:
         fits=expand("results/{{scene}}/{{sequence}}/{view}/registration.npz", view=VIEWS),
         keypoints=expand("results/{{scene}}/{{sequence}}/{view}/keypoints.npz", view=VIEWS),
         views=expand("results/{{scene}}/{{sequence}}/{view}/view.json", view=VIEWS),
+        sync="results/{scene}/{sequence}/sync.json",
     output:
         cameras=expand("results/{{scene}}/{{sequence}}/{view}/cameras.npz", view=VIEWS),
         report="results/{scene}/{sequence}/cameras.json",
@@ -92,6 +93,7 @@ rule triangulate:
     input:
         keypoints=expand("results/{{scene}}/{{sequence}}/{view}/keypoints.npz", view=VIEWS),
         cameras=expand("results/{{scene}}/{{sequence}}/{view}/cameras.npz", view=VIEWS),
+        sync="results/{scene}/{sequence}/sync.json",
     output:
         "results/{scene}/{sequence}/keypoints3d.npz",
     params:

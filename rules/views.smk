@@ -1,4 +1,5 @@
-# Per sequence and phone: frames upright, the phone's trajectory per frame; then both views synchronised.
+# Per sequence and phone: frames upright, the phone's trajectory per frame; then both views synchronised
+# (from the cue in the frames and from the registered views' keypoints, rules/human.smk).
 
 
 rule view_frames:
@@ -51,10 +52,13 @@ rule view_trajectory:
 
 
 rule sync_views:
-    """Cut both views to their common interval from the sheet's v1_start/v2_start; propose both from the cue."""
+    """Cut both views to their common interval from the sheet's v1_start/v2_start; propose both from the
+    cue's vanishing and the offset at which the registered views' keypoints agree best."""
     input:
         frames=expand("results/{{scene}}/{{sequence}}/{view}/frames", view=VIEWS),
         views=expand("results/{{scene}}/{{sequence}}/{view}/view.json", view=VIEWS),
+        keypoints=expand("results/{{scene}}/{{sequence}}/{view}/keypoints.npz", view=VIEWS),
+        registrations=expand("results/{{scene}}/{{sequence}}/{view}/registration.npz", view=VIEWS),
         sheet=config["sequences"],
     output:
         sync="results/{scene}/{sequence}/sync.json",
@@ -63,6 +67,8 @@ rule sync_views:
         **config["sync"],
     log:
         "logs/{scene}/{sequence}/sync_views.log",
+        # A log, so that it outlives a failed job: the evidence a row without indices is annotated from.
+        evidence="logs/{scene}/{sequence}/sync_evidence.png",
     benchmark:
         "benchmarks/{scene}/{sequence}/sync_views.tsv"
     threads: 1

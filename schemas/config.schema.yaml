@@ -88,10 +88,13 @@ properties:
   sync:
     type: object
     additionalProperties: false
-    required: [window, max_disagreement_frames]
+    required: [window, max_disagreement_frames, max_estimate_gap_frames, min_overlap, truncate_px]
     properties:
       window: {$ref: "#/$defs/count"}
       max_disagreement_frames: {type: integer, minimum: 0}
+      max_estimate_gap_frames: {type: number, minimum: 0}
+      min_overlap: {type: number, exclusiveMinimum: 0, maximum: 1}
+      truncate_px: {$ref: "#/$defs/positive"}
   keypoints:
     type: object
     additionalProperties: false

@@ -7,7 +7,7 @@ import numpy as np
 from capture4d.human import evaluate as metrics
 from capture4d.io import read_json, read_npz, write_json
 from capture4d.logs import run_stage
-from capture4d.views import VIEWS
+from capture4d.views import VIEWS, read_synchronised
 from capture4d.views.frames import sensor_to_upright
 
 
@@ -26,9 +26,9 @@ def main():
                                                       snakemake.input.views):
         cameras = read_npz(cams_path, ("c2w",))["c2w"]
         view_meta = read_json(meta_path)
-        truth_c2w = read_npz(truth_path, ("c2w",))["c2w"] @ sensor_to_upright(view_meta["rotate_upright_cw"])
-        start = sync["start"][view]
-        result["views"][view] = metrics.camera_errors(cameras, truth_c2w[start:start + len(cameras)])
+        truth_c2w = read_synchronised(truth_path, ("c2w",), sync, view)["c2w"]
+        truth_c2w = truth_c2w @ sensor_to_upright(view_meta["rotate_upright_cw"])
+        result["views"][view] = metrics.camera_errors(cameras, truth_c2w)
     result["cam_center_err_m"] = max(v["centre_median_m"] for v in result["views"].values())
     result["cam_rot_err_deg"] = max(v["rotation_median_deg"] for v in result["views"].values())
     joints, truth_joints = body["joints"][:n], truth["joints"][:n]
@@ -46,6 +46,7 @@ def main():
         foot_sliding_mm=metrics.foot_sliding_mm(body["feet"][:n], contact),
         foot_sliding_truth_mm=metrics.foot_sliding_mm(truth["feet"][:n], contact),
         sync_offset_err_frames=max(abs(sync["proposal"][v]["start"] - truth_sync[f"{v}_start"]) for v in VIEWS),
+        sync_keypoints_err_frames=abs(sync["keypoints"]["offset"] - (truth_sync["v2_start"] - truth_sync["v1_start"])),
         sheet_sync_err_frames=max(abs(sync["start"][v] - truth_sync[f"{v}_start"]) for v in VIEWS),
     )
     logging.getLogger("capture4d").info("%s/%s: %s", w.scene, w.sequence, result)

@@ -1,4 +1,4 @@
-"""Rule keypoints_2d: COCO-17 keypoints and a person box per synchronised frame of one view."""
+"""Rule keypoints_2d: keypoints and a person box per raw frame of one view (every frame it recorded)."""
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 import zlib
@@ -21,55 +21,56 @@ from capture4d.views.frames import read_meta, sensor_to_upright, upright_points
 def main():
     w, p = snakemake.wildcards, snakemake.params
     view = read_json(snakemake.input.view)
-    sync = read_json(snakemake.input.sync)
-    start, frames = sync["start"][w.view], sync["frames"]
+    frames = view["frames"]
     masks = {}  # only the real detector segments the person; the others give boxes
     if p.backend == "simulated":
-        keypoints, boxes, note = simulated(w, p, view, start, frames)
+        keypoints, boxes, note = simulated(w, p, view, frames)
     elif p.backend == "import":
-        keypoints, boxes, note = imported(w, view, start, frames)
+        keypoints, boxes, note = imported(w, view, frames)
     else:
-        images = (read_image(Path(snakemake.input.frames) / f"{start + i:06d}.jpg", w.scene, w.sequence)
+        images = (read_image(Path(snakemake.input.frames) / f"{i:06d}.jpg", w.scene, w.sequence)
                   for i in range(frames))
         keypoints, boxes, person = detect(images)
         masks = {"masks": person}
         note = "MediaPipe BlazePose (solutions.pose, model_complexity 1), 33 landmarks mapped to COCO-17"
         if not keypoints[..., 2].any():
             raise InputError(f"{snakemake.input.frames} (scene {w.scene!r}, sequence {w.sequence!r}): the detector "
-                             f"found no person in any of the {frames} synchronised frames of {w.view}")
+                             f"found no person in any of the {frames} frames of {w.view}")
     missing = float((keypoints[..., 2] == 0).mean())
     logging.getLogger("capture4d").info("%s/%s %s: %s keypoints for %d frames, %.1f%% missing",
                                         w.scene, w.sequence, w.view, p.backend, frames, 100 * missing)
-    write_npz(snakemake.output[0], frame_ids=np.arange(frames), view_frame_ids=np.arange(frames) + start,
+    write_npz(snakemake.output[0], frame_ids=np.arange(frames), view_frame_ids=np.arange(frames),
               keypoints=keypoints, boxes=boxes, backend=p.backend, note=note, **masks)
 
 
-def imported(w, view, start, frames):
+def imported(w, view, frames):
     """Keypoints from OpenPose or COCO files, in the recorded frames' pixels, turned upright."""
     view_dir = Path(snakemake.input.recording).parent
     keypoints = read_imported(view_dir, w.scene, w.sequence)
-    if len(keypoints) < start + frames:
+    if len(keypoints) < frames:
         raise InputError(f"{view_dir} (scene {w.scene!r}, sequence {w.sequence!r}): the imported keypoints cover "
-                         f"{len(keypoints)} frames, the synchronised interval needs {start + frames}")
-    keypoints = keypoints[start:start + frames].copy()
+                         f"{len(keypoints)} frames, {w.view} has {frames}")
+    keypoints = keypoints[:frames].copy()
     meta = read_meta(view_dir, w.scene, w.sequence)
     keypoints[..., :2] = np.where(keypoints[..., 2:] > 0, upright_points(keypoints[..., :2], meta, view["scale"]), 0)
     boxes = boxes_from_keypoints(keypoints, (view["width"], view["height"]))
     return keypoints, boxes, "imported keypoints (OpenPose or COCO files)"
 
 
-def simulated(w, p, view, start, frames):
+def simulated(w, p, view, frames):
     """The true keypoints projected with noise: synthetic captures only."""
     truth = read_npz(snakemake.input.truth_body, ("global_orient", "body_pose", "betas", "transl"))
     cameras = read_npz(snakemake.input.truth_cameras, ("c2w",))
-    # After the performance the performer holds the last pose (as the capture rendered it).
-    index = np.minimum(np.arange(frames), len(truth["transl"]) - 1)
+    start = read_json(snakemake.input.truth_sync)[f"{w.view}_start"]
+    # The truth covers the performance: before the sync instant the performer holds the
+    # first pose, after its end the last (as the capture rendered it).
+    index = np.clip(np.arange(frames) - start, 0, len(truth["transl"]) - 1)
     model = BodyModel(load_body_model(p.body_model), dtype=torch.float64)
     with torch.no_grad():
         out = model(*(torch.as_tensor(truth[k][index]) for k in ("global_orient", "body_pose")),
                     torch.as_tensor(truth["betas"]), torch.as_tensor(truth["transl"][index]))
         coco = model.keypoints(out["vertices"], out["joints"]).numpy()
-    c2w = cameras["c2w"][start:start + frames] @ sensor_to_upright(view["rotate_upright_cw"])
+    c2w = cameras["c2w"][:frames] @ sensor_to_upright(view["rotate_upright_cw"])
     scene_v, scene_f = read_mesh(snakemake.input.truth_scene)
     s = p.simulated
     noise = NoiseModel(s["sigma_px"], s["dropout"], s["swap_frames"])

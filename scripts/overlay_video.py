@@ -14,7 +14,7 @@ from capture4d.body.model_file import load_body_model
 from capture4d.io import read_image, read_json, read_npz
 from capture4d.logs import run_stage
 from capture4d.qc.overlay import draw_overlay, output_size, scale_intrinsics, scale_points, write_overlay_video
-from capture4d.views import VIEWS
+from capture4d.views import VIEWS, read_synchronised
 
 
 def main():
@@ -26,7 +26,8 @@ def main():
     model = BodyModel(load_body_model(p.body_model), dtype=torch.float64)
     faces = model.faces.numpy()
     cameras = [read_npz(f, ("c2w", "K", "width", "height")) for f in snakemake.input.cameras]
-    keypoints = [read_npz(f, ("keypoints",))["keypoints"] for f in snakemake.input.keypoints]
+    keypoints = [read_synchronised(f, ("keypoints",), sync, view)["keypoints"]
+                 for f, view in zip(snakemake.input.keypoints, VIEWS)]
     height = min(p.max_height, *(int(c["height"]) for c in cameras))
     sizes = [(int(c["width"]), int(c["height"])) for c in cameras]
     new_sizes = [output_size(*size, height) for size in sizes]

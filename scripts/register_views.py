@@ -1,4 +1,5 @@
-"""Rule register_views: frames into the scene's sparse model; the phone trajectory fitted to them."""
+"""Rule register_views: frames into the scene's sparse model; the phone trajectory fitted to them,
+a camera per raw frame of the view (synchronisation comes after, from these cameras too)."""
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 from pathlib import Path
@@ -16,10 +17,9 @@ def main():
     w, p = snakemake.wildcards, snakemake.params
     log = logging.getLogger("capture4d")
     view = read_json(snakemake.input.view)
-    sync = read_json(snakemake.input.sync)
-    start, count = sync["start"][w.view], sync["frames"]
     K = np.asarray(view["K"])
-    phone = read_npz(snakemake.input.trajectory, ("c2w",))["c2w"][start:start + count]
+    phone = read_npz(snakemake.input.trajectory, ("c2w",))["c2w"]
+    count = len(phone)
     detections = read_npz(snakemake.input.keypoints, ("boxes",))
     boxes, masks = detections["boxes"], detections.get("masks")
     bank = scene_bank(pycolmap.Reconstruction(snakemake.input.model), snakemake.input.database)
@@ -27,7 +27,7 @@ def main():
     sampled = np.unique(np.linspace(0, count - 1, min(p.samples, count)).round().astype(int))
     registered, details = {}, {}
     for i in sampled:
-        image = read_image(Path(snakemake.input.frames) / f"{start + i:06d}.jpg", w.scene, w.sequence)
+        image = read_image(Path(snakemake.input.frames) / f"{i:06d}.jpg", w.scene, w.sequence)
         person = person_region(image.shape[:2], boxes[i], None if masks is None else masks[i])
         result = register_frame(image, person, K, bank, extractor, p.ratio, p.max_error_px, p.min_inliers)
         if result is not None:
@@ -50,7 +50,7 @@ def main():
                   reprojection_px_trajectory_median=float(np.median(reproj_final)))
     log.info("%s/%s %s registration: %s", w.scene, w.sequence, w.view, report)
     frames = sorted(details)
-    write_npz(snakemake.output.fit, phone_c2w=phone, c2w=c2w, K=K, fps=view["fps"],
+    write_npz(snakemake.output.fit, frame_ids=np.arange(count), phone_c2w=phone, c2w=c2w, K=K, fps=view["fps"],
               registered_frames=np.array(frames),
               point_frame=np.concatenate([np.full(len(details[f]["points2D"]), f) for f in frames]),
               points2D=np.concatenate([details[f]["points2D"] for f in frames]),

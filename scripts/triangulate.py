@@ -1,17 +1,20 @@
-"""Rule triangulate: 3D COCO-17 keypoints per synchronised frame in the scene world."""
+"""Rule triangulate: 3D keypoints per synchronised frame in the scene world."""
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 
 import numpy as np
 
 from capture4d.human.triangulate import projection_matrices, refine, triangulate
-from capture4d.io import read_npz, write_npz
+from capture4d.io import read_json, read_npz, write_npz
 from capture4d.logs import run_stage
+from capture4d.views import VIEWS, read_synchronised
 
 
 def main():
     w, p = snakemake.wildcards, snakemake.params
-    keypoints = np.stack([read_npz(f, ("keypoints",))["keypoints"] for f in snakemake.input.keypoints])
+    sync = read_json(snakemake.input.sync)
+    keypoints = np.stack([read_synchronised(f, ("keypoints",), sync, view)["keypoints"]
+                          for f, view in zip(snakemake.input.keypoints, VIEWS)])
     cameras = [read_npz(f, ("c2w", "K")) for f in snakemake.input.cameras]
     P = np.stack([projection_matrices(c["K"], c["c2w"]) for c in cameras])
     result = triangulate(keypoints, P, p.min_conf, p.min_product, p.gate_px)

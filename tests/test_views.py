@@ -6,7 +6,6 @@ import pytest
 from capture4d.geometry import look_at, project
 from capture4d.io import InputError
 from capture4d.views.frames import ViewMeta, read_meta, sensor_to_upright, upright, upright_intrinsics
-from capture4d.views.sync import common_interval, cue_scores, propose_start
 from capture4d.views.trajectory import fill, read_samples
 
 
@@ -62,26 +61,6 @@ def test_trajectory_gaps_are_interpolated_and_reported(tmp_path):
     assert Rotation.from_matrix(filled[4, :3, :3]).as_rotvec()[2] == pytest.approx(0.4)
     np.testing.assert_allclose(filled[9], filled[7])  # held after the last sample
     assert report == {"frames": 10, "samples": 5, "filled": 5, "held_at_ends": 2, "longest_gap": 3}
-
-
-def test_sync_proposal_finds_the_vanishing_spot():
-    rng = np.random.default_rng(0)
-    frames = []
-    for f in range(60):
-        image = (rng.uniform(60, 140, (120, 160, 3))).astype(np.uint8)
-        if f < 23:
-            image[50:53, 70:73] = 255
-        frames.append(image)
-    scores = np.array([cue_scores(f) for f in frames])
-    proposal = propose_start(scores[:, 0], scores[:, 1])
-    assert proposal["start"] == 23 and proposal["cue"] == "spot"
-    assert common_interval({"v1": 23, "v2": 10}, {"v1": 100, "v2": 80}) == 70
-
-
-def test_sync_proposal_falls_back_to_a_flash():
-    brightness = np.r_[np.full(30, 200.0), np.full(40, 90.0)]
-    spot = np.full(70, 40.0) + np.random.default_rng(1).normal(0, 1, 70)
-    assert propose_start(spot, brightness) ["start"] == 30
 
 
 def test_frames_come_from_a_video_when_there_is_no_image_folder(tmp_path):

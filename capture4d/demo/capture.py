@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import open3d as o3d
 import torch
+from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
 from ..body.lbs import BodyModel
@@ -30,6 +31,10 @@ from .scan import write_scan
 from .sequence import camera_paths, plan_views, write_view
 
 SKILL_OF_PHASE = {"walk": "follow", "sit": "sit", "climb": "climb"}
+# The laser dot's mean place on the floor, from the first marker (where the performer waits):
+# beside the performer's feet, where it wanders in and out behind a leg in one view.
+CUE_FROM_MARKER = np.array([0.19, 0.35, 0.001])
+CUE_TREMOR_M = (0.004, 0.04)  # the hand's tremor (frame to frame) and slow wander, standard deviations
 
 
 @dataclass
@@ -60,6 +65,15 @@ def demo_motion(model: BodyModel, betas: torch.Tensor, room, fps: float):
     return plan, solve_motion(plan, rest, fps)
 
 
+def laser_dot(centre: np.ndarray, frames: int, fps: float, rng: np.random.Generator) -> np.ndarray:
+    """The dot of a hand-held laser pointer on the floor, per frame before the sync instant:
+    slow wander of a few centimetres plus a millimetre tremor."""
+    wander = gaussian_filter1d(rng.normal(0, 1, (frames, 2)), 0.3 * fps, axis=0)
+    tremor = gaussian_filter1d(rng.normal(0, 1, (frames, 2)), 1.0, axis=0)
+    path = (CUE_TREMOR_M[1] * wander / wander.std(0) + CUE_TREMOR_M[0] * tremor / tremor.std(0))
+    return centre + np.concatenate([path, np.zeros((frames, 1))], 1)
+
+
 def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettings) -> dict:
     data_root, truth_root = Path(data_root), Path(truth_root)
     rng = np.random.default_rng(settings.seed)
@@ -88,7 +102,7 @@ def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettin
 
     paths = camera_paths(joints[:, 0], settings.fps, room.size, rng)
     views = plan_views(paths, rng)
-    cue = room.markers[0] + np.array([0.35, 0.35, 0.0])
+    cue = laser_dot(room.markers[0] + CUE_FROM_MARKER, max(v.lead_in for v in views), settings.fps, rng)
     colours = build_standin()["vertex_colors"]
     view_truth = {}
     for view in views:
@@ -127,4 +141,5 @@ def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettin
     write_json(truth_seq / "sync.json", {"v1_start": view_truth["v1"]["start"],
                                          "v2_start": view_truth["v2"]["start"], "frames": n})
     return {"frames": n, "scan_frames": settings.scan_frames,
-            "person_pixels_min": {k: int(v["person_pixels"][v["start"]:].min()) for k, v in view_truth.items()}}
+            "person_pixels_min": {k: int(v["person_pixels"][v["start"]:].min()) for k, v in view_truth.items()},
+            "cue_hidden_frames": {k: int((v["cue_pixels"][:v["start"]] == 0).sum()) for k, v in view_truth.items()}}

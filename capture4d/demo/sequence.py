@@ -4,8 +4,9 @@ Each phone films upright (portrait) with a landscape sensor, so frames are store
 sideways with ``rotate_upright_cw: 90``, as phone recorders write them. Each phone's
 trajectory is given in its own SLAM world: a random yaw and offset from the scene
 world plus a drift of about 1% of the distance travelled, with a few samples missing.
-The views start at different frames; a small bright spot is visible in both until
-the sync instant, when it vanishes.
+The views start at different frames; a laser pointer's dot (a few pixels, white core,
+red halo, wandering with the hand that holds it, hidden when something is in front of
+it) is on the floor in view of both until the sync instant, when it vanishes.
 """
 from __future__ import annotations
 
@@ -22,7 +23,8 @@ from .render import Renderer
 
 SENSOR_SIZE = (640, 360)  # landscape sensor; upright frames are 360 x 640
 FOCAL_PX = 460.0
-CUE_RADIUS_PX = 3
+CUE_RADIUS_PX = 2.0  # the laser dot's red halo (about 4 px across); its saturated core is under half that
+CUE_HALO_RGB = np.array([235.0, 30.0, 25.0])  # laser light added to the surface's own colour, at the centre
 # Upright camera axes -> sensor axes: sensor x is upright y, sensor y is upright -x.
 UPRIGHT_TO_SENSOR = rigid(np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]), np.zeros(3))
 
@@ -93,34 +95,48 @@ def phone_trajectory(view: ViewPlan) -> np.ndarray:
     return poses
 
 
-def _draw_cue(rgb: np.ndarray, depth: np.ndarray, cue: np.ndarray, K: np.ndarray, c2w: np.ndarray) -> None:
+def _draw_cue(rgb: np.ndarray, depth: np.ndarray, cue: np.ndarray, K: np.ndarray, c2w: np.ndarray) -> int:
+    """Add a laser dot at its sub-pixel position: red light on the surface, a saturated
+    white core; pixels where something is in front of the dot stay as they are.
+    Returns how many of the dot's pixels were visible."""
     w2c = invert(c2w)
     p = w2c[:3, :3] @ cue + w2c[:3, 3]
     if p[2] <= 0.1:
-        return
+        return 0
     u, v = (K @ p)[:2] / p[2]
     h, w = depth.shape
-    iu, iv = int(round(u)), int(round(v))
-    if not (0 <= iu < w and 0 <= iv < h) or depth[iv, iu] < p[2] - 0.05:
-        return  # out of view or hidden
-    cv2.circle(rgb, (iu, iv), CUE_RADIUS_PX, (255, 235, 225), -1, lineType=cv2.LINE_AA)
+    reach = int(np.ceil(3 * CUE_RADIUS_PX))
+    rows = np.arange(max(int(v) - reach, 0), min(int(v) + reach + 2, h))
+    cols = np.arange(max(int(u) - reach, 0), min(int(u) + reach + 2, w))
+    if not len(rows) or not len(cols):
+        return 0  # out of view
+    d2 = (cols[None, :] - u) ** 2 + (rows[:, None] - v) ** 2
+    visible = depth[np.ix_(rows, cols)] >= p[2] - 0.05
+    halo = np.exp(-d2 / (2 * CUE_RADIUS_PX ** 2)) * visible
+    core = np.exp(-d2 / (2 * (0.4 * CUE_RADIUS_PX) ** 2)) * visible
+    patch = rgb[np.ix_(rows, cols)].astype(np.float64) + halo[..., None] * CUE_HALO_RGB
+    patch += core[..., None] * (np.array([255.0, 250.0, 245.0]) - patch).clip(0)
+    rgb[np.ix_(rows, cols)] = patch.clip(0, 255).astype(np.uint8)
+    return int((visible & (d2 <= CUE_RADIUS_PX ** 2)).sum())
 
 
 def write_view(view: ViewPlan, renderer: Renderer, body_vertices: np.ndarray, faces: np.ndarray,
                colours: np.ndarray, cue: np.ndarray, out_dir: Path, fps: float, rng: np.random.Generator,
                clock_offset_s: float) -> dict:
-    """Render and write one phone's recording; return its ground truth."""
+    """Render and write one phone's recording; return its ground truth. ``cue`` is the laser
+    dot's position per frame before the sync instant, its last row the last one before it vanishes."""
     K = sensor_K()
     w, h = SENSOR_SIZE
     n_raw = len(view.c2w)
     n_synced = len(body_vertices)
     person_px = np.zeros(n_raw, int)
+    cue_px = np.zeros(n_raw, int)
     for f in range(n_raw):
         i = int(np.clip(f - view.lead_in, 0, n_synced - 1))
         frame = renderer.render(K, view.c2w[f], w, h, body=(body_vertices[i], faces, colours))
         rgb = frame.rgb.copy()
         if f < view.lead_in:
-            _draw_cue(rgb, frame.depth, cue, K, view.c2w[f])
+            cue_px[f] = _draw_cue(rgb, frame.depth, cue[len(cue) - view.lead_in + f], K, view.c2w[f])
         rgb = np.clip(rgb + rng.normal(0, 2.0, rgb.shape), 0, 255).astype(np.uint8)
         write_image(out_dir / "images" / f"{f:06d}.jpg", rgb, jpeg_quality=92)
         person_px[f] = frame.person.sum()
@@ -136,4 +152,4 @@ def write_view(view: ViewPlan, renderer: Renderer, body_vertices: np.ndarray, fa
     write_json(out_dir / "trajectory.json", {"world": "phone SLAM (metric, Z up, own origin and yaw)",
                                              "frames": samples})
     return {"frame_ids": np.arange(n_raw), "c2w": view.c2w, "K": K, "start": view.lead_in,
-            "phone_from_scene": view.phone_from_scene, "person_pixels": person_px}
+            "phone_from_scene": view.phone_from_scene, "person_pixels": person_px, "cue_pixels": cue_px}
