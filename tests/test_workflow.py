@@ -72,7 +72,11 @@ def test_human_branch_outputs_and_accuracy(demo_run):
         for name in ("view.json", "trajectory.npz", "trajectory.json", "keypoints.npz", "registration.npz",
                      "registration.json", "cameras.npz"):
             assert (sequence / view / name).is_file(), f"{view}/{name}"
-        assert str(np.load(sequence / view / "keypoints.npz")["backend"]) == "simulated"
+        keypoints = np.load(sequence / view / "keypoints.npz")
+        assert str(keypoints["backend"]) == "simulated"
+        frames = json.loads((sequence / view / "view.json").read_text())["frames"]  # every raw frame
+        assert keypoints["view_frame_ids"].tolist() == list(range(frames))
+        assert np.load(sequence / view / "registration.npz")["c2w"].shape == (frames, 4, 4)
         registration = json.loads((sequence / view / "registration.json").read_text())
         assert registration["registered_ratio"] >= 0.5
     refinement = json.loads((sequence / "cameras.json").read_text())
@@ -82,7 +86,8 @@ def test_human_branch_outputs_and_accuracy(demo_run):
     body = np.load(sequence / "body.npz")
     assert body["body_pose"].shape == (sync["frames"], 23, 3) and body["betas"].shape == (10,)
     evaluation = json.loads((sequence / "eval.json").read_text())
-    assert evaluation["sync_offset_err_frames"] <= 1
+    assert evaluation["sync_offset_err_frames"] <= 1 and evaluation["sync_keypoints_err_frames"] <= 1
+    assert sync["estimates_agree"] and sync["agreement_frames"] == pytest.approx(0, abs=1)
     assert evaluation["cam_center_err_m"] < 0.05 and evaluation["cam_rot_err_deg"] < 2.0
     assert evaluation["kp3d_mpjpe_mm"] < 60 and evaluation["wa_mpjpe_mm"] < 80
 
@@ -144,10 +149,15 @@ def test_unannotated_sync_stops_with_the_proposal(demo_run, tmp_path):
     header, row = lines[0].split("\t"), lines[1].split("\t")
     row[header.index("v2_start")] = ""
     sheet.write_text("\n".join([lines[0], "\t".join(row)]) + "\n")
+    (tmp_path / "logs/demo/seq0/sync_evidence.png").unlink()
     result = snakemake(tmp_path, "--forcerun", "sync_views", "--until", "sync_views")
     assert result.returncode != 0
     log = (tmp_path / "logs/demo/seq0/sync_views.log").read_text()
-    assert "field 'v2_start'): not annotated yet; the cue proposes v1_start=37, v2_start=22" in log
+    assert "field 'v2_start'): not annotated yet; the cue vanishes at v1 37, v2 22 (v2 - v1 = -15); " \
+           "the keypoints agree best at v2 - v1 = -1" in log  # -15.x or -14.x
+    assert "(evidence: logs/demo/seq0/sync_evidence.png)" in log
+    assert (tmp_path / "logs/demo/seq0/sync_evidence.png").stat().st_size > 0  # kept by the failed job
+    assert not (tmp_path / "results/demo/seq0/sync.json").exists()
 
 
 def test_sparse_model_is_colmap_binary_in_the_scan_world(demo_run):

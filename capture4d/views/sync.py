@@ -45,15 +45,16 @@ def spot_candidates(frame: np.ndarray, count: int = SPOTS_PER_FRAME) -> np.ndarr
       counting, so that a white edge beside a red object does not pass.
     Skin, a white print beside a red shoe or a bright speck of texture each pass some of
     these, a laser dot all four (checked on the demo's frames: tests/test_sync.py)."""
-    rgb = frame.astype(np.float32)
-    darkest = rgb.min(axis=2)
+    r, g, b = (frame[..., c].astype(np.float32) for c in range(3))
+    darkest = np.minimum(np.minimum(r, g), b)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (SPOT_KERNEL_PX, SPOT_KERNEL_PX))
     near = np.ones((3, 3), np.uint8)  # the core's pixel and the red's may be one pixel apart
     white = darkest
     core = cv2.morphologyEx(darkest, cv2.MORPH_TOPHAT, kernel)
-    redness = np.clip(cv2.GaussianBlur(rgb[..., 0] - rgb[..., 1:].max(axis=2), (0, 0), 1.0), 0, None)
-    halo = np.min([_shift(redness, dy, dx) for dy, dx in ((-HALO_PX, 0), (HALO_PX, 0), (0, -HALO_PX), (0, HALO_PX))],
-                  axis=0)
+    redness = np.clip(cv2.GaussianBlur(r - np.maximum(g, b), (0, 0), 1.0), 0, None)
+    halo = _shift(redness, -HALO_PX, 0)
+    for dy, dx in ((HALO_PX, 0), (0, -HALO_PX), (0, HALO_PX)):
+        halo = np.minimum(halo, _shift(redness, dy, dx))
     score = np.sqrt(np.sqrt(white * core * cv2.dilate(redness, near) * halo))
     peaks = (score >= cv2.dilate(score, kernel)) & (score > 0)
     ys, xs = np.nonzero(peaks)
@@ -166,21 +167,34 @@ def _pairs(d: int, n1: int, n2: int) -> np.ndarray:
     return np.arange(max(0, -d), min(n1, n2 - d))
 
 
+def _image_speed(keypoints: np.ndarray) -> np.ndarray:
+    """Per frame and joint (T, J): pixels moved to the previous or next frame, the larger."""
+    seen = (keypoints[1:, :, 2] > 0) & (keypoints[:-1, :, 2] > 0)
+    step = np.where(seen, np.linalg.norm(np.diff(keypoints[..., :2], axis=0), axis=-1), 0.0)
+    speed = np.zeros(keypoints.shape[:2])
+    speed[1:] = step
+    speed[:-1] = np.maximum(speed[:-1], step)
+    return speed
+
+
 def keypoint_offset(keypoints1: np.ndarray, keypoints2: np.ndarray, K1: np.ndarray, c2w1: np.ndarray,
                     K2: np.ndarray, c2w2: np.ndarray, min_overlap: float = 0.3, truncate_px: float = 20.0) -> dict:
     """The offset d (frames, below a frame) at which view 2's frame f + d and view 1's frame f
     show the same instant, from the performer's keypoints (T, J, 3) per raw frame of each view
-    and each view's camera-to-world per raw frame: the confidence-weighted mean epipolar
-    (Sampson) distance, truncated at ``truncate_px``, is smallest there. The minimum is refined
+    and each view's camera-to-world per raw frame: the mean epipolar (Sampson) distance,
+    truncated at ``truncate_px``, weighted by confidence and by how fast the joint moves in
+    the images (up to ``truncate_px`` per frame), is smallest there. The minimum is refined
     by a parabola through its neighbours. ``confidence`` in [0, 1]: 1 - the minimum's cost over
     the next best local minimum's."""
     n1, n2 = len(keypoints1), len(keypoints2)
     offsets = _offsets(n1, n2, min_overlap)
+    speed1, speed2 = _image_speed(keypoints1), _image_speed(keypoints2)
     cost = np.full(len(offsets), np.nan)
     for k, d in enumerate(offsets):
         f1 = _pairs(d, n1, n2)
         a, b = keypoints1[f1], keypoints2[f1 + d]
-        weight = a[..., 2] * b[..., 2]
+        # A joint standing still agrees at every offset: only moving joints tell the time.
+        weight = a[..., 2] * b[..., 2] * np.minimum(speed1[f1] + speed2[f1 + d], truncate_px)
         if weight.sum() <= 0:
             continue
         error = np.minimum(epipolar_px(a, b, _fundamental(K1, c2w1[f1], K2, c2w2[f1 + d])), truncate_px)
