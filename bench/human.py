@@ -30,7 +30,7 @@ from capture4d.human.fit import FitWeights, fit, keypoint_weights
 from capture4d.human.triangulate import projection_matrices, refine, triangulate
 from capture4d.keypoints.simulated import NoiseModel, simulate
 from capture4d.scene.ply import read_mesh
-from capture4d.views import VIEWS
+from capture4d.views import VIEWS, read_synchronised
 from capture4d.views.frames import sensor_to_upright
 
 SEQ = ROOT / "results/demo/seq0"
@@ -67,7 +67,7 @@ def _inputs():
     truth = dict(np.load(TRUTH / "body.npz"))
     cameras = [dict(np.load(SEQ / v / "cameras.npz")) for v in VIEWS]
     views = [json.loads((SEQ / v / "view.json").read_text()) for v in VIEWS]
-    truth_cams = [np.load(TRUTH / f"cameras_{v}.npz")["c2w"] for v in VIEWS]
+    truth_cams = [read_synchronised(TRUTH / f"cameras_{v}.npz", ("c2w",), sync, v)["c2w"] for v in VIEWS]
     return sync, truth, cameras, views, truth_cams
 
 
@@ -114,8 +114,7 @@ def noise_sweep(sigmas) -> None:
     for sigma in sigmas:
         keypoints = []
         for view, meta, truth_c2w in zip(VIEWS, views, truth_cams):
-            start = sync["start"][view]
-            c2w = truth_c2w[start:start + frames] @ sensor_to_upright(meta["rotate_upright_cw"])
+            c2w = truth_c2w @ sensor_to_upright(meta["rotate_upright_cw"])
             rng = np.random.default_rng([0, zlib.crc32(f"demo/seq0/{view}".encode())])
             kp, _ = simulate(coco, out["vertices"].numpy(), model.data.faces, scene_v, scene_f, np.asarray(meta["K"]),
                              c2w, (meta["width"], meta["height"]), NoiseModel(sigma_px=sigma), rng)

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 import tomllib
 from itertools import combinations
@@ -24,11 +23,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from bench._common import ROOT, SHARED_DATA, print_table  # noqa: E402
-from capture4d.io import read_image  # noqa: E402
-from capture4d.views import VIEWS  # noqa: E402
-from capture4d.views.sync import keypoint_offset, propose_start, speed_offset, spot_candidates  # noqa: E402
+from _common import ROOT, SHARED_DATA, print_table
+from capture4d.io import read_image
+from capture4d.views import VIEWS
+from capture4d.views.sync import keypoint_offset, propose_start, speed_offset, spot_candidates
 
 DEMO_SHIFTS = (-30, -7, 0, 12, 20)  # > 0: frames cut from v2's start, < 0: from v1's (the cue must stay in view)
 POSE2SIM_SHIFTS = (-30, -7, 0, 12, 45)

@@ -16,8 +16,10 @@ SEQUENCE_CAPTIONS = {
             "good: contact during stance phases, mean sliding at most 5 mm per frame.",
     "top_view": "Top view of both camera paths and the body's pelvis path over the scene's height map, "
                 "with the contact markers; good: paths stay on the scanned floor, the pelvis path meets the markers.",
-    "sync": "The synchronisation cue per view with the proposed and the sheet's start frames; "
-            "good: a sharp lasting drop at the start frame, proposal and sheet agreeing to within a few frames.",
+    "sync": "The laser dot's strength per view, with the frame after its last sighting and the sheet's start; "
+            "below, the performer's two-view epipolar distance over the offset v2 - v1, with the keypoints' "
+            "and the cue's offsets; good: the dot seen up to the start and never after, one sharp minimum of "
+            "the keypoints' curve, both offsets and the sheet within a frame or two.",
     "overview": "The sequence at a glance: every QC figure and the key numbers of QC, contact alignment, "
                 "simulation replay and (with ground truth) evaluation; good: every check passes.",
 }
