@@ -105,8 +105,8 @@ contact:                        # the paper's contact-marker alignment (align_co
                                 # stands on a marker to a few cm; aligning closer fits the stance, not the cameras)
   use_proposed: false           # align with the proposed contacts when the sheet has none
   propose:                      # contact frames proposed from the motion, written beside the annotation
-    still_speed_mps: 0.1        # both feet slower than this
-    near_m: 0.3                 # feet centre this close to a marker (ground plane)
+    still_speed_mps: 0.1        # the standing foot (or both feet) slower than this
+    near_m: 0.3                 # its point (or both feet's centre) this close to a marker (ground plane)
     min_still_s: 0.15
     window_s: 2.0               # within this long of the sequence's start or end
 

@@ -28,7 +28,6 @@ import yaml
 from _common import ROOT, print_table, rule_benchmarks, run_workflow
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import STANDIN, load_body_model
-from capture4d.body.soles import feet_centre, foot_vertex_sets
 from capture4d.geometry import project, rotation_angle_deg
 from capture4d.human import contact
 from capture4d.sheet import read_markers, sequence_row
@@ -56,14 +55,11 @@ def alignment_figures(yaw_deg: float, offset: np.ndarray) -> None:
     markers = {m["id"]: np.array([m["x"], m["y"], m["z"]]) for m in read_markers(ROOT / "results/demo/scene/markers.tsv")}
     annotated = sequence_row(ROOT / "data/sequences.tsv", "demo", "seq0")["contacts"]
     contacts = contact.resolve_contacts(annotated, markers, len(body["transl"]), "demo/seq0")
-    feet = foot_vertex_sets(model.weights.numpy())
-    shifted_posed = model.pose(shifted)
-    shifted_vertices, shifted_joints = shifted_posed["vertices"], shifted_posed["joints"]
-    centres = feet_centre(shifted_vertices, feet)
+    shifted_joints = model.pose(shifted)["joints"]
     rows = []
     for method in ("closed_form", "gradient_descent"):
         started = time.perf_counter()
-        M, decision = contact.decide_alignment(centres, contacts, method, config["tolerance_m"], config["gate_m"])
+        M, decision = contact.decide_alignment(shifted["feet"], contacts, method, config["tolerance_m"], config["gate_m"])
         seconds = time.perf_counter() - started
         undone = M @ error
         moved = contact.move_body(M, shifted, pelvis_rest)

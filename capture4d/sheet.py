@@ -104,8 +104,19 @@ def _sequence_label(row) -> str:
     return f" (scene {str(row.get('scene', '')).strip()!r}, sequence {str(row.get('sequence', '')).strip()!r})"
 
 
+def _contact(item) -> dict[str, Any]:
+    """A validated contact in the one form the stages read: frame, marker or point, foot."""
+    if isinstance(item, dict):
+        return {"frame": item["frame"], "marker": item.get("marker"), "point": item.get("point"),
+                "foot": item.get("foot", "both")}
+    frame, target, *foot = item
+    marker = target if isinstance(target, int) else None
+    return {"frame": frame, "marker": marker, "point": None if marker is not None else target,
+            "foot": foot[0] if foot else "both"}
+
+
 def read_sequences(path: str | Path) -> list[dict[str, Any]]:
-    """All rows of the sequence sheet, typed and validated."""
+    """All rows of the sequence sheet, typed and validated; each contact as a dict (``_contact``)."""
     path = Path(path)
     rows = _read_table(path, SEQUENCE_COLUMNS, _SEQUENCE_TYPES, "sequences.schema.yaml", _sequence_label)
     seen = set()
@@ -114,6 +125,7 @@ def read_sequences(path: str | Path) -> list[dict[str, Any]]:
         if key in seen:
             raise InputError(f"{where}{_sequence_label(row)}: the sequence appears twice")
         seen.add(key)
+        row["contacts"] = [_contact(item) for item in row["contacts"]]
         for i, (start, end, skill) in enumerate(row["skills"]):
             if end < start:
                 raise InputError(f"{where}{_sequence_label(row)}, field 'skills[{i}]': {skill} segment ends "

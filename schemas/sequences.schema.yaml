@@ -14,16 +14,36 @@ properties:
   v2_start: {type: ["integer", "null"], minimum: 0}
   failed: {type: boolean}
   contacts:
+    description: >
+      Contact frames: where the performer stood on a marker (or a surveyed point). Each is
+      [frame, marker_id], [frame, [x, y, z]], either with a third element naming the foot
+      on the marker ([frame, marker_id, "left"]), or an object {frame, marker or point, foot}.
+      foot: both (default: the marker is between both feet, the paper's protocol), left or
+      right (that foot alone stands on it).
     type: array
     items:
-      type: array
-      prefixItems:
-        - {type: integer, minimum: 0}
-        - oneOf:
-            - {type: integer, minimum: 0}
-            - {type: array, items: {type: number}, minItems: 3, maxItems: 3}
-      minItems: 2
-      maxItems: 2
+      if: {type: array}
+      then:
+        prefixItems:
+          - {type: integer, minimum: 0}
+          - oneOf:
+              - {type: integer, minimum: 0}
+              - {type: array, items: {type: number}, minItems: 3, maxItems: 3}
+          - {enum: [both, left, right]}
+        minItems: 2
+        maxItems: 3
+      else:
+        type: object
+        required: [frame]
+        additionalProperties: false
+        properties:
+          frame: {type: integer, minimum: 0}
+          marker: {type: integer, minimum: 0}
+          point: {type: array, items: {type: number}, minItems: 3, maxItems: 3}
+          foot: {enum: [both, left, right]}
+        oneOf:
+          - required: [marker]
+          - required: [point]
   skills:
     type: array
     items:

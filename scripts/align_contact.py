@@ -7,7 +7,6 @@ import torch
 
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import load_body_model
-from capture4d.body.soles import foot_vertex_sets, sole_points
 from capture4d.geometry import project
 from capture4d.human import contact
 from capture4d.io import read_json, read_npz, write_json, write_npz
@@ -39,17 +38,17 @@ def main():
     cameras = [read_npz(path, ("c2w", "K")) for path in snakemake.input.cameras]
     fps = read_json(snakemake.input.sync)["fps"]
     model = BodyModel(load_body_model(p.body_model), dtype=torch.float64)
-    feet = foot_vertex_sets(model.weights.numpy())
-    vertices = model.pose(body)["vertices"]
-    soles = sole_points(vertices, feet)
-    centres = soles.mean(1)
+    feet = body["feet"]  # heels and big toes: the contact points come from them (capture4d.body.soles)
 
     markers, sources = _markers(w.scene)
-    proposed = contact.propose_contacts(soles, markers, fps, **p.propose)
+    proposed = contact.propose_contacts(feet, markers, fps, **p.propose)
+    for c in proposed:
+        log.info("%s: proposed contact at frame %d (%s): marker %d under %s, %.3f m", where, c["frame"], c["where"],
+                 c["marker"], "both feet" if c["foot"] == "both" else f"the {c['foot']} foot", c["distance_m"])
     annotated = sequence_row(snakemake.input.sheet, w.scene, w.sequence)["contacts"]
     used = annotated
     if not annotated and p.use_proposed:
-        used = [[c["frame"], c["marker"]] for c in proposed]
+        used = [{"frame": c["frame"], "marker": c["marker"], "foot": c["foot"]} for c in proposed]
     report = {"annotated": annotated, "proposed": proposed, "method": p.method, "gate_m": p.gate_m,
               "tolerance_m": p.tolerance_m,
               "markers": {str(i): {"position": markers[i], "source": sources[i]} for i in sorted(markers)}}
@@ -57,8 +56,8 @@ def main():
     if not used:
         report.update(status="skipped", reason="no contacts annotated" + (" or proposed" if p.use_proposed else ""))
     else:
-        contacts = contact.resolve_contacts(used, markers, len(centres), where)
-        M, decision = contact.decide_alignment(centres, contacts, p.method, p.tolerance_m, p.gate_m)
+        contacts = contact.resolve_contacts(used, markers, len(feet), where)
+        M, decision = contact.decide_alignment(feet, contacts, p.method, p.tolerance_m, p.gate_m)
         report.update(decision)
         if decision["status"] == "within_tolerance":
             log.info("%s: the feet already meet the markers within %.3f m (%.3f m); moving the registered "
@@ -66,7 +65,8 @@ def main():
                      p.tolerance_m, decision["residual_before_m"])
         elif decision["status"] == "rejected":
             log.warning("%s: foot-to-marker residual %.3f m after alignment exceeds the gate %.3f m; "
-                        "keeping the unaligned body and cameras", where, decision["residual_after_m"], p.gate_m)
+                        "keeping the unaligned body and cameras. %s", where, decision["residual_after_m"], p.gate_m,
+                        decision["advice"])
 
     aligned = contact.move_body(M, body, model.rest_joints(torch.as_tensor(body["betas"]))[0].numpy())
     # Check the promise: the re-posed body seen by the moved cameras projects where it did.

@@ -5,7 +5,7 @@ import torch
 
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import STANDIN, load_body_model
-from capture4d.body.soles import feet_centre, foot_vertex_sets, sole_points
+from capture4d.body.soles import contact_point, foot_points
 from capture4d.demo.capture import sole_forward
 from capture4d.demo.motion import demo_plan, solve_motion
 from capture4d.demo.room import build_room
@@ -32,17 +32,30 @@ def performance():
     return model, body, room
 
 
-def test_sole_point_is_the_centre_of_the_flat_part_of_the_foot():
-    foot = np.array([[0.0, 0, 0.00], [0.2, 0, 0.005], [0.1, 0.1, 0.01], [0.1, 0, 0.08]])
-    points = sole_points(np.concatenate([foot, foot + [0, 1, 0]])[None], (np.arange(4), np.arange(4, 8)))
-    np.testing.assert_allclose(points[0, 0], [0.1, 1 / 30, 0.0])
-    np.testing.assert_allclose(points[0, 1], [0.1, 1 + 1 / 30, 0.0])
+def _stance(centre, yaw=0.0, half_width=0.1, half_length=0.09, lift=(0.0, 0.0)):
+    """Heels and big toes (4, 3) of a performer standing with the feet's centre at ``centre``."""
+    forward, left = np.array([np.cos(yaw), np.sin(yaw), 0]), np.array([-np.sin(yaw), np.cos(yaw), 0])
+    feet = []
+    for side, up in zip((1, -1), lift):
+        foot = np.asarray(centre, float) + side * half_width * left
+        feet += [foot - half_length * forward + [0, 0, up], foot + half_length * forward]
+    return np.array(feet)
+
+
+def test_contact_point_is_between_heel_and_toe_at_the_lowest_of_both_feet():
+    feet = _stance([1.0, 2.0, 0.0], yaw=0.5, lift=(0.04, 0.0))  # the left heel raised 4 cm
+    points = foot_points(feet)
+    left = np.array([1.0, 2.0, 0.0]) + 0.1 * np.array([-np.sin(0.5), np.cos(0.5), 0])
+    np.testing.assert_allclose(points[0], left)  # the raised heel: the toe is its lowest point
+    np.testing.assert_allclose(contact_point(feet), [1.0, 2.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(contact_point(feet, "left"), left)
+    np.testing.assert_allclose(contact_point(feet[None].repeat(3, 0), "right")[2], 2 * np.array([1.0, 2.0, 0.0]) - left)
 
 
 def test_the_demo_performer_starts_and_ends_on_the_markers(performance):
     model, body, room = performance
     vertices = model.pose({k: v[[0, -1]] if v.ndim > 1 else v for k, v in body.items()})["vertices"]
-    centres = feet_centre(vertices, foot_vertex_sets(model.weights.numpy()))
+    centres = contact_point(model.feet(torch.as_tensor(vertices)).numpy())
     np.testing.assert_allclose(centres[0], room.markers[0], atol=0.01)
     np.testing.assert_allclose(centres[1], room.markers[1], atol=0.01)
 
@@ -111,46 +124,87 @@ def test_alignment_moves_body_and_cameras_without_changing_any_projection(perfor
 
 def test_a_known_misplacement_is_undone_onto_the_markers(performance):
     model, body, room = performance
-    feet = foot_vertex_sets(model.weights.numpy())
     ends = {k: (v[[0, -1]] if v.ndim > 1 else v) for k, v in body.items()}
     error = contact.yaw_transform(np.radians(3), np.array([0.12, -0.08, 0.03]))
     rest_pelvis = model.rest_joints(torch.as_tensor(ends["betas"]))[0].numpy()
     shifted = dict(ends)
     shifted["global_orient"], shifted["transl"] = contact.transform_body(error, ends["global_orient"],
                                                                          ends["transl"], rest_pelvis)
-    centres = feet_centre(model.pose(shifted)["vertices"], feet)
-    targets = np.array([room.markers[0], room.markers[1]])
-    assert contact.rms_distance(centres, targets) > 0.05
-    phi, shift = contact.fit_yaw_translation(centres, targets)
-    M = contact.yaw_transform(phi, shift)
-    assert contact.rms_distance(contact.transform_points(M, centres), targets) < 0.01
+    feet = model.feet(torch.as_tensor(model.pose(shifted)["vertices"])).numpy()
+    contacts = contact.resolve_contacts([{"frame": 0, "marker": 0}, {"frame": 1, "marker": 1}], room.markers, 2, "s")
+    M, decision = contact.decide_alignment(feet, contacts, "closed_form", tolerance_m=0.03, gate_m=0.03)
+    assert decision["status"] == "aligned" and decision["residual_before_m"] > 0.05
+    assert decision["residual_after_m"] < 0.01
+    assert all(c["distance_after_m"] < 0.01 and c["foot"] == "both" for c in decision["contacts"])
     np.testing.assert_allclose(M @ error, np.eye(4), atol=0.01)
+
+
+MARKERS = {0: np.array([0.0, 0.0, 0.0]), 1: np.array([3.0, 1.0, 0.0]), 2: np.array([0.5, 3.0, 0.0])}
+
+
+def test_a_refused_alignment_names_the_contact_and_the_foot_that_would_match():
+    # Both feet around markers 0 and 2; on marker 1 only the left foot stands (the centre 10 cm off).
+    along = (MARKERS[1] - MARKERS[0]) / np.linalg.norm(MARKERS[1] - MARKERS[0])
+    yaw = np.arctan2(along[1], along[0]) + np.pi / 2  # facing across: the left foot lies along -along
+    feet = np.array([_stance(MARKERS[0], yaw), _stance(MARKERS[1] + 0.1 * along, yaw), _stance(MARKERS[2])])
+    contacts = contact.resolve_contacts([{"frame": i, "marker": i} for i in range(3)], MARKERS, 3, "s")
+    M, decision = contact.decide_alignment(feet, contacts, "closed_form", tolerance_m=0.01, gate_m=0.03)
+    assert decision["status"] == "rejected" and np.array_equal(M, np.eye(4))
+    off = decision["contacts"][decision["off_contact"]]
+    assert off["distance_after_m"] > 0.03
+    assert decision["contacts"][1]["other_stances_m"]["left"] < 1e-9
+    assert decision["off_contact"] == 1
+    assert min(min(decision["contacts"][i]["other_stances_m"].values()) for i in (0, 2)) > 0.03
+    assert decision["advice"].startswith("contact 1 (frame 1, marker 1, on both feet) is 0.0")
+    assert "with contact 1 on the left foot it would match" in decision["advice"]
+    # Said in the sheet, the same feet align exactly.
+    contacts[1]["foot"] = "left"
+    _, decision = contact.decide_alignment(feet, contacts, "closed_form", tolerance_m=0.01, gate_m=0.03)
+    assert decision["status"] == "within_tolerance" and decision["residual_before_m"] < 1e-9
+    # 30 cm off whichever foot: no stance matches, and the advice says so.
+    feet[1] += 0.3 * along
+    contacts[1]["foot"] = "both"
+    _, decision = contact.decide_alignment(feet, contacts, "closed_form", tolerance_m=0.01, gate_m=0.03)
+    assert decision["status"] == "rejected" and "no contact on another stance would match" in decision["advice"]
 
 
 def test_contacts_resolve_markers_and_points_and_name_the_bad_field():
     found = {0: np.zeros(3), 1: np.ones(3)}
-    resolved = contact.resolve_contacts([[0, 0], [9, [1.0, 2.0, 0.0]]], found, 10, "sheet (scene 'a', sequence 'b')")
+    resolved = contact.resolve_contacts([{"frame": 0, "marker": 0}, {"frame": 9, "point": [1.0, 2.0, 0.0],
+                                                                      "foot": "right"}],
+                                        found, 10, "sheet (scene 'a', sequence 'b')")
     assert resolved[0]["marker"] == 0 and resolved[1]["marker"] is None
+    assert resolved[0]["foot"] == "both" and resolved[1]["foot"] == "right"
     np.testing.assert_allclose(resolved[1]["target"], [1, 2, 0])
     with pytest.raises(InputError, match=r"sequence 'b'\), field 'contacts\[1\]': marker 7 is neither"):
-        contact.resolve_contacts([[0, 0], [5, 7]], found, 10, "sheet (scene 'a', sequence 'b')")
+        contact.resolve_contacts([{"frame": 0, "marker": 0}, {"frame": 5, "marker": 7}], found, 10,
+                                 "sheet (scene 'a', sequence 'b')")
     with pytest.raises(InputError, match=r"contacts\[0\]'.*outside"):
-        contact.resolve_contacts([[10, 0]], found, 10, "sheet")
-    with pytest.raises(InputError, match=r"contacts\[0\]'.*expected"):
-        contact.resolve_contacts([["x", 0]], found, 10, "sheet")
+        contact.resolve_contacts([{"frame": 10, "marker": 0}], found, 10, "sheet")
 
 
 def test_contacts_are_proposed_where_the_performer_stands_on_a_marker(performance):
     model, body, room = performance
-    vertices = model.pose(body)["vertices"]
-    soles = sole_points(vertices, foot_vertex_sets(model.weights.numpy()))
-    proposed = contact.propose_contacts(soles, room.markers, 30.0, still_speed_mps=0.05, near_m=0.3,
+    feet = model.feet(torch.as_tensor(model.pose(body)["vertices"])).numpy()
+    proposed = contact.propose_contacts(feet, room.markers, 30.0, still_speed_mps=0.05, near_m=0.3,
                                         min_still_s=0.3, window_s=2.0)
-    last = len(soles) - 1
-    assert [(p["where"], p["marker"]) for p in proposed] == [("start", 0), ("end", 1)]
+    last = len(feet) - 1
+    assert [(p["where"], p["marker"], p["foot"]) for p in proposed] == [("start", 0, "both"), ("end", 1, "both")]
     assert proposed[0]["frame"] == 0 and proposed[1]["frame"] == last
     assert all(p["distance_m"] < 0.01 for p in proposed)
-    assert contact.propose_contacts(soles, {5: np.array([20.0, 20.0, 0.0])}, 30.0, 0.05, 0.3, 0.3, 2.0) == []
+    assert contact.propose_contacts(feet, {5: np.array([20.0, 20.0, 0.0])}, 30.0, 0.05, 0.3, 0.3, 2.0) == []
+
+
+def test_the_proposal_says_which_foot_is_on_the_marker():
+    # 1 s standing with the right foot on marker 1 while the left swings; then both feet on marker 0.
+    t = np.arange(30) / 30.0
+    swing = np.array([_stance(MARKERS[1] + [0, 0.1, 0]) for _ in t])
+    swing[:, :2] += np.stack([0.3 * np.sin(2 * np.pi * t), np.zeros_like(t), 0.05 * np.ones_like(t)], 1)[:, None]
+    still = np.array([_stance(MARKERS[0]) for _ in t])
+    proposed = contact.propose_contacts(np.concatenate([swing, still]), MARKERS, 30.0, still_speed_mps=0.05,
+                                        near_m=0.3, min_still_s=0.3, window_s=1.0)
+    assert [(p["where"], p["marker"], p["foot"]) for p in proposed] == [("start", 1, "right"), ("end", 0, "both")]
+    assert proposed[0]["distance_m"] < 1e-9
 
 
 def _floor_view(marker_id: int, corners_world: np.ndarray, c2w: np.ndarray) -> np.ndarray:

@@ -22,10 +22,27 @@ def _sheet(tmp_path, **changes):
 def test_reads_typed_rows(tmp_path):
     row = read_sequences(_sheet(tmp_path))[0]
     assert row["indoor"] is True and row["v1_start"] == 12
-    assert row["contacts"] == [[0, 3], [200, [1.0, 2.0, 0.0]]]
+    assert row["contacts"] == [{"frame": 0, "marker": 3, "point": None, "foot": "both"},
+                               {"frame": 200, "marker": None, "point": [1.0, 2.0, 0.0], "foot": "both"}]
     assert row["skills"][1] == [120, 180, "sit"]
     assert sequence_row(tmp_path / "sequences.tsv", "room1", "walk_a")["v2_start"] == 30
     assert scene_is_indoor(tmp_path / "sequences.tsv", "room1")
+
+
+def test_contacts_say_which_foot_stands_on_the_marker(tmp_path):
+    cell = '[[0, 3, "left"], [10, [1.0, 2.0, 0.0], "right"], {"frame": 20, "marker": 4}, ' \
+           '{"frame": 30, "point": [0, 1, 0], "foot": "left"}]'
+    contacts = read_sequences(_sheet(tmp_path, contacts=cell))[0]["contacts"]
+    assert [(c["frame"], c["marker"], c["point"], c["foot"]) for c in contacts] == [
+        (0, 3, None, "left"), (10, None, [1.0, 2.0, 0.0], "right"), (20, 4, None, "both"), (30, None, [0, 1, 0], "left")]
+
+
+@pytest.mark.parametrize("cell", ['[[0, 3, "middle"]]', '[[0, 3, "left", 1]]', '[{"frame": 0, "foot": "left"}]',
+                                  '[{"frame": 0, "marker": 1, "point": [0, 0, 0]}]', '[{"frame": 0, "marker": 1, "feet": "left"}]',
+                                  '[[0]]', '[["x", 0]]'])
+def test_bad_contacts_name_the_contact(tmp_path, cell):
+    with pytest.raises(InputError, match=r"\(scene 'room1', sequence 'walk_a'\), field 'contacts\[0\]"):
+        read_sequences(_sheet(tmp_path, contacts=cell))
 
 
 def test_empty_sync_index_means_not_annotated(tmp_path):

@@ -1,9 +1,13 @@
-"""Where a foot touches the ground: its sole, the vertices near the foot's lowest point.
+"""Where a foot touches the ground, and the point that stands on a contact marker.
 
-The paper aligns "the center of the lowest point on both feet" with a contact marker.
-A flat foot's single lowest vertex jumps between heel and toe from frame to frame, so
-each foot's contact point is the centroid (in x, y) of its vertices within a thin band
-above its lowest point, at that lowest height.
+The paper aligns "the center of lowest point on both feet" with a contact marker. A flat
+foot has no single lowest point (its lowest vertex jumps between heel and toe from frame to
+frame), and the centroid of the vertices near the sole's lowest follows the mesh's vertex
+density, not the foot (on the stand-in it sat 3.8 cm from the middle of the foot). Each foot's
+contact point is therefore the midpoint of its heel and big toe (the foot keypoints, so body,
+detector and annotation mean the same point) at the lower of the two heights: its lowest
+point when it stands on heel or toes, the sole when flat. A marker meets the centre of both
+feet's points (the paper's protocol), or one foot's when the performer stood on it with one.
 """
 from __future__ import annotations
 
@@ -11,7 +15,7 @@ import numpy as np
 
 from .skeleton import JOINT_INDEX
 
-SOLE_BAND_M = 0.02
+FEET = ("both", "left", "right")
 _FOOT_JOINTS = {"left": ("left_ankle", "left_foot"), "right": ("right_ankle", "right_foot")}
 
 
@@ -22,18 +26,16 @@ def foot_vertex_sets(weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
                  for side in ("left", "right"))
 
 
-def sole_points(vertices: np.ndarray, feet: tuple[np.ndarray, np.ndarray], band_m: float = SOLE_BAND_M) -> np.ndarray:
-    """Contact point of each foot, (..., 2, 3): sole centroid in x, y at the foot's lowest z."""
-    points = []
-    for ids in feet:
-        foot = vertices[..., ids, :]
-        lowest = foot[..., 2].min(-1)
-        sole = (foot[..., 2] <= lowest[..., None] + band_m).astype(foot.dtype)
-        centre = (foot[..., :2] * sole[..., None]).sum(-2) / sole.sum(-1)[..., None]
-        points.append(np.concatenate([centre, lowest[..., None]], -1))
-    return np.stack(points, -2)
+def foot_points(feet: np.ndarray) -> np.ndarray:
+    """Each foot's contact point (..., 2: left, right, 3) from the heel and big toe (..., 4, 3:
+    left heel, left toe, right heel, right toe, as ``BodyModel.feet`` and body.npz's ``feet``)."""
+    pairs = np.asarray(feet).reshape(*np.shape(feet)[:-2], 2, 2, 3)
+    return np.concatenate([pairs[..., :2].mean(-2), pairs[..., 2].min(-1, keepdims=True)], -1)
 
 
-def feet_centre(vertices: np.ndarray, feet: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    """The point between both feet's contact points, (..., 3): what stands on a marker."""
-    return sole_points(vertices, feet).mean(-2)
+def contact_point(feet: np.ndarray, foot: str = "both") -> np.ndarray:
+    """The point (..., 3) that stands on a marker: the centre of both feet's points, or one foot's."""
+    points = foot_points(feet)
+    if foot == "both":
+        return points.mean(-2)
+    return points[..., FEET.index(foot) - 1, :]

@@ -2,8 +2,9 @@
 
 The performer starts on one marker and stops on another. A rigid transform in the
 ground plane, M = [R_z(phi) | T], moves the body and both cameras together so that the
-feet's contact point (``capture4d.body.soles``) at each annotated frame meets its
-marker. Body and cameras move as one, so every projection into the images is unchanged.
+feet's contact point (``capture4d.body.soles``: the centre of both feet, or one foot when
+the sheet's contact says so) at each annotated frame meets its marker. Body and cameras
+move as one, so every projection into the images is unchanged.
 
 The paper fits M by gradient descent on its contact loss; the same least-squares
 problem has an exact solution (translation from the centroids, yaw from the 2D
@@ -16,31 +17,27 @@ import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
+from ..body.soles import FEET, contact_point, foot_points
 from ..geometry import rigid, rot_z
 from ..io import InputError
 
 MIN_YAW_SPREAD_M = 0.5  # contacts closer together than this cannot fix the yaw: translation only
 
 
-def resolve_contacts(contacts: list, markers: dict[int, np.ndarray], frames: int, where: str) -> list[dict]:
-    """The sheet's ``[frame, marker_id]`` / ``[frame, [x, y, z]]`` pairs as frame + target point."""
+def resolve_contacts(contacts: list[dict], markers: dict[int, np.ndarray], frames: int, where: str) -> list[dict]:
+    """The sheet's contacts (``capture4d.sheet``: frame, marker or point, foot) as frame, target point and foot."""
     resolved = []
     for i, item in enumerate(contacts):
         field = f"{where}, field 'contacts[{i}]'"
-        if not (isinstance(item, list) and len(item) == 2 and isinstance(item[0], int)):
-            raise InputError(f"{field}: expected [frame, marker_id] or [frame, [x, y, z]], got {item!r}")
-        frame, target = item
+        frame, marker = item["frame"], item.get("marker")
         if not 0 <= frame < frames:
             raise InputError(f"{field}: frame {frame} is outside the sequence's {frames} frames")
-        if isinstance(target, int):
-            if target not in markers:
-                raise InputError(f"{field}: marker {target} is neither in markers.tsv nor detected in the scan "
-                                 f"(known: {sorted(markers)})")
-            resolved.append({"frame": frame, "marker": target, "target": np.asarray(markers[target], float)})
-        elif isinstance(target, list) and len(target) == 3 and all(isinstance(v, (int, float)) for v in target):
-            resolved.append({"frame": frame, "marker": None, "target": np.asarray(target, float)})
-        else:
-            raise InputError(f"{field}: the target must be a marker id or [x, y, z], got {target!r}")
+        if marker is not None and marker not in markers:
+            raise InputError(f"{field}: marker {marker} is neither in markers.tsv nor detected in the scan "
+                             f"(known: {sorted(markers)})")
+        target = markers[marker] if marker is not None else item["point"]
+        resolved.append({"frame": frame, "marker": marker, "target": np.asarray(target, float),
+                         "foot": item.get("foot", "both")})
     return resolved
 
 
@@ -124,52 +121,102 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1))
 
 
-def propose_contacts(soles: np.ndarray, markers: dict[int, np.ndarray], fps: float, still_speed_mps: float,
+def propose_contacts(feet: np.ndarray, markers: dict[int, np.ndarray], fps: float, still_speed_mps: float,
                      near_m: float, min_still_s: float, window_s: float) -> list[dict]:
-    """Contact frames proposed from the motion: both feet still for ``min_still_s`` within
-    ``near_m`` (in the ground plane) of a marker, in the first and the last ``window_s``.
+    """Contact frames proposed from the motion: the performer still for ``min_still_s`` on a
+    marker (within ``near_m`` in the ground plane), in the first and the last ``window_s``.
 
-    ``soles`` (T, 2, 3) are the feet's contact points. The start proposal is the first
-    frame of the first such run, the end proposal the last frame of the last.
+    ``feet`` (T, 4, 3) are the heels and big toes (``capture4d.body.soles``). Per frame the
+    stance is the one of both feet (centre), the left or the right foot whose point, with that
+    foot (or both) still, lies nearest a marker; the proposal says which (``foot``). The start
+    proposal is the first frame of the first such run on one marker, the end proposal the last
+    frame of the last.
     """
-    if not markers or len(soles) < 2:
+    if not markers or len(feet) < 2:
         return []
-    speed = np.linalg.norm(np.gradient(soles, 1.0 / fps, axis=0), axis=-1).max(1)
-    centre = soles.mean(1)
+    points = foot_points(feet)
+    still = np.linalg.norm(np.gradient(points, 1.0 / fps, axis=0), axis=-1) < still_speed_mps  # (T, 2)
+    stances = np.stack([points.mean(1), points[:, 0], points[:, 1]], 1)  # (T, 3: FEET, 3)
+    stance_still = np.stack([still.all(1), still[:, 0], still[:, 1]], 1)
     ids = sorted(markers)
     positions = np.array([markers[i] for i in ids])
-    distance = np.linalg.norm(centre[:, None, :2] - positions[None, :, :2], axis=-1)
-    nearest = distance.argmin(1)
-    qualifies = (speed < still_speed_mps) & (distance.min(1) < near_m)
-    runs = [(a, b) for a, b in _runs(qualifies)
+    distance = np.linalg.norm(stances[:, :, None, :2] - positions[None, None, :, :2], axis=-1)  # (T, 3, M)
+    distance = np.where(stance_still[..., None], distance, np.inf)
+    best = distance.reshape(len(feet), -1).argmin(1)
+    foot, nearest = np.unravel_index(best, distance.shape[1:])
+    closest = distance.reshape(len(feet), -1).min(1)
+    runs = [(a, b) for a, b in _runs(closest < near_m)
             if b - a + 1 >= min_still_s * fps and (nearest[a:b + 1] == nearest[a]).all()]
-    last = len(soles) - 1
+    last = len(feet) - 1
     proposals = []
     if runs and runs[0][0] <= window_s * fps:
         proposals.append((runs[0][0], "start"))
     if runs and runs[-1][1] >= last - window_s * fps and (not proposals or runs[-1] != runs[0]):
         proposals.append((runs[-1][1], "end"))
-    return [{"frame": int(frame), "marker": int(ids[nearest[frame]]), "where": where,
-             "distance_m": float(distance[frame, nearest[frame]])} for frame, where in proposals]
+    return [{"frame": int(frame), "marker": int(ids[nearest[frame]]), "foot": FEET[foot[frame]], "where": where,
+             "distance_m": float(closest[frame])} for frame, where in proposals]
 
 
-def decide_alignment(centres: np.ndarray, contacts: list[dict], method: str, tolerance_m: float,
+def _fit(method: str):
+    return fit_yaw_translation if method == "closed_form" else fit_yaw_translation_gd
+
+
+def _other_stances(feet: np.ndarray, contacts: list[dict], index: int, method: str) -> dict:
+    """The residual (RMS over all contacts, m) of a refit with contact ``index`` on each other stance
+    (one foot, the other, or both)."""
+    targets = np.array([c["target"] for c in contacts])
+    out = {}
+    for foot in FEET:
+        if foot == contacts[index]["foot"]:
+            continue
+        feet_of = [foot if i == index else c["foot"] for i, c in enumerate(contacts)]
+        points = np.array([contact_point(feet[c["frame"]], f) for c, f in zip(contacts, feet_of)])
+        phi, shift = _fit(method)(points, targets)
+        out[foot] = rms_distance(transform_points(yaw_transform(phi, shift), points), targets)
+    return out
+
+
+_STANCE_WORDS = {"both": "both feet", "left": "the left foot", "right": "the right foot"}
+
+
+def _advice(report: dict, gate_m: float) -> str:
+    """What a rejected alignment tells the user: the contact that is off most, and the one
+    change of stance (a contact on one foot, say) that would have matched, if any."""
+    worst = report["off_contact"]
+    off = report["contacts"][worst]
+    target = f"marker {off['marker']}" if off["marker"] is not None else "its point"
+    text = (f"contact {worst} (frame {off['frame']}, {target}, on {_STANCE_WORDS[off['foot']]}) is "
+            f"{off['distance_after_m']:.3f} m off after the best fit (gate {gate_m:.3f} m); ")
+    residual, index, foot = min((r, i, f) for i, c in enumerate(report["contacts"])
+                                for f, r in c["other_stances_m"].items())
+    if residual <= gate_m:
+        return text + (f"with contact {index} on {_STANCE_WORDS[foot]} it would match ({residual:.3f} m): "
+                       f"set that contact's foot to {foot!r} in the sheet")
+    return text + f"no contact on another stance would match either (best {residual:.3f} m)"
+
+
+def decide_alignment(feet: np.ndarray, contacts: list[dict], method: str, tolerance_m: float,
                      gate_m: float) -> tuple[np.ndarray, dict]:
-    """Fit M to the resolved ``contacts`` for feet centres (T, 3) and decide whether to apply it.
+    """Fit M to the resolved ``contacts`` for the feet (T, 4, 3: heels and big toes) and decide
+    whether to apply it.
 
     Returns the transform to apply (identity unless the status is "aligned") and the
     report: "within_tolerance" when the feet already meet their markers within
     ``tolerance_m`` (a performer stands on a marker to a few centimetres, so aligning any
     closer would fit the stance rather than a registration error); "rejected" when the
-    fitted M still leaves more than ``gate_m``; else "aligned".
+    fitted M still leaves more than ``gate_m``; else "aligned". Each contact reports its
+    distance before and after M; a rejection names the contact that is off most
+    (``off_contact``) and, per contact, the residual a refit would leave had the performer
+    stood on it otherwise (one foot, the other, both: ``other_stances_m``); ``advice`` says
+    which, if any, would have matched.
     """
-    frames = [c["frame"] for c in contacts]
+    points = np.array([contact_point(feet[c["frame"]], c["foot"]) for c in contacts])
     targets = np.array([c["target"] for c in contacts])
-    fit = fit_yaw_translation if method == "closed_form" else fit_yaw_translation_gd
-    phi, shift = fit(centres[frames], targets)
+    phi, shift = _fit(method)(points, targets)
     candidate = yaw_transform(phi, shift)
-    before = rms_distance(centres[frames], targets)
-    after = rms_distance(transform_points(candidate, centres[frames]), targets)
+    moved = transform_points(candidate, points)
+    before = rms_distance(points, targets)
+    after = rms_distance(moved, targets)
     if before <= tolerance_m:
         status = "within_tolerance"
     elif after > gate_m:
@@ -178,9 +225,15 @@ def decide_alignment(centres: np.ndarray, contacts: list[dict], method: str, tol
         status = "aligned"
     report = {"status": status, "residual_before_m": before, "residual_after_m": after,
               "yaw_deg": float(np.degrees(phi)), "translation_m": shift, "transform": candidate,
-              "contacts": [{"frame": c["frame"], "marker": c["marker"], "target": c["target"],
-                            "feet_before": centres[c["frame"]],
-                            "feet_after": transform_points(candidate, centres[c["frame"]])} for c in contacts]}
+              "contacts": [{"frame": c["frame"], "marker": c["marker"], "foot": c["foot"], "target": c["target"],
+                            "feet_before": p, "feet_after": m, "distance_before_m": float(np.linalg.norm(p - t)),
+                            "distance_after_m": float(np.linalg.norm(m - t))}
+                           for c, p, m, t in zip(contacts, points, moved, targets)]}
+    if status == "rejected":
+        for i, entry in enumerate(report["contacts"]):
+            entry["other_stances_m"] = _other_stances(feet, contacts, i, method)
+        report["off_contact"] = int(np.argmax([c["distance_after_m"] for c in report["contacts"]]))
+        report["advice"] = _advice(report, gate_m)
     return (candidate if status == "aligned" else np.eye(4)), report
 
 
