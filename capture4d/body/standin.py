@@ -86,10 +86,6 @@ _FACE_POINTS = [(0.0, 0.06, 0.12), (0.035, 0.10, 0.095), (-0.035, 0.10, 0.095),
 _BLEND = 0.2  # fraction of a segment's length over which it blends with its neighbour
 _BULGE = 0.15  # outward pose-corrective at a fully bent joint, as a fraction of the radius
 
-# Part colours (RGB in 0..1) for rendering: skin, shirt, trousers, shoes.
-PART_COLOURS = {"skin": (0.85, 0.66, 0.53), "shirt": (0.15, 0.35, 0.75),
-                "trousers": (0.22, 0.22, 0.25), "shoes": (0.55, 0.12, 0.10)}
-
 
 def _unit_circle(n: int) -> np.ndarray:
     angles = np.linspace(0, 2 * np.pi, n, endpoint=False)
@@ -188,16 +184,6 @@ def _ellipsoid(centre: np.ndarray, radii, n_lat=10, n_lon=16):
     return verts, faces
 
 
-def _part_colour(joint_name: str) -> str:
-    if joint_name in ("head", "neck") or "wrist" in joint_name or "hand" in joint_name:
-        return "skin"
-    if "ankle" in joint_name or "foot" in joint_name:
-        return "shoes"
-    if "hip" in joint_name or "knee" in joint_name:
-        return "trousers"
-    return "shirt"
-
-
 def _shape_basis(joints: np.ndarray):
     """Joint displacements (10, 24, 3) and per-part radius factors for each shape component."""
     centre = joints[J["pelvis"]]
@@ -257,10 +243,10 @@ def build_standin() -> dict[str, np.ndarray]:
     """All arrays of the stand-in model, as an SMPL ``.npz`` would hold them."""
     joints = rest_joints()
     d_joints, radius_basis = _shape_basis(joints)
-    verts, faces, weights, shapedirs, posedirs, colours, regressor_rings = [], [], [], [], [], [], {}
+    verts, faces, weights, shapedirs, posedirs, regressor_rings = [], [], [], [], [], {}
     n_verts = 0
 
-    def add_part(v, f, anchor_a, anchor_b, t, offsets, region, colour, blend=True):
+    def add_part(v, f, anchor_a, anchor_b, t, offsets, region, blend=True):
         """Append one part; ``t`` is the axis parameter of each vertex from joint a to b."""
         nonlocal n_verts
         parent = SMPL_PARENTS[anchor_a]
@@ -291,7 +277,6 @@ def build_standin() -> dict[str, np.ndarray]:
         weights.append(w)
         shapedirs.append(np.transpose(sd, (0, 2, 1)))
         posedirs.append(pd)
-        colours.append(np.tile(PART_COLOURS[colour], (len(v), 1)))
         n_verts += len(v)
         return n_verts - len(v)
 
@@ -307,7 +292,7 @@ def build_standin() -> dict[str, np.ndarray]:
             a = joints[a_joint] + np.array(_HEEL_OFFSET.get(start, (0.0, 0.0, 0.0)))
             b = joints[b_joint]
         v, t, offsets, f = _capsule(a, b, ra, rb, scale, ring_size, body_rings, rings_per_cap)
-        first = add_part(v, f, a_joint, b_joint, t, offsets, _region(start), _part_colour(start))
+        first = add_part(v, f, a_joint, b_joint, t, offsets, _region(start))
         # A joint is regressed as the mean of a ring centred on it (rest and shaped alike).
         if start not in _HEEL_OFFSET:
             regressor_rings.setdefault(a_joint, first + rings_per_cap * ring_size + np.arange(ring_size))
@@ -317,8 +302,7 @@ def build_standin() -> dict[str, np.ndarray]:
     for joint_name, offset, radii in _ELLIPSOIDS:
         joint = J[joint_name]
         v, f = _ellipsoid(joints[joint] + np.array(offset), radii)
-        add_part(v, f, joint, None, np.zeros(len(v)), v - joints[joint], _region(joint_name),
-                 _part_colour(joint_name), blend=False)
+        add_part(v, f, joint, None, np.zeros(len(v)), v - joints[joint], _region(joint_name), blend=False)
 
     v_template = np.concatenate(verts)
     n = len(v_template)
@@ -353,5 +337,4 @@ def build_standin() -> dict[str, np.ndarray]:
                                    list(range(NUM_JOINTS))], dtype=np.int64),
         "coco_face_vertices": np.array(face, dtype=np.int64),
         "foot_keypoint_vertices": np.array(feet, dtype=np.int64),
-        "vertex_colors": np.concatenate(colours),
     }

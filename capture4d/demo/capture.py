@@ -19,11 +19,12 @@ from scipy.spatial.transform import Rotation
 from ..body.lbs import BodyModel
 from ..body.model_file import STANDIN, load_body_model
 from ..body.skeleton import JOINT_INDEX, canonical_to_world
-from ..body.soles import feet_centre, foot_vertex_sets
+from ..body.soles import contact_point
 from ..body.standin import build_standin
 from ..io import atomic_path, write_json, write_npz
 from ..sheet import write_markers, write_sequences
 from .motion import demo_plan, solve_motion
+from .look import Look
 from .render import Renderer
 from .room import build_room
 from .scan import write_scan
@@ -47,7 +48,7 @@ def sole_forward(model: BodyModel, betas: torch.Tensor) -> float:
     facing_x = torch.as_tensor(Rotation.from_matrix(canonical_to_world(0.0)).as_rotvec())[None]
     with torch.no_grad():
         out = model(facing_x, torch.zeros(1, 23, 3, dtype=betas.dtype), betas, torch.zeros(1, 3, dtype=betas.dtype))
-    centre = feet_centre(out["vertices"].numpy(), foot_vertex_sets(model.weights.numpy()))[0]
+    centre = contact_point(model.feet(out["vertices"]).numpy())[0]
     ankles = out["joints"][0, [JOINT_INDEX["left_ankle"], JOINT_INDEX["right_ankle"]]].numpy().mean(0)
     return float(centre[0] - ankles[0])
 
@@ -89,10 +90,12 @@ def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettin
     paths = camera_paths(joints[:, 0], settings.fps, room.size, rng)
     views = plan_views(paths, rng)
     cue = room.markers[0] + np.array([0.35, 0.35, 0.0])
-    colours = build_standin()["vertex_colors"]
+    standin = build_standin()
+    look = Look(standin["v_template"], standin["weights"], standin["f"],
+                standin["v_template"][standin["coco_face_vertices"]])
     view_truth = {}
     for view in views:
-        view_truth[view.name] = write_view(view, renderer, vertices, model.data.faces, colours, cue,
+        view_truth[view.name] = write_view(view, renderer, vertices, model.data.faces, look, cue,
                                            seq_dir / view.name, settings.fps, rng,
                                            clock_offset_s=rng.uniform(100, 1000))
 

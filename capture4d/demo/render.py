@@ -31,7 +31,8 @@ class Renderer:
 
     def render(self, K: np.ndarray, c2w: np.ndarray, width: int, height: int,
                body: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> Frame:
-        """Render colour, depth and the person mask; ``body`` is (vertices, faces, vertex colours)."""
+        """Render colour, depth and the person mask; ``body`` is (vertices, faces, look), where
+        ``look(triangles, barycentric)`` colours the body's hit points (``capture4d.demo.look.Look``)."""
         scene = o3d.t.geometry.RaycastingScene()
         for mesh in self.meshes:
             scene.add_triangles(mesh)
@@ -70,11 +71,10 @@ class Renderer:
         person = np.zeros(len(t_hit), bool)
         if body is not None:
             person = valid & (geometry == body_id)
-            _, faces, vertex_colours = body
             prim = hit["primitive_ids"].numpy().reshape(-1)[person].astype(np.int64)
             uv = hit["primitive_uvs"].numpy().reshape(-1, 2)[person]
             bary = np.stack([1 - uv[:, 0] - uv[:, 1], uv[:, 0], uv[:, 1]], axis=1)
-            colour[person] = np.einsum("nk,nkc->nc", bary, vertex_colours[faces[prim]]).astype(np.float32)
+            colour[person] = body[2](prim, bary).astype(np.float32)
         # Lambertian shading with two lights; normals turned toward the camera.
         facing = np.einsum("ij,ij->i", normals, rays[:, 3:]) > 0
         normals = np.where(facing[:, None], -normals, normals)

@@ -10,14 +10,20 @@ evaluation code), camera errors, and synchronisation error.
 - Foot sliding: mean displacement per frame (mm) of foot contact points on frames where
   the true foot point is in contact (within 2 cm of the ground and moving slower than
   0.1 m/s in the truth).
+- 2D detector error: the detected keypoints against the true keypoints projected with the
+  true cameras, per view (median and p90 in pixels, the detection rate, per joint group).
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import rotation_angle_deg, umeyama
+from ..body.skeleton import KEYPOINTS
+from ..geometry import project, rotation_angle_deg, umeyama
 
 CHUNK = 100
+# Joint groups of the KEYPOINTS layout for the detector's 2D error.
+KEYPOINT_GROUPS = {"face": KEYPOINTS[:5], "arms": KEYPOINTS[5:11], "hips": KEYPOINTS[11:13],
+                   "legs": KEYPOINTS[13:17], "feet": KEYPOINTS[17:]}
 
 
 def _align(pred: np.ndarray, fit_pred: np.ndarray, fit_truth: np.ndarray, with_scale: bool = True) -> np.ndarray:
@@ -79,3 +85,48 @@ def camera_errors(pred_c2w: np.ndarray, truth_c2w: np.ndarray) -> dict:
     rotation = rotation_angle_deg(pred_c2w[:, :3, :3], truth_c2w[:, :3, :3])
     return {"centre_median_m": float(np.median(centre)), "centre_max_m": float(centre.max()),
             "rotation_median_deg": float(np.median(rotation)), "rotation_max_deg": float(rotation.max())}
+
+
+def project_truth(keypoints: np.ndarray, c2w: np.ndarray, K: np.ndarray, size: tuple[int, int],
+                  view_frame_ids: np.ndarray, start: int) -> tuple[np.ndarray, np.ndarray]:
+    """The true keypoints (T, J, 3, world, per frame of the performance) seen in a view's recorded
+    frames ``view_frame_ids``: pixels (N, J, 2) and whether each lies in the image (N, J).
+
+    ``c2w`` (F, 4, 4) are the true upright cameras per recorded frame and ``start`` the recorded
+    frame at which the performance begins; before it and after its end the performer holds the
+    first and the last pose (as the demo renders them).
+    """
+    frames = np.asarray(view_frame_ids, int)
+    index = np.clip(frames - start, 0, len(keypoints) - 1)
+    pixels = np.zeros((len(frames), keypoints.shape[1], 2))
+    inside = np.zeros((len(frames), keypoints.shape[1]), bool)
+    width, height = size
+    for n, (f, t) in enumerate(zip(frames, index)):
+        pixels[n], depth = project(keypoints[t], K, c2w[f])
+        inside[n] = ((depth > 0.1) & (pixels[n, :, 0] >= 0) & (pixels[n, :, 0] < width)
+                     & (pixels[n, :, 1] >= 0) & (pixels[n, :, 1] < height))
+    return pixels, inside
+
+
+def _spread(errors: np.ndarray) -> dict:
+    if not len(errors):
+        return {"median_px": None, "p90_px": None}
+    return {"median_px": float(np.median(errors)), "p90_px": float(np.percentile(errors, 90))}
+
+
+def detector_errors(detected: np.ndarray, truth_px: np.ndarray, inside: np.ndarray) -> dict:
+    """A 2D detector's keypoints (N, J, 3: x, y, confidence; confidence 0 is missing) against the
+    true pixels (N, J, 2). A frame counts toward the detection rate when at least half of the true
+    keypoints lie in the image; the errors cover every detected keypoint whose truth is in the image."""
+    found = detected[..., 2] > 0
+    in_view = inside.mean(1) >= 0.5
+    error = np.linalg.norm(detected[..., :2] - truth_px, axis=-1)
+    counted = found & inside
+    result = {"frames": int(len(detected)), "frames_in_view": int(in_view.sum()),
+              "detection_rate": float(found[in_view].any(1).mean()) if in_view.any() else None,
+              "keypoints_found": float(found[inside].mean()) if inside.any() else None,
+              **_spread(error[counted]), "groups": {}}
+    for group, names in KEYPOINT_GROUPS.items():
+        columns = [KEYPOINTS.index(name) for name in names]
+        result["groups"][group] = _spread(error[:, columns][counted[:, columns]])
+    return result
