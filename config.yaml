@@ -52,7 +52,8 @@ sync:
   max_disagreement_frames: 3    # warn when the sheet's start differs from the proposal by more
 
 keypoints:
-  backend: simulated            # simulated (synthetic captures: truth projected with noise), mediapipe (BlazePose),
+  backend: mediapipe            # mediapipe (BlazePose on the frames; the demo's default), simulated (synthetic
+                                # captures only: truth projected with noise; controlled tests and the noise sweep),
                                 # or import (OpenPose keypoints/ or COCO keypoints.json in each view's folder)
   simulated:
     sigma_px: 3.0

@@ -42,8 +42,10 @@ def workflow_figures(force: bool) -> None:
     result = json.loads((SEQ / "eval.json").read_text())
     keys = ("cam_center_err_m", "cam_rot_err_deg", "kp3d_mpjpe_mm", "kp3d_feet_mpjpe_mm", "feet_contact_points_mm",
             "mpjpe_mm", "w_mpjpe_mm", "wa_mpjpe_mm",
-            "rte_pct", "jitter", "jitter_truth", "foot_sliding_mm", "sync_offset_err_frames")
-    print_table("Demo seq0 against ground truth (eval.json, simulated detector at the default 3 px)",
+            "rte_pct", "jitter", "jitter_truth", "foot_sliding_mm", "sync_offset_err_frames",
+            "kp2d_detection_rate", "kp2d_median_px", "kp2d_p90_px")
+    backend = result["keypoints_2d"]["v1"]["backend"]
+    print_table(f"Demo seq0 against ground truth (eval.json, detector: {backend})",
                 ("metric", "value"), [(k, result[k]) for k in keys])
     for view in VIEWS:
         reg = json.loads((SEQ / view / "registration.json").read_text())

@@ -173,12 +173,13 @@ rule align_contact:
 
 
 rule evaluate:
-    """The final cameras, keypoints and body against ground truth: the world-frame motion metrics."""
+    """The final cameras, keypoints and body against ground truth: the world-frame motion metrics, and the 2D detector's error."""
     input:
         body="results/{scene}/{sequence}/body_aligned.npz",
         keypoints3d="results/{scene}/{sequence}/keypoints3d.npz",
         cameras=expand("results/{{scene}}/{{sequence}}/{view}/cameras_aligned.npz", view=VIEWS),
         views=expand("results/{{scene}}/{{sequence}}/{view}/view.json", view=VIEWS),
+        keypoints=expand("results/{{scene}}/{{sequence}}/{view}/keypoints.npz", view=VIEWS),
         sync="results/{scene}/{sequence}/sync.json",
         truth_body=f"{TRUTH}/{{scene}}/{{sequence}}/body.npz",
         truth_cameras=expand(f"{TRUTH}/{{{{scene}}}}/{{{{sequence}}}}/cameras_{{view}}.npz", view=VIEWS),

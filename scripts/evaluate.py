@@ -11,7 +11,6 @@ from capture4d.views import VIEWS
 from capture4d.views.frames import sensor_to_upright
 
 
-
 def main():
     w = snakemake.wildcards
     sync = read_json(snakemake.input.sync)
@@ -21,14 +20,23 @@ def main():
     keypoints3d = read_npz(snakemake.input.keypoints3d, ("joints",))["joints"]
     n = min(len(truth["joints"]), len(body["joints"]))  # the truth ends with the performance
     fps = sync["fps"]
-    result = {"frames_evaluated": n, "views": {}}
-    for view, cams_path, truth_path, meta_path in zip(VIEWS, snakemake.input.cameras, snakemake.input.truth_cameras,
-                                                      snakemake.input.views):
+    result = {"frames_evaluated": n, "views": {}, "keypoints_2d": {}}
+    for view, cams_path, truth_path, meta_path, keypoints_path in zip(
+            VIEWS, snakemake.input.cameras, snakemake.input.truth_cameras, snakemake.input.views,
+            snakemake.input.keypoints):
         cameras = read_npz(cams_path, ("c2w",))["c2w"]
         view_meta = read_json(meta_path)
         truth_c2w = read_npz(truth_path, ("c2w",))["c2w"] @ sensor_to_upright(view_meta["rotate_upright_cw"])
         start = sync["start"][view]
         result["views"][view] = metrics.camera_errors(cameras, truth_c2w[start:start + len(cameras)])
+        # The 2D detector on whichever recorded frames it was given, against the true keypoints.
+        detected = read_npz(keypoints_path, ("keypoints", "view_frame_ids", "backend"))
+        pixels, inside = metrics.project_truth(truth["keypoints"], truth_c2w, np.asarray(view_meta["K"]),
+                                               (view_meta["width"], view_meta["height"]),
+                                               detected["view_frame_ids"], truth_sync[f"{view}_start"])
+        result["keypoints_2d"][view] = {"backend": str(detected["backend"]),
+                                        **metrics.detector_errors(detected["keypoints"], pixels, inside)}
+    detector = result["keypoints_2d"].values()
     result["cam_center_err_m"] = max(v["centre_median_m"] for v in result["views"].values())
     result["cam_rot_err_deg"] = max(v["rotation_median_deg"] for v in result["views"].values())
     joints, truth_joints = body["joints"][:n], truth["joints"][:n]
@@ -45,6 +53,11 @@ def main():
         jitter_truth=metrics.jitter_km_s3(truth_joints, fps),
         foot_sliding_mm=metrics.foot_sliding_mm(body["feet"][:n], contact),
         foot_sliding_truth_mm=metrics.foot_sliding_mm(truth["feet"][:n], contact),
+        # the worst view's (None where no view saw the person or no keypoint was found)
+        kp2d_detection_rate=min((d["detection_rate"] for d in detector if d["detection_rate"] is not None),
+                                default=None),
+        kp2d_median_px=max((d["median_px"] for d in detector if d["median_px"] is not None), default=None),
+        kp2d_p90_px=max((d["p90_px"] for d in detector if d["p90_px"] is not None), default=None),
         sync_offset_err_frames=max(abs(sync["proposal"][v]["start"] - truth_sync[f"{v}_start"]) for v in VIEWS),
         sheet_sync_err_frames=max(abs(sync["start"][v] - truth_sync[f"{v}_start"]) for v in VIEWS),
     )

@@ -1,4 +1,4 @@
-"""Rule keypoints_2d: COCO-17 keypoints and a person box per synchronised frame of one view."""
+"""Rule keypoints_2d: 23 keypoints (COCO-17 and the feet) and a person box per synchronised frame of one view."""
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 import zlib
@@ -29,19 +29,27 @@ def main():
     elif p.backend == "import":
         keypoints, boxes, note = imported(w, view, start, frames)
     else:
-        images = (read_image(Path(snakemake.input.frames) / f"{start + i:06d}.jpg", w.scene, w.sequence)
-                  for i in range(frames))
-        keypoints, boxes, person = detect(images)
+        keypoints, boxes, person = detected(w, start + np.arange(frames))
         masks = {"masks": person}
-        note = "MediaPipe BlazePose (solutions.pose, model_complexity 1), 33 landmarks mapped to COCO-17"
-        if not keypoints[..., 2].any():
-            raise InputError(f"{snakemake.input.frames} (scene {w.scene!r}, sequence {w.sequence!r}): the detector "
-                             f"found no person in any of the {frames} synchronised frames of {w.view}")
+        note = ("MediaPipe BlazePose (solutions.pose, model_complexity 1), 33 landmarks mapped to COCO-17 "
+                "and the feet (heel, foot index as the big toe; no small toe)")
     missing = float((keypoints[..., 2] == 0).mean())
-    logging.getLogger("capture4d").info("%s/%s %s: %s keypoints for %d frames, %.1f%% missing",
-                                        w.scene, w.sequence, w.view, p.backend, frames, 100 * missing)
+    found = float(keypoints[..., 2].any(-1).mean())
+    logging.getLogger("capture4d").info("%s/%s %s: %s keypoints for %d frames, person found in %.1f%% of them, "
+                                        "%.1f%% of keypoints missing", w.scene, w.sequence, w.view, p.backend, frames,
+                                        100 * found, 100 * missing)
     write_npz(snakemake.output[0], frame_ids=np.arange(frames), view_frame_ids=np.arange(frames) + start,
               keypoints=keypoints, boxes=boxes, backend=p.backend, note=note, **masks)
+
+
+def detected(w, frame_ids):
+    """BlazePose on the view's frames ``frame_ids`` (any recorded frames, in order)."""
+    folder = Path(snakemake.input.frames)
+    keypoints, boxes, masks = detect(read_image(folder / f"{f:06d}.jpg", w.scene, w.sequence) for f in frame_ids)
+    if not keypoints[..., 2].any():
+        raise InputError(f"{folder} (scene {w.scene!r}, sequence {w.sequence!r}): the detector found no person "
+                         f"in any of the {len(frame_ids)} frames of {w.view} it was given")
+    return keypoints, boxes, masks
 
 
 def imported(w, view, start, frames):

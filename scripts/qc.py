@@ -28,8 +28,10 @@ def main():
     with atomic_path(o.sync) as tmp:
         shutil.copyfile(i.sync_plot, tmp)
     qc["figures"] = {name: o[name] for name in (*FIGURES, "sync")}
-    write_json(o.qc, qc)
     evaluation = read_json(i.evaluation) if i.get("evaluation") else None
+    if evaluation:  # ground truth exists: the 2D detector's error against it, per view
+        qc["keypoints_2d_vs_truth"] = evaluation["keypoints_2d"]
+    write_json(o.qc, qc)
     rows = key_numbers(qc, contact, read_json(i.replay), evaluation)
     page = overview_html(f"QC of {w.scene}/{w.sequence}", qc["status"], rows, qc["figures"])
     with atomic_path(o.overview) as tmp:

@@ -144,3 +144,78 @@ def test_imported_points_turn_upright_with_the_frame(rotation):
     turned = upright(image, rotation, (w, h))
     row, col = np.unravel_index(np.argmax(turned), turned.shape)
     np.testing.assert_allclose(upright_points(np.array([40.0, 5.0]), meta, 1.0), [col, row])
+
+
+@pytest.fixture(scope="module")
+def rendered_performer():
+    """The demo performer (its look, the demo room) standing, seen from the front and from behind."""
+    from scipy.spatial.transform import Rotation
+
+    from capture4d.body.lbs import BodyModel
+    from capture4d.body.model_file import STANDIN, load_body_model
+    from capture4d.body.skeleton import JOINT_INDEX, canonical_to_world
+    from capture4d.body.standin import build_standin
+    from capture4d.demo.look import Look
+    from capture4d.demo.render import Renderer
+    from capture4d.demo.room import build_room
+
+    model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
+    standin = build_standin()
+    look = Look(standin["v_template"], standin["weights"], standin["f"],
+                standin["v_template"][standin["coco_face_vertices"]])
+    pose = torch.zeros(1, 23, 3, dtype=torch.float64)
+    for side, sign in (("left", -1), ("right", 1)):  # arms down from the rest pose's T
+        pose[0, JOINT_INDEX[f"{side}_shoulder"] - 1, 2] = sign * 1.2
+    orient = torch.as_tensor(Rotation.from_matrix(canonical_to_world(0.0)).as_rotvec())[None]  # facing +x
+    with torch.no_grad():
+        out = model(orient, pose, torch.zeros(10, dtype=torch.float64), torch.tensor([[3.0, 2.5, 0.0]]).double())
+    lift = np.array([0.0, 0.0, -out["vertices"][0, :, 2].min().item()])  # soles on the floor
+    vertices = out["vertices"][0].numpy() + lift
+    keypoints = model.keypoints(out["vertices"], out["joints"])[0].numpy() + lift
+    K = np.array([[460.0, 0, 179.5], [0, 460.0, 319.5], [0, 0, 1]])
+    renderer = Renderer(build_room(0))
+    views = {}
+    for name, side in (("front", 1.0), ("back", -1.0)):
+        c2w = look_at(np.array([3.0 + side * 2.5, 2.5, 1.4]), np.array([3.0, 2.5, 0.85]))
+        views[name] = (renderer.render(K, c2w, 360, 640, body=(vertices, model.data.faces, look)), K, c2w)
+    return keypoints, views
+
+
+@pytest.mark.parametrize("side", ["front", "back"])
+def test_blazepose_finds_the_demo_performer_left_and_right_kept(rendered_performer, side):
+    from capture4d.human.evaluate import detector_errors
+
+    truth, views = rendered_performer
+    frame, K, c2w = views[side]
+    detected, _, masks = detect([frame.rgb], video=False)
+    pixels, _ = project(truth, K, c2w)
+    errors = detector_errors(detected, pixels[None], np.ones((1, len(truth)), bool))
+    flipped = detector_errors(detected[:, list(KEYPOINT_FLIP)], pixels[None], np.ones((1, len(truth)), bool))
+    assert errors["detection_rate"] == 1.0
+    assert errors["median_px"] < 6.0 and flipped["median_px"] > 4 * errors["median_px"], (errors, flipped)
+    overlap = (masks[0] & frame.person).sum() / (masks[0] | frame.person).sum()
+    assert overlap > 0.8  # BlazePose's person mask (registration keeps features out of it) covers the body
+
+
+def test_detector_errors_against_the_projected_truth():
+    from capture4d.human.evaluate import detector_errors, project_truth
+
+    K = np.array([[500.0, 0, 100], [0, 500.0, 100], [0, 0, 1]])
+    c2w = np.stack([look_at(np.array([0.0, -3.0, 1.0 + 0.01 * f]), np.array([0.0, 0.0, 1.0])) for f in range(6)])
+    truth = np.random.default_rng(0).uniform(-0.3, 0.3, (3, len(KEYPOINTS), 3)) + [0, 0, 1.0]
+    # Recorded frames 1..5 of a performance that starts at frame 2: frame 1 sees its first pose,
+    # frame 5 (past its end) its last.
+    frame_ids = np.arange(1, 6)
+    pixels, inside = project_truth(truth, c2w, K, (200, 200), frame_ids, start=2)
+    np.testing.assert_allclose(pixels[0], project(truth[0], K, c2w[1])[0])
+    np.testing.assert_allclose(pixels[4], project(truth[2], K, c2w[5])[0])
+    detected = np.concatenate([pixels, np.ones(pixels.shape[:2] + (1,))], -1)
+    detected[:, :5, 0] += 4.0  # the face 4 px off, the rest exact
+    detected[1] = 0.0  # nobody found in one frame
+    detected[2, 17:, 2] = 0.0  # no feet in another
+    inside[3] = False  # the person out of view: not counted against the detection rate
+    errors = detector_errors(detected, pixels, inside)
+    assert errors["frames"] == 5 and errors["frames_in_view"] == 4 and errors["detection_rate"] == 0.75
+    assert errors["groups"]["face"] == {"median_px": 4.0, "p90_px": 4.0}
+    assert errors["groups"]["legs"]["median_px"] == 0.0 and errors["median_px"] == 0.0
+    assert errors["keypoints_found"] == pytest.approx((3 * 23 - 6) / (4 * 23))

@@ -192,11 +192,17 @@ def test_overview_embeds_figures_and_table(tmp_path):
               "foot_sliding_mm": 12.0, "tracking_perturbed": {"median": 0.5},
               "skills": [{"skill": "sit", "start": 1, "end": 5, "mean": 0.85}]}
     contact = _synthetic_sequence()["contact"]
-    rows = key_numbers(qc, contact, replay, evaluation={"mpjpe_mm": 22.5, "views": {"v1": {}}})
+    detector = {"backend": "mediapipe", "detection_rate": 0.99, "median_px": 4.5, "p90_px": 11.0,
+                "groups": {"face": {"median_px": 5.0, "p90_px": 9.0}, "feet": {"median_px": 6.0, "p90_px": 14.0}}}
+    rows = key_numbers(qc, contact, replay, evaluation={"mpjpe_mm": 22.5, "views": {"v1": {}},
+                                                        "keypoints_2d": {"v1": detector}})
     page = overview_html("QC of a/s1", qc["status"], rows, paths)
     images = re.findall(r"src='data:image/png;base64,([^']+)'", page)
     assert [base64.b64decode(data) for data in images] == [Path(p).read_bytes() for p in paths.values()]
     assert "<td>mpjpe_mm</td><td>22.5</td>" in page
+    assert ("<td>2D keypoints vs truth (mediapipe)</td><td>v1 detection rate, median / p90 (px)</td>"
+            "<td>0.99, 4.5 / 11</td>") in page
+    assert "<td>face 5/9, feet 6/14</td>" in page
     assert "<td>skill sit frames 1-5 (mean reward)</td><td>0.85</td>" in page
     assert "registered_ratio_v2" in page and "class='warn'" in page
     for name in paths:

@@ -16,6 +16,7 @@ pytestmark = pytest.mark.workflow
 def tiny_config() -> dict:
     config = yaml.safe_load((ROOT / "config.yaml").read_text())
     config["demo"].update(scan_frames=24, duration_s=0.5)
+    config["keypoints"]["backend"] = "simulated"  # the demo's default is BlazePose; the tests stay controlled
     config["scene"]["colmap"]["max_features"] = 2048
     config["register"].update(samples=8, min_inliers=15)
     config["fit"].update(iterations_stage_a=20, iterations_stage_b=60)
@@ -85,6 +86,9 @@ def test_human_branch_outputs_and_accuracy(demo_run):
     assert evaluation["sync_offset_err_frames"] <= 1
     assert evaluation["cam_center_err_m"] < 0.05 and evaluation["cam_rot_err_deg"] < 2.0
     assert evaluation["kp3d_mpjpe_mm"] < 60 and evaluation["wa_mpjpe_mm"] < 80
+    # The simulated detector's 3 px noise, measured against the truth as a real detector's would be.
+    assert evaluation["keypoints_2d"]["v1"]["backend"] == "simulated"
+    assert evaluation["kp2d_detection_rate"] == 1.0 and 2.0 < evaluation["kp2d_median_px"] < 6.0
 
 
 def test_markers_contact_alignment_and_simulator_export(demo_run):
@@ -95,7 +99,8 @@ def test_markers_contact_alignment_and_simulator_export(demo_run):
     assert max(scene["marker_error_m"].values()) < 0.02
     sequence = demo_run / "results/demo/seq0"
     alignment = json.loads((sequence / "contact.json").read_text())
-    assert alignment["annotated"] == [[0, 0]]  # cut short, the performance never reaches marker 1
+    # cut short, the performance never reaches marker 1
+    assert alignment["annotated"] == [{"frame": 0, "marker": 0, "point": None, "foot": "both"}]
     assert alignment["status"] in ("within_tolerance", "aligned")
     assert alignment["residual_after_m"] < 0.01 and alignment["projection_change_px"] < 1e-6
     for view in ("v1", "v2"):

@@ -40,6 +40,11 @@ def key_numbers(qc: dict, contact: dict, replay: dict, evaluation: dict | None =
     if evaluation:
         rows += [("evaluation", key, _format(value)) for key, value in evaluation.items()
                  if isinstance(value, (int, float)) and not isinstance(value, bool)]
+        for view, d in evaluation.get("keypoints_2d", {}).items():
+            groups = ", ".join(f"{g} {_format(e['median_px'])}/{_format(e['p90_px'])}" for g, e in d["groups"].items())
+            rows += [(f"2D keypoints vs truth ({d['backend']})", f"{view} detection rate, median / p90 (px)",
+                      f"{_format(d['detection_rate'])}, {_format(d['median_px'])} / {_format(d['p90_px'])}"),
+                     (f"2D keypoints vs truth ({d['backend']})", f"{view} per joint group, median/p90 (px)", groups)]
     return rows
 
 
