@@ -60,7 +60,8 @@ sync:
   truncate_px: 20.0             # epipolar distance of a keypoint counted at most this (robust to wrong detections)
 
 keypoints:
-  backend: simulated            # simulated (synthetic captures: truth projected with noise), mediapipe (BlazePose),
+  backend: mediapipe            # mediapipe (BlazePose on the frames; the demo's default), simulated (synthetic
+                                # captures only: truth projected with noise; controlled tests and the noise sweep),
                                 # or import (OpenPose-style JSON in pose-associated/, pose/ or keypoints/, or a COCO
                                 # keypoints.json, in each view's folder)
   import_layout: auto           # the imported points' layout: body_25, body_25b, coco_18, coco_17, halpe_26,
@@ -125,8 +126,8 @@ contact:                        # the paper's contact-marker alignment (align_co
                                 # stands on a marker to a few cm; aligning closer fits the stance, not the cameras)
   use_proposed: false           # align with the proposed contacts when the sheet has none
   propose:                      # contact frames proposed from the motion, written beside the annotation
-    still_speed_mps: 0.1        # both feet slower than this
-    near_m: 0.3                 # feet centre this close to a marker (ground plane)
+    still_speed_mps: 0.1        # the standing foot (or both feet) slower than this
+    near_m: 0.3                 # its point (or both feet's centre) this close to a marker (ground plane)
     min_still_s: 0.15
     window_s: 2.0               # within this long of the sequence's start or end
 

@@ -12,6 +12,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def tiny_config() -> dict:
     config = yaml.safe_load((ROOT / "config.yaml").read_text())
     config["demo"].update(scan_frames=24, duration_s=0.5)
+    config["keypoints"]["backend"] = "simulated"  # the demo's default is BlazePose; the tests stay controlled
     config["scene"]["colmap"]["max_features"] = 2048
     config["register"].update(samples=8, min_inliers=15)
     config["fit"].update(iterations_stage_a=20, iterations_stage_b=60)

@@ -173,7 +173,7 @@ def _draw_cue(rgb: np.ndarray, depth: np.ndarray, cue: np.ndarray, K: np.ndarray
 
 
 def write_view(view: ViewPlan, renderer: Renderer, body_vertices: np.ndarray, faces: np.ndarray,
-               colours: np.ndarray, cue: np.ndarray, out_dir: Path, fps: float, rng: np.random.Generator,
+               look, cue: np.ndarray, out_dir: Path, fps: float, rng: np.random.Generator,
                clock_offset_s: float) -> dict:
     """Render and write one phone's recording; return its ground truth. ``cue`` is the laser
     dot's position per frame before the sync instant, its last row the last one before it vanishes."""
@@ -185,7 +185,7 @@ def write_view(view: ViewPlan, renderer: Renderer, body_vertices: np.ndarray, fa
     cue_px = np.zeros(n_raw, int)
     for f in range(n_raw):
         i = int(np.clip(f - view.lead_in, 0, n_synced - 1))
-        frame = renderer.render(K, view.c2w[f], w, h, body=(body_vertices[i], faces, colours))
+        frame = renderer.render(K, view.c2w[f], w, h, body=(body_vertices[i], faces, look))
         rgb = frame.rgb.copy()
         if f < view.lead_in:
             cue_px[f] = _draw_cue(rgb, frame.depth, cue[len(cue) - view.lead_in + f], K, view.c2w[f])
