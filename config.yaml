@@ -84,9 +84,17 @@ triangulate:
 
 fit:
   device: auto                  # auto (CUDA when present), cpu, cuda
-  iterations_stage_a: 60        # global orientation and translation
-  iterations_stage_b: 1000      # everything (at 300 the seated demo pelvis stayed 5 cm high: not converged)
+  iterations_stage_a: 60        # global orientation and translation (at most)
+  iterations_stage_b: 1000      # everything (at most; at 300 the seated demo pelvis stayed 5 cm high: not converged)
+  tolerance: 0.001              # a stage stops once 25 L-BFGS iterations lower its loss by less than this fraction
   gmm_prior: ""                 # optional SMPLify GMM pose prior (.npz with means, covars, weights); "" = joint limits
+  stance:                       # foot contact from the 3D keypoints (heel, big toe; ankle without feet), not the fit:
+    speed_on: 0.25              # the fit holds feet still on it, QC measures sliding on it. Enters contact slower
+    speed_off: 0.45             # than speed_on (m/s) and lower than height_on (m, above the point's resting height),
+    height_on: 0.03             # leaves it faster than speed_off or higher than height_off
+    height_off: 0.05
+    smooth_s: 0.05              # positions smoothed over this long (Gaussian sigma) before their speed is taken
+    min_s: 0.1                  # shorter contacts are dropped
   weights:
     keypoints3d: 1.0
     reprojection: 0.05

@@ -42,6 +42,7 @@ rule qc:
                         category="Sequence {scene}/{sequence}", subcategory="Overview"),
     params:
         thresholds=QC_THRESHOLDS,
+        stance=config["fit"]["stance"],
     log:
         "logs/{scene}/{sequence}/qc.log",
     benchmark:

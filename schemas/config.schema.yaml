@@ -139,12 +139,24 @@ properties:
   fit:
     type: object
     additionalProperties: false
-    required: [device, iterations_stage_a, iterations_stage_b, gmm_prior, weights]
+    required: [device, iterations_stage_a, iterations_stage_b, tolerance, gmm_prior, stance, weights]
     properties:
       device: {enum: [auto, cpu, cuda]}
       iterations_stage_a: {type: integer, minimum: 1}
       iterations_stage_b: {type: integer, minimum: 2}
+      tolerance: {type: number, minimum: 0}
       gmm_prior: {type: string}
+      stance:
+        type: object
+        additionalProperties: false
+        required: [speed_on, speed_off, height_on, height_off, smooth_s, min_s]
+        properties:
+          speed_on: {$ref: "#/$defs/positive"}
+          speed_off: {$ref: "#/$defs/positive"}
+          height_on: {$ref: "#/$defs/positive"}
+          height_off: {$ref: "#/$defs/positive"}
+          smooth_s: {type: number, minimum: 0}
+          min_s: {type: number, minimum: 0}
       weights:
         type: object
         additionalProperties: false

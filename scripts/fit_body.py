@@ -1,5 +1,5 @@
 """Rule fit_body: SMPL parameters over the sequence in the scene's world."""
-import _checkout  # noqa: F401  (puts this checkout's package on the path)
+import _checkout  # noqa: F401  (puts this checkout's package on the path, sizes the thread pools)
 import logging
 
 import numpy as np
@@ -8,6 +8,7 @@ import torch
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import load_body_model
 from capture4d.human.fit import FitWeights, GMMPrior, fit, keypoint_weights
+from capture4d.human.stance import StanceSettings, foot_contact
 from capture4d.human.triangulate import projection_matrices
 from capture4d.io import read_json, read_npz, write_npz
 from capture4d.logs import run_stage
@@ -16,22 +17,25 @@ from capture4d.logs import run_stage
 def main():
     w, p = snakemake.wildcards, snakemake.params
     log = logging.getLogger("capture4d")
-    torch.set_num_threads(snakemake.threads)
     device = ("cuda" if torch.cuda.is_available() else "cpu") if p.device == "auto" else p.device
     triangulated = read_npz(snakemake.input.keypoints3d, ("joints", "valid", "keypoints2d"))
     cameras = [read_npz(f, ("c2w", "K")) for f in snakemake.input.cameras]
     P = np.stack([projection_matrices(c["K"], c["c2w"]) for c in cameras])
     heightmap = read_npz(snakemake.input.heightmap, ("height", "x", "y", "cell_m", "floor_z"))
+    fps = read_json(snakemake.input.sync)["fps"]
     gmm = None
     if p.gmm_prior:
         prior = read_npz(p.gmm_prior, ("means", "covars", "weights"))
         gmm = GMMPrior(prior["means"], prior["covars"], prior["weights"])
+    contact = foot_contact(triangulated["joints"], fps, heightmap, triangulated["valid"], StanceSettings(**p.stance))
+    log.info("%s/%s: foot contact from the 3D keypoints in %s of frames (left heel, left toe, right heel, right toe)",
+             w.scene, w.sequence, np.round(contact.mean(0), 2).tolist())
     model = BodyModel(load_body_model(p.body_model), dtype=torch.float64)
     result = fit(model, triangulated["joints"], keypoint_weights(triangulated["valid"]), triangulated["keypoints2d"],
-                 P, heightmap, read_json(snakemake.input.sync)["fps"], FitWeights(**p.weights), gmm,
-                 (p.iterations_stage_a, p.iterations_stage_b), device)
-    log.info("%s/%s: fitted %d frames on %s; final terms %s; loss per stage %s", w.scene, w.sequence,
-             len(result["transl"]), device, result["terms"], result["history"])
+                 P, heightmap, fps, FitWeights(**p.weights), gmm, (p.iterations_stage_a, p.iterations_stage_b), device,
+                 p.tolerance, contact=contact)
+    log.info("%s/%s: fitted %d frames on %s; iterations per stage %s; final terms %s; loss per stage %s", w.scene,
+             w.sequence, len(result["transl"]), device, result["iterations"], result["terms"], result["history"])
     write_npz(snakemake.output[0], global_orient=result["global_orient"], body_pose=result["body_pose"],
               betas=result["betas"], transl=result["transl"], joints=result["joints"], keypoints=result["keypoints"],
               feet=result["feet"], contact=result["contact"], frame_ids=np.arange(len(result["transl"])),

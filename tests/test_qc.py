@@ -98,18 +98,19 @@ def _synthetic_sequence(frames=12):
     """Two cameras watching joints walk 1 m along x; v1's keypoints are 3, 4 px off, v2's exact."""
     t = np.arange(frames) / 30
     rng = np.random.default_rng(1)
-    joints = rng.uniform(-0.3, 0.3, (17, 3)) + np.array([0.0, 0.0, 1.0])
+    joints = rng.uniform(-0.3, 0.3, (23, 3)) + np.array([0.0, 0.0, 1.0])
     joints = joints[None] + np.stack([t * 30 / (frames - 1), 0 * t, 0 * t], 1)[:, None]
+    joints[:, 17:] = [0.1, 0.0, 0.02]  # the foot keypoints stand still on the floor: every frame is stance
     cameras = {"v1": {"K": K, "c2w": np.array([look_at(np.array([0.5, -4.0, 1.5]), np.array([0.5, 0, 1]))] * frames)},
                "v2": {"K": K, "c2w": np.array([look_at(np.array([5.0, 0.0, 1.5]), np.array([0.5, 0, 1]))] * frames)}}
     keypoints2d = []
     for view, offset in (("v1", (3.0, 4.0)), ("v2", (0.0, 0.0))):
         pix = np.stack([project(frame, K, c2w)[0] for frame, c2w in zip(joints, cameras[view]["c2w"])]) + offset
-        keypoints2d.append(np.concatenate([pix, np.full((frames, 17, 1), 0.9)], -1))
+        keypoints2d.append(np.concatenate([pix, np.full((frames, 23, 1), 0.9)], -1))
     feet = np.zeros((frames, 4, 3))
-    feet[:, :, 0] = np.arange(frames)[:, None] * 0.001  # 1 mm per frame
+    feet[:, :, 0] = np.arange(frames)[:, None] * 0.001  # the fitted feet slide 1 mm per frame
     body = {"joints": np.repeat(joints[:, :1], 24, axis=1),
-            "keypoints": joints, "feet": feet, "contact": np.ones((frames, 4), bool),
+            "keypoints": joints, "feet": feet, "contact": np.zeros((frames, 4), bool),  # the fit's: not used
             "stage_losses": np.array([["stage_a", "2.0", "1.0"], ["stage_b", "1.0", "0.5"]]),
             "loss_terms": np.array([["keypoints3d", "0.4"], ["shape", "0.1"]])}
     registrations = {v: {"registered_ratio": ratio, "reprojection_px_registered_median": 0.3,
@@ -119,8 +120,8 @@ def _synthetic_sequence(frames=12):
     contact = {"status": "within_tolerance", "residual_before_m": 0.02, "residual_after_m": 0.004, "yaw_deg": 0.3,
                "markers": {"0": {"position": [0.0, 0.0, 0.0], "source": "detected"}}}
     heightmap = {"height": np.zeros((20, 30)), "x": np.arange(30) * 0.1 - 1, "y": np.arange(20) * 0.1 - 1,
-                 "cell_m": np.array(0.1)}
-    kp3d = {"joints": joints, "keypoints2d": np.stack(keypoints2d)}
+                 "cell_m": np.array(0.1), "floor_z": np.array(0.0)}
+    kp3d = {"joints": joints, "valid": np.ones((frames, 23), bool), "keypoints2d": np.stack(keypoints2d)}
     return dict(registrations=registrations, cameras=cameras, aligned_cameras=cameras, keypoints3d=kp3d, body=body,
                 sync=sync, contact=contact, heightmap=heightmap)
 

@@ -8,7 +8,13 @@ pose prior (joint-angle limits, or a GMM the user supplies), one shape for the
 sequence, and scene terms from the height map: no vertex of either foot below the
 surface (the foot keypoints are noisy, and a detector may give none: this keeps a sole
 flat on the floor and the toes of a rolling foot out of a step), and feet still while
-in contact.
+in contact, where contact is found from the 3D keypoints alone (``stance``), not from
+the fit.
+
+Each stage runs L-BFGS in rounds of ``ROUND`` iterations and stops once a round lowers the
+loss by less than ``tolerance`` of it (or at its iteration budget). The body model skins
+only the vertices the terms read: the face keypoints, the foot keypoints and each foot's
+convex hull. Progress goes to the log (``capture4d.logs.Progress``).
 """
 from __future__ import annotations
 
@@ -20,8 +26,12 @@ import torch
 from ..body.lbs import BodyModel
 from ..body.soles import foot_vertex_sets
 from ..body.skeleton import COCO_BODY_FROM_SMPL, FOOT_CONTACT_FROM_KEYPOINTS, JOINT_INDEX as J, canonical_to_world
+from ..logs import Progress
+from .stance import foot_contact, ground_for_feet
 
 TORSO = (5, 6, 11, 12)  # COCO shoulders and hips
+ROUND = 25  # L-BFGS iterations between convergence checks (and progress lines)
+TOE_FLEX = (-0.35, 0.0, 0.35)  # the toes' joint-angle limits (below) and straight: the feet's hulls
 OVERHANG_M = 0.1  # deeper below the height map than this, a foot is under something, not in it
 # Joint-angle limits (radians) on each axis-angle component of the 23 body joints,
 # the built-in pose prior: knees bend one way (+x), elbows one way each (about y). Ankles
@@ -81,18 +91,6 @@ def _robust(sq: torch.Tensor, scale: float) -> torch.Tensor:
     return scale**2 * sq / (sq + scale**2)
 
 
-def ground_for_feet(heightmap: dict) -> dict:
-    """The height map with each cell the lowest of its 3 x 3 neighbourhood, cells with no
-    surface reading as the floor. Interpolated, it never raises a step's edge under a foot
-    beside the step (as interpolating the map itself does, half a cell out), and unlike the
-    lowest of the four surrounding cells it is continuous: the fit's line search stalled
-    on that one's jumps (on one demo input after 24 of 1000 iterations, feet sliding 6 mm)."""
-    from scipy.ndimage import minimum_filter
-
-    height = np.where(np.isfinite(heightmap["height"]), heightmap["height"], heightmap["floor_z"])
-    return {**heightmap, "height": minimum_filter(height, size=3, mode="nearest")}
-
-
 def height_lookup(heightmap: dict, xy: torch.Tensor) -> torch.Tensor:
     """Surface height under points (..., 2), bilinear. Cells with no surface read as the floor."""
     height = torch.as_tensor(np.where(np.isfinite(heightmap["height"]), heightmap["height"], heightmap["floor_z"]),
@@ -124,24 +122,17 @@ class GMMPrior:
         logdet = np.linalg.slogdet(covars)[1]
         self.constants = torch.as_tensor(-np.log(weights) + 0.5 * logdet, dtype=dtype)
 
+    def to(self, device, dtype) -> "GMMPrior":
+        """This prior on ``device`` in ``dtype`` (the fit's)."""
+        prior = object.__new__(GMMPrior)
+        for name in ("means", "precisions", "constants"):
+            setattr(prior, name, getattr(self, name).to(device=device, dtype=dtype))
+        return prior
+
     def __call__(self, body_pose: torch.Tensor) -> torch.Tensor:
         diff = body_pose.reshape(len(body_pose), 1, -1) - self.means[None]
         mahalanobis = torch.einsum("tki,kij,tkj->tk", diff, self.precisions, diff)
         return (0.5 * mahalanobis + self.constants).min(dim=1).values.mean()
-
-
-def contact_frames(points: np.ndarray, surface: np.ndarray, fps: float, height_m: float = 0.08,
-                   speed_m_s: float = 0.4) -> np.ndarray:
-    """(T, P) bool: a foot point low over the surface and slow is in contact.
-    Speed is taken from positions smoothed over a few frames (they are noisy)."""
-    from scipy.ndimage import gaussian_filter1d
-
-    smooth = gaussian_filter1d(points, 2.0, axis=0, mode="nearest")
-    speed = np.zeros(points.shape[:2])
-    speed[1:] = np.linalg.norm(np.diff(smooth, axis=0), axis=-1) * fps
-    if len(speed) > 1:
-        speed[0] = speed[1]
-    return (smooth[..., 2] - surface < height_m) & (speed < speed_m_s)
 
 
 def keypoint_weights(valid: np.ndarray) -> np.ndarray:
@@ -150,21 +141,62 @@ def keypoint_weights(valid: np.ndarray) -> np.ndarray:
     return np.where(valid, 1.0, 0.5) * valid.any(0)
 
 
+def foot_hull_vertices(model: BodyModel) -> np.ndarray:
+    """Vertex ids of each foot's convex hull, with the toes straight and flexed to their limits:
+    the only vertices of a foot that can be its lowest over a plane (on the stand-in 89 of 267
+    per foot), so the term keeping the feet above the ground needs no others."""
+    from scipy.spatial import ConvexHull
+
+    body_pose = np.zeros((len(TOE_FLEX), 23, 3))
+    for side in ("left", "right"):
+        body_pose[:, J[f"{side}_foot"] - 1, 0] = TOE_FLEX
+    rest = {"global_orient": np.zeros((len(TOE_FLEX), 3)), "body_pose": body_pose,
+            "betas": np.zeros(model.shapedirs.shape[-1]), "transl": np.zeros((len(TOE_FLEX), 3))}
+    vertices = model.pose(rest)["vertices"]
+    hulls = [ids[ConvexHull(posed[ids]).vertices] for ids in foot_vertex_sets(model.weights.cpu().numpy())
+             for posed in vertices]
+    return np.unique(np.concatenate(hulls))
+
+
+def _minimise(optimizer, closure, iterations: int, tolerance: float, progress: Progress) -> tuple[list[float], int]:
+    """L-BFGS in rounds of ROUND iterations until a round gains less than ``tolerance`` of the
+    loss, or ``iterations`` are spent. Returns the loss before and after, and the iterations run."""
+    done, history = 0, [float(closure().detach())]
+    while done < iterations:
+        rounds = min(ROUND, iterations - done)
+        optimizer.param_groups[0].update(max_iter=rounds, max_eval=rounds * 5 // 4)
+        optimizer.step(closure)
+        done += rounds
+        loss = float(closure().detach())
+        progress(done, loss=loss)
+        gained, history = history[-1] - loss, history + [loss]
+        if gained <= tolerance * abs(history[-2]):
+            break
+    progress.done(done, loss=history[-1])
+    return [history[0], history[-1]], done
+
+
 def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoints2d: np.ndarray,
         projections: np.ndarray, heightmap: dict, fps: float, fit_weights: FitWeights = FitWeights(),
-        gmm: GMMPrior | None = None, iterations: tuple[int, int] = (60, 1000), device: str = "cpu") -> dict:
+        gmm: GMMPrior | None = None, iterations: tuple[int, int] = (60, 1000), device: str = "cpu",
+        tolerance: float = 1e-3, contact: np.ndarray | None = None, dtype: torch.dtype = torch.float64) -> dict:
     """Fit the sequence. keypoints3d (T,23,3), weights3d (T,23), keypoints2d (V,T,23,3), projections (V,T,3,4),
-    keypoints in the KEYPOINTS layout (a weight of 0 ignores a keypoint)."""
-    dtype = torch.float64 if device == "cpu" else torch.float32
+    keypoints in the KEYPOINTS layout (a weight of 0 ignores a keypoint). ``contact`` (T,4) bool holds the
+    feet still (left heel, left toe, right heel, right toe); by default found from the keypoints
+    (``stance.foot_contact`` with its default settings)."""
     model = model.to(device=device, dtype=dtype)
+    gmm = gmm.to(device, dtype) if gmm is not None else None
     X = torch.as_tensor(keypoints3d, dtype=dtype, device=device)
     w3 = torch.as_tensor(weights3d, dtype=dtype, device=device)
     kp2 = torch.as_tensor(keypoints2d, dtype=dtype, device=device)
     P = torch.as_tensor(projections, dtype=dtype, device=device)
     params = {k: v.clone().requires_grad_(True) for k, v in initial_guess(model, X).items()}
     ground = ground_for_feet(heightmap)
+    if contact is None:
+        contact = foot_contact(keypoints3d, fps, heightmap, np.asarray(weights3d) > 0)
+    contact = torch.as_tensor(contact, dtype=torch.bool, device=device)
     face_ids, toe_heel_ids = model.coco_face_vertices, model.foot_keypoint_vertices
-    sole_ids = torch.as_tensor(np.concatenate(foot_vertex_sets(model.weights.cpu().numpy())), device=device)
+    sole_ids = torch.as_tensor(foot_hull_vertices(model), device=device)
     vertex_ids = torch.cat([face_ids, toe_heel_ids, sole_ids])
     toes_at = slice(len(face_ids), len(face_ids) + len(toe_heel_ids))
     fw = fit_weights
@@ -172,7 +204,8 @@ def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoi
     # with a tight one (outlying keypoints stop pulling); reprojection scales along (px).
     stages = (("stage_a", iterations[0], 1.0), ("stage_b_wide", iterations[1] // 2, 0.5),
               ("stage_b", iterations[1], 0.05))
-    history: dict[str, list[float]] = {name: [] for name, _, _ in stages}
+    history: dict[str, list[float]] = {}
+    used: dict[str, int] = {}
 
     def evaluate(full: bool):
         out = model(params["global_orient"], params["body_pose"] if full else params["body_pose"].detach(),
@@ -186,22 +219,20 @@ def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoi
         def closure():
             optimizer.zero_grad()
             keypoints, feet, soles, joints = evaluate(stage != "stage_a")
-            sq = ((keypoints - X) ** 2).sum(-1)
             if stage == "stage_a":
-                loss = (w3[:, TORSO] * sq[:, TORSO]).sum() / w3[:, TORSO].sum().clamp(min=1e-6)
+                sq = ((keypoints[:, TORSO] - X[:, TORSO]) ** 2).sum(-1)
+                loss = (w3[:, TORSO] * sq).sum() / w3[:, TORSO].sum().clamp(min=1e-6)
             else:
                 loss = sum(_terms(keypoints, feet, soles, joints, scale_m).values())
             loss.backward()
             return loss
         return closure
 
-    surface_feet = {}
-
     def _terms(keypoints, feet, soles, joints, scale_m):
         sq = ((keypoints - X) ** 2).sum(-1)
         terms = {"keypoints3d": fw.keypoints3d * (w3 * _robust(sq, scale_m)).sum() / w3.sum().clamp(min=1e-6) * 1e4}
         homo = torch.cat([keypoints, torch.ones_like(keypoints[..., :1])], -1)
-        pix = torch.einsum("vtik,tjk->vtji", P, homo)
+        pix = (P[:, :, None] * homo[None, :, :, None]).sum(-1)  # (V, T, J, 3), as a sum: no batched 3 x 4 matmuls
         pix = pix[..., :2] / pix[..., 2:3].clamp(min=1e-3)
         conf = kp2[..., 2]
         err2 = ((pix - kp2[..., :2]) ** 2).sum(-1)
@@ -215,17 +246,17 @@ def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoi
         terms["shape"] = fw.shape * (params["betas"] ** 2).sum()
         # Scene terms only once the body is in place (the tight stage): they are stiff.
         # A height map is 2.5-D: a foot far below the surface is under an overhang (a seat),
-        # not inside it, so only shallow penetration counts. Summed over a foot's vertices:
-        # a whole sole a centimetre down costs as much as a keypoint a few centimetres off.
-        depth = height_lookup(ground, soles[..., :2]) - soles[..., 2]
-        shallow = (depth < OVERHANG_M).to(depth.dtype)
+        # not inside it, so only shallow penetration counts. Summed over a foot's hull
+        # vertices: a whole sole a centimetre down costs as much as a keypoint a few
+        # centimetres off.
         if scale_m < 0.1:
+            depth = height_lookup(ground, soles[..., :2]) - soles[..., 2]
+            shallow = (depth < OVERHANG_M).to(depth.dtype)
             terms["feet_above_ground"] = fw.feet_above_ground * (shallow * torch.relu(depth) ** 2).sum(-1).mean() * 1e2
-        if "contact" in surface_feet and len(feet) > 1 and scale_m < 0.1:
-            contact = surface_feet["contact"]
-            both = contact[1:] & contact[:-1]
-            step = ((feet[1:] - feet[:-1]) ** 2).sum(-1)
-            terms["feet_still"] = fw.feet_still * (step * both).sum() / both.sum().clamp(min=1) * 1e4
+            if len(feet) > 1:
+                both = contact[1:] & contact[:-1]
+                step = ((feet[1:] - feet[:-1]) ** 2).sum(-1)
+                terms["feet_still"] = fw.feet_still * (step * both).sum() / both.sum().clamp(min=1) * 1e4
         return terms
 
     for stage, n_iter, scale_m in stages:
@@ -235,21 +266,13 @@ def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoi
             # otherwise take up the scene terms, shortening the legs to lift all feet out of
             # the floor at once (on the demo by 2 cm, the ankles 2 cm above their keypoints).
             names.remove("betas")
-        optimizer = torch.optim.LBFGS([params[n] for n in names], lr=1.0, max_iter=n_iter, history_size=50,
+        optimizer = torch.optim.LBFGS([params[n] for n in names], lr=1.0, history_size=50,
                                       line_search_fn="strong_wolfe", tolerance_change=1e-12, tolerance_grad=1e-10)
-        if stage == "stage_b":  # contacts from the feet as the wide stage left them
-            with torch.no_grad():
-                _, feet, _, _ = evaluate(True)
-                surface = height_lookup(ground, feet[..., :2])
-                surface_feet["contact"] = torch.as_tensor(
-                    contact_frames(feet.cpu().numpy(), surface.cpu().numpy(), fps), device=device)
-        closure = closure_for(stage, optimizer, scale_m)
-        history[stage].append(float(closure().detach()))
-        optimizer.step(closure)
-        history[stage].append(float(closure().detach()))
+        progress = Progress(f"fit {stage}", n_iter)
+        history[stage], used[stage] = _minimise(optimizer, closure_for(stage, optimizer, scale_m), n_iter, tolerance, progress)
     with torch.no_grad():
         keypoints, feet, soles, joints = evaluate(True)
         final_terms = {k: float(v) for k, v in _terms(keypoints, feet, soles, joints, stages[-1][2]).items()}
     return {**{k: v.detach().cpu().numpy() for k, v in params.items()},
             "joints": joints.cpu().numpy(), "keypoints": keypoints.cpu().numpy(), "feet": feet.cpu().numpy(),
-            "contact": surface_feet["contact"].cpu().numpy(), "history": history, "terms": final_terms}
+            "contact": contact.cpu().numpy(), "history": history, "iterations": used, "terms": final_terms}

@@ -97,12 +97,12 @@ def feet(path, point_names: list[str], fps: float, contact: np.ndarray, sliding_
     contact_ax.imshow(contact.T, aspect="auto", cmap="Greys", vmin=0, vmax=1, interpolation="nearest",
                       extent=(0, duration, len(point_names) - 0.5, -0.5))
     contact_ax.set_yticks(range(len(point_names)), point_names)
-    contact_ax.set_title("foot contact (dark = in contact)")
+    contact_ax.set_title("foot contact from the 3D keypoints (dark = in contact)")
     seconds = np.arange(1, len(contact)) / fps
     for i, name in enumerate(point_names):
         sliding_ax.plot(seconds, sliding_mm[:, i], ".", ms=2, label=name)
     sliding_ax.axhline(max_mm, color="tab:red", ls="--", label=f"maximum mean {max_mm:g} mm")
-    sliding_ax.set(title="sliding while in contact", xlabel="time (s)", ylabel="mm per frame", ylim=(0, None))
+    sliding_ax.set(title="sliding of the fitted feet while in contact", xlabel="time (s)", ylabel="mm per frame", ylim=(0, None))
     sliding_ax.legend(fontsize=8, ncol=5, loc="upper right")
     _save(fig, path)
 

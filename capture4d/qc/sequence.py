@@ -3,13 +3,16 @@
 Reprojection errors count keypoints at least ``min_keypoint_conf`` confident. Fitted joints
 (keypoints of the aligned body) are seen by the aligned cameras; triangulated joints by the
 refined cameras they were triangulated with. Both are measured against the 2D keypoints
-the triangulation kept (left/right swaps repaired).
+the triangulation kept (left/right swaps repaired). Foot sliding is measured on the stance
+frames found from the triangulated keypoints (``capture4d.human.stance``), not on the
+fit's own contact frames: a fit whose feet slide cannot grade itself.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from ..body.skeleton import KEYPOINTS
+from ..human.stance import StanceSettings, foot_contact
 from . import figures
 from .metrics import FOOT_POINTS, check, foot_sliding_mm, path_length_m, reprojection_px
 
@@ -76,10 +79,11 @@ def _fit(body: dict, path) -> dict:
     return {"stages": stages, "terms": terms}
 
 
-def _feet(body: dict, fps: float, thresholds: dict, path) -> tuple[dict, dict]:
-    sliding = foot_sliding_mm(body["feet"], body["contact"])
-    figures.feet(path, list(FOOT_POINTS), fps, body["contact"], sliding, thresholds["max_foot_sliding_mm"])
-    numbers = {"contact_ratio": dict(zip(FOOT_POINTS, body["contact"].mean(0).tolist())),
+def _feet(body: dict, stance: np.ndarray, fps: float, thresholds: dict, path) -> tuple[dict, dict]:
+    """The fitted feet's sliding on the ``stance`` frames (T, 4) found from the 3D keypoints."""
+    sliding = foot_sliding_mm(body["feet"], stance)
+    figures.feet(path, list(FOOT_POINTS), fps, stance, sliding, thresholds["max_foot_sliding_mm"])
+    numbers = {"contact_ratio": dict(zip(FOOT_POINTS, stance.mean(0).tolist())),
                "sliding_mm_per_frame": _summary(sliding)}
     checks = {"foot_sliding_mm": check(numbers["sliding_mm_per_frame"]["mean"], thresholds["max_foot_sliding_mm"],
                                        at_most=True)}
@@ -111,14 +115,16 @@ def _contact_checks(contact: dict, thresholds: dict) -> dict:
 
 
 def sequence_qc(registrations: dict, cameras: dict, aligned_cameras: dict, keypoints3d: dict, body: dict,
-                sync: dict, contact: dict, heightmap: dict, thresholds: dict, figure_paths: dict) -> dict:
+                sync: dict, contact: dict, heightmap: dict, thresholds: dict, figure_paths: dict,
+                stance: StanceSettings = StanceSettings()) -> dict:
     """Draw the figures named in ``figure_paths`` (registration, keypoints, fit_losses, feet, top_view)
     and return the QC report. Per-view arguments are dicts keyed by view; npz contents as dicts of arrays."""
     fps = float(sync["fps"])
+    stance_frames = foot_contact(keypoints3d["joints"], fps, heightmap, keypoints3d["valid"], stance)
     registration, registration_checks = _registration(registrations, thresholds, figure_paths["registration"])
     keypoint_numbers, keypoint_checks = _keypoints(keypoints3d, cameras, aligned_cameras, body, fps, thresholds,
                                                    figure_paths["keypoints"])
-    feet_numbers, feet_checks = _feet(body, fps, thresholds, figure_paths["feet"])
+    feet_numbers, feet_checks = _feet(body, stance_frames, fps, thresholds, figure_paths["feet"])
     markers = {name: marker["position"] for name, marker in contact["markers"].items()}
     checks = {**registration_checks, **keypoint_checks, **feet_checks, **_sync_checks(sync, thresholds),
               **_contact_checks(contact, thresholds)}
