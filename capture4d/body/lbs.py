@@ -23,16 +23,6 @@ def axis_angle_to_matrix(aa: torch.Tensor) -> torch.Tensor:
     return eye + a[..., None] * skew + b[..., None] * (skew @ skew)
 
 
-def _matmul3(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """a @ b for (..., 3, 3) blocks, elementwise (faster than batched matmul at this size)."""
-    return (a[..., :, :, None] * b[..., None, :, :]).sum(-2)
-
-
-def _apply3(a: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
-    """a @ x for (..., 3, 3) blocks and (..., 3) vectors."""
-    return (a * x[..., None, :]).sum(-1)
-
-
 class BodyModel(torch.nn.Module):
     """An SMPL-layout model. ``forward`` returns world vertices and joints per frame.
 
@@ -54,17 +44,6 @@ class BodyModel(torch.nn.Module):
         self.register_buffer("coco_face_vertices", torch.as_tensor(data.coco_face_vertices))
         self.register_buffer("foot_keypoint_vertices", torch.as_tensor(data.foot_keypoint_vertices))
         self.register_buffer("foot_vertices", self.foot_keypoint_vertices[list(FOOT_CONTACT_FROM_KEYPOINTS)])
-        # The tree by depth: joints whose parents are all posed by the levels before them.
-        depth = [0] * NUM_JOINTS
-        for j in range(1, NUM_JOINTS):
-            depth[j] = depth[self.parents[j]] + 1
-        order = [0]
-        self._levels = []
-        for d in range(1, max(depth) + 1):
-            joints = [j for j in range(NUM_JOINTS) if depth[j] == d]
-            self._levels.append({"joints": joints, "parents": [order.index(self.parents[j]) for j in joints]})
-            order += joints
-        self._order = [order.index(j) for j in range(NUM_JOINTS)]
 
     def rest_joints(self, betas: torch.Tensor) -> torch.Tensor:
         """Joints of the shaped body in the canonical rest pose, (..., 24, 3)."""
@@ -86,28 +65,30 @@ class BodyModel(torch.nn.Module):
         pose = torch.cat([global_orient[:, None], body_pose.reshape(frames, NUM_JOINTS - 1, 3)], 1)
         rot = axis_angle_to_matrix(pose)  # (T, 24, 3, 3)
 
-        # Chain the rigid transforms down the tree, G_j = G_parent [R_j | J_j - J_parent], one
-        # depth level at a time (9 steps, not 23), with 3 x 3 products written out: batched
-        # matmuls of 3 x 3 blocks cost most of a fit's time.
-        rel = torch.cat([rest[:, :1], rest[:, 1:] - rest[:, self.parents[1:]]], 1)
-        g_rot, g_pos = rot[:, :1], rel[:, :1]
-        for level in self._levels:
-            parent_rot, parent_pos = g_rot[:, level["parents"]], g_pos[:, level["parents"]]
-            g_rot = torch.cat([g_rot, _matmul3(parent_rot, rot[:, level["joints"]])], 1)
-            g_pos = torch.cat([g_pos, parent_pos + _apply3(parent_rot, rel[:, level["joints"]])], 1)
-        g_rot, g_pos = g_rot[:, self._order], g_pos[:, self._order]
+        # Chain the rigid transforms down the tree: G_j = G_parent [R_j | J_j - J_parent].
+        rel = rest.clone()
+        rel[:, 1:] = rest[:, 1:] - rest[:, self.parents[1:]]
+        global_rot = [rot[:, 0]]
+        global_pos = [rel[:, 0]]
+        for j in range(1, NUM_JOINTS):
+            p = self.parents[j]
+            global_rot.append(global_rot[p] @ rot[:, j])
+            global_pos.append(global_pos[p] + (global_rot[p] @ rel[:, j, :, None])[..., 0])
+        g_rot = torch.stack(global_rot, 1)
+        g_pos = torch.stack(global_pos, 1)
         joints = g_pos + transl[:, None]
 
         ids = slice(None) if vertex_ids is None else vertex_ids
+        weights = self.weights[ids]
         eye = torch.eye(3, dtype=rot.dtype, device=rot.device)
         pose_feature = (rot[:, 1:] - eye).reshape(frames, -1)
         posedirs = self.posedirs.reshape(-1, self.v_template.shape[0], 3)[:, ids].reshape(pose_feature.shape[1], -1)
         v_posed = v_shaped[:, ids] + (pose_feature @ posedirs).reshape(frames, -1, 3)
-        # Skinning transform of joint j maps a rest-pose point x to G_j (x - J_j); blended
-        # over the joints by one matrix product, [R | t] as 12 numbers per joint.
-        skin = torch.cat([g_rot.reshape(frames, NUM_JOINTS, 9), g_pos - _apply3(g_rot, rest)], -1)
-        blend = torch.einsum("vj,tjk->tvk", self.weights[ids], skin)
-        vertices = _apply3(blend[..., :9].reshape(*blend.shape[:2], 3, 3), v_posed) + blend[..., 9:] + transl[:, None]
+        # Skinning transform of joint j maps a rest-pose point x to G_j (x - J_j).
+        skin_pos = g_pos - (g_rot @ rest[..., None])[..., 0]
+        blend_rot = torch.einsum("vj,tjab->tvab", weights, g_rot)
+        blend_pos = torch.einsum("vj,tja->tva", weights, skin_pos)
+        vertices = (blend_rot @ v_posed[..., None])[..., 0] + blend_pos + transl[:, None]
         return {"vertices": vertices, "joints": joints, "joint_rotations": g_rot}
 
     def pose(self, body: dict) -> dict[str, np.ndarray]:
