@@ -541,7 +541,7 @@ def test_config_overrides_and_errors_name_their_source(work):
     result, text = run(work, "-n", "--config", "views={scale: 0.5, max_gap_frames: 0}", "--until", "view_frames")
     assert result.returncode == 0, text[-2000:]
     (work / "my.yaml").write_text("views:\n  scale: 2.0\n")
-    result, text = run(work, "-n", "--configfile", "my.yaml")
+    result, text = run(work, "-n", "--configfile", str(work / "my.yaml"))
     assert result.returncode != 0
     assert "my.yaml (config merged from config.yaml, my.yaml), field 'views.scale': 2.0 is greater than the " \
            "maximum of 1" in text
