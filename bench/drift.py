@@ -40,6 +40,7 @@ def _inputs(results: Path, truth: Path, levels: list[float], seed: int) -> dict:
     import pycolmap
 
     from capture4d.demo.sequence import DriftModel, vio_drift
+    from capture4d.geometry import pixel_corner_intrinsics
     from capture4d.views.frames import sensor_to_upright
 
     sync = json.loads((results / SEQ / "sync.json").read_text())
@@ -53,7 +54,7 @@ def _inputs(results: Path, truth: Path, levels: list[float], seed: int) -> dict:
         start = sync["start"][view]
         # The registration covers the synchronised frames or the whole recording.
         first = 0 if len(reg["phone_c2w"]) == len(truth_npz["c2w"]) else start
-        K = reg["K"]
+        K = pixel_corner_intrinsics(reg["K"])
         camera = pycolmap.Camera(model="PINHOLE", width=meta["width"], height=meta["height"],
                                  params=[K[0, 0], K[1, 1], K[0, 2], K[1, 2]])
         options = pycolmap.AbsolutePoseEstimationOptions()

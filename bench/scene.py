@@ -22,7 +22,7 @@ import numpy as np
 import open3d as o3d
 
 from _common import ROOT, SHARED_DATA, print_table, rule_benchmarks, run_workflow
-from capture4d.geometry import invert, rotation_angle_deg, umeyama
+from capture4d.geometry import invert, pixel_corner_intrinsics, rotation_angle_deg, umeyama
 from capture4d.io import read_depth
 from capture4d.scene.colmap import reconstruct_incremental
 from capture4d.scene.frames import Scan, ScanFrame
@@ -62,7 +62,7 @@ def seven_scenes(folder: Path) -> None:
     for frame in frames:
         depth = read_depth(frames_dir / frame.depth, 0.001)
         depth[depth > 10] = 0  # 65535 marks no reading in 7-Scenes
-        rays = scene.create_rays_pinhole(o3d.core.Tensor(K), o3d.core.Tensor(invert(frame.c2w)), 640, 480)
+        rays = scene.create_rays_pinhole(o3d.core.Tensor(pixel_corner_intrinsics(K)), o3d.core.Tensor(invert(frame.c2w)), 640, 480)
         hit = scene.cast_rays(rays)["t_hit"].numpy()
         direction = rays.numpy()[..., 3:]
         forward = frame.c2w[:3, 2]

@@ -62,6 +62,14 @@ def project(points: np.ndarray, K: np.ndarray, c2w: np.ndarray) -> tuple[np.ndar
     return pix, depth
 
 
+def pixel_corner_intrinsics(K: np.ndarray) -> np.ndarray:
+    """``K`` for tools whose first pixel's centre is at (0.5, 0.5) (COLMAP, Open3D's ray
+    casting) from this project's ``K``, whose first pixel's centre is at (0, 0) (OpenCV)."""
+    shifted = np.array(K, float)
+    shifted[:2, 2] += 0.5
+    return shifted
+
+
 def projection_matrices(K: np.ndarray, c2w: np.ndarray) -> np.ndarray:
     """(T, 3, 4) projection matrices K [R | t] from camera-to-world poses (T, 4, 4)."""
     return np.einsum("ij,tjk->tik", K, invert(c2w)[:, :3, :])

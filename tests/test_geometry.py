@@ -31,3 +31,20 @@ def test_umeyama_recovers_similarity():
     assert abs(s - 1.7) < 1e-10
     assert rotation_angle_deg(r, rot) < 1e-6
     np.testing.assert_allclose(t, [1.0, -2.0, 0.5], atol=1e-10)
+
+
+def test_open3d_rays_with_pixel_corner_intrinsics_meet_projected_pixels():
+    """Open3D's ray casting (like COLMAP) puts the first pixel's centre at (0.5, 0.5): with the
+    shifted K, the ray through pixel (u, v) hits the point this project's K projects to (u, v)."""
+    import open3d as o3d
+
+    from capture4d.geometry import pixel_corner_intrinsics
+
+    K = np.array([[300.0, 0.0, 159.5], [0.0, 310.0, 119.5], [0.0, 0.0, 1.0]])
+    c2w = look_at(np.array([0.3, -2.0, 1.2]), np.array([0.0, 0.5, 0.8]))
+    rays = o3d.t.geometry.RaycastingScene.create_rays_pinhole(
+        o3d.core.Tensor(pixel_corner_intrinsics(K)), o3d.core.Tensor(np.linalg.inv(c2w)), 320, 240).numpy()
+    for u, v in ((0, 0), (37, 201), (319, 239)):
+        origin, direction = rays[v, u, :3], rays[v, u, 3:]
+        pixel, _ = project((origin + 2.5 * direction)[None], K, c2w)
+        np.testing.assert_allclose(pixel[0], [u, v], atol=1e-3)

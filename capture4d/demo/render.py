@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 import open3d as o3d
 
-from ..geometry import invert
+from ..geometry import invert, pixel_corner_intrinsics
 from .room import TEXEL_M, Room
 
 _LIGHTS = (np.array([0.3, 0.2, 1.0]) / np.linalg.norm([0.3, 0.2, 1.0]),
@@ -41,7 +41,7 @@ class Renderer:
             verts, faces, _ = body
             body_id = scene.add_triangles(o3d.t.geometry.TriangleMesh(
                 o3d.core.Tensor(verts.astype(np.float32)), o3d.core.Tensor(faces.astype(np.int32))))
-        rays = scene.create_rays_pinhole(o3d.core.Tensor(K.astype(np.float64)),
+        rays = scene.create_rays_pinhole(o3d.core.Tensor(pixel_corner_intrinsics(K)),
                                          o3d.core.Tensor(invert(c2w).astype(np.float64)), width, height)
         hit = scene.cast_rays(rays)
         rays = rays.numpy().reshape(-1, 6)

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pycolmap
 
-from ..geometry import invert
+from ..geometry import invert, pixel_corner_intrinsics
 from .frames import Scan
 
 log = logging.getLogger(__name__)
@@ -43,7 +43,7 @@ def extract_and_match(scan: Scan, database: Path, matcher: str, max_features: in
     try:
         for image in db.read_all_images():
             camera = db.read_camera(image.camera_id)
-            K = by_name[image.name].K
+            K = pixel_corner_intrinsics(by_name[image.name].K)
             camera.params = [K[0, 0], K[1, 1], K[0, 2], K[1, 2]]
             camera.has_prior_focal_length = True
             db.update_camera(camera)

@@ -25,7 +25,7 @@ import numpy as np
 import pycolmap
 from scipy.spatial.transform import Rotation
 
-from ..geometry import invert, project, rot_z, rotation_angle_deg
+from ..geometry import invert, pixel_corner_intrinsics, project, rot_z, rotation_angle_deg
 
 log = logging.getLogger(__name__)
 
@@ -123,6 +123,7 @@ def register_frame(image: np.ndarray, person: np.ndarray, K: np.ndarray, bank: S
     if len(query) < min_inliers:
         return None
     height, width = gray.shape
+    K = pixel_corner_intrinsics(K)  # COLMAP's pixel convention, as its SIFT keypoints use
     camera = pycolmap.Camera(model="PINHOLE", width=width, height=height,
                              params=[K[0, 0], K[1, 1], K[0, 2], K[1, 2]])
     options = pycolmap.AbsolutePoseEstimationOptions()
