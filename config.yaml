@@ -16,6 +16,8 @@ demo:
   seed: 0
   scan_frames: 48               # RGB-D keyframes of the scene scan
   duration_s: null              # cut the performance short (tests); null = the whole 15 s script
+  phone_format: canonical       # canonical (images/, intrinsics.json, trajectory.json), or spectacular: each phone
+                                # as a SpectacularAI recording (video, IMU, calibration) read by the SDK's VIO
 
 body_model:
   path: standin                 # "standin" (built in) or your SMPL_NEUTRAL.pkl / .npz
@@ -46,6 +48,10 @@ scene:
 views:
   scale: 1.0                    # upright frames are scaled by this (1.0 = as recorded)
   jpeg_quality: 92
+
+spectacularai:                  # phone folders holding a SpectacularAI recording (data.jsonl, calibration.json,
+                                # data.mov/.mp4/.mkv) go through the SDK's VIO in view_ingest (non-commercial SDK)
+  min_tracked_ratio: 0.5        # fail the view when the VIO tracks fewer of its frames
 
 sync:
   window: 5                     # frames on each side that must agree that the cue vanished

@@ -6,6 +6,7 @@ from capture4d.io import InputError
 from capture4d.scene.frames import CANONICAL, NERFSTUDIO
 from capture4d.sheet import read_sequences
 from capture4d.views import VIEWS
+from capture4d.views.spectacular import CALIBRATION, LOG, VIDEOS, is_recording
 
 try:
     check_config(config, "config (config.yaml merged with --config/--configfile)")
@@ -59,9 +60,36 @@ def scan_manifest(wildcards):
     raise WorkflowError(f"{folder} (scene {wildcards.scene!r}): no {CANONICAL} or {NERFSTUDIO} in the scan folder")
 
 
+def phone_folder(wildcards):
+    return f"{DATA}/{wildcards.scene}/{wildcards.sequence}/{wildcards.view}"
+
+
+def has_recording(wildcards):
+    """The phone's folder holds a SpectacularAI recording and no canonical trajectory.json."""
+    if is_demo(wildcards.scene):
+        return DEMO["phone_format"] == "spectacular"
+    folder = Path(phone_folder(wildcards))
+    return is_recording(folder) and not (folder / "trajectory.json").is_file()
+
+
 def view_input(name):
-    """A file of a phone's recording folder, as an input function."""
-    return lambda wildcards: f"{DATA}/{wildcards.scene}/{wildcards.sequence}/{wildcards.view}/{name}"
+    """A canonical view input (intrinsics.json, trajectory.json), as an input function: from the
+    phone's folder, or from view_ingest when the folder holds a SpectacularAI recording."""
+    def path(wildcards):
+        if has_recording(wildcards):
+            return f"results/{wildcards.scene}/{wildcards.sequence}/{wildcards.view}/recording/{name}"
+        return f"{phone_folder(wildcards)}/{name}"
+    return path
+
+
+def recording_inputs(wildcards):
+    """A SpectacularAI recording's files: the frame and IMU log, the calibration, the video."""
+    folder = Path(phone_folder(wildcards))
+    video = next((name for name in VIDEOS if (folder / name).is_file()), "data.mp4" if is_demo(wildcards.scene) else None)
+    if video is None:
+        raise WorkflowError(f"{folder} (scene {wildcards.scene!r}, sequence {wildcards.sequence!r}): a SpectacularAI "
+                            f"recording ({LOG}) without its video ({', '.join(VIDEOS)})")
+    return {"log": str(folder / LOG), "calibration": str(folder / CALIBRATION), "video": str(folder / video)}
 
 
 def keypoints_inputs(wildcards):

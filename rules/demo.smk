@@ -1,5 +1,7 @@
 # The built-in demo capture, generated when config demo.enabled is true.
 if DEMO["enabled"]:
+    # What the demo writes per phone: the canonical layout, or a SpectacularAI recording.
+    PHONE_FILES = {"canonical": ("intrinsics.json", "trajectory.json"), "spectacular": (LOG, CALIBRATION, "data.mp4")}
 
     rule demo_capture:
         """Render the demo room's scan and a two-phone sequence; write sheets and ground truth."""
@@ -9,7 +11,7 @@ if DEMO["enabled"]:
             views=expand(
                 f"{DATA}/{DEMO['scene']}/{DEMO['sequence']}/{{view}}/{{name}}",
                 view=VIEWS,
-                name=("intrinsics.json", "trajectory.json"),
+                name=PHONE_FILES[DEMO["phone_format"]],
             ),
             truth_mesh=f"{TRUTH}/{DEMO['scene']}/scene_mesh.ply",
             truth_markers=f"{TRUTH}/{DEMO['scene']}/markers.tsv",

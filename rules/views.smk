@@ -1,6 +1,33 @@
 # Per sequence and phone: frames upright, the phone's trajectory per frame; then both views synchronised.
 
 
+rule view_ingest:
+    """A SpectacularAI recording through the SDK's VIO: the view's canonical intrinsics, trajectory and video."""
+    input:
+        unpack(recording_inputs),
+    output:
+        intrinsics="results/{scene}/{sequence}/{view}/recording/intrinsics.json",
+        trajectory="results/{scene}/{sequence}/{view}/recording/trajectory.json",
+        video="results/{scene}/{sequence}/{view}/recording/video.mp4",  # a link to the recording's video
+        report="results/{scene}/{sequence}/{view}/ingest.json",
+    params:
+        **config["spectacularai"],
+    log:
+        "logs/{scene}/{sequence}/{view}/view_ingest.log",
+    benchmark:
+        "benchmarks/{scene}/{sequence}/{view}/view_ingest.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=30,
+    conda:
+        "../envs/spectacularai.yaml"
+    container:
+        CONTAINER.format("spectacularai")
+    script:
+        "../scripts/view_ingest.py"
+
+
 rule view_frames:
     """Frames from the phone's images/ or video, turned upright and scaled; intrinsics of the stored image."""
     input:

@@ -2,7 +2,7 @@ $schema: "https://json-schema.org/draft/2020-12/schema"
 title: workflow configuration (config.yaml)
 type: object
 additionalProperties: false
-required: [data_root, sequences, markers, truth_root, demo, body_model, scene, views, sync, keypoints, register, triangulate, fit, contact, export, overlay]
+required: [data_root, sequences, markers, truth_root, demo, body_model, scene, views, spectacularai, sync, keypoints, register, triangulate, fit, contact, export, overlay]
 $defs:
   positive: {type: number, exclusiveMinimum: 0}
   count: {type: integer, minimum: 1}
@@ -14,7 +14,7 @@ properties:
   demo:
     type: object
     additionalProperties: false
-    required: [enabled, scene, sequence, seed, scan_frames, duration_s]
+    required: [enabled, scene, sequence, seed, scan_frames, duration_s, phone_format]
     properties:
       enabled: {type: boolean}
       scene: {type: string, pattern: "^[A-Za-z0-9_.-]+$"}
@@ -22,6 +22,7 @@ properties:
       seed: {type: integer, minimum: 0}
       scan_frames: {type: integer, minimum: 4}
       duration_s: {oneOf: [{type: "null"}, {$ref: "#/$defs/positive"}]}
+      phone_format: {enum: [canonical, spectacular]}
   body_model:
     type: object
     additionalProperties: false
@@ -85,6 +86,12 @@ properties:
     properties:
       scale: {type: number, exclusiveMinimum: 0, maximum: 1}
       jpeg_quality: {type: integer, minimum: 50, maximum: 100}
+  spectacularai:
+    type: object
+    additionalProperties: false
+    required: [min_tracked_ratio]
+    properties:
+      min_tracked_ratio: {type: number, minimum: 0, maximum: 1}
   sync:
     type: object
     additionalProperties: false

@@ -40,6 +40,7 @@ class DemoSettings:
     scan_frames: int = 48
     fps: float = 30.0
     duration_s: float | None = None  # cut the performance short (tests); None = the whole script
+    phone_format: str = "canonical"  # or "spectacular": the phones as SpectacularAI recordings
 
 
 def sole_forward(model: BodyModel, betas: torch.Tensor) -> float:
@@ -94,7 +95,7 @@ def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettin
     for view in views:
         view_truth[view.name] = write_view(view, renderer, vertices, model.data.faces, colours, cue,
                                            seq_dir / view.name, settings.fps, rng,
-                                           clock_offset_s=rng.uniform(100, 1000))
+                                           clock_offset_s=rng.uniform(100, 1000), phone_format=settings.phone_format)
 
     # The sheet: the annotation a person would make (a performance cut short never reaches
     # the last marker). The markers themselves are found in the scan.

@@ -19,6 +19,7 @@ from scipy.ndimage import gaussian_filter1d
 from ..geometry import invert, look_at, rigid, rot_z
 from ..io import write_image, write_json
 from .render import Renderer
+from .spectacular import write_recording
 
 SENSOR_SIZE = (640, 360)  # landscape sensor; upright frames are 360 x 640
 FOCAL_PX = 460.0
@@ -108,32 +109,44 @@ def _draw_cue(rgb: np.ndarray, depth: np.ndarray, cue: np.ndarray, K: np.ndarray
 
 def write_view(view: ViewPlan, renderer: Renderer, body_vertices: np.ndarray, faces: np.ndarray,
                colours: np.ndarray, cue: np.ndarray, out_dir: Path, fps: float, rng: np.random.Generator,
-               clock_offset_s: float) -> dict:
-    """Render and write one phone's recording; return its ground truth."""
+               clock_offset_s: float, phone_format: str = "canonical") -> dict:
+    """Render and write one phone's recording; return its ground truth.
+
+    ``phone_format`` canonical writes ``images/``, ``intrinsics.json`` and a drifting
+    ``trajectory.json``; spectacular writes a SpectacularAI recording (video, IMU from the
+    true trajectory, calibration), whose trajectory the SDK's VIO estimates.
+    """
     K = sensor_K()
     w, h = SENSOR_SIZE
     n_raw = len(view.c2w)
     n_synced = len(body_vertices)
     person_px = np.zeros(n_raw, int)
-    for f in range(n_raw):
-        i = int(np.clip(f - view.lead_in, 0, n_synced - 1))
-        frame = renderer.render(K, view.c2w[f], w, h, body=(body_vertices[i], faces, colours))
-        rgb = frame.rgb.copy()
-        if f < view.lead_in:
-            _draw_cue(rgb, frame.depth, cue, K, view.c2w[f])
-        rgb = np.clip(rgb + rng.normal(0, 2.0, rgb.shape), 0, 255).astype(np.uint8)
-        write_image(out_dir / "images" / f"{f:06d}.jpg", rgb, jpeg_quality=92)
-        person_px[f] = frame.person.sum()
-    poses = phone_trajectory(view)
-    keep = np.ones(n_raw, bool)
-    keep[rng.choice(np.arange(1, n_raw - 1), size=max(n_raw // 50, 1), replace=False)] = False
-    gap = rng.integers(n_raw // 3, 2 * n_raw // 3)
-    keep[gap:gap + 5] = False
-    samples = [{"frame": f, "timestamp": clock_offset_s + f / fps, "c2w": poses[f]}
-               for f in range(n_raw) if keep[f]]
-    write_json(out_dir / "intrinsics.json", {"K": K, "width": w, "height": h, "fps": fps,
-                                             "rotate_upright_cw": 90})
-    write_json(out_dir / "trajectory.json", {"world": "phone SLAM (metric, Z up, own origin and yaw)",
-                                             "frames": samples})
+
+    def frames():
+        for f in range(n_raw):
+            i = int(np.clip(f - view.lead_in, 0, n_synced - 1))
+            frame = renderer.render(K, view.c2w[f], w, h, body=(body_vertices[i], faces, colours))
+            rgb = frame.rgb.copy()
+            if f < view.lead_in:
+                _draw_cue(rgb, frame.depth, cue, K, view.c2w[f])
+            person_px[f] = frame.person.sum()
+            yield np.clip(rgb + rng.normal(0, 2.0, rgb.shape), 0, 255).astype(np.uint8)
+
+    times = clock_offset_s + np.arange(n_raw) / fps
+    if phone_format == "spectacular":
+        write_recording(out_dir, frames(), times, view.c2w, K, w, h, rng)
+    else:
+        for f, rgb in enumerate(frames()):
+            write_image(out_dir / "images" / f"{f:06d}.jpg", rgb, jpeg_quality=92)
+        poses = phone_trajectory(view)
+        keep = np.ones(n_raw, bool)
+        keep[rng.choice(np.arange(1, n_raw - 1), size=max(n_raw // 50, 1), replace=False)] = False
+        gap = rng.integers(n_raw // 3, 2 * n_raw // 3)
+        keep[gap:gap + 5] = False
+        samples = [{"frame": f, "timestamp": times[f], "c2w": poses[f]} for f in range(n_raw) if keep[f]]
+        write_json(out_dir / "intrinsics.json", {"K": K, "width": w, "height": h, "fps": fps,
+                                                 "rotate_upright_cw": 90})
+        write_json(out_dir / "trajectory.json", {"world": "phone SLAM (metric, Z up, own origin and yaw)",
+                                                 "frames": samples})
     return {"frame_ids": np.arange(n_raw), "c2w": view.c2w, "K": K, "start": view.lead_in,
             "phone_from_scene": view.phone_from_scene, "person_pixels": person_px}
