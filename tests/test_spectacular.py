@@ -10,10 +10,9 @@ import numpy as np
 import pytest
 import yaml
 
-from capture4d.demo.render import Renderer
-from capture4d.demo.room import build_room
 from capture4d.demo.sequence import SENSOR_SIZE, UPRIGHT_TO_SENSOR, sensor_K
 from capture4d.demo.spectacular import GRAVITY, ImuNoise, imu_samples, write_recording
+from capture4d.demo.walk import write_walk
 from capture4d.geometry import look_at, rigid, rot_z
 from capture4d.io import InputError
 from capture4d.sheet import write_sequences
@@ -22,18 +21,6 @@ from capture4d.views.spectacular import ingest, upright_rotation
 
 ROOT = Path(__file__).resolve().parents[1]
 NO_NOISE = ImuNoise(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-
-
-def walking_phone(n: int, fps: float) -> np.ndarray:
-    """Sensor camera-to-world of a phone held upright, carried 2.5 m along the room's south side
-    (starting and stopping at rest) with a walker's bob and sway, aimed at the far wall."""
-    t = np.arange(n) / fps
-    s = 0.5 * (1 - np.cos(np.pi * t / t[-1]))
-    eye = np.stack([1.5 + 2.5 * s, 0.8 + 0.015 * np.sin(2 * np.pi * 0.9 * t),
-                    1.45 + 0.02 * np.sin(2 * np.pi * 1.8 * t)], 1)
-    aim = np.stack([1.8 + 2.5 * s + 0.1 * np.sin(2 * np.pi * 0.4 * t), np.full(n, 4.5),
-                    0.7 + 0.05 * np.sin(2 * np.pi * 0.7 * t)], 1)
-    return np.array([look_at(e, a) @ UPRIGHT_TO_SENSOR for e, a in zip(eye, aim)])
 
 
 def tiny_recording(folder: Path, n: int = 8, size=(64, 48)) -> None:
@@ -97,17 +84,10 @@ def test_a_video_shorter_than_its_frame_lines_is_refused(tmp_path):
 
 @pytest.mark.workflow
 def test_recording_through_snakemake_is_tracked_and_accurate(tmp_path):
-    pytest.importorskip("spectacularAI")
-    n, fps = 150, 30.0
-    room = build_room(0)
-    renderer = Renderer(room)
-    K, (w, h) = sensor_K(), SENSOR_SIZE
-    truth = walking_phone(n, fps)
-    rng = np.random.default_rng(0)
-    frames = (np.clip(renderer.render(K, c2w, w, h).rgb + rng.normal(0, 2.0, (h, w, 3)), 0, 255).astype(np.uint8)
-              for c2w in truth)
+    n = 150
     phone = tmp_path / "data/room/take1/v1"
-    write_recording(phone, frames, 50.0 + np.arange(n) / fps, truth, K, w, h, rng)
+    _, truth = write_walk(phone, n)
+    w, h = SENSOR_SIZE
     recorded = sorted((p.name, p.stat().st_mtime_ns) for p in phone.iterdir())
     write_sequences(tmp_path / "data/sequences.tsv", [{
         "scene": "room", "sequence": "take1", "indoor": True, "v1_start": 0, "v2_start": 0, "failed": False,

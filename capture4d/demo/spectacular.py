@@ -101,3 +101,4 @@ def write_recording(out_dir: str | Path, frames: Iterable[np.ndarray], times: np
     write_json(out_dir / "calibration.json", {"cameras": [{
         "focalLengthX": K[0, 0], "focalLengthY": K[1, 1], "principalPointX": K[0, 2], "principalPointY": K[1, 2],
         "imageWidth": width, "imageHeight": height, "model": "pinhole", "imuToCamera": IMU_TO_CAMERA}]})
+
