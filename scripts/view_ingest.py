@@ -24,6 +24,9 @@ def main():
     log.info("%s/%s %s: %s tracked %d of %d frames in %.1f s; status %s; rotate_upright_cw %d", w.scene, w.sequence,
              w.view, report["sdk"], report["tracked"], report["frames"], report["vio_seconds"], report["status"],
              report["rotate_upright_cw"])
+    if report["video_frames"] > report["frames"]:
+        log.warning("%s/%s %s: the video has %d frames, data.jsonl %d frame lines; the last frames have no "
+                    "timestamp", w.scene, w.sequence, w.view, report["video_frames"], report["frames"])
     if report["gaps"]:
         log.warning("%s/%s %s: frames without tracking (first, last): %s", w.scene, w.sequence, w.view, report["gaps"])
     # The video keeps its own container; FFmpeg (OpenCV's reader included) reads it from its content.
