@@ -1,19 +1,20 @@
 """SpectacularAI recordings: the SDK's VIO on a synthesised recording, against the truth.
 
-  ./run --spectacularai python bench/spectacular.py [--frames 150] [--demo-main DIR] [--demo-sai DIR]
+  ./run --spectacularai python bench/spectacular.py [--frames 150]
+  ./run python bench/spectacular.py --demo-main DIR --demo-sai DIR
 
 1. A phone walked through the demo room (capture4d.demo.walk), written as a SpectacularAI
    recording (video, IMU with phone-grade noise and bias, calibration) and read by
    view_ingest's code (capture4d.views.spectacular.ingest): frames tracked, VIO time, and
    the camera error against the truth after the registration's yaw + translation fit
    (fit_yaw_translation; and with scale, to show the VIO's scale).
-2. With --demo-main/--demo-sai: the camera and body errors of two finished demo runs (the
-   default phones, and demo.phone_format: spectacular) from their eval.json, side by side.
+2. With --demo-main/--demo-sai: two demo runs (the default phones, and demo.phone_format:
+   spectacular) side by side: refine_cameras' cameras against the truth, and, where both
+   have finished, every figure of their eval.json (cameras after contact alignment, body).
 """
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 import time
 from pathlib import Path
@@ -22,6 +23,10 @@ import numpy as np
 
 from capture4d.demo.walk import write_walk
 from capture4d.geometry import rot_z, rotation_angle_deg
+from capture4d.human.evaluate import camera_errors
+from capture4d.io import read_json, read_npz
+from capture4d.views import VIEWS
+from capture4d.views.frames import sensor_to_upright
 from capture4d.views.register import fit_yaw_translation
 from capture4d.views.spectacular import ingest
 
@@ -47,13 +52,30 @@ def walk(frames: int) -> None:
               f"deg, max {angle.max():.2f} deg")
 
 
+def refined_camera_errors(run: Path, view: str) -> dict:
+    """refine_cameras' cameras (before the contact alignment) against the truth, as evaluate measures them."""
+    sequence = run / "results/demo/seq0"
+    sync, meta = read_json(sequence / "sync.json"), read_json(sequence / view / "view.json")
+    cameras = read_npz(sequence / view / "cameras.npz", ("c2w",))["c2w"]
+    truth = read_npz(run / f"groundtruth/demo/seq0/cameras_{view}.npz", ("c2w",))["c2w"]
+    truth = truth @ sensor_to_upright(meta["rotate_upright_cw"])
+    start = sync["start"][view]
+    return camera_errors(cameras, truth[start:start + len(cameras)])
+
+
 def demos(main: Path, sai: Path) -> None:
     runs = {"canonical phones": main, "SpectacularAI phones": sai}
-    evals = {name: json.loads((path / "results/demo/seq0/eval.json").read_text()) for name, path in runs.items()}
-    keys = sorted({k for e in evals.values() for k, v in e.items() if isinstance(v, (int, float))})
-    print(f"{'eval.json':40s}" + "".join(f"{name:>24s}" for name in runs))
-    for key in keys:
-        print(f"{key:40s}" + "".join(f"{evals[name].get(key, float('nan')):24.4f}" for name in runs))
+    print(f"{'':44s}" + "".join(f"{name:>24s}" for name in runs))
+    for view in VIEWS:
+        errors = {name: refined_camera_errors(path, view) for name, path in runs.items()}
+        for key in errors["canonical phones"]:
+            print(f"{view} refined cameras {key:28s}" + "".join(f"{errors[name][key]:24.4f}" for name in runs))
+    evals = {name: path / "results/demo/seq0/eval.json" for name, path in runs.items()}
+    if all(path.is_file() for path in evals.values()):
+        evals = {name: read_json(path) for name, path in evals.items()}
+        for key, value in evals["canonical phones"].items():
+            if isinstance(value, (int, float)):
+                print(f"eval.json {key:34s}" + "".join(f"{evals[name].get(key, float('nan')):24.4f}" for name in runs))
 
 
 if __name__ == "__main__":
@@ -62,6 +84,7 @@ if __name__ == "__main__":
     parser.add_argument("--demo-main", type=Path)
     parser.add_argument("--demo-sai", type=Path)
     args = parser.parse_args()
-    walk(args.frames)
     if args.demo_main and args.demo_sai:
         demos(args.demo_main, args.demo_sai)
+    else:
+        walk(args.frames)
