@@ -17,6 +17,8 @@ demo:
   seed: 0
   scan_frames: 48               # RGB-D keyframes of the scene scan
   duration_s: null              # cut the performance short (tests); null = the whole 15 s script
+  phone_format: canonical       # canonical (images/, intrinsics.json, trajectory.json), or spectacular: each phone
+                                # as a SpectacularAI recording (video, IMU, calibration) read by the SDK's VIO
 
 body_model:
   path: standin                 # "standin" (built in) or your SMPL_NEUTRAL.pkl / .npz
@@ -51,6 +53,10 @@ views:
                                 # filled with the nearest recorded frame (listed in view.json's "filled"); longer is an error
   min_trajectory_coverage: 0.8  # the phone's trajectory must have a sample for this share of the frames
   max_trajectory_gap_frames: 30 # and no run of frames without a sample longer than this (ends included)
+
+spectacularai:                  # phone folders holding a SpectacularAI recording (data.jsonl, calibration.json,
+                                # data.mov/.mp4/.mkv) go through the SDK's VIO in view_ingest (non-commercial SDK)
+  min_tracked_ratio: 0.5        # fail the view when the VIO tracks fewer of its frames
 
 sync:
   window: 5                     # frames the laser dot must be seen in (a flash: frames on each side of its drop)

@@ -14,6 +14,7 @@ from capture4d.scene.frames import CANONICAL, NERFSTUDIO
 from capture4d.sheet import read_markers, read_sequences
 from capture4d.views import VIEWS
 from capture4d.views.frames import VIDEO_NAMES
+from capture4d.views.spectacular import CALIBRATION, LOG, VIDEOS, is_recording
 
 
 def _check_config():
@@ -114,11 +115,32 @@ def scan_manifest(wildcards):
 RECORDING = {"intrinsics": "intrinsics.json", "trajectory": "trajectory.json"}
 
 
+def phone_folder(scene, sequence, view):
+    return f"{DATA}/{scene}/{sequence}/{view}"
+
+
+def has_recording(scene, sequence, view):
+    """The phone's folder holds a SpectacularAI recording and no canonical trajectory.json."""
+    if is_demo(scene):
+        return DEMO["phone_format"] == "spectacular"
+    folder = Path(phone_folder(scene, sequence, view))
+    return is_recording(folder) and not (folder / "trajectory.json").is_file()
+
+
+def view_folder(scene, sequence, view):
+    """A view's canonical recording: the phone's folder, or what view_ingest made of its SpectacularAI recording."""
+    if has_recording(scene, sequence, view):
+        return f"results/{scene}/{sequence}/{view}/recording"
+    return phone_folder(scene, sequence, view)
+
+
 def recording_files(scene, sequence, view):
     """A phone's recording files that exist (the frames: images/ or a video), by role. A missing
     one is left out, so that check_recording fails for this sequence alone rather than the DAG
-    for all; the demo's are all there once it is generated."""
-    folder = Path(DATA, scene, sequence, view)
+    for all; the demo's are all there once it is generated, view_ingest's once it has run."""
+    folder = Path(view_folder(scene, sequence, view))
+    if has_recording(scene, sequence, view):
+        return {**{role: str(folder / name) for role, name in RECORDING.items()}, "frames": str(folder / "video.mp4")}
     if is_demo(scene):
         return {role: str(folder / name) for role, name in RECORDING.items()}
     files = {role: str(folder / name) for role, name in RECORDING.items() if (folder / name).is_file()}
@@ -134,11 +156,23 @@ def missing_recording(scene, sequence):
         return []
     missing = []
     for view in VIEWS:
+        if has_recording(scene, sequence, view):
+            continue  # view_ingest checks the recording's own files
         files = recording_files(scene, sequence, view)
         missing += [f"{DATA}/{scene}/{sequence}/{view}/{name}" for role, name in RECORDING.items() if role not in files]
         if "frames" not in files:
             missing.append(f"{DATA}/{scene}/{sequence}/{view}/images (or a video)")
     return missing
+
+
+def recording_inputs(wildcards):
+    """A SpectacularAI recording's files: the frame and IMU log, the calibration, the video."""
+    folder = Path(phone_folder(wildcards.scene, wildcards.sequence, wildcards.view))
+    video = next((name for name in VIDEOS if (folder / name).is_file()), "data.mp4" if is_demo(wildcards.scene) else None)
+    if video is None:
+        raise WorkflowError(f"{folder} (scene {wildcards.scene!r}, sequence {wildcards.sequence!r}): a SpectacularAI "
+                            f"recording ({LOG}) without its video ({', '.join(VIDEOS)})")
+    return {"log": str(folder / LOG), "calibration": str(folder / CALIBRATION), "video": str(folder / video)}
 
 
 def view_inputs(*roles):

@@ -11,7 +11,7 @@ rule check_recording:
     output:
         "results/{scene}/{sequence}/recording.json",
     params:
-        folders=lambda w: {view: f"{DATA}/{w.scene}/{w.sequence}/{view}" for view in VIEWS},
+        folders=lambda w: {view: view_folder(w.scene, w.sequence, view) for view in VIEWS},
     log:
         "logs/{scene}/{sequence}/check_recording.log",
     benchmark:
@@ -28,6 +28,33 @@ rule check_recording:
         "../scripts/check_recording.py"
 
 
+rule view_ingest:
+    """A SpectacularAI recording through the SDK's VIO: the view's canonical intrinsics, trajectory and video."""
+    input:
+        unpack(recording_inputs),
+    output:
+        intrinsics="results/{scene}/{sequence}/{view}/recording/intrinsics.json",
+        trajectory="results/{scene}/{sequence}/{view}/recording/trajectory.json",
+        video="results/{scene}/{sequence}/{view}/recording/video.mp4",  # a link to the recording's video
+        report="results/{scene}/{sequence}/{view}/ingest.json",
+    params:
+        **config["spectacularai"],
+    log:
+        "logs/{scene}/{sequence}/{view}/view_ingest.log",
+    benchmark:
+        "benchmarks/{scene}/{sequence}/{view}/view_ingest.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=30,
+    conda:
+        "../envs/spectacularai.yaml"
+    container:
+        CONTAINER.format("spectacularai")
+    script:
+        "../scripts/view_ingest.py"
+
+
 rule view_frames:
     """Frames from the phone's images/ or video by frame number, each decoded and checked, turned upright and
     scaled, short gaps filled (listed in view.json); intrinsics of the stored image."""
@@ -40,7 +67,7 @@ rule view_frames:
         scale=config["views"]["scale"],
         jpeg_quality=config["views"]["jpeg_quality"],
         max_gap_frames=config["views"]["max_gap_frames"],
-        folder=lambda w: f"{DATA}/{w.scene}/{w.sequence}/{w.view}",
+        folder=lambda w: view_folder(w.scene, w.sequence, w.view),
     log:
         "logs/{scene}/{sequence}/{view}/view_frames.log",
     benchmark:
