@@ -32,7 +32,7 @@ from .sequence import camera_paths, plan_views, write_view
 
 SKILL_OF_PHASE = {"walk": "follow", "sit": "sit", "climb": "climb"}
 # The laser dot's mean place on the floor, from the first marker (where the performer waits):
-# beside the performer's feet, where it wanders in and out behind a leg in one view.
+# beside the performer's feet, where its wander can take it behind a leg in v1's view.
 CUE_FROM_MARKER = np.array([0.19, 0.35, 0.001])
 CUE_TREMOR_M = (0.004, 0.04)  # the hand's tremor (frame to frame) and slow wander, standard deviations
 
