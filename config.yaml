@@ -84,6 +84,7 @@ triangulate:
 
 fit:
   device: auto                  # auto (CUDA when present), cpu, cuda
+  dtype: auto                   # auto (float64 on the CPU, float32 on CUDA), float32 (half the CPU time per iteration), float64
   iterations_stage_a: 60        # global orientation and translation (at most)
   iterations_stage_b: 1000      # everything (at most; at 300 the seated demo pelvis stayed 5 cm high: not converged)
   tolerance: 0.001              # a stage stops once 25 L-BFGS iterations lower its loss by less than this fraction

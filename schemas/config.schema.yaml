@@ -139,9 +139,10 @@ properties:
   fit:
     type: object
     additionalProperties: false
-    required: [device, iterations_stage_a, iterations_stage_b, tolerance, gmm_prior, stance, weights]
+    required: [device, dtype, iterations_stage_a, iterations_stage_b, tolerance, gmm_prior, stance, weights]
     properties:
       device: {enum: [auto, cpu, cuda]}
+      dtype: {enum: [auto, float32, float64]}
       iterations_stage_a: {type: integer, minimum: 1}
       iterations_stage_b: {type: integer, minimum: 2}
       tolerance: {type: number, minimum: 0}

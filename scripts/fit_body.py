@@ -33,7 +33,7 @@ def main():
     model = BodyModel(load_body_model(p.body_model), dtype=torch.float64)
     result = fit(model, triangulated["joints"], keypoint_weights(triangulated["valid"]), triangulated["keypoints2d"],
                  P, heightmap, fps, FitWeights(**p.weights), gmm, (p.iterations_stage_a, p.iterations_stage_b), device,
-                 p.tolerance, contact=contact)
+                 p.tolerance, contact=contact, dtype=None if p.dtype == "auto" else getattr(torch, p.dtype))
     log.info("%s/%s: fitted %d frames on %s; iterations per stage %s; final terms %s; loss per stage %s", w.scene,
              w.sequence, len(result["transl"]), device, result["iterations"], result["terms"], result["history"])
     write_npz(snakemake.output[0], global_orient=result["global_orient"], body_pose=result["body_pose"],

@@ -179,11 +179,13 @@ def _minimise(optimizer, closure, iterations: int, tolerance: float, progress: P
 def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoints2d: np.ndarray,
         projections: np.ndarray, heightmap: dict, fps: float, fit_weights: FitWeights = FitWeights(),
         gmm: GMMPrior | None = None, iterations: tuple[int, int] = (60, 1000), device: str = "cpu",
-        tolerance: float = 1e-3, contact: np.ndarray | None = None, dtype: torch.dtype = torch.float64) -> dict:
+        tolerance: float = 1e-3, contact: np.ndarray | None = None, dtype: torch.dtype | None = None) -> dict:
     """Fit the sequence. keypoints3d (T,23,3), weights3d (T,23), keypoints2d (V,T,23,3), projections (V,T,3,4),
     keypoints in the KEYPOINTS layout (a weight of 0 ignores a keypoint). ``contact`` (T,4) bool holds the
     feet still (left heel, left toe, right heel, right toe); by default found from the keypoints
-    (``stance.foot_contact`` with its default settings)."""
+    (``stance.foot_contact`` with its default settings). ``dtype``: float64 on the CPU, float32 on CUDA
+    unless given."""
+    dtype = dtype or (torch.float64 if device == "cpu" else torch.float32)
     model = model.to(device=device, dtype=dtype)
     gmm = gmm.to(device, dtype) if gmm is not None else None
     X = torch.as_tensor(keypoints3d, dtype=dtype, device=device)
