@@ -8,6 +8,7 @@ configfile: "config.yaml"
 
 
 include: "rules/common.smk"
+include: "rules/resources.smk"
 include: "rules/demo.smk"
 include: "rules/scene.smk"
 include: "rules/views.smk"

@@ -16,6 +16,8 @@ demo:
   seed: 0
   scan_frames: 48               # RGB-D keyframes of the scene scan
   duration_s: null              # cut the performance short (tests); null = the whole 15 s script
+  scenes: 1                     # a demo dataset: this many rooms (demo, demo1, ...; each a little larger) ...
+  sequences: 1                  # ... with this many sequences each (seq0, seq1, ...: other motions, markers, performers)
 
 body_model:
   path: standin                 # "standin" (built in) or your SMPL_NEUTRAL.pkl / .npz

@@ -1,9 +1,12 @@
 # The capture4d-sim environment (envs/sim.yaml) as a container image, for
-# `snakemake --sdm apptainer`. Build: docker build -f containers/sim.Dockerfile -t capture4d/sim:0.1.0 .
+# `snakemake --sdm apptainer`. Build: containers/build.sh sim (on a local Debian 12 base).
 # Versions match uv.lock (tests/test_environments.py keeps them in step).
-FROM python:3.11-slim-bookworm
+ARG BASE=localhost/capture4d/base:bookworm
+FROM ${BASE}
 RUN apt-get update \
  && apt-get install -y --no-install-recommends libgl1 libegl1 libgomp1 libusb-1.0-0 \
  && rm -rf /var/lib/apt/lists/*
-RUN pip install --no-cache-dir numpy==2.4.6 scipy==1.17.1 jsonschema==4.26.0 pyyaml==6.0.4 open3d==0.19.0 torch==2.15.0 mujoco==4.0.1 coacd==1.0.14
+RUN python3.11 -m venv /opt/capture4d \
+ && /opt/capture4d/bin/pip install --no-cache-dir numpy==2.4.6 scipy==1.17.1 jsonschema==4.26.0 pyyaml==6.0.4 open3d==0.19.0 torch==2.15.0 mujoco==4.0.1 coacd==1.0.14
+ENV PATH=/opt/capture4d/bin:$PATH
 ENV MUJOCO_GL=egl

@@ -2,6 +2,7 @@
 from pathlib import Path
 
 from capture4d.config import check_config
+from capture4d.demo.names import demo_rows
 from capture4d.io import InputError
 from capture4d.scene.frames import CANONICAL, NERFSTUDIO
 from capture4d.sheet import read_sequences
@@ -27,7 +28,7 @@ wildcard_constraints:
 def _sheet_rows():
     """(scene, sequence) pairs to process; the demo's are known before it is generated."""
     if DEMO["enabled"]:
-        return [(DEMO["scene"], DEMO["sequence"])]
+        return demo_rows(DEMO["scene"], DEMO["sequence"], DEMO["scenes"], DEMO["sequences"])
     try:
         rows = read_sequences(config["sequences"])
     except InputError as err:
@@ -40,7 +41,7 @@ SCENES = sorted({scene for scene, _ in SEQUENCES})
 
 
 def is_demo(scene):
-    return DEMO["enabled"] and scene == DEMO["scene"]
+    return DEMO["enabled"] and scene in SCENES
 
 
 def has_truth(scene):

@@ -2,24 +2,18 @@
 if DEMO["enabled"]:
 
     rule demo_capture:
-        """Render the demo room's scan and a two-phone sequence; write sheets and ground truth."""
+        """Render the demo rooms' scans and their two-phone sequences; write sheets and ground truth."""
         output:
             sequences=config["sequences"],
-            scan=f"{DATA}/{DEMO['scene']}/scene/cameras.json",
-            views=expand(
-                f"{DATA}/{DEMO['scene']}/{DEMO['sequence']}/{{view}}/{{name}}",
-                view=VIEWS,
-                name=("intrinsics.json", "trajectory.json"),
-            ),
-            truth_mesh=f"{TRUTH}/{DEMO['scene']}/scene_mesh.ply",
-            truth_markers=f"{TRUTH}/{DEMO['scene']}/markers.tsv",
-            truth_sequence=expand(
-                f"{TRUTH}/{DEMO['scene']}/{DEMO['sequence']}/{{name}}",
-                name=("body.npz", "sync.json", "cameras_v1.npz", "cameras_v2.npz"),
-            ),
+            scans=[f"{DATA}/{scene}/scene/cameras.json" for scene in SCENES],
+            views=[f"{DATA}/{scene}/{sequence}/{view}/{name}" for scene, sequence in SEQUENCES for view in VIEWS
+                   for name in ("intrinsics.json", "trajectory.json")],
+            truth_scenes=[f"{TRUTH}/{scene}/{name}" for scene in SCENES for name in ("scene_mesh.ply", "markers.tsv")],
+            truth_sequences=[f"{TRUTH}/{scene}/{sequence}/{name}" for scene, sequence in SEQUENCES
+                             for name in ("body.npz", "sync.json", "cameras_v1.npz", "cameras_v2.npz")],
         params:
-            data_root=lambda wildcards, output: str(Path(output.scan).parents[2]),
-            truth_root=lambda wildcards, output: str(Path(output.truth_mesh).parents[1]),
+            data_root=DATA,
+            truth_root=TRUTH,
             settings=DEMO,
         log:
             "logs/demo_capture.log",
@@ -27,8 +21,8 @@ if DEMO["enabled"]:
             "benchmarks/demo_capture.tsv"
         threads: 1
         resources:
-            mem_mb=4000,
-            runtime=30,
+            mem_mb=scaled(3000),
+            runtime=scaled(10 + 15 * len(SEQUENCES)),  # 2 min a sequence on the demo's 2 cores
         conda:
             "../envs/demo.yaml"
         container:

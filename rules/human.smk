@@ -15,10 +15,11 @@ rule keypoints_2d:
         "logs/{scene}/{sequence}/{view}/keypoints_2d.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/{view}/keypoints_2d.tsv"
+    group: "views"
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=20,
+        mem_mb=scaled(3000),
+        runtime=scaled(20),
     conda:
         "../envs/human.yaml"
     container:
@@ -48,8 +49,8 @@ rule register_views:
         "benchmarks/{scene}/{sequence}/{view}/register_views.tsv"
     threads: 2
     resources:
-        mem_mb=3000,
-        runtime=30,
+        mem_mb=scaled(2000),
+        runtime=scaled(30),
     conda:
         "../envs/scene.yaml"
     container:
@@ -75,10 +76,11 @@ rule refine_cameras:
         "logs/{scene}/{sequence}/refine_cameras.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/refine_cameras.tsv"
+    group: "cameras"
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=20,
+        mem_mb=scaled(2000),
+        runtime=scaled(20),
     conda:
         "../envs/scene.yaml"
     container:
@@ -100,10 +102,11 @@ rule triangulate:
         "logs/{scene}/{sequence}/triangulate.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/triangulate.tsv"
+    group: "cameras"
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=10,
+        mem_mb=scaled(2000),
+        runtime=scaled(10),
     conda:
         "../envs/human.yaml"
     container:
@@ -130,9 +133,9 @@ rule fit_body:
         "benchmarks/{scene}/{sequence}/fit_body.tsv"
     threads: 2
     resources:
-        mem_mb=4000,
-        runtime=30,
-        gpu=0,
+        mem_mb=scaled(2000, 4),
+        runtime=scaled(10, 0.2),
+        gpu=1 if config["fit"]["device"] == "cuda" else 0,  # sbatch --gpus=1
     conda:
         "../envs/human.yaml"
     container:
@@ -160,10 +163,11 @@ rule align_contact:
         "logs/{scene}/{sequence}/align_contact.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/align_contact.tsv"
+    group: "finish"
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=10,
+        mem_mb=scaled(2000),
+        runtime=scaled(10),
     conda:
         "../envs/human.yaml"
     container:
@@ -189,10 +193,11 @@ rule evaluate:
         "logs/{scene}/{sequence}/evaluate.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/evaluate.tsv"
+    group: "finish"
     threads: 1
     resources:
-        mem_mb=1000,
-        runtime=5,
+        mem_mb=scaled(1000),
+        runtime=scaled(5),
     conda:
         "../envs/human.yaml"
     container:

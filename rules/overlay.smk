@@ -19,10 +19,11 @@ rule overlay_video:
         "logs/{scene}/{sequence}/overlay_video.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/overlay_video.tsv"
+    group: "finish"
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=20,
+        mem_mb=scaled(2000),
+        runtime=scaled(20),
     conda:
         "../envs/human.yaml"
     container:

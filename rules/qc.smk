@@ -46,10 +46,11 @@ rule qc:
         "logs/{scene}/{sequence}/qc.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/qc.tsv"
+    group: "finish"
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=10,
+        mem_mb=scaled(2000),
+        runtime=scaled(10),
     conda:
         "../envs/human.yaml"
     container:
@@ -79,8 +80,8 @@ rule dataset_stats:
         "benchmarks/dataset_stats.tsv"
     threads: 1
     resources:
-        mem_mb=1000,
-        runtime=5,
+        mem_mb=scaled(1000),
+        runtime=scaled(5),
     conda:
         "../envs/human.yaml"
     container:

@@ -11,10 +11,11 @@ rule scene_frames:
         "logs/{scene}/scene_frames.log",
     benchmark:
         "benchmarks/{scene}/scene_frames.tsv"
+    group: "scan"
     threads: 1
     resources:
-        mem_mb=500,
-        runtime=5,
+        mem_mb=scaled(500),
+        runtime=scaled(5),
     conda:
         "../envs/scene.yaml"
     container:
@@ -39,8 +40,8 @@ rule scene_colmap:
         "benchmarks/{scene}/scene_colmap.tsv"
     threads: 2
     resources:
-        mem_mb=4000,
-        runtime=60,
+        mem_mb=scaled(4000),
+        runtime=scaled(60),
     conda:
         "../envs/scene.yaml"
     container:
@@ -64,8 +65,8 @@ rule scene_tsdf:
         "benchmarks/{scene}/scene_tsdf.tsv"
     threads: 1
     resources:
-        mem_mb=8000,
-        runtime=30,
+        mem_mb=scaled(4000),
+        runtime=scaled(30),
     conda:
         "../envs/scene.yaml"
     container:
@@ -91,8 +92,8 @@ rule scene_mesh:
         "benchmarks/{scene}/scene_mesh.tsv"
     threads: 1
     resources:
-        mem_mb=8000,
-        runtime=30,
+        mem_mb=scaled(4000),
+        runtime=scaled(30),
     conda:
         "../envs/scene.yaml"
     container:
@@ -113,10 +114,11 @@ rule scene_markers:
         "logs/{scene}/scene_markers.log",
     benchmark:
         "benchmarks/{scene}/scene_markers.tsv"
+    group: "scan"
     threads: 1
     resources:
-        mem_mb=1000,
-        runtime=10,
+        mem_mb=scaled(1000),
+        runtime=scaled(10),
     conda:
         "../envs/scene.yaml"
     container:
@@ -146,8 +148,8 @@ rule scene_eval:
         "benchmarks/{scene}/scene_eval.tsv"
     threads: 2
     resources:
-        mem_mb=4000,
-        runtime=15,
+        mem_mb=scaled(4000),
+        runtime=scaled(15),
     conda:
         "../envs/scene.yaml"
     container:

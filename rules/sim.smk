@@ -21,8 +21,8 @@ rule export_scene:
         "benchmarks/{scene}/export_scene.tsv"
     threads: 1
     resources:
-        mem_mb=4000,
-        runtime=30,
+        mem_mb=scaled(4000),
+        runtime=scaled(30),
     conda:
         "../envs/sim.yaml"
     container:
@@ -51,10 +51,11 @@ rule export_sim:
         "logs/{scene}/{sequence}/export_sim.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/export_sim.tsv"
+    group: "finish"
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=10,
+        mem_mb=scaled(2000),
+        runtime=scaled(10),
     conda:
         "../envs/sim.yaml"
     container:
@@ -80,10 +81,11 @@ rule replay_sim:
         "logs/{scene}/{sequence}/replay_sim.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/replay_sim.tsv"
+    group: "finish"
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=10,
+        mem_mb=scaled(2000),
+        runtime=scaled(10),
     conda:
         "../envs/sim.yaml"
     container:

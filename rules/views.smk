@@ -14,10 +14,11 @@ rule view_frames:
         "logs/{scene}/{sequence}/{view}/view_frames.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/{view}/view_frames.tsv"
+    group: "views"
     threads: 1
     resources:
-        mem_mb=1000,
-        runtime=20,
+        mem_mb=scaled(1000),
+        runtime=scaled(10),
     conda:
         "../envs/scene.yaml"
     container:
@@ -38,10 +39,11 @@ rule view_trajectory:
         "logs/{scene}/{sequence}/{view}/view_trajectory.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/{view}/view_trajectory.tsv"
+    group: "views"
     threads: 1
     resources:
-        mem_mb=500,
-        runtime=5,
+        mem_mb=scaled(500),
+        runtime=scaled(5),
     conda:
         "../envs/scene.yaml"
     container:
@@ -65,10 +67,11 @@ rule sync_views:
         "logs/{scene}/{sequence}/sync_views.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/sync_views.tsv"
+    group: "views"
     threads: 1
     resources:
-        mem_mb=1000,
-        runtime=10,
+        mem_mb=scaled(1000),
+        runtime=scaled(10),
     conda:
         "../envs/scene.yaml"
     container:

@@ -14,7 +14,7 @@ properties:
   demo:
     type: object
     additionalProperties: false
-    required: [enabled, scene, sequence, seed, scan_frames, duration_s]
+    required: [enabled, scene, sequence, seed, scan_frames, duration_s, scenes, sequences]
     properties:
       enabled: {type: boolean}
       scene: {type: string, pattern: "^[A-Za-z0-9_.-]+$"}
@@ -22,6 +22,8 @@ properties:
       seed: {type: integer, minimum: 0}
       scan_frames: {type: integer, minimum: 4}
       duration_s: {oneOf: [{type: "null"}, {$ref: "#/$defs/positive"}]}
+      scenes: {$ref: "#/$defs/count"}
+      sequences: {$ref: "#/$defs/count"}
   body_model:
     type: object
     additionalProperties: false

@@ -8,8 +8,8 @@ from capture4d.logs import run_stage
 
 def main():
     s = snakemake.params.settings
-    settings = DemoSettings(scene=s["scene"], sequence=s["sequence"], seed=s["seed"],
-                            scan_frames=s["scan_frames"], duration_s=s["duration_s"])
+    settings = DemoSettings(scene=s["scene"], sequence=s["sequence"], seed=s["seed"], scan_frames=s["scan_frames"],
+                            duration_s=s["duration_s"], scenes=s["scenes"], sequences=s["sequences"])
     summary = generate(snakemake.params.data_root, snakemake.params.truth_root, settings)
     logging.getLogger("capture4d").info("demo capture: %s", summary)
 

@@ -89,3 +89,30 @@ def test_phones_are_60_to_120_degrees_apart_and_trajectories_are_in_their_own_wo
         upright = view.c2w[view.lead_in] @ np.linalg.inv(UPRIGHT_TO_SENSOR)
         assert upright[2, 1] < -0.9  # the upright image's y (down) points down in the world
 
+
+
+@pytest.mark.parametrize("variant", [1, 2])
+def test_other_sequences_of_a_demo_dataset_go_marker_to_marker_around_the_furniture(variant):
+    from capture4d.demo.motion import VARIANTS
+
+    room = build_room(variant, variant=variant)  # a larger room, the second marker further east
+    assert room.size[0] == 6.0 + 0.5 * variant and room.markers[1][0] == 4.0 + 0.25 * variant
+    model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
+    betas = torch.zeros(10, dtype=torch.float64)
+    plan, motion = demo_motion(model, betas, room, FPS, variant)
+    first, activities, last = VARIANTS[variant]
+    assert plan.contact_markers == (first, last)
+    labels = {label for _, _, label in plan.phases}
+    assert ("sit" in labels) == ("sit" in activities) and ("climb" in labels) == ("climb" in activities)
+    with torch.no_grad():
+        out = model(*(torch.as_tensor(motion[k]) for k in ("global_orient", "body_pose")), betas,
+                    torch.as_tensor(motion["transl"]))
+    feet = model.feet(out["vertices"]).numpy()
+    for frame, marker in ((0, first), (-1, last)):  # the feet's contact point stands on the marker
+        assert np.linalg.norm(feet[frame].mean(0)[:2] - room.markers[marker][:2]) < 0.05
+    vertices = out["vertices"].numpy()
+    depth = np.zeros(len(vertices))
+    for obj in room.objects:
+        for lo, hi in obj.boxes:
+            depth = np.maximum(depth, np.minimum(vertices - lo, hi - vertices).min(-1).max(-1))
+    assert depth.max() < 0.012

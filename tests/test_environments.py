@@ -40,7 +40,7 @@ def test_container_installs_the_same_pins(env):
     dockerfile = ROOT / "containers" / f"{env.stem}.Dockerfile"
     assert dockerfile.is_file(), f"no container recipe for {env.name}"
     text = dockerfile.read_text()
-    assert "FROM python:3.11" in text
+    assert "ARG BASE=localhost/capture4d/base:bookworm\nFROM ${BASE}\n" in text  # containers/build.sh's base
     assert dict(PIN.findall(text)) == _env_pins(env)
 
 
@@ -49,3 +49,28 @@ def test_every_rule_environment_exists():
     used = set(re.findall(r'"\.\./envs/([a-z]+)\.yaml"', rules))
     assert used and used == {p.stem for p in ENVS}
     assert set(re.findall(r'CONTAINER\.format\("([a-z]+)"\)', rules)) == used
+
+
+def test_container_directives_resolve_to_the_images_build_sh_makes():
+    """Each rule's container: URL is an image containers/build.sh builds, and build.sh's .simg
+    name for it is where `snakemake --sdm apptainer` looks before it pulls."""
+    import subprocess
+    from types import SimpleNamespace
+
+    from snakemake.deployment.singularity import Image
+
+    dag = SimpleNamespace(workflow=SimpleNamespace(persistence=SimpleNamespace(container_img_path="/prefix")))
+
+    listed = subprocess.run([str(ROOT / "containers/build.sh"), "--list"], capture_output=True, text=True,
+                            check=True).stdout.split("\n")
+    images = {line.split()[2]: line.split() for line in listed if line}
+    version = re.search(r'^VERSION = "(.+)"$', (ROOT / "rules/common.smk").read_text(), re.M).group(1)
+    rules = "\n".join(p.read_text() for p in (ROOT / "rules").glob("*.smk"))
+    for family in set(re.findall(r'CONTAINER\.format\("([a-z]+)"\)', rules)):
+        url = f"docker://capture4d/{family}:{version}"  # CONTAINER in rules/common.smk
+        assert url in images, url
+        _, image, _, simg = images[url]
+        assert image == f"localhost/capture4d/{family}:{version}"
+        assert Path(Image(url, dag, is_containerized=False).path) == Path("/prefix", simg)
+    assert re.search(r'^CONTAINER = f"docker://capture4d/\{\{\}\}:\{VERSION\}"', (ROOT / "rules/common.smk").read_text(),
+                     re.M)

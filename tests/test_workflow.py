@@ -36,15 +36,6 @@ def write_config(workdir: Path, config: dict) -> None:
     (workdir / "config.yaml").write_text(yaml.safe_dump(config))
 
 
-@pytest.fixture(scope="module")
-def demo_run(tmp_path_factory):
-    workdir = tmp_path_factory.mktemp("demo_run")
-    write_config(workdir, tiny_config())
-    result = snakemake(workdir)
-    assert result.returncode == 0, result.stderr[-5000:]
-    return workdir
-
-
 def test_demo_and_scene_branch_outputs(demo_run):
     scene = demo_run / "results/demo/scene"
     for name in ("frames.json", "mesh_raw.ply", "mesh.ply", "heightmap.npz", "colmap.json", "database.db",

@@ -1,4 +1,4 @@
-"""Generate the whole demo capture: scene scan, one two-phone sequence, sheets, ground truth.
+"""Generate the whole demo capture: scene scans, two-phone sequences, sheets, ground truth.
 
 Inputs go under ``data_root`` in the canonical layout (DESIGN §4); the ground truth
 goes under ``truth_root``, apart from the inputs, and no pipeline stage reads it
@@ -23,7 +23,8 @@ from ..body.soles import feet_centre, foot_vertex_sets
 from ..body.standin import build_standin
 from ..io import atomic_path, write_json, write_npz
 from ..sheet import write_markers, write_sequences
-from .motion import demo_plan, solve_motion
+from .motion import VARIANTS, demo_plan, solve_motion
+from .names import numbered
 from .render import Renderer
 from .room import build_room
 from .scan import write_scan
@@ -40,6 +41,8 @@ class DemoSettings:
     scan_frames: int = 48
     fps: float = 30.0
     duration_s: float | None = None  # cut the performance short (tests); None = the whole script
+    scenes: int = 1  # a demo dataset: this many rooms (``numbered`` names) ...
+    sequences: int = 1  # ... each with this many sequences, each with its own motion, performer and phones
 
 
 def sole_forward(model: BodyModel, betas: torch.Tensor) -> float:
@@ -52,30 +55,63 @@ def sole_forward(model: BodyModel, betas: torch.Tensor) -> float:
     return float(centre[0] - ankles[0])
 
 
-def demo_motion(model: BodyModel, betas: torch.Tensor, room, fps: float):
-    """The demo's plan and its motion (IK) for the body of shape ``betas``."""
+def demo_motion(model: BodyModel, betas: torch.Tensor, room, fps: float, variant: int = 0):
+    """The demo's plan (``motion.VARIANTS``) and its motion (IK) for the body of shape ``betas``."""
     rest = model.rest_joints(betas).numpy()
     shaped = (model.v_template + torch.einsum("vck,k->vc", model.shapedirs, betas)).numpy()
-    plan = demo_plan(room, rest[7, 1] - shaped[:, 1].min(), sole_forward(model, betas))
+    plan = demo_plan(room, rest[7, 1] - shaped[:, 1].min(), sole_forward(model, betas), variant)
     return plan, solve_motion(plan, rest, fps)
 
 
 def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettings) -> dict:
+    """Every scene and sequence of ``names.demo_rows``; the sheet; the ground truth. A summary per sequence."""
     data_root, truth_root = Path(data_root), Path(truth_root)
-    rng = np.random.default_rng(settings.seed)
-    room = build_room(settings.seed)
-    renderer = Renderer(room)
-    scene_dir = data_root / settings.scene / "scene"
-    seq_dir = data_root / settings.scene / settings.sequence
-    for folder in (scene_dir, seq_dir):  # the demo owns them: no frame of an earlier, longer run stays behind
-        shutil.rmtree(folder, ignore_errors=True)
-    scan_poses = write_scan(room, renderer, scene_dir, settings.scan_frames, rng)
-
-    # The performer: a plausible adult shape, the scripted motion solved by IK.
     model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
+    rows, summary = [], {}
+    for i in range(settings.scenes):
+        scene = numbered(settings.scene, i)
+        # The first scene and its first sequence draw from the seed's own stream (the
+        # one-sequence demo's); every other one from a stream of its own.
+        rng = np.random.default_rng(settings.seed if i == 0 else (settings.seed, i))
+        room = build_room(settings.seed + i, variant=i)
+        renderer = Renderer(room)
+        scene_dir = data_root / scene / "scene"
+        sequences = [numbered(settings.sequence, j) for j in range(settings.sequences)]
+        for folder in (scene_dir, *(data_root / scene / name for name in sequences)):
+            shutil.rmtree(folder, ignore_errors=True)  # the demo owns them: no frame of an earlier, longer run stays
+        scan_poses = write_scan(room, renderer, scene_dir, settings.scan_frames, rng)
+        write_scene_truth(room, truth_root / scene, scene, scan_poses)
+        for j, sequence in enumerate(sequences):
+            seq_rng = rng if j == 0 else np.random.default_rng((settings.seed, i, j))
+            row, summary[f"{scene}/{sequence}"] = write_sequence(
+                room, renderer, model, data_root / scene / sequence, truth_root / scene / sequence, settings,
+                seq_rng, variant=i + j)
+            rows.append({"scene": scene, "sequence": sequence, **row})
+    write_sequences(data_root / "sequences.tsv", rows)
+    return summary
+
+
+def write_scene_truth(room, truth_scene: Path, scene: str, scan_poses: np.ndarray) -> None:
+    """The room's true surface, markers and layout, apart from the inputs."""
+    room_v, room_f = room.mesh()
+    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(room_v), o3d.utility.Vector3iVector(room_f))
+    with atomic_path(truth_scene / "scene_mesh.ply") as tmp:
+        o3d.io.write_triangle_mesh(str(tmp), mesh)
+    write_markers(truth_scene / "markers.tsv", [{"scene": scene, "id": i, "x": p[0], "y": p[1], "z": p[2]}
+                                                for i, p in room.markers.items()])
+    write_json(truth_scene / "scene.json", {
+        "size": room.size, "markers": {str(i): p for i, p in room.markers.items()},
+        "objects": {obj.name: [[lo, hi] for lo, hi in obj.boxes] for obj in room.objects},
+        "scan_c2w": scan_poses})
+
+
+def write_sequence(room, renderer: Renderer, model: BodyModel, seq_dir: Path, truth_seq: Path,
+                   settings: DemoSettings, rng: np.random.Generator, variant: int) -> tuple[dict, dict]:
+    """One performance filmed by two phones: the recordings, their ground truth, the sheet's row."""
+    # The performer: a plausible adult shape, the scripted motion solved by IK.
     betas = np.clip(rng.normal(0.0, 0.6, 10), -1.5, 1.5)
     betas_t = torch.as_tensor(betas)
-    plan, motion = demo_motion(model, betas_t, room, settings.fps)
+    plan, motion = demo_motion(model, betas_t, room, settings.fps, variant)
     whole = len(motion["transl"])
     n = whole if settings.duration_s is None else min(int(round(settings.duration_s * settings.fps)), whole)
     motion = {key: value[:n] for key, value in motion.items()}
@@ -88,7 +124,8 @@ def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettin
 
     paths = camera_paths(joints[:, 0], settings.fps, room.size, rng)
     views = plan_views(paths, rng)
-    cue = room.markers[0] + np.array([0.35, 0.35, 0.0])
+    first, last_marker = plan.contact_markers
+    cue = room.markers[first] + np.array([0.35, 0.35, 0.0])  # beside the start, where both phones look
     colours = build_standin()["vertex_colors"]
     view_truth = {}
     for view in views:
@@ -101,24 +138,11 @@ def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettin
     last = n - 1
     skills = [[int(round(a * settings.fps)), min(int(round(b * settings.fps)) - 1, last), SKILL_OF_PHASE[label]]
               for a, b, label in plan.phases if label in SKILL_OF_PHASE and a * settings.fps < last]
-    row = {"scene": settings.scene, "sequence": settings.sequence, "indoor": True,
-           "v1_start": view_truth["v1"]["start"], "v2_start": view_truth["v2"]["start"], "failed": False,
-           "contacts": json.dumps([[0, 0], [last, 1]] if n == whole else [[0, 0]]), "skills": json.dumps(skills)}
-    write_sequences(data_root / "sequences.tsv", [row])
+    row = {"indoor": True, "v1_start": view_truth["v1"]["start"], "v2_start": view_truth["v2"]["start"],
+           "failed": False, "skills": json.dumps(skills),
+           "contacts": json.dumps([[0, first], [last, last_marker]] if n == whole else [[0, first]])}
 
     # Ground truth, apart from the inputs.
-    truth_scene = truth_root / settings.scene
-    room_v, room_f = room.mesh()
-    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(room_v), o3d.utility.Vector3iVector(room_f))
-    with atomic_path(truth_scene / "scene_mesh.ply") as tmp:
-        o3d.io.write_triangle_mesh(str(tmp), mesh)
-    write_markers(truth_scene / "markers.tsv", [{"scene": settings.scene, "id": i, "x": p[0], "y": p[1], "z": p[2]}
-                                                for i, p in room.markers.items()])
-    write_json(truth_scene / "scene.json", {
-        "size": room.size, "markers": {str(i): p for i, p in room.markers.items()},
-        "objects": {obj.name: [[lo, hi] for lo, hi in obj.boxes] for obj in room.objects},
-        "scan_c2w": scan_poses})
-    truth_seq = truth_scene / settings.sequence
     write_npz(truth_seq / "body.npz", global_orient=motion["global_orient"], body_pose=motion["body_pose"],
               betas=betas, transl=motion["transl"], joints=joints, keypoints=keypoints, feet=feet,
               frame_ids=np.arange(n), fps=settings.fps)
@@ -126,5 +150,5 @@ def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettin
         write_npz(truth_seq / f"cameras_{name}.npz", **truth)
     write_json(truth_seq / "sync.json", {"v1_start": view_truth["v1"]["start"],
                                          "v2_start": view_truth["v2"]["start"], "frames": n})
-    return {"frames": n, "scan_frames": settings.scan_frames,
-            "person_pixels_min": {k: int(v["person_pixels"][v["start"]:].min()) for k, v in view_truth.items()}}
+    return row, {"frames": n, "variant": variant % len(VARIANTS),
+                 "person_pixels_min": {k: int(v["person_pixels"][v["start"]:].min()) for k, v in view_truth.items()}}

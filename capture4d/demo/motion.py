@@ -49,6 +49,7 @@ class Plan:
     keys: list[tuple[float, np.ndarray, float, float]] = field(default_factory=list)  # t, pelvis, yaw, lean
     phases: list[tuple[float, float, str]] = field(default_factory=list)
     t: float = 0.0
+    contact_markers: tuple[int, int] = (0, 1)  # the markers the performer starts and ends on
 
     def place(self, xy, yaw, ground=0.0):
         for side, sign in (("left", 1), ("right", -1)):
@@ -125,22 +126,53 @@ class Plan:
                 self.step(side, centre + sign * FOOT_LATERAL * lateral, target, ground, 0.25)
 
 
-def demo_plan(room, ankle_height: float, sole_forward: float = 0.0) -> Plan:
-    """The demo's script: walk, sit on the chair, stand, step onto the box and off, walk, stand.
+# A demo dataset's sequences: (start marker, activities, end marker), one after the other.
+# Each goes around the furniture: off the chair the performer walks via a point south of
+# the box, and the box is climbed along x, from whichever side the performer comes.
+VARIANTS = ((0, ("sit", "climb"), 1), (1, ("climb",), 0), (0, ("sit", "south"), 1))
+SOUTH_OF_BOX_M = 0.65  # the waypoint's distance south of the box
+
+
+def demo_plan(room, ankle_height: float, sole_forward: float = 0.0, variant: int = 0) -> Plan:
+    """The demo's script: walk, sit on the chair, stand, step onto the box and off, walk, stand
+    (variant 0; the others are ``VARIANTS``).
 
     The performer starts and ends standing on the contact markers: ``sole_forward`` (how
     far the feet's contact point lies ahead of the ankles) puts the feet, not the ankles,
-    on them.
+    on them. ``plan.contact_markers`` are the start's and the end's marker ids.
     """
+    first, activities, last = VARIANTS[variant % len(VARIANTS)]
     plan = Plan(ankle_height)
+    plan.contact_markers = (first, last)
     seat_lo, seat_hi = room.chair_seat
     step_lo, step_hi = room.step_box
-    start, end = room.markers[0][:2], room.markers[1][:2]
+    start, end = room.markers[first][:2], room.markers[last][:2]
     seat_centre = 0.5 * (seat_lo + seat_hi)
     in_front = np.array([seat_centre[0], seat_lo[1] - SEATED_FEET_M])
-    start_yaw = np.arctan2(*(in_front - start)[::-1])
+    box_y = 0.5 * (step_lo[1] + step_hi[1])
+    box_west, box_east = np.array([step_lo[0] - 0.28, box_y]), np.array([step_hi[0] + 0.28, box_y])
+    if activities[0] == "sit":
+        towards = in_front
+    else:
+        towards = box_west if np.linalg.norm(start - box_west) < np.linalg.norm(start - box_east) else box_east
+    start_yaw = np.arctan2(*(towards - start)[::-1])
     plan.place(start - sole_forward * np.array([np.cos(start_yaw), np.sin(start_yaw)]), start_yaw)
     plan.hold(0.4, "stand")
+    for activity in activities:
+        if activity == "sit":
+            _sit(plan, in_front, seat_centre, seat_hi)
+        elif activity == "climb":
+            _climb(plan, box_west, box_east, step_hi[2])
+        else:
+            plan.walk_to((0.5 * (step_lo[0] + step_hi[0]), step_lo[1] - SOUTH_OF_BOX_M))
+    approach = (end - plan.centre()[:2]) / np.linalg.norm(end - plan.centre()[:2])
+    plan.walk_to(end - sole_forward * approach)
+    plan.hold(0.6, "stand")
+    return plan
+
+
+def _sit(plan: Plan, in_front, seat_centre, seat_hi) -> None:
+    """Walk to the chair, turn, back up to it, sit down, sit, and stand up."""
     plan.walk_to(in_front - [0, SEAT_APPROACH_M], final_yaw=-np.pi / 2)
     for side, sign in (("left", 1), ("right", -1)):  # back up to the chair (facing -y, the left foot is at +x)
         plan.step(side, in_front + [sign * FOOT_LATERAL, 0], -np.pi / 2, duration=0.35)
@@ -161,25 +193,24 @@ def demo_plan(room, ankle_height: float, sole_forward: float = 0.0) -> Plan:
     plan.t += 0.5
     plan.key(STAND_PELVIS)
     plan.phases.append((t0, plan.t, "stand_up"))
-    # Step onto the box from its west side, then off its east side, along the walking heading.
-    box_y = 0.5 * (step_lo[1] + step_hi[1])
-    plan.walk_to((step_lo[0] - 0.28, box_y))
+
+
+def _climb(plan: Plan, box_west, box_east, top: float) -> None:
+    """Step onto the box from the nearer of its west and east sides, then off the other, along x."""
+    near = box_west if np.linalg.norm(plan.centre()[:2] - box_west) <= np.linalg.norm(plan.centre()[:2] - box_east) \
+        else box_east
+    plan.walk_to(tuple(near))
     t0 = plan.t
     heading = plan.yaw()
     forward = np.array([np.cos(heading), np.sin(heading)])
     lateral = FOOT_LATERAL * np.array([-forward[1], forward[0]])
     centre = plan.centre()[:2]
-    top = step_hi[2]
     for along, ground in ((0.50, top), (1.16, 0.0)):
         plan.step("left", centre + along * forward + lateral, heading, ground, 0.5)
         plan.step("right", centre + along * forward - lateral, heading, ground, 0.5)
         if ground:
             plan.hold(0.2)
     plan.phases.append((t0, plan.t, "climb"))
-    approach = (end - plan.centre()[:2]) / np.linalg.norm(end - plan.centre()[:2])
-    plan.walk_to(end - sole_forward * approach)
-    plan.hold(0.6, "stand")
-    return plan
 
 
 def _smoothstep(s):

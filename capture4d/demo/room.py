@@ -119,10 +119,14 @@ def _print_marker(floor: SceneObject, marker_id: int, centre_xy) -> None:
     texture[row0:row0 + len(printed), col0:col0 + len(printed)] = PRINT_BLACK + (PRINT_WHITE - PRINT_BLACK) * printed[..., None]
 
 
-def build_room(seed: int = 0) -> Room:
-    """The demo room: 6 m x 5 m x 2.7 m with a chair, a step box, a bed and a shelf."""
+def build_room(seed: int = 0, variant: int = 0) -> Room:
+    """The demo room: 6 m x 5 m x 2.7 m with a chair, a step box, a bed and a shelf.
+
+    Further scenes of a demo dataset (``variant`` 1, 2, ...) are larger rooms, up to
+    1 m longer and 0.4 m deeper, with the same furniture and the second marker further
+    east; ``seed`` gives each its own textures."""
     rng = np.random.default_rng(seed)
-    sx, sy, sz = 6.0, 5.0, 2.7
+    sx, sy, sz = 6.0 + 0.5 * (variant % 3), 5.0 + 0.4 * (variant % 2), 2.7
     t = 0.1  # wall thickness
     A = np.array
     objects = [
@@ -148,7 +152,7 @@ def build_room(seed: int = 0) -> Room:
     objects.append(SceneObject("shelf", [shelf], ((0.30, 0.30, 0.45), (0.90, 0.60, 0.30))))
     for obj in objects:
         _texture_object(obj, rng)
-    markers = {0: A([1.0, 2.4, 0.0]), 1: A([4.0, 2.0, 0.0])}
+    markers = {0: A([1.0, 2.4, 0.0]), 1: A([4.0 + 0.25 * (variant % 3), 2.0, 0.0])}
     for marker_id, position in markers.items():
         _print_marker(objects[0], marker_id, position[:2])
     return Room(objects, (sx, sy, sz), markers, seat, step, bed)

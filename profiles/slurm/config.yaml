@@ -1,18 +1,38 @@
-# snakemake --profile profiles/slurm : every job submitted to SLURM through
-# snakemake-executor-plugin-slurm. Each rule's threads, resources.mem_mb and
-# resources.runtime (minutes) become the job's --cpus-per-task, --mem and --time.
-# Set your account and partition below or with --default-resources.
+# snakemake --profile profiles/slurm : every job submitted to SLURM with sbatch, through
+# snakemake-executor-plugin-slurm (each group of a sequence's short rules is one job).
+#
+# Before the first run replace the two placeholders under default-resources:
+#   YOUR_PARTITION   a partition of your cluster (`sinfo -s` lists them)
+#   YOUR_ACCOUNT     your account (`sacctmgr show associations user=$USER format=account`);
+#                    delete the line on a cluster without accounts
+# A job's CPUs are its rule's threads (set-threads below; no cpus_per_task, which would
+# override them). Its memory and time limit are the rule's resources mem_mb and runtime
+# (rules/resources.smk: from the demo's benchmarks/, growing with the sequence's frames)
+# times the attempt: a job killed for memory or time is resubmitted with twice as much
+# (retries), then three times.
+# fit_body asks for one GPU (resource gpu, sbatch --gpus) when config fit.device is cuda;
+# on a cluster whose GPUs are in their own partition, uncomment its partition below.
 executor: slurm
-jobs: 50
-latency-wait: 60
+jobs: 100                       # jobs queued or running at once
+latency-wait: 60                # seconds for a shared file system to show a job's outputs
 rerun-incomplete: true
 keep-going: true
-retries: 1
-default-resources:
-  slurm_partition: ""
-  slurm_account: ""
-  mem_mb: 4000
-  runtime: 60
-set-resources:
-  scene_colmap:
-    cpus_per_task: 8
+retries: 2
+default-resources:               # (every rule has its own mem_mb and runtime)
+  slurm_partition: "YOUR_PARTITION"   # placeholder: replace (see above)
+  slurm_account: "YOUR_ACCOUNT"       # placeholder: replace or delete (see above)
+  # Not sent to SLURM; a constant instead of Snakemake's default (twice the inputs' size)
+  # spares planning a stat of every input of every job (a fifth of a 1000-sequence plan).
+  disk_mb: 1000
+set-threads:                    # the rules that use their threads (COLMAP, SIFT, PyTorch, the video)
+  scene_colmap: 8
+  register_views: 4
+  fit_body: 4
+  overlay_video: 4
+# set-resources:
+#   fit_body:
+#     slurm_partition: "YOUR_GPU_PARTITION"   # placeholder, for fit.device: cuda
+#
+# A cluster without slurmdbd (sacct has no job states to report): query squeue instead,
+# with MinJobAge in its slurm.conf at least 120 s, so finished jobs stay visible to it:
+# slurm-status-command: squeue

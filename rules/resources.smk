@@ -1,0 +1,17 @@
+# The jobs' memory (mem_mb, MB) and time limit (runtime, minutes), for the local scheduler
+# (--resources mem_mb=...) and a cluster's (profiles/slurm). The figures are the demo's
+# benchmarks/ (max_rss, s) with headroom; a job that holds every frame of its sequence grows
+# with the frames of its sync.json. Both are multiplied by the attempt, so a job killed for
+# memory or time is resubmitted (--retries) with twice, then three times as much.
+import json
+
+
+def sequence_frames(input):
+    return json.loads(Path(input.sync).read_text())["frames"]
+
+
+def scaled(base, per_frame=0):
+    """base, plus per_frame for each synchronised frame of the job's sequence (input sync), times the attempt."""
+    if not per_frame:
+        return lambda wildcards, attempt: int(base * attempt)
+    return lambda wildcards, input, attempt: int((base + per_frame * sequence_frames(input)) * attempt)
