@@ -12,6 +12,8 @@
 # The base, localhost/capture4d/base:bookworm, is a Debian 12 root made with mmdebstrap
 # (minbase, Python 3.11 with venv) and imported into podman; each Dockerfile installs its
 # family's pinned wheels (the versions of uv.lock) into /opt/capture4d on top. Run as root.
+# PODMAN_OPTS goes to every `podman build`, for machines that need it (README: on a
+# sandbox without CAP_SYS_RESOURCE and with hybrid cgroups, runc and lower ulimits).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -53,8 +55,12 @@ fi
 for family in "${families[@]}"; do
   image=localhost/capture4d/$family:$VERSION
   echo "build.sh: $image" >&2
-  # Host networking: apt and pip reach the archive and PyPI without a container network.
-  podman build --network host --build-arg "BASE=$BASE" -f "containers/$family.Dockerfile" -t "$image" containers
+  # Host networking: apt and pip reach the archive and PyPI without a container network;
+  # they trust the host's certificate store (a site's own CA included), as ./run does.
+  # shellcheck disable=SC2086
+  podman build ${PODMAN_OPTS:-} --network host --build-arg "BASE=$BASE" \
+    --volume /etc/ssl/certs/ca-certificates.crt:/etc/ssl/certs/ca-certificates.crt:ro \
+    --build-arg PIP_CERT=/etc/ssl/certs/ca-certificates.crt -f "containers/$family.Dockerfile" -t "$image" containers
   if [[ -n $sif ]]; then
     podman save --format docker-archive -o "$sif/$family.tar" "$image"
     apptainer build --force "$sif/$(simg "$family")" "docker-archive://$sif/$family.tar"

@@ -3,6 +3,7 @@
 # Versions match uv.lock (tests/test_environments.py keeps them in step).
 ARG BASE=localhost/capture4d/base:bookworm
 FROM ${BASE}
+ARG PIP_CERT
 RUN apt-get update \
  && apt-get install -y --no-install-recommends libgl1 libegl1 libgomp1 libusb-1.0-0 \
  && rm -rf /var/lib/apt/lists/*

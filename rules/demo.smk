@@ -12,8 +12,8 @@ if DEMO["enabled"]:
             truth_sequences=[f"{TRUTH}/{scene}/{sequence}/{name}" for scene, sequence in SEQUENCES
                              for name in ("body.npz", "sync.json", "cameras_v1.npz", "cameras_v2.npz")],
         params:
-            data_root=DATA,
-            truth_root=TRUTH,
+            data_root=lambda wildcards, output: str(Path(output.scans[0]).parents[2]),
+            truth_root=lambda wildcards, output: str(Path(output.truth_scenes[0]).parents[1]),
             settings=DEMO,
         log:
             "logs/demo_capture.log",

@@ -49,7 +49,7 @@ rule register_views:
         "benchmarks/{scene}/{sequence}/{view}/register_views.tsv"
     threads: 2
     resources:
-        mem_mb=scaled(2000),
+        mem_mb=scaled(1500),
         runtime=scaled(30),
     conda:
         "../envs/scene.yaml"
@@ -79,8 +79,8 @@ rule refine_cameras:
     group: "cameras"
     threads: 1
     resources:
-        mem_mb=scaled(2000),
-        runtime=scaled(20),
+        mem_mb=scaled(2500),
+        runtime=scaled(30),
     conda:
         "../envs/scene.yaml"
     container:
@@ -105,8 +105,8 @@ rule triangulate:
     group: "cameras"
     threads: 1
     resources:
-        mem_mb=scaled(2000),
-        runtime=scaled(10),
+        mem_mb=scaled(2500),
+        runtime=scaled(20),
     conda:
         "../envs/human.yaml"
     container:
@@ -133,8 +133,8 @@ rule fit_body:
         "benchmarks/{scene}/{sequence}/fit_body.tsv"
     threads: 2
     resources:
-        mem_mb=scaled(2000, 4),
-        runtime=scaled(10, 0.2),
+        mem_mb=scaled(1500, 6),
+        runtime=scaled(10, 0.1),
         gpu=1 if config["fit"]["device"] == "cuda" else 0,  # sbatch --gpus=1
     conda:
         "../envs/human.yaml"
@@ -166,8 +166,8 @@ rule align_contact:
     group: "finish"
     threads: 1
     resources:
-        mem_mb=scaled(2000),
-        runtime=scaled(10),
+        mem_mb=scaled(1500, 2),
+        runtime=scaled(5, 0.01),
     conda:
         "../envs/human.yaml"
     container:
@@ -196,8 +196,8 @@ rule evaluate:
     group: "finish"
     threads: 1
     resources:
-        mem_mb=scaled(1000),
-        runtime=scaled(5),
+        mem_mb=scaled(1000, 1),
+        runtime=scaled(5, 0.01),
     conda:
         "../envs/human.yaml"
     container:

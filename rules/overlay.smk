@@ -22,8 +22,8 @@ rule overlay_video:
     group: "finish"
     threads: 1
     resources:
-        mem_mb=scaled(2000),
-        runtime=scaled(20),
+        mem_mb=scaled(1500, 1),
+        runtime=scaled(5, 0.03),
     conda:
         "../envs/human.yaml"
     container:

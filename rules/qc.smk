@@ -49,8 +49,8 @@ rule qc:
     group: "finish"
     threads: 1
     resources:
-        mem_mb=scaled(2000),
-        runtime=scaled(10),
+        mem_mb=scaled(1500, 1),
+        runtime=scaled(5, 0.01),
     conda:
         "../envs/human.yaml"
     container:

@@ -40,7 +40,7 @@ rule scene_colmap:
         "benchmarks/{scene}/scene_colmap.tsv"
     threads: 2
     resources:
-        mem_mb=scaled(4000),
+        mem_mb=scaled(2000),
         runtime=scaled(60),
     conda:
         "../envs/scene.yaml"
@@ -148,7 +148,7 @@ rule scene_eval:
         "benchmarks/{scene}/scene_eval.tsv"
     threads: 2
     resources:
-        mem_mb=scaled(4000),
+        mem_mb=scaled(2000),
         runtime=scaled(15),
     conda:
         "../envs/scene.yaml"

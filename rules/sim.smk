@@ -21,8 +21,8 @@ rule export_scene:
         "benchmarks/{scene}/export_scene.tsv"
     threads: 1
     resources:
-        mem_mb=scaled(4000),
-        runtime=scaled(30),
+        mem_mb=scaled(2000),
+        runtime=scaled(60),
     conda:
         "../envs/sim.yaml"
     container:
@@ -54,8 +54,8 @@ rule export_sim:
     group: "finish"
     threads: 1
     resources:
-        mem_mb=scaled(2000),
-        runtime=scaled(10),
+        mem_mb=scaled(1500, 1),
+        runtime=scaled(5, 0.01),
     conda:
         "../envs/sim.yaml"
     container:

@@ -92,13 +92,14 @@ def slurm_run(tmp_path_factory):
 
 
 def jobs_in(text: str) -> set:
-    """(rule, wildcards) of every job a Snakemake log shows starting."""
+    """(rule, wildcards) of every job a Snakemake log shows starting (inside a SLURM job, the
+    members of a group job show as local rules)."""
     jobs = set()
     for block in re.split(r"\n(?=\s*\[\w{3} \w{3} +\d+ [\d:]+ \d{4}\]\n)", text):
-        rule = re.search(r"^\s*(local)?rule (\w+):$", block, re.M)
-        if rule and not rule.group(1):
+        rule = re.search(r"^\s*(?:local)?rule (\w+):$", block, re.M)
+        if rule:
             wildcards = re.search(r"^\s*wildcards: (.*)$", block, re.M)
-            jobs.add((rule.group(2), wildcards.group(1) if wildcards else ""))
+            jobs.add((rule.group(1), wildcards.group(1) if wildcards else ""))
     return jobs
 
 
@@ -116,7 +117,7 @@ def test_every_job_went_through_sbatch(slurm_run):
     in_slurm = set()
     for path in submitted.values():
         in_slurm |= jobs_in(Path(path).read_text())
-    planned = jobs_in(log)
+    planned = jobs_in(log) - {("all", "")}  # the target rule runs in the main process
     assert planned and in_slurm == planned
     rules = {rule for rule, _ in planned}
     assert {"demo_capture", "scene_colmap", "scene_tsdf", "scene_mesh", "view_frames", "keypoints_2d",

@@ -37,7 +37,21 @@ stop_daemon() {
 }
 
 stop() {
-  # Jobs still running are killed with their slurmd; the daemons go in reverse order.
+  # Jobs still queued or running are cancelled first (slurmd kills their processes), then
+  # the daemons go in reverse order.
+  if [[ -s $dir/slurmctld.pid ]] && kill -0 "$(cat "$dir/slurmctld.pid")" 2>/dev/null; then
+    local jobs
+    jobs=$(SLURM_CONF=$dir/slurm.conf squeue --noheader --states=PENDING,RUNNING,SUSPENDED,COMPLETING \
+      --format=%i 2>/dev/null || true)
+    if [[ -n $jobs ]]; then
+      # shellcheck disable=SC2086
+      SLURM_CONF=$dir/slurm.conf scancel $jobs 2>/dev/null || true
+      for _ in $(seq 150); do
+        [[ -z $(SLURM_CONF=$dir/slurm.conf squeue --noheader --states=RUNNING,COMPLETING --format=%i 2>/dev/null) ]] && break
+        sleep 0.2
+      done
+    fi
+  fi
   stop_daemon "$dir/slurmd.pid"
   stop_daemon "$dir/slurmctld.pid"
   stop_daemon "$dir/munge/munged.pid"
