@@ -2,7 +2,7 @@
 
   ./run python bench/containers.py [--workdir DIR] [--scene demo] [--image localhost/capture4d/scene:0.1.0]
 
-Build the image first (containers/build.sh scene). WORKDIR is a finished run (the
+Build the image first (containers/build.sh scene); PODMAN_OPTS as for build.sh. WORKDIR is a finished run (the
 checkout's demo by default): its results/<scene>/scene/frames.json and the scan it names
 are the input. scripts/scene_colmap.py runs twice, on the host (this environment) and in
 the image (podman, with the checkout and WORKDIR mounted at the same paths), each given
@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -22,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pycolmap
 import yaml
+from scipy.spatial import cKDTree
 
 from _common import ROOT, print_table
 
@@ -65,7 +67,9 @@ def main() -> None:
         host_out.mkdir()
         image_out.mkdir()
         mounts = [f"--volume={path}:{path}" for path in sorted({str(ROOT), str(workdir)})]
-        podman = ["podman", "run", "--rm", "--network=none", *mounts, f"--workdir={workdir}", args.image, "python"]
+        # PODMAN_OPTS as for containers/build.sh (README: what this machine needs).
+        podman = ["podman", "run", "--rm", *os.environ.get("PODMAN_OPTS", "").split(), "--network=none", *mounts,
+                  f"--workdir={workdir}", args.image, "python"]
         host_s = run([sys.executable], workdir, host_out, args.scene, args.threads)
         image_s = run(podman, workdir, image_out, args.scene, args.threads)
         models = [pycolmap.Reconstruction(str(out / "sparse")) for out in (host_out, image_out)]
@@ -80,10 +84,9 @@ def main() -> None:
         if not same_files and models[0].num_points3D() and models[1].num_points3D():
             a = np.array([p.xyz for p in models[0].points3D.values()])
             b = np.array([p.xyz for p in models[1].points3D.values()])
-            from scipy.spatial import cKDTree
-            rows.append(("points: nearest other point, median / max (mm)", "",
-                         "{:.3f} / {:.3f}".format(*(1000 * np.array([np.median(d), d.max()]) for d in
-                                                    [cKDTree(a).query(b)[0]])[0])))
+            distance_mm = 1000 * cKDTree(a).query(b)[0]
+            rows.append(("points: nearest host point, median / max (mm)", "",
+                         f"{np.median(distance_mm):.3f} / {distance_mm.max():.3f}"))
     print_table(f"scene_colmap on {workdir}/results/{args.scene}/scene/frames.json", ("", "host", args.image), rows)
 
 
