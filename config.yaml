@@ -19,6 +19,8 @@ demo:
   duration_s: null              # cut the performance short (tests); null = the whole 15 s script
   phone_format: canonical       # canonical (images/, intrinsics.json, trajectory.json), or spectacular: each phone
                                 # as a SpectacularAI recording (video, IMU, calibration) read by the SDK's VIO
+  scenes: 1                     # a demo dataset: this many rooms (demo, demo1, ...; each a little larger) ...
+  sequences: 1                  # ... with this many sequences each (seq0, seq1, ...: other motions, markers, performers)
 
 body_model:
   path: standin                 # "standin" (built in) or your SMPL_NEUTRAL.pkl / .npz

@@ -8,6 +8,7 @@ import yaml
 from snakemake.utils import update_config
 
 from capture4d.config import check_config, typed_overrides, value_source
+from capture4d.demo.names import demo_rows
 from capture4d.io import InputError
 from capture4d.keypoints.imported import keypoint_files
 from capture4d.scene.frames import CANONICAL, NERFSTUDIO
@@ -74,7 +75,7 @@ def _sheet_rows():
     """(scene, sequence) pairs to process; the demo's are known before it is generated. The sheet and
     markers.tsv are checked here, before anything runs."""
     if DEMO["enabled"]:
-        return [(DEMO["scene"], DEMO["sequence"])]
+        return demo_rows(DEMO["scene"], DEMO["sequence"], DEMO["scenes"], DEMO["sequences"])
     try:
         rows = read_sequences(config["sequences"])
         if Path(config["markers"]).is_file():
@@ -92,7 +93,7 @@ SCENES = sorted({scene for scene, _ in SEQUENCES})
 
 
 def is_demo(scene):
-    return DEMO["enabled"] and scene == DEMO["scene"]
+    return DEMO["enabled"] and scene in SCENES
 
 
 def has_truth(scene):

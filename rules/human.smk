@@ -17,10 +17,11 @@ rule keypoints_2d:
         "logs/{scene}/{sequence}/{view}/keypoints_2d.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/{view}/keypoints_2d.tsv"
+    group: "views"
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=20,
+        mem_mb=scaled(3000),
+        runtime=scaled(20),
     conda:
         "../envs/human.yaml"
     container:
@@ -50,8 +51,8 @@ rule register_views:
         "benchmarks/{scene}/{sequence}/{view}/register_views.tsv"
     threads: 2
     resources:
-        mem_mb=3000,
-        runtime=30,
+        mem_mb=scaled(1500),
+        runtime=scaled(30),
     conda:
         "../envs/scene.yaml"
     container:
@@ -78,10 +79,11 @@ rule refine_cameras:
         "logs/{scene}/{sequence}/refine_cameras.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/refine_cameras.tsv"
+    group: "cameras"
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=20,
+        mem_mb=scaled(2500),
+        runtime=scaled(30),
     conda:
         "../envs/scene.yaml"
     container:
@@ -104,10 +106,11 @@ rule triangulate:
         "logs/{scene}/{sequence}/triangulate.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/triangulate.tsv"
+    group: "cameras"
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=10,
+        mem_mb=scaled(2500),
+        runtime=scaled(20),
     conda:
         "../envs/human.yaml"
     container:
@@ -134,9 +137,9 @@ rule fit_body:
         "benchmarks/{scene}/{sequence}/fit_body.tsv"
     threads: 2
     resources:
-        mem_mb=4000,
-        runtime=30,
-        gpu=0,
+        mem_mb=scaled(1500, 6),
+        runtime=scaled(10, 0.1),
+        gpu=1 if config["fit"]["device"] == "cuda" else 0,  # sbatch --gpus=1
     conda:
         "../envs/human.yaml"
     container:
@@ -164,10 +167,11 @@ rule align_contact:
         "logs/{scene}/{sequence}/align_contact.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/align_contact.tsv"
+    group: "finish"
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=10,
+        mem_mb=scaled(1500, 2),
+        runtime=scaled(5, 0.01),
     conda:
         "../envs/human.yaml"
     container:
@@ -194,10 +198,11 @@ rule evaluate:
         "logs/{scene}/{sequence}/evaluate.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/evaluate.tsv"
+    group: "finish"
     threads: 1
     resources:
-        mem_mb=1000,
-        runtime=5,
+        mem_mb=scaled(1000, 1),
+        runtime=scaled(5, 0.01),
     conda:
         "../envs/human.yaml"
     container:

@@ -47,10 +47,11 @@ rule qc:
         "logs/{scene}/{sequence}/qc.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/qc.tsv"
+    group: "finish"
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=10,
+        mem_mb=scaled(1500, 1),
+        runtime=scaled(5, 0.01),
     conda:
         "../envs/human.yaml"
     container:
@@ -83,8 +84,8 @@ rule dataset_stats:
         "benchmarks/dataset_stats.tsv"
     threads: 1
     resources:
-        mem_mb=1000,
-        runtime=5,
+        mem_mb=scaled(1000),
+        runtime=scaled(5),
     conda:
         "../envs/human.yaml"
     container:

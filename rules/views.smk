@@ -72,10 +72,11 @@ rule view_frames:
         "logs/{scene}/{sequence}/{view}/view_frames.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/{view}/view_frames.tsv"
+    group: "views"
     threads: 1
     resources:
-        mem_mb=1000,
-        runtime=20,
+        mem_mb=scaled(1000),
+        runtime=scaled(10),
     conda:
         "../envs/scene.yaml"
     container:
@@ -99,10 +100,11 @@ rule view_trajectory:
         "logs/{scene}/{sequence}/{view}/view_trajectory.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/{view}/view_trajectory.tsv"
+    group: "views"
     threads: 1
     resources:
-        mem_mb=500,
-        runtime=5,
+        mem_mb=scaled(500),
+        runtime=scaled(5),
     conda:
         "../envs/scene.yaml"
     container:
@@ -131,10 +133,11 @@ rule sync_views:
         evidence="logs/{scene}/{sequence}/sync_evidence.png",
     benchmark:
         "benchmarks/{scene}/{sequence}/sync_views.tsv"
+    group: "views"
     threads: 1
     resources:
-        mem_mb=1000,
-        runtime=10,
+        mem_mb=scaled(1000),
+        runtime=scaled(10),
     conda:
         "../envs/scene.yaml"
     container:

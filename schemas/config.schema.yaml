@@ -14,7 +14,7 @@ properties:
   demo:
     type: object
     additionalProperties: false
-    required: [enabled, scene, sequence, seed, scan_frames, duration_s, phone_format]
+    required: [enabled, scene, sequence, seed, scan_frames, duration_s, phone_format, scenes, sequences]
     properties:
       enabled: {type: boolean}
       scene: {type: string, pattern: "^[A-Za-z0-9_][A-Za-z0-9_.-]*$"}
@@ -23,6 +23,8 @@ properties:
       scan_frames: {type: integer, minimum: 4}
       duration_s: {oneOf: [{type: "null"}, {$ref: "#/$defs/positive"}]}
       phone_format: {enum: [canonical, spectacular]}
+      scenes: {$ref: "#/$defs/count"}
+      sequences: {$ref: "#/$defs/count"}
   body_model:
     type: object
     additionalProperties: false

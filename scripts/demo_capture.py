@@ -8,9 +8,9 @@ from capture4d.logs import run_stage
 
 def main():
     s = snakemake.params.settings
-    settings = DemoSettings(scene=s["scene"], sequence=s["sequence"], seed=s["seed"],
-                            scan_frames=s["scan_frames"], duration_s=s["duration_s"],
-                            phone_format=s["phone_format"])
+    settings = DemoSettings(scene=s["scene"], sequence=s["sequence"], seed=s["seed"], scan_frames=s["scan_frames"],
+                            duration_s=s["duration_s"], phone_format=s["phone_format"], scenes=s["scenes"],
+                            sequences=s["sequences"])
     summary = generate(snakemake.params.data_root, snakemake.params.truth_root, settings)
     logging.getLogger("capture4d").info("demo capture: %s", summary)
 

@@ -1,6 +1,7 @@
 """Fixtures shared by the workflow tests: the real ``snakemake`` command on a tiny generated capture."""
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -35,9 +36,12 @@ def write_config(workdir: Path, config: dict) -> None:
 
 @pytest.fixture(scope="session")
 def demo_run(tmp_path_factory):
-    """The whole demo on the tiny capture, once per test session (the workflow and fault tests share it)."""
+    """The whole demo on the tiny capture, once per test session: the workflow and fault tests read
+    it, and the SLURM test compares its own run with it (and its time, in run_seconds.txt)."""
     workdir = tmp_path_factory.mktemp("demo_run")
     write_config(workdir, tiny_config())
+    start = time.monotonic()
     result = snakemake(workdir)
     assert result.returncode == 0, result.stderr[-5000:]
+    (workdir / "run_seconds.txt").write_text(f"{time.monotonic() - start:.1f}\n")
     return workdir
