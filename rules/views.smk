@@ -133,7 +133,7 @@ rule sync_views:
         evidence="logs/{scene}/{sequence}/sync_evidence.png",
     benchmark:
         "benchmarks/{scene}/{sequence}/sync_views.tsv"
-    group: "views"
+    group: "cameras"  # after both views' registrations (it reads their cameras), before the refinement
     threads: 1
     resources:
         mem_mb=scaled(1000),
