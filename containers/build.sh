@@ -19,7 +19,7 @@ cd "$(dirname "$0")/.."
 
 VERSION=$(sed -n 's/^VERSION = "\(.*\)"$/\1/p' rules/common.smk)
 BASE=localhost/capture4d/base:bookworm
-FAMILIES=(demo scene human sim)
+FAMILIES=(demo scene human sim spectacularai)
 MIRROR=${DEBIAN_MIRROR:-http://deb.debian.org/debian}
 
 url() { echo "docker://capture4d/$1:$VERSION"; }  # as rules/common.smk's CONTAINER writes it
