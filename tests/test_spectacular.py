@@ -87,6 +87,7 @@ def test_recording_through_snakemake_is_tracked_and_accurate(tmp_path):
     n = 150
     phone = tmp_path / "data/room/take1/v1"
     _, truth = write_walk(phone, n)
+    shutil.copytree(phone, phone.parent / "v2")  # a sequence has two phones; check_recording reads both
     w, h = SENSOR_SIZE
     recorded = sorted((p.name, p.stat().st_mtime_ns) for p in phone.iterdir())
     write_sequences(tmp_path / "data/sequences.tsv", [{
