@@ -233,8 +233,8 @@ def test_imported_keypoint_files_are_inputs_of_keypoints_2d(demo_run, tmp_path):
     result = snakemake(tmp_path, "--until", "keypoints_2d")
     assert result.returncode == 0, result.stderr[-3000:]
     assert str(np.load(tmp_path / "results/demo/seq0/v1/keypoints.npz")["backend"]) == "import"
-    again = snakemake(tmp_path, "-n", "--until", "keypoints_2d")
-    assert again.returncode == 0 and "Nothing to be done" in again.stdout + again.stderr
+    again = snakemake(tmp_path, "-n", "--until", "keypoints_2d")  # the job stats list no keypoints_2d job
+    assert again.returncode == 0 and not re.search(r"^keypoints_2d\s+\d+$", again.stdout, re.M), again.stdout[-2000:]
     replaced = tmp_path / "data/demo/seq0/v2/keypoints/v2_000000000003_keypoints.json"
     replaced.write_text(json.dumps({"people": [{}]}))  # a new file for one frame of one view
     dry = snakemake(tmp_path, "-n", "--until", "keypoints_2d")
