@@ -12,6 +12,15 @@ def _path(n=120):
                              np.array([0.0, 0.0, 1.0])) for a in t])
 
 
+def _scene_matches(c2w, points, K, rng, sigma_px):
+    """The scene points in front of a camera and their pixels with noise, as a registration matches them."""
+    w2c = np.linalg.inv(c2w)
+    cam = points @ w2c[:3, :3].T + w2c[:3, 3]
+    front = cam[:, 2] > 0.5
+    pix = cam[front] @ K.T
+    return {"points2D": pix[:, :2] / pix[:, 2:3] + rng.normal(0, sigma_px, (front.sum(), 2)), "points3D": points[front]}
+
+
 def test_yaw_translation_scale_recovered_with_outliers():
     rng = np.random.default_rng(0)
     scene = _path()
@@ -225,12 +234,7 @@ def test_refinement_keeps_the_centres_when_only_the_rotation_drifts():
     points = rng.uniform([-3, -3, 0], [3, 3, 2.5], (500, 3))
     details, registered = {}, {}
     for f in range(0, n, 8):
-        w2c = np.linalg.inv(scene[f])
-        cam = points @ w2c[:3, :3].T + w2c[:3, 3]
-        front = cam[:, 2] > 0.5
-        pix = cam[front] @ K.T
-        details[f] = {"points2D": pix[:, :2] / pix[:, 2:3] + rng.normal(0, 0.5, (front.sum(), 2)),
-                      "points3D": points[front]}
+        details[f] = _scene_matches(scene[f], points, K, rng, 0.5)
         registered[f] = _noisy(scene[f], rng, 0.003, 0.05)
     start, _, parameters = align_trajectory(phone, registered, 30.0, 0.15, False, 1.0, 1.0, rng)
     (refined,), report = refine_cameras([ViewFit(phone, details, K, parameters)], 30.0, 1.0)
@@ -255,12 +259,7 @@ def test_refinement_fixes_both_views_from_their_scene_points():
     for v, scene in enumerate(cams):
         details = {}
         for f in range(0, n, 6):
-            w2c = np.linalg.inv(scene[f])
-            cam = points @ w2c[:3, :3].T + w2c[:3, 3]
-            front = cam[:, 2] > 0.5
-            pix = cam[front] @ K.T
-            details[f] = {"points2D": pix[:, :2] / pix[:, 2:3] + rng.normal(0, 0.3, (front.sum(), 2)),
-                          "points3D": points[front]}
+            details[f] = _scene_matches(scene[f], points, K, rng, 0.3)
         knots = np.linspace(0, t[-1], 6)
         rotations = np.zeros((6, 3))
         rotations[:, 2] = np.radians([0.0, 0.2, -0.3, 0.1, 0.4, 0.0]) * (v + 1)
