@@ -8,6 +8,6 @@ RUN apt-get update \
  && apt-get install -y --no-install-recommends libgl1 libegl1 libgomp1 libusb-1.0-0 \
  && rm -rf /var/lib/apt/lists/*
 RUN python3.11 -m venv /opt/capture4d \
- && /opt/capture4d/bin/pip install --no-cache-dir numpy==2.4.6 scipy==1.17.1 jsonschema==4.26.0 pyyaml==6.0.4 open3d==0.19.0 torch==2.15.0 mujoco==4.0.1 coacd==1.0.14
+ && /opt/capture4d/bin/pip install --no-cache-dir numpy==2.4.6 scipy==1.17.1 jsonschema==4.26.0 pyyaml==6.0.4 open3d==0.19.0 torch==2.15.0 mujoco==4.0.1 coacd==1.0.14 opencv-python-headless==5.1.0.95 pillow==13.0.0
 ENV PATH=/opt/capture4d/bin:$PATH
 ENV MUJOCO_GL=egl

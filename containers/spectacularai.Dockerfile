@@ -9,5 +9,5 @@ RUN apt-get update \
  && apt-get install -y --no-install-recommends ffmpeg \
  && rm -rf /var/lib/apt/lists/*
 RUN python3.11 -m venv /opt/capture4d \
- && /opt/capture4d/bin/pip install --no-cache-dir numpy==2.4.6 spectacularai==1.54.0
+ && /opt/capture4d/bin/pip install --no-cache-dir numpy==2.4.6 spectacularai==1.54.0 opencv-python-headless==5.1.0.95 pillow==13.0.0
 ENV PATH=/opt/capture4d/bin:$PATH

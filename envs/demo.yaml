@@ -13,3 +13,5 @@ dependencies:
       - pyyaml==6.0.4
       - open3d==0.19.0
       - torch==2.15.0
+      - pillow==13.0.0
+      - imageio-ffmpeg==0.8.2

@@ -16,3 +16,4 @@ dependencies:
       - matplotlib==3.11.2
       - imageio-ffmpeg==0.8.2
       - tqdm==4.70.1
+      - pillow==13.0.0

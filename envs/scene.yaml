@@ -15,3 +15,4 @@ dependencies:
       - pycolmap==4.2.1
       - pymeshlab==2025.7.post1
       - matplotlib==3.11.2
+      - pillow==13.0.0

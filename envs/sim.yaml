@@ -14,3 +14,5 @@ dependencies:
       - torch==2.15.0
       - mujoco==4.0.1
       - coacd==1.0.14
+      - opencv-python-headless==5.1.0.95
+      - pillow==13.0.0

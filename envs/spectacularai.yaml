@@ -10,3 +10,5 @@ dependencies:
   - pip:
       - numpy==2.4.6
       - spectacularai==1.54.0
+      - opencv-python-headless==5.1.0.95
+      - pillow==13.0.0

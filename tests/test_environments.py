@@ -16,9 +16,15 @@ def _locked() -> dict[str, str]:
 
 
 def _env_pins(path: Path) -> dict[str, str]:
+    """The pip pins of an environment file, and of its post-deploy script (packages that go in
+    without their dependencies)."""
     env = yaml.safe_load(path.read_text())
     pip = next(d["pip"] for d in env["dependencies"] if isinstance(d, dict) and "pip" in d)
-    return dict(PIN.fullmatch(line).groups() for line in pip)
+    pins = dict(PIN.fullmatch(line).groups() for line in pip)
+    post_deploy = path.with_suffix(".post-deploy.sh")
+    if post_deploy.is_file():
+        pins.update(PIN.findall(post_deploy.read_text()))
+    return pins
 
 
 ENVS = sorted((ROOT / "envs").glob("*.yaml"))
@@ -74,3 +80,48 @@ def test_container_directives_resolve_to_the_images_build_sh_makes():
         assert Path(Image(url, dag, is_containerized=False).path) == Path("/prefix", simg)
     assert re.search(r'^CONTAINER = f"docker://capture4d/\{\{\}\}:\{VERSION\}"', (ROOT / "rules/common.smk").read_text(),
                      re.M)
+
+
+def _rule_scripts() -> dict[str, tuple[str, str]]:
+    """rule -> (script, environment family), read from rules/*.smk."""
+    rules = {}
+    for smk in sorted((ROOT / "rules").glob("*.smk")):
+        for block in re.split(r"^\s*(?=(?:rule|checkpoint) \w+:)", smk.read_text(), flags=re.M):
+            name = re.match(r"(?:rule|checkpoint) (\w+):", block)
+            script = re.search(r'script:\s*"\.\./scripts/(\w+\.py)"', block)
+            if name and script:
+                env = re.search(r'conda:\s*"\.\./envs/([a-z]+)\.yaml"', block)
+                rules[name.group(1)] = (script.group(1), env.group(1) if env else "")
+    return rules
+
+
+# Import names that are not installed here (the SDK is an optional dependency group).
+NOT_INSTALLED = {"spectacularAI": "spectacularai"}
+
+
+def _distributions(import_name: str) -> set[str]:
+    from importlib.metadata import packages_distributions
+
+    names = packages_distributions().get(import_name) or [NOT_INSTALLED[import_name]]
+    return {name.lower().replace("_", "-") for name in names}
+
+
+RULES = _rule_scripts()
+
+
+@pytest.mark.parametrize("rule", sorted(RULES))
+def test_rule_environment_provides_what_its_script_imports(rule):
+    """Every third-party package that the rule's script imports, directly or through the package
+    (imports inside functions included), is pinned in its envs/ file, so in its container too."""
+    from capture4d.provenance import import_closure
+
+    script, family = RULES[rule]
+    pins = {name.lower().replace("_", "-") for name in _env_pins(ROOT / "envs" / f"{family}.yaml")}
+    closure = import_closure(ROOT / "scripts" / script)
+    missing = sorted(name for name in closure.third_party if not _distributions(name) & pins)
+    assert not missing, f"rule {rule} (scripts/{script}, envs/{family}.yaml) imports {missing}"
+
+
+def test_every_rule_with_a_script_is_checked():
+    rules = "\n".join(p.read_text() for p in (ROOT / "rules").glob("*.smk"))
+    assert len(RULES) == len(re.findall(r"^\s*script:", rules, re.M)) >= 25

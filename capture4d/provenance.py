@@ -1,0 +1,100 @@
+"""What a rule's script runs: the modules of this package it imports (directly or through other
+modules, imports inside functions included), the third-party packages they import, and a
+fingerprint of that code.
+
+The workflow passes the fingerprint to each rule as a parameter, so that a change to the
+package's code re-runs the rules whose scripts import it (Snakemake's own code trigger sees
+only the script). The fingerprint hashes each module's syntax tree, so comments and formatting
+do not count as a change. ``tests/test_environments.py`` checks each rule's software
+environment against the third-party imports.
+"""
+from __future__ import annotations
+
+import ast
+import hashlib
+import sys
+from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parent
+
+
+@dataclass
+class Closure:
+    """``modules``: the files of this checkout that run (the script, its helpers, the package's
+    modules and their ``__init__.py``); ``third_party``: top-level import names from elsewhere."""
+    modules: set[Path] = field(default_factory=set)
+    third_party: set[str] = field(default_factory=set)
+
+
+def _module_file(name: str, roots: tuple[Path, ...]) -> Path | None:
+    """The file of a dotted module name under one of ``roots`` (a package's ``__init__.py``)."""
+    for root in roots:
+        base = root.joinpath(*name.split("."))
+        for candidate in (base.with_suffix(".py"), base / "__init__.py"):
+            if candidate.is_file():
+                return candidate
+    return None
+
+
+def _imported_names(path: Path, package: str | None) -> list[str]:
+    """Absolute dotted names that ``path`` imports; ``from a import b`` gives ``a`` and ``a.b``
+    (b may be a submodule). ``package`` is the dotted package of ``path``, for relative imports."""
+    names = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            names += [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                parts = (package or "").split(".")
+                base = ".".join(parts[:len(parts) - node.level + 1] + ([node.module] if node.module else []))
+            else:
+                base = node.module or ""
+            names.append(base)
+            names += [f"{base}.{alias.name}" for alias in node.names]
+    return names
+
+
+def _package_of(path: Path) -> str | None:
+    """The dotted package a file of this package lives in (``capture4d.human`` for human/fit.py)."""
+    if not path.is_relative_to(PACKAGE.parent):
+        return None
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts if path.name == "__init__.py" else parts[:-1])
+
+
+@cache
+def import_closure(script: Path) -> Closure:
+    """The closure of ``script``'s imports, resolved in its own folder (its helper modules) and
+    this package's parent (``capture4d``)."""
+    script = Path(script).resolve()
+    roots = (script.parent, PACKAGE.parent)
+    closure = Closure()
+    queue = [script]
+    while queue:
+        path = queue.pop()
+        if path in closure.modules:
+            continue
+        closure.modules.add(path)
+        for name in _imported_names(path, _package_of(path)):
+            top = name.split(".")[0]
+            if top == PACKAGE.name or _module_file(top, roots[:1]):
+                parts = name.split(".")
+                for i in range(1, len(parts) + 1):  # a module imports its packages' __init__ first
+                    found = _module_file(".".join(parts[:i]), roots)
+                    if found and found not in closure.modules:
+                        queue.append(found)
+            elif top and top not in sys.stdlib_module_names and top != "__main__":
+                closure.third_party.add(top)
+    return closure
+
+
+def fingerprint(script: str | Path) -> str:
+    """A short hash of the syntax of every module of this package that ``script`` imports."""
+    digest = hashlib.sha256()
+    for path in sorted(import_closure(Path(script)).modules):
+        if path.is_relative_to(PACKAGE):
+            digest.update(str(path.relative_to(PACKAGE)).encode())
+            digest.update(ast.dump(ast.parse(path.read_text(), str(path))).encode())
+    return digest.hexdigest()[:16]
