@@ -14,14 +14,17 @@ import shutil
 import tempfile
 import zipfile
 import zlib
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 
 
 class InputError(ValueError):
     """Bad input: the message names the file and, where known, scene, sequence and field."""
+
+    field: tuple = ()  # the config's key path, where the value came from a config (capture4d.config)
 
 
 def describe(path: str | Path, scene: str | None = None, sequence: str | None = None,

@@ -13,7 +13,7 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Callable
+from collections.abc import Callable
 
 from .io import InputError, atomic_path
 
@@ -106,8 +106,6 @@ def run_stage(log_path: str | Path, main: Callable[[], None]) -> None:
     is also recorded beside the log (``<log>.failed``, one line; removed when the stage next
     succeeds), which Snakemake does not delete, so that the dataset statistics can list it.
     """
-    from .io import InputError  # here, not at the top: io imports numpy (see the module's note)
-
     _torch_threads()  # a script imports torch after limit_threads ran: set its pools now
     log_path = Path(log_path)
     log_path.parent.mkdir(parents=True, exist_ok=True)

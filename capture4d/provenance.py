@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
 
-PACKAGE = Path(__file__).resolve().parent
+PACKAGE = Path(__file__).resolve().parent.name
 
 
 @dataclass
@@ -38,11 +38,23 @@ def _module_file(name: str, roots: tuple[Path, ...]) -> Path | None:
     return None
 
 
-def _imported_names(path: Path, package: str | None) -> list[str]:
+@cache
+def _tree(path: Path) -> ast.Module:
+    return ast.parse(path.read_text(), str(path))
+
+
+@cache
+def _syntax_hash(path: Path) -> bytes:
+    """The module's syntax, without comments and layout."""
+    return hashlib.sha256(ast.dump(_tree(path)).encode()).digest()
+
+
+@cache
+def _imported_names(path: Path, package: str | None) -> tuple[str, ...]:
     """Absolute dotted names that ``path`` imports; ``from a import b`` gives ``a`` and ``a.b``
     (b may be a submodule). ``package`` is the dotted package of ``path``, for relative imports."""
     names = []
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+    for node in ast.walk(_tree(path)):
         if isinstance(node, ast.Import):
             names += [alias.name for alias in node.names]
         elif isinstance(node, ast.ImportFrom):
@@ -53,23 +65,24 @@ def _imported_names(path: Path, package: str | None) -> list[str]:
                 base = node.module or ""
             names.append(base)
             names += [f"{base}.{alias.name}" for alias in node.names]
-    return names
+    return tuple(names)
 
 
-def _package_of(path: Path) -> str | None:
-    """The dotted package a file of this package lives in (``capture4d.human`` for human/fit.py)."""
-    if not path.is_relative_to(PACKAGE.parent):
+def _package_of(path: Path, root: Path) -> str | None:
+    """The dotted package a file under ``root`` lives in (``capture4d.human`` for capture4d/human/fit.py)."""
+    if not path.is_relative_to(root):
         return None
-    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    parts = path.relative_to(root).with_suffix("").parts
     return ".".join(parts if path.name == "__init__.py" else parts[:-1])
 
 
 @cache
 def import_closure(script: Path) -> Closure:
-    """The closure of ``script``'s imports, resolved in its own folder (its helper modules) and
-    this package's parent (``capture4d``)."""
+    """The closure of ``script``'s imports, resolved in its own folder (its helper modules) and the
+    checkout it belongs to (``scripts/x.py``'s parent: the package there is the one that runs,
+    as ``scripts/_checkout.py`` puts it first on the path)."""
     script = Path(script).resolve()
-    roots = (script.parent, PACKAGE.parent)
+    roots = (script.parent, script.parents[1])
     closure = Closure()
     queue = [script]
     while queue:
@@ -77,9 +90,9 @@ def import_closure(script: Path) -> Closure:
         if path in closure.modules:
             continue
         closure.modules.add(path)
-        for name in _imported_names(path, _package_of(path)):
+        for name in _imported_names(path, _package_of(path, roots[1])):
             top = name.split(".")[0]
-            if top == PACKAGE.name or _module_file(top, roots[:1]):
+            if top == PACKAGE or _module_file(top, roots[:1]):
                 parts = name.split(".")
                 for i in range(1, len(parts) + 1):  # a module imports its packages' __init__ first
                     found = _module_file(".".join(parts[:i]), roots)
@@ -92,9 +105,11 @@ def import_closure(script: Path) -> Closure:
 
 def fingerprint(script: str | Path) -> str:
     """A short hash of the syntax of every module of this package that ``script`` imports."""
+    script = Path(script).resolve()
+    package = script.parents[1] / PACKAGE
     digest = hashlib.sha256()
-    for path in sorted(import_closure(Path(script)).modules):
-        if path.is_relative_to(PACKAGE):
-            digest.update(str(path.relative_to(PACKAGE)).encode())
-            digest.update(ast.dump(ast.parse(path.read_text(), str(path))).encode())
+    for path in sorted(import_closure(script).modules):
+        if path.is_relative_to(package):
+            digest.update(str(path.relative_to(package)).encode())
+            digest.update(_syntax_hash(path))
     return digest.hexdigest()[:16]

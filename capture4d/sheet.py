@@ -182,9 +182,10 @@ def write_markers(path: str | Path, rows: list[dict], extra_columns: tuple[str, 
     _write_table(Path(path), MARKER_COLUMNS + tuple(extra_columns), rows)
 
 
-def scene_is_indoor(path: str | Path, scene: str) -> bool:
-    """A scene is indoor when its sequences say so; they must agree."""
-    flags = {row["indoor"] for row in read_sequences(path) if row["scene"] == scene}
+def scene_is_indoor(path: str | Path, scene: str, rows: list[dict[str, Any]] | None = None) -> bool:
+    """A scene is indoor when its sequences say so; they must agree. ``rows``: the sheet at ``path``,
+    when it has been read already."""
+    flags = {row["indoor"] for row in (read_sequences(path) if rows is None else rows) if row["scene"] == scene}
     if not flags:
         raise InputError(f"{path}: no sequence of scene {scene!r}")
     if len(flags) > 1:

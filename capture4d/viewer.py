@@ -153,7 +153,7 @@ class Viewer:
         """Advance the slider at the sequence's frame rate while 'play' is ticked."""
         while not self._stop.wait(1.0 / self.sequence.fps):
             if self.playing.value:
-                self.slider.value = (int(self.slider.value) + 1) % len(self.sequence.body_vertices)
+                self.slider.value = (int(self.slider.value) + 1) % len(self.sequence.body_vertices)  # type: ignore[misc]
 
     def close(self) -> None:
         self._stop.set()

@@ -5,14 +5,16 @@ import sys
 from pathlib import Path
 
 import yaml
+from snakemake.common.tbdstring import TBDString
 from snakemake.utils import update_config
 
 from capture4d.config import check_config, typed_overrides, value_source
 from capture4d.demo.names import demo_rows
 from capture4d.io import InputError
 from capture4d.keypoints.imported import keypoint_files
+from capture4d.provenance import fingerprint
 from capture4d.scene.frames import CANONICAL, NERFSTUDIO
-from capture4d.sheet import read_markers, read_sequences
+from capture4d.sheet import read_markers, read_sequences, scene_is_indoor
 from capture4d.views import VIEWS
 from capture4d.views.frames import VIDEO_NAMES
 from capture4d.views.spectacular import CALIBRATION, LOG, VIDEOS, is_recording
@@ -71,13 +73,87 @@ def _inside_results(scene, sequence):
                             f"leave {results}")
 
 
+# The sheet is read here, not by the rules: each rule gets its own row's cells as params, so
+# that editing one row re-runs only what that row feeds (Snakemake's params trigger), and no rule
+# has the sheet as an input. A user's sheet is read once, as the workflow is parsed. The demo's
+# sheet is written by demo_capture, and each rule that reads cells runs after it. Snakemake
+# evaluates a job's params again just before the job runs ("because they might still contain
+# TBDs or old values from before files have been regenerated", snakemake/scheduling), so such a
+# job reads the sheet demo_capture has just written; until it exists (a first or dry run), the
+# params are Snakemake's <TBD> placeholder. When demo_capture re-runs, everything after it does.
+# _SHEET holds the rows of the version of the file read last.
+_SHEET = {}
+
+
+def sheet_rows():
+    """The sheet's rows by (scene, sequence), typed and validated (capture4d.sheet); None for a
+    demo's sheet not written yet."""
+    path = Path(config["sequences"])
+    if DEMO["enabled"] and not path.is_file():
+        return None
+    try:
+        stat = path.stat()
+        version = (stat.st_mtime_ns, stat.st_size)
+        if _SHEET.get("version") != version:
+            rows = read_sequences(path)
+            _SHEET.update(version=version, rows={(row["scene"], row["sequence"]): row for row in rows})
+    except (InputError, FileNotFoundError) as err:
+        raise WorkflowError(str(err) if isinstance(err, InputError) else f"{path}: file not found") from None
+    return _SHEET["rows"]
+
+
+def sheet_param(value):
+    """Param function: ``value(rows, wildcards)`` of the sheet's rows, or the placeholder before the
+    demo's sheet is written."""
+    def param(wildcards):
+        rows = sheet_rows()
+        return TBDString() if rows is None else value(rows, wildcards)
+    return param
+
+
+def _row(rows, wildcards):
+    row = rows.get((wildcards.scene, wildcards.sequence))
+    if row is None:
+        raise WorkflowError(f"{config['sequences']}: no row for scene {wildcards.scene!r}, "
+                            f"sequence {wildcards.sequence!r}")
+    return row
+
+
+def sheet_cells(*fields):
+    """Param: the sequence's cells of the sheet in columns ``fields`` (one: the cell itself)."""
+    if len(fields) == 1:
+        return sheet_param(lambda rows, w: _row(rows, w)[fields[0]])
+    return sheet_param(lambda rows, w: {field: _row(rows, w)[field] for field in fields})
+
+
+def _indoor(rows, wildcards):
+    try:
+        return scene_is_indoor(config["sequences"], wildcards.scene, list(rows.values()))
+    except InputError as err:
+        raise WorkflowError(str(err)) from None
+
+
+# Params: whether the scene is indoor (its sequences' rows must agree), and its TSDF's depth truncation.
+scene_indoor = sheet_param(_indoor)
+depth_trunc_m = sheet_param(lambda rows, w: config["scene"]["tsdf"]["depth_trunc_indoor_m" if _indoor(rows, w)
+                                                                    else "depth_trunc_outdoor_m"])
+# Param: the sequences the sheet marks as failed.
+sheet_failed = sheet_param(lambda rows, w: [key for key, row in rows.items() if row["failed"]])
+
+
+def code(script):
+    """Param: a fingerprint of the package code that scripts/``script`` imports, so that a change to
+    that code re-runs the rule (Snakemake's code trigger sees the script alone; capture4d.provenance)."""
+    return fingerprint(Path(workflow.basedir, "scripts", script))
+
+
 def _sheet_rows():
     """(scene, sequence) pairs to process; the demo's are known before it is generated. The sheet and
     markers.tsv are checked here, before anything runs."""
     if DEMO["enabled"]:
         return demo_rows(DEMO["scene"], DEMO["sequence"], DEMO["scenes"], DEMO["sequences"])
+    rows = sheet_rows().values()
     try:
-        rows = read_sequences(config["sequences"])
         if Path(config["markers"]).is_file():
             read_markers(config["markers"])
     except InputError as err:

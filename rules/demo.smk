@@ -17,6 +17,7 @@ if DEMO["enabled"]:
             data_root=lambda wildcards, output: str(Path(output.scans[0]).parents[2]),
             truth_root=lambda wildcards, output: str(Path(output.truth_scenes[0]).parents[1]),
             settings=DEMO,
+            code=code("demo_capture.py"),
         log:
             "logs/demo_capture.log",
         benchmark:

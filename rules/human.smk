@@ -13,6 +13,7 @@ rule keypoints_2d:
         import_layout=config["keypoints"]["import_layout"],
         import_person=config["keypoints"]["import_person"],
         body_model=config["body_model"]["path"],
+        code=code("keypoints_2d.py"),
     log:
         "logs/{scene}/{sequence}/{view}/keypoints_2d.log",
     benchmark:
@@ -44,7 +45,19 @@ rule register_views:
         fit="results/{scene}/{sequence}/{view}/registration.npz",
         report="results/{scene}/{sequence}/{view}/registration.json",
     params:
-        **config["register"],
+        samples=config["register"]["samples"],
+        max_features=config["register"]["max_features"],
+        ratio=config["register"]["ratio"],
+        max_error_px=config["register"]["max_error_px"],
+        min_inliers=config["register"]["min_inliers"],
+        min_registered_ratio=config["register"]["min_registered_ratio"],
+        ransac_threshold_m=config["register"]["ransac_threshold_m"],
+        with_scale=config["register"]["with_scale"],
+        drift_knot_spacing_s=config["register"]["drift_knot_spacing_s"],
+        drift_smoothness=config["register"]["drift_smoothness"],
+        outlier_m=config["register"]["outlier_m"],
+        outlier_deg=config["register"]["outlier_deg"],
+        code=code("register_views.py"),
     log:
         "logs/{scene}/{sequence}/{view}/register_views.log",
     benchmark:
@@ -75,6 +88,7 @@ rule refine_cameras:
         smoothness=config["register"]["drift_smoothness"],
         human_weight=config["register"]["human_weight"],
         min_conf=config["triangulate"]["min_conf"],
+        code=code("refine_cameras.py"),
     log:
         "logs/{scene}/{sequence}/refine_cameras.log",
     benchmark:
@@ -101,7 +115,18 @@ rule triangulate:
     output:
         "results/{scene}/{sequence}/keypoints3d.npz",
     params:
-        **config["triangulate"],
+        # Settings of capture4d.human.triangulate (min_conf is QC's and refine_cameras')
+        floor_conf=config["triangulate"]["floor_conf"],
+        gate_px=config["triangulate"]["gate_px"],
+        sigma_px=config["triangulate"]["sigma_px"],
+        robust_px=config["triangulate"]["robust_px"],
+        bone_sigma_m=config["triangulate"]["bone_sigma_m"],
+        accel_sigma_mps2=config["triangulate"]["accel_sigma_mps2"],
+        start_sigma_m=config["triangulate"]["start_sigma_m"],
+        max_gap_s=config["triangulate"]["max_gap_s"],
+        iterations=config["triangulate"]["iterations"],
+        tolerance=config["triangulate"]["tolerance"],
+        code=code("triangulate.py"),
     log:
         "logs/{scene}/{sequence}/triangulate.log",
     benchmark:
@@ -129,8 +154,16 @@ rule fit_body:
     output:
         "results/{scene}/{sequence}/body.npz",
     params:
-        **config["fit"],
+        device=config["fit"]["device"],
+        dtype=config["fit"]["dtype"],
+        iterations_stage_a=config["fit"]["iterations_stage_a"],
+        iterations_stage_b=config["fit"]["iterations_stage_b"],
+        tolerance=config["fit"]["tolerance"],
+        gmm_prior=config["fit"]["gmm_prior"],
+        stance=config["fit"]["stance"],
+        weights=config["fit"]["weights"],
         body_model=config["body_model"]["path"],
+        code=code("fit_body.py"),
     log:
         "logs/{scene}/{sequence}/fit_body.log",
     benchmark:
@@ -155,14 +188,20 @@ rule align_contact:
         body="results/{scene}/{sequence}/body.npz",
         cameras=expand("results/{{scene}}/{{sequence}}/{view}/cameras.npz", view=VIEWS),
         sync="results/{scene}/{sequence}/sync.json",
-        sheet=config["sequences"],
     output:
         body="results/{scene}/{sequence}/body_aligned.npz",
         cameras=expand("results/{{scene}}/{{sequence}}/{view}/cameras_aligned.npz", view=VIEWS),
         report="results/{scene}/{sequence}/contact.json",
     params:
-        **config["contact"],
+        contacts=sheet_cells("contacts"),
+        sheet=config["sequences"],  # named in messages
+        method=config["contact"]["method"],
+        gate_m=config["contact"]["gate_m"],
+        tolerance_m=config["contact"]["tolerance_m"],
+        use_proposed=config["contact"]["use_proposed"],
+        propose=config["contact"]["propose"],
         body_model=config["body_model"]["path"],
+        code=code("align_contact.py"),
     log:
         "logs/{scene}/{sequence}/align_contact.log",
     benchmark:
@@ -194,6 +233,8 @@ rule evaluate:
         truth_sync=f"{TRUTH}/{{scene}}/{{sequence}}/sync.json",
     output:
         "results/{scene}/{sequence}/eval.json",
+    params:
+        code=code("evaluate.py"),
     log:
         "logs/{scene}/{sequence}/evaluate.log",
     benchmark:

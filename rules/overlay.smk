@@ -13,8 +13,12 @@ rule overlay_video:
         report("results/{scene}/{sequence}/qc/overlay.mp4", caption="../report/overlay.rst",
                category="Sequence {scene}/{sequence}", subcategory="Overlay"),
     params:
-        **config["overlay"],
+        max_height=config["overlay"]["max_height"],
+        step=config["overlay"]["step"],
+        mesh_alpha=config["overlay"]["mesh_alpha"],
+        crf=config["overlay"]["crf"],
         body_model=config["body_model"]["path"],
+        code=code("overlay_video.py"),
     log:
         "logs/{scene}/{sequence}/overlay_video.log",
     benchmark:

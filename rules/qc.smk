@@ -43,6 +43,7 @@ rule qc:
     params:
         thresholds=QC_THRESHOLDS,
         stance=config["fit"]["stance"],
+        code=code("qc.py"),
     log:
         "logs/{scene}/{sequence}/qc.log",
     benchmark:
@@ -66,7 +67,6 @@ rule dataset_stats:
     input:
         qc=lambda w: [f"results/{scene}/{sequence}/qc/qc.json" for scene, sequence in finished()],
         heightmaps=lambda w: [f"results/{scene}/scene/heightmap.npz" for scene in sorted({s for s, _ in finished()})],
-        sheet=config["sequences"],
     output:
         stats="results/dataset/stats.json",
         figure3=report("results/dataset/figure3.png", caption="../report/dataset_figure3.rst", category="Dataset"),
@@ -78,6 +78,8 @@ rule dataset_stats:
         scenes=lambda w: sorted({scene for scene, _ in finished()}),
         failed=lambda w: [(scene, sequence, "; ".join(failures(scene, sequence)))
                           for scene, sequence in SEQUENCES if failures(scene, sequence)],
+        failed_in_sheet=sheet_failed,
+        code=code("dataset_stats.py"),
     log:
         "logs/dataset_stats.log",
     benchmark:

@@ -9,6 +9,7 @@ rule scene_frames:
         "results/{scene}/scene/frames.json",
     params:
         folder=lambda w: f"{DATA}/{w.scene}/scene",
+        code=code("scene_frames.py"),
     log:
         "logs/{scene}/scene_frames.log",
     benchmark:
@@ -35,7 +36,11 @@ rule scene_colmap:
         database="results/{scene}/scene/database.db",
         stats="results/{scene}/scene/colmap.json",
     params:
-        **config["scene"]["colmap"],
+        matcher=config["scene"]["colmap"]["matcher"],
+        sequential_overlap=config["scene"]["colmap"]["sequential_overlap"],
+        max_features=config["scene"]["colmap"]["max_features"],
+        min_points_per_image=config["scene"]["colmap"]["min_points_per_image"],
+        code=code("scene_colmap.py"),
     log:
         "logs/{scene}/scene_colmap.log",
     benchmark:
@@ -56,11 +61,14 @@ rule scene_tsdf:
     """TSDF fusion of every depth frame at its pose (Open3D) into the raw mesh."""
     input:
         frames="results/{scene}/scene/frames.json",
-        sheet=config["sequences"],
     output:
         "results/{scene}/scene/mesh_raw.ply",
     params:
-        **config["scene"]["tsdf"],
+        voxel_m=config["scene"]["tsdf"]["voxel_m"],
+        sdf_trunc_m=config["scene"]["tsdf"]["sdf_trunc_m"],
+        indoor=scene_indoor,
+        depth_trunc_m=depth_trunc_m,
+        code=code("scene_tsdf.py"),
     log:
         "logs/{scene}/scene_tsdf.log",
     benchmark:
@@ -88,6 +96,7 @@ rule scene_mesh:
     params:
         mesh=config["scene"]["mesh"],
         heightmap=config["scene"]["heightmap"],
+        code=code("scene_mesh.py"),
     log:
         "logs/{scene}/scene_mesh.log",
     benchmark:
@@ -111,7 +120,9 @@ rule scene_markers:
     output:
         "results/{scene}/scene/markers.tsv",
     params:
-        **config["scene"]["markers"],
+        min_views=config["scene"]["markers"]["min_views"],
+        max_error_px=config["scene"]["markers"]["max_error_px"],
+        code=code("scene_markers.py"),
     log:
         "logs/{scene}/scene_markers.log",
     benchmark:
@@ -137,13 +148,13 @@ rule scene_eval:
         mesh_raw="results/{scene}/scene/mesh_raw.ply",
         colmap="results/{scene}/scene/colmap.json",
         frames="results/{scene}/scene/frames.json",
-        sheet=config["sequences"],
         truth=f"{TRUTH}/{{scene}}/scene_mesh.ply",
     output:
         "results/{scene}/scene/eval.json",
     params:
         samples=config["scene"]["eval"]["samples"],
-        tsdf=config["scene"]["tsdf"],
+        depth_trunc_m=depth_trunc_m,
+        code=code("scene_eval.py"),
     log:
         "logs/{scene}/scene_eval.log",
     benchmark:

@@ -14,7 +14,11 @@ rule export_scene:
         heightmap="results/{scene}/sim/heightmap.npz",
         report="results/{scene}/sim/colliders.json",
     params:
-        **config["export"]["colliders"],
+        method=config["export"]["colliders"]["method"],
+        target_faces=config["export"]["colliders"]["target_faces"],
+        tile_m=config["export"]["colliders"]["tile_m"],
+        settings=config["export"]["colliders"][config["export"]["colliders"]["method"]],  # the method's own
+        code=code("export_scene.py"),
     log:
         "logs/{scene}/export_scene.log",
     benchmark:
@@ -37,7 +41,6 @@ rule export_sim:
         body="results/{scene}/{sequence}/body_aligned.npz",
         sync="results/{scene}/{sequence}/sync.json",
         heightmap="results/{scene}/scene/heightmap.npz",
-        sheet=config["sequences"],
     output:
         humanoid="results/{scene}/{sequence}/sim/humanoid.xml",
         qpos="results/{scene}/{sequence}/sim/qpos.npz",
@@ -45,8 +48,11 @@ rule export_sim:
         phc="results/{scene}/{sequence}/sim/motion_phc.pkl",
         plan="results/{scene}/{sequence}/sim/plan.json",
     params:
+        skills=sheet_cells("skills"),
+        sheet=config["sequences"],  # named in messages
         humanoid=config["export"]["humanoid"],
         body_model=config["body_model"]["path"],
+        code=code("export_sim.py"),
     log:
         "logs/{scene}/{sequence}/export_sim.log",
     benchmark:
@@ -76,7 +82,12 @@ rule replay_sim:
         report="results/{scene}/{sequence}/sim/replay.json",
         frames="results/{scene}/{sequence}/sim/replay.npz",
     params:
-        **config["export"]["replay"],
+        contact_margin_m=config["export"]["replay"]["contact_margin_m"],
+        touch_m=config["export"]["replay"]["touch_m"],
+        perturb_m=config["export"]["replay"]["perturb_m"],
+        perturb_rad=config["export"]["replay"]["perturb_rad"],
+        seed=config["export"]["replay"]["seed"],
+        code=code("replay_sim.py"),
     log:
         "logs/{scene}/{sequence}/replay_sim.log",
     benchmark:

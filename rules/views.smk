@@ -12,6 +12,7 @@ rule check_recording:
         "results/{scene}/{sequence}/recording.json",
     params:
         folders=lambda w: {view: view_folder(w.scene, w.sequence, view) for view in VIEWS},
+        code=code("check_recording.py"),
     log:
         "logs/{scene}/{sequence}/check_recording.log",
     benchmark:
@@ -38,7 +39,8 @@ rule view_ingest:
         video="results/{scene}/{sequence}/{view}/recording/video.mp4",  # a link to the recording's video
         report="results/{scene}/{sequence}/{view}/ingest.json",
     params:
-        **config["spectacularai"],
+        min_tracked_ratio=config["spectacularai"]["min_tracked_ratio"],
+        code=code("view_ingest.py"),
     log:
         "logs/{scene}/{sequence}/{view}/view_ingest.log",
     benchmark:
@@ -68,6 +70,7 @@ rule view_frames:
         jpeg_quality=config["views"]["jpeg_quality"],
         max_gap_frames=config["views"]["max_gap_frames"],
         folder=lambda w: view_folder(w.scene, w.sequence, w.view),
+        code=code("view_frames.py"),
     log:
         "logs/{scene}/{sequence}/{view}/view_frames.log",
     benchmark:
@@ -96,6 +99,7 @@ rule view_trajectory:
     params:
         min_trajectory_coverage=config["views"]["min_trajectory_coverage"],
         max_trajectory_gap_frames=config["views"]["max_trajectory_gap_frames"],
+        code=code("view_trajectory.py"),
     log:
         "logs/{scene}/{sequence}/{view}/view_trajectory.log",
     benchmark:
@@ -121,12 +125,18 @@ rule sync_views:
         views=expand("results/{{scene}}/{{sequence}}/{view}/view.json", view=VIEWS),
         keypoints=expand("results/{{scene}}/{{sequence}}/{view}/keypoints.npz", view=VIEWS),
         registrations=expand("results/{{scene}}/{{sequence}}/{view}/registration.npz", view=VIEWS),
-        sheet=config["sequences"],
     output:
         sync="results/{scene}/{sequence}/sync.json",
         plot="results/{scene}/{sequence}/sync.png",
     params:
-        **config["sync"],
+        starts=sheet_cells("v1_start", "v2_start"),
+        sheet=config["sequences"],  # named in messages
+        window=config["sync"]["window"],
+        max_disagreement_frames=config["sync"]["max_disagreement_frames"],
+        max_estimate_gap_frames=config["sync"]["max_estimate_gap_frames"],
+        min_overlap=config["sync"]["min_overlap"],
+        truncate_px=config["sync"]["truncate_px"],
+        code=code("sync_views.py"),
     log:
         "logs/{scene}/{sequence}/sync_views.log",
         # A log, so that it outlives a failed job: the evidence a row without indices is annotated from.

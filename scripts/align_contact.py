@@ -11,7 +11,7 @@ from capture4d.geometry import project
 from capture4d.human import contact
 from capture4d.io import read_json, read_npz, write_json, write_npz
 from capture4d.logs import run_stage
-from capture4d.sheet import read_markers, sequence_row
+from capture4d.sheet import read_markers
 
 BODY_KEYS = ("global_orient", "body_pose", "betas", "transl", "joints", "keypoints", "feet")
 
@@ -33,7 +33,7 @@ def _markers(scene: str) -> tuple[dict, dict]:
 def main():
     w, p = snakemake.wildcards, snakemake.params
     log = logging.getLogger("capture4d")
-    where = f"{snakemake.input.sheet} (scene {w.scene!r}, sequence {w.sequence!r})"
+    where = f"{p.sheet} (scene {w.scene!r}, sequence {w.sequence!r})"
     body = read_npz(snakemake.input.body, BODY_KEYS)
     cameras = [read_npz(path, ("c2w", "K")) for path in snakemake.input.cameras]
     fps = read_json(snakemake.input.sync)["fps"]
@@ -45,7 +45,7 @@ def main():
     for c in proposed:
         log.info("%s: proposed contact at frame %d (%s): marker %d under %s, %.3f m", where, c["frame"], c["where"],
                  c["marker"], "both feet" if c["foot"] == "both" else f"the {c['foot']} foot", c["distance_m"])
-    annotated = sequence_row(snakemake.input.sheet, w.scene, w.sequence)["contacts"]
+    annotated = p.contacts
     used = annotated
     if not annotated and p.use_proposed:
         used = [{"frame": c["frame"], "marker": c["marker"], "foot": c["foot"]} for c in proposed]

@@ -7,7 +7,6 @@ from capture4d.logs import run_stage
 from capture4d.qc.dataset import FAILED_REASON, dataset_stats, plot_figure3, sequence_table, write_tsv
 from capture4d.qc.metrics import floor_area_m2
 from capture4d.qc.overview import page_html, table_html
-from capture4d.sheet import read_sequences
 from capture4d.views import VIEWS
 
 
@@ -18,7 +17,7 @@ def main():
     for scene, path in zip(p.scenes, i.heightmaps):
         heightmap = read_npz(path, ("height", "cell_m", "floor_z"))
         floor_areas[scene] = floor_area_m2(heightmap["height"], float(heightmap["cell_m"]), float(heightmap["floor_z"]))
-    failed = [(row["scene"], row["sequence"], FAILED_REASON) for row in read_sequences(i.sheet) if row["failed"]]
+    failed = [(scene, sequence, FAILED_REASON) for scene, sequence in p.failed_in_sheet]
     failed += [tuple(f) for f in p.failed]
     stats = dataset_stats(qcs, floor_areas, failed)
     plot_figure3(o.figure3, stats)

@@ -19,14 +19,14 @@ def main():
         tmp.write_text(scene_urdf(Path(out.obj).name, name=scene))
     started = time.perf_counter()
     hulls = DECOMPOSITIONS[p.method](vertices, faces, target_faces=p.target_faces, tile_m=p.tile_m,
-                                     **getattr(p, p.method))
+                                     **p.settings)
     seconds = time.perf_counter() - started
     with atomic_path(out.mjcf) as tmp:
         tmp.write_text(scene_mjcf(hulls, name=scene))
     with atomic_path(out.heightmap) as tmp:
         shutil.copyfile(snakemake.input.heightmap, tmp)
     report = {"triangles": len(faces), "hulls": len(hulls), "decomposition_s": seconds,
-              "hull_vertices": sum(len(v) for v, _ in hulls), "method": p.method, "parameters": getattr(p, p.method)}
+              "hull_vertices": sum(len(v) for v, _ in hulls), "method": p.method, "parameters": p.settings}
     logging.getLogger("capture4d").info("scene %s: %s", scene, report)
     write_json(out.report, report)
 

@@ -11,7 +11,6 @@ from capture4d.body.model_file import load_body_model
 from capture4d.body.skeleton import JOINT_INDEX
 from capture4d.io import InputError, atomic_path, read_json, read_npz, write_json, write_npz
 from capture4d.logs import run_stage
-from capture4d.sheet import sequence_row
 from capture4d.sim.humanoid import HINGES, humanoid_mjcf
 from capture4d.sim.motion import amass_motion, phc_motion, smpl_to_qpos
 from capture4d.sim.plan import skill_plan
@@ -38,13 +37,13 @@ def main():
     with atomic_path(out.phc) as tmp:
         tmp.write_bytes(pickle.dumps({f"{w.scene}_{w.sequence}": clip}))
 
-    skills = sequence_row(snakemake.input.sheet, w.scene, w.sequence)["skills"]
+    skills = p.skills
     heightmap = read_npz(snakemake.input.heightmap, ("height", "x", "y", "cell_m", "floor_z"))
     feet = joints[:, [JOINT_INDEX["left_foot"], JOINT_INDEX["right_foot"]]]
     try:
         plan = skill_plan(skills, joints[:, 0], feet, heightmap, fps)
     except InputError as err:
-        raise InputError(f"{snakemake.input.sheet} (scene {w.scene!r}, sequence {w.sequence!r}), "
+        raise InputError(f"{p.sheet} (scene {w.scene!r}, sequence {w.sequence!r}), "
                          f"field 'skills': {err}") from None
     write_json(out.plan, {"scene": w.scene, "sequence": w.sequence, "fps": fps, "frames": len(qpos),
                           "segments": plan})

@@ -43,8 +43,10 @@ def main():
     c2w, report, parameters = align_trajectory(phone, registered, view["fps"], p.ransac_threshold_m, p.with_scale,
                                                p.drift_knot_spacing_s, p.drift_smoothness, rng, p.outlier_m,
                                                p.outlier_deg)
-    reproj_registered = np.concatenate([reprojection_px(d["c2w"], K, d["points2D"], d["points3D"]) for d in details.values()])
-    reproj_final = np.concatenate([reprojection_px(c2w[i], K, d["points2D"], d["points3D"]) for i, d in details.items()])
+    reproj_registered = np.concatenate([reprojection_px(d["c2w"], K, d["points2D"], d["points3D"])
+                                        for d in details.values()])
+    reproj_final = np.concatenate([reprojection_px(c2w[i], K, d["points2D"], d["points3D"])
+                                   for i, d in details.items()])
     report.update(sampled=len(sampled), registered=len(registered), registered_ratio=ratio,
                   inliers_per_frame_median=float(np.median([d["inliers"] for d in details.values()])),
                   reprojection_px_registered_median=float(np.median(reproj_registered)),

@@ -9,7 +9,7 @@ from capture4d.logs import run_stage
 from capture4d.scene.evaluate import mesh_accuracy, sample_surface, visible_from
 from capture4d.scene.frames import scan_from_json
 from capture4d.scene.ply import read_mesh
-from capture4d.sheet import read_markers, scene_is_indoor
+from capture4d.sheet import read_markers
 
 
 def marker_errors(detected_path, truth_path, scene) -> dict:
@@ -26,12 +26,10 @@ def main():
     scene = snakemake.wildcards.scene
     rng = np.random.default_rng(0)
     scan = scan_from_json(read_json(snakemake.input.frames))
-    depth_trunc = p.tsdf["depth_trunc_indoor_m" if scene_is_indoor(snakemake.input.sheet, scene)
-                         else "depth_trunc_outdoor_m"]
     truth_v, truth_f = read_mesh(snakemake.input.truth)
     truth = sample_surface(truth_v, truth_f, p.samples, rng)
     cameras = [(f.K, f.c2w, f.width, f.height) for f in scan.frames]
-    seen = visible_from(truth, truth_v, truth_f, cameras, depth_trunc)
+    seen = visible_from(truth, truth_v, truth_f, cameras, p.depth_trunc_m)
     result = {"truth_points_seen": int(seen.sum()), "truth_points_sampled": len(truth)}
     for key in ("mesh", "mesh_raw"):
         v, f = read_mesh(snakemake.input[key])

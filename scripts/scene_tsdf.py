@@ -8,14 +8,12 @@ from capture4d.io import atomic_path, read_json
 from capture4d.logs import run_stage
 from capture4d.scene.frames import scan_from_json
 from capture4d.scene.tsdf import fuse
-from capture4d.sheet import scene_is_indoor
 
 
 def main():
     p = snakemake.params
     scene = snakemake.wildcards.scene
-    indoor = scene_is_indoor(snakemake.input.sheet, scene)
-    depth_trunc = p.depth_trunc_indoor_m if indoor else p.depth_trunc_outdoor_m
+    indoor, depth_trunc = p.indoor, p.depth_trunc_m
     scan = scan_from_json(read_json(snakemake.input.frames))
     mesh = fuse(scan, scene, p.voxel_m, p.sdf_trunc_m, depth_trunc)
     logging.getLogger("capture4d").info("scene %s (%s, depth truncated at %.1f m): %d vertices, %d triangles",

@@ -8,7 +8,6 @@ import numpy as np
 
 from capture4d.io import InputError, atomic_path, read_image, read_json, read_npz, write_json
 from capture4d.logs import run_stage
-from capture4d.sheet import sequence_row
 from capture4d.views import VIEWS
 from capture4d.views.sync import common_interval, keypoint_offset, plot_evidence, propose_start, spot_candidates
 
@@ -16,8 +15,7 @@ from capture4d.views.sync import common_interval, keypoint_offset, plot_evidence
 def main():
     w, p = snakemake.wildcards, snakemake.params
     log = logging.getLogger("capture4d")
-    row = sequence_row(snakemake.input.sheet, w.scene, w.sequence)
-    sheet = {view: row[f"{view}_start"] for view in VIEWS}
+    sheet = {view: p.starts[f"{view}_start"] for view in VIEWS}
     cue, frames = {}, {}
     for view, folder, meta in zip(VIEWS, snakemake.input.frames, snakemake.input.views):
         frames[view] = read_json(meta)["frames"]
@@ -49,7 +47,7 @@ def main():
     agree = abs(agreement) <= p.max_estimate_gap_frames
     both = (f"the cue vanishes at v1 {proposals['v1']['start']}, v2 {proposals['v2']['start']} (v2 - v1 = "
             f"{cue_offset:+d}); the keypoints agree best at v2 - v1 = {by_keypoints['offset']:+.2f}")
-    where = f"{snakemake.input.sheet} (scene {w.scene!r}, sequence {w.sequence!r}"
+    where = f"{p.sheet} (scene {w.scene!r}, sequence {w.sequence!r}"
     if not agree:
         log.warning("%s): the two sync estimates disagree by %.1f frames: %s; check %s", where, agreement, both,
                     evidence)

@@ -23,8 +23,9 @@ def tiny_config() -> dict:
     return config
 
 
-def snakemake(workdir: Path, *args: str, timeout: int = 1200) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"),
+def snakemake(workdir: Path, *args: str, timeout: int = 1200, snakefile: Path = ROOT / "Snakefile"
+              ) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "snakemake", "--snakefile", str(snakefile),
                            "--directory", str(workdir), "--cores", "2", *args],
                           capture_output=True, text=True, timeout=timeout)
 

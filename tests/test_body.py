@@ -8,7 +8,7 @@ import torch
 
 from capture4d.body.lbs import BodyModel, axis_angle_to_matrix
 from capture4d.body.model_file import STANDIN, load_body_model
-from capture4d.body.skeleton import KEYPOINTS, NUM_JOINTS, SMPL_JOINTS, SMPL_PARENTS
+from capture4d.body.skeleton import KEYPOINTS, SMPL_JOINTS, SMPL_PARENTS
 from capture4d.body.standin import build_standin, rest_joints
 from capture4d.io import InputError
 

@@ -493,7 +493,7 @@ def test_names_that_leave_results_and_unknown_scenes(work, sheet, message):
     (work / "data/sequences.tsv").write_text(HEADER + sheet + "\ttrue\t1\t1\tfalse\t[]\t[]\n")
     if message:
         result, text = run(work, "-n")
-        assert result.returncode != 0 and f"data/sequences.tsv, line 2 (scene" in text and message in text
+        assert result.returncode != 0 and "data/sequences.tsv, line 2 (scene" in text and message in text
         assert not (work / "results").exists()
         return
     result, text = run(work, "--keep-going", "results/nowhere/scene/frames.json", "results/nowhere/take1/recording.json")

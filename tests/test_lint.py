@@ -1,9 +1,15 @@
-"""`snakemake --lint` is clean and a dry run plans the whole default DAG."""
+"""`snakemake --lint` is clean, a dry run plans the whole default DAG, and the package and
+scripts pass ruff (pyproject.toml's rules), mypy, and the length limit on functions."""
+import ast
 import subprocess
 import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+CODE = ("capture4d", "scripts")
+MAX_FUNCTION_LINES = 60
+# Longer today, and being rewritten on another branch (its optimiser).
+LONG_FOR_NOW = {"capture4d/human/fit.py::fit"}
 
 
 def _snakemake(*args):
@@ -22,3 +28,26 @@ def test_dry_run_plans_every_stage():
     assert result.returncode == 0, result.stderr
     for rule in ("demo_capture", "scene_frames", "scene_colmap", "scene_tsdf", "scene_mesh", "scene_eval"):
         assert rule in result.stdout + result.stderr
+
+
+def test_ruff_finds_nothing():
+    result = subprocess.run([sys.executable, "-m", "ruff", "check", "--no-cache", *CODE], cwd=ROOT,
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_mypy_finds_nothing():
+    result = subprocess.run([sys.executable, "-m", "mypy"], cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_no_function_is_longer_than_60_lines():
+    long = []
+    for path in sorted(p for folder in CODE for p in (ROOT / folder).rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                lines = node.end_lineno - node.lineno + 1
+                name = f"{path.relative_to(ROOT)}::{node.name}"
+                if lines > MAX_FUNCTION_LINES and name not in LONG_FOR_NOW:
+                    long.append(f"{name} ({lines} lines)")
+    assert not long, long

@@ -30,6 +30,17 @@ class BodyModel(torch.nn.Module):
     world; ``transl`` is then added, so the pelvis lands at ``J0(betas) + transl``.
     """
 
+    # Buffers (register_buffer), declared for the type checker.
+    v_template: torch.Tensor
+    shapedirs: torch.Tensor
+    posedirs: torch.Tensor
+    J_regressor: torch.Tensor
+    weights: torch.Tensor
+    faces: torch.Tensor
+    coco_face_vertices: torch.Tensor
+    foot_keypoint_vertices: torch.Tensor
+    foot_vertices: torch.Tensor
+
     def __init__(self, data: BodyModelData, dtype: torch.dtype = torch.float32):
         super().__init__()
         self.data = data

@@ -11,7 +11,9 @@ import codecs
 import copyreg
 import io
 import pickle
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -65,21 +67,21 @@ def _numpy_core(name: str):
 
 # (module, name) -> the object it may resolve to. Python 2 pickles name numpy.core and
 # copy_reg; numpy 2 keeps those functions in numpy._core.
-_ALLOWED = {
+_ALLOWED: dict[tuple[str, str], Callable[[], object]] = {
     ("numpy", "ndarray"): lambda: np.ndarray,
     ("numpy", "dtype"): lambda: np.dtype,
-    ("copy_reg", "_reconstructor"): lambda: copyreg._reconstructor,
-    ("copyreg", "_reconstructor"): lambda: copyreg._reconstructor,
+    ("copy_reg", "_reconstructor"): lambda: copyreg._reconstructor,  # type: ignore[attr-defined]
+    ("copyreg", "_reconstructor"): lambda: copyreg._reconstructor,  # type: ignore[attr-defined]
     ("__builtin__", "object"): lambda: object,
     ("builtins", "object"): lambda: object,
     ("_codecs", "encode"): lambda: codecs.encode,  # how protocol-2 pickles written by Python 3 hold bytes
 }
 for _module in ("numpy.core.multiarray", "numpy._core.multiarray"):
     for _name in ("_reconstruct", "scalar"):
-        _ALLOWED[(_module, _name)] = lambda n=_name: _numpy_core(n)
+        _ALLOWED[(_module, _name)] = partial(_numpy_core, _name)
 for _module in ("scipy.sparse.csc", "scipy.sparse._csc", "scipy.sparse.csr", "scipy.sparse._csr"):
     for _name in ("csc_matrix", "csr_matrix"):
-        _ALLOWED[(_module, _name)] = lambda n=_name: _scipy_sparse(n)
+        _ALLOWED[(_module, _name)] = partial(_scipy_sparse, _name)
 
 
 class _ModelUnpickler(pickle.Unpickler):

@@ -22,8 +22,9 @@ _FOOT_JOINTS = {"left": ("left_ankle", "left_foot"), "right": ("right_ankle", "r
 def foot_vertex_sets(weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Vertex ids of the left and right foot: those skinned mostly to the ankle or foot joint."""
     dominant = np.asarray(weights).argmax(1)
-    return tuple(np.flatnonzero(np.isin(dominant, [JOINT_INDEX[j] for j in _FOOT_JOINTS[side]]))
-                 for side in ("left", "right"))
+    left, right = (np.flatnonzero(np.isin(dominant, [JOINT_INDEX[j] for j in _FOOT_JOINTS[side]]))
+                   for side in ("left", "right"))
+    return left, right
 
 
 def foot_points(feet: np.ndarray) -> np.ndarray:

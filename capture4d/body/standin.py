@@ -243,7 +243,8 @@ def build_standin() -> dict[str, np.ndarray]:
     """All arrays of the stand-in model, as an SMPL ``.npz`` would hold them."""
     joints = rest_joints()
     d_joints, radius_basis = _shape_basis(joints)
-    verts, faces, weights, shapedirs, posedirs, regressor_rings = [], [], [], [], [], {}
+    verts, faces, weights, shapedirs, posedirs = [], [], [], [], []
+    regressor_rings: dict[int, list] = {}
     n_verts = 0
 
     def add_part(v, f, anchor_a, anchor_b, t, offsets, region, blend=True):

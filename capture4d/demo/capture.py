@@ -170,4 +170,5 @@ def write_sequence(room, renderer: Renderer, model: BodyModel, seq_dir: Path, tr
                                          "v2_start": view_truth["v2"]["start"], "frames": n})
     return row, {"frames": n, "variant": variant % len(VARIANTS),
                  "person_pixels_min": {k: int(v["person_pixels"][v["start"]:].min()) for k, v in view_truth.items()},
-                 "cue_hidden_frames": {k: int((v["cue_pixels"][:v["start"]] == 0).sum()) for k, v in view_truth.items()}}
+                 "cue_hidden_frames": {k: int((v["cue_pixels"][:v["start"]] == 0).sum())
+                                       for k, v in view_truth.items()}}

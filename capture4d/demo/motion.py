@@ -23,9 +23,11 @@ SEATED_PELVIS = 0.18  # pelvis above the seat when sitting: the buttocks rest on
 # Seated, the ankles are this far in front of the seat's front edge: under the knees, so
 # the thighs rise from the seat over its edge instead of pressing into it.
 SEATED_FEET_M = 0.10
-SEAT_APPROACH_M = 0.15  # the performer turns this far in front of the seated stance (toes clear of the chair), then steps back
+# The performer turns this far in front of the seated stance (toes clear of the chair), then steps back.
+SEAT_APPROACH_M = 0.15
 SWING_LIFT_M = 0.10  # a swinging foot's lift above the straight line between its footholds
-STEP_RISE = 3.0  # onto a step the foot rises in the first 1/STEP_RISE of its swing (off one, in the last): toes clear the edge
+# Onto a step the foot rises in the first 1/STEP_RISE of its swing (off one, in the last): toes clear the edge.
+STEP_RISE = 3.0
 REACH = 0.975  # fraction of the leg's length it may extend to
 
 
@@ -277,7 +279,7 @@ def solve_motion(plan: Plan, rest_joints: np.ndarray, fps: float) -> dict[str, n
         hip, knee, ankle = J[f"{side}_hip"], J[f"{side}_knee"], J[f"{side}_ankle"]
         legs[side] = (hip, knee, ankle, np.linalg.norm(offsets[knee]), np.linalg.norm(offsets[ankle]))
     # Limit the pelvis height so that both ankles stay within reach.
-    for side, (hip, knee, ankle, l1, l2) in legs.items():
+    for side, (hip, _knee, _ankle, l1, l2) in legs.items():
         for i in range(n):
             r = canonical_to_world(yaw[i])
             hip_xy = pelvis[i, :2] + (r @ offsets[hip])[:2]

@@ -1,6 +1,7 @@
 """CPU rendering of the demo room (and a body) with Open3D ray casting."""
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,7 +31,8 @@ class Renderer:
                 o3d.core.Tensor(v.astype(np.float32)), o3d.core.Tensor(f.astype(np.int32))))
 
     def render(self, K: np.ndarray, c2w: np.ndarray, width: int, height: int,
-               body: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> Frame:
+               body: tuple[np.ndarray, np.ndarray, Callable[[np.ndarray, np.ndarray], np.ndarray]] | None = None,
+               ) -> Frame:
         """Render colour, depth and the person mask; ``body`` is (vertices, faces, look), where
         ``look(triangles, barycentric)`` colours the body's hit points (``capture4d.demo.look.Look``)."""
         scene = o3d.t.geometry.RaycastingScene()

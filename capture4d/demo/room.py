@@ -31,10 +31,11 @@ class SceneObject:
 
     def mesh(self) -> tuple[np.ndarray, np.ndarray]:
         """Vertices and outward-facing triangles of all boxes."""
-        verts, faces = [], []
+        verts: list[np.ndarray] = []
+        faces: list[np.ndarray] = []
         for lo, hi in self.boxes:
             v, f = _box(lo, hi)
-            faces.append(f + sum(len(x) for x in verts))
+            faces.append(f + sum((len(x) for x in verts), 0))
             verts.append(v)
         return np.concatenate(verts), np.concatenate(faces)
 
@@ -55,10 +56,11 @@ class Room:
     bed: tuple[np.ndarray, np.ndarray]
 
     def mesh(self) -> tuple[np.ndarray, np.ndarray]:
-        verts, faces = [], []
+        verts: list[np.ndarray] = []
+        faces: list[np.ndarray] = []
         for obj in self.objects:
             v, f = obj.mesh()
-            faces.append(f + sum(len(x) for x in verts))
+            faces.append(f + sum((len(x) for x in verts), 0))
             verts.append(v)
         return np.concatenate(verts), np.concatenate(faces)
 
@@ -116,7 +118,8 @@ def _print_marker(floor: SceneObject, marker_id: int, centre_xy) -> None:
     texture = floor.textures[2]  # top face: columns along x, rows along y from the floor's origin
     col0 = int(round((centre_xy[0] - floor.origin[0]) / TEXEL_M)) - len(printed) // 2
     row0 = int(round((centre_xy[1] - floor.origin[1]) / TEXEL_M)) - len(printed) // 2
-    texture[row0:row0 + len(printed), col0:col0 + len(printed)] = PRINT_BLACK + (PRINT_WHITE - PRINT_BLACK) * printed[..., None]
+    texture[row0:row0 + len(printed), col0:col0 + len(printed)] = (PRINT_BLACK
+                                                                   + (PRINT_WHITE - PRINT_BLACK) * printed[..., None])
 
 
 def build_room(seed: int = 0, variant: int = 0) -> Room:
@@ -133,7 +136,8 @@ def build_room(seed: int = 0, variant: int = 0) -> Room:
         SceneObject("floor", [(A([0, 0, -t]), A([sx, sy, 0]))], ((0.55, 0.40, 0.25), (0.85, 0.70, 0.50))),
         SceneObject("ceiling", [(A([0, 0, sz]), A([sx, sy, sz + t]))], ((0.85, 0.85, 0.80), (0.55, 0.60, 0.65))),
         SceneObject("wall_south", [(A([-t, -t, 0]), A([sx + t, 0, sz]))], ((0.80, 0.75, 0.60), (0.35, 0.45, 0.55))),
-        SceneObject("wall_north", [(A([-t, sy, 0]), A([sx + t, sy + t, sz]))], ((0.70, 0.80, 0.70), (0.60, 0.30, 0.30))),
+        SceneObject("wall_north", [(A([-t, sy, 0]), A([sx + t, sy + t, sz]))],
+                    ((0.70, 0.80, 0.70), (0.60, 0.30, 0.30))),
         SceneObject("wall_west", [(A([-t, 0, 0]), A([0, sy, sz]))], ((0.85, 0.80, 0.55), (0.30, 0.50, 0.40))),
         SceneObject("wall_east", [(A([sx, 0, 0]), A([sx + t, sy, sz]))], ((0.60, 0.70, 0.85), (0.70, 0.55, 0.35))),
     ]

@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable
+from collections.abc import Iterable
 
 import imageio_ffmpeg
 import numpy as np
@@ -82,7 +82,7 @@ def write_recording(out_dir: str | Path, frames: Iterable[np.ndarray], times: np
                                              macro_block_size=1, quality=None, output_params=["-crf", "16"])
         writer.send(None)
         count = 0
-        for count, frame in enumerate(frames, start=1):
+        for count, frame in enumerate(frames, start=1):  # noqa: B007 (the count is read after the loop)
             writer.send(np.ascontiguousarray(frame))
         writer.close()
     if count != len(times):

@@ -76,7 +76,7 @@ def fit_yaw_translation_gd(points: np.ndarray, targets: np.ndarray, iterations: 
         moved = torch.stack([x, y, p[:, 2]], 1) + shift
         loss = ((moved - c) ** 2).sum(1).mean()
         loss.backward()
-        if fixed_yaw:
+        if fixed_yaw and phi.grad is not None:
             phi.grad.zero_()
         optimiser.step()
     return float(phi.detach()), shift.detach().numpy()
@@ -99,7 +99,7 @@ def transform_body(M: np.ndarray, global_orient: np.ndarray, transl: np.ndarray,
     P_l' of the re-posed model is the shaped rest pelvis ``pelvis_rest`` whatever
     theta_g' is, and the pelvis world position is P_w = pelvis_rest + transl.
     """
-    R_c, T_c = M[:3, :3], M[:3, 3]
+    R_c = M[:3, :3]
     orient = Rotation.from_matrix(R_c[None] @ Rotation.from_rotvec(global_orient).as_matrix()).as_rotvec()
     pelvis_world = transform_points(M, pelvis_rest + transl)
     return orient, pelvis_world - pelvis_rest

@@ -23,7 +23,8 @@ from ..body.skeleton import KEYPOINT_INDEX
 
 # The fit's foot contact points (FOOT_POINTS in QC, FOOT_CONTACT_FROM_KEYPOINTS in the
 # body model): left heel, left toe, right heel, right toe; each side's ankle stands in.
-CONTACT_KEYPOINTS = tuple(KEYPOINT_INDEX[f"{side}_{part}"] for side in ("left", "right") for part in ("heel", "big_toe"))
+CONTACT_KEYPOINTS = tuple(KEYPOINT_INDEX[f"{side}_{part}"] for side in ("left", "right")
+                          for part in ("heel", "big_toe"))
 ANKLES = tuple(KEYPOINT_INDEX[f"{side}_ankle"] for side in ("left", "right") for _ in range(2))
 RESTING_PERCENTILE = 5.0
 

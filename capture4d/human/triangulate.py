@@ -55,7 +55,7 @@ class Settings:
     tolerance: float = 1e-3  # relative decrease of the cost below which it has converged
 
     @classmethod
-    def from_config(cls, section: dict) -> "Settings":
+    def from_config(cls, section: dict) -> Settings:
         """From config.yaml's ``triangulate:`` (which also holds keys other stages read)."""
         return cls(**{f.name: section[f.name] for f in fields(cls)})
 
@@ -243,7 +243,8 @@ class _Problem:
             span = len(coeff)
             for p in range(span):
                 for q in range(p, span):
-                    self.time_band[self.band - 3 * (q - p), :, q:frames - span + 1 + q] += coeff[p] * coeff[q] * scale**2
+                    band = self.time_band[self.band - 3 * (q - p)]
+                    band[:, q:frames - span + 1 + q] += coeff[p] * coeff[q] * scale**2
         self.time_band = self.time_band.reshape(self.band + 1, -1)
         # Where each 3x3 block entry (i <= k) goes in the banded storage, joint-major.
         i, k = np.triu_indices(3)
@@ -279,7 +280,7 @@ class _Problem:
         value += 0.5 * np.sum(((x - self.start) / self.s.start_sigma_m) ** 2)
         return float(value)
 
-    def normal_equations(self, x):
+    def normal_equations(self, x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(blocks (T, J, 3, 3), bones' u u^T (T, B, 3, 3), gradient (T, J, 3)) at x."""
         pix, depth, ok, r = self._reprojection(x)
         norm = np.sqrt((r**2).sum(-1))

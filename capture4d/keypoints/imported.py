@@ -89,7 +89,8 @@ def _check_25(points: np.ndarray, layout: str, where: str) -> None:
     mine, theirs = _eye_spread(points, layout), _eye_spread(points, other)
     if mine > 0.1 and theirs < mine / 3:
         raise InputError(f"{where}: keypoints.import_layout is {layout!r}, but the points read as {other!r} "
-                         f"(the eyes {mine:.2f} of the person's size from the nose as {layout}, {theirs:.2f} as {other})")
+                         f"(the eyes {mine:.2f} of the person's size from the nose as {layout}, "
+                         f"{theirs:.2f} as {other})")
 
 
 def _convert(people: list[np.ndarray], layout: str, where: str) -> list[np.ndarray]:
@@ -99,8 +100,8 @@ def _convert(people: list[np.ndarray], layout: str, where: str) -> list[np.ndarr
     out = []
     for person in people:
         values = np.zeros((len(KEYPOINTS), 3))
-        present = [k for k, i in enumerate(index) if i is not None]
-        values[present] = person[[index[k] for k in present]]
+        present = [(k, i) for k, i in enumerate(index) if i is not None]
+        values[[k for k, _ in present]] = person[[i for _, i in present]]
         out.append(values)
     return out
 
@@ -120,8 +121,8 @@ def keypoint_files(view_dir: Path, where: str) -> list[Path]:
             continue
         cameras = sorted(p for p in folder.iterdir() if p.is_dir() and p.name.endswith("_json"))
         if len(cameras) > 1:
-            raise InputError(f"{folder} ({where}): {len(cameras)} camera folders ({', '.join(p.name for p in cameras)}); "
-                             "keep this view's one")
+            raise InputError(f"{folder} ({where}): {len(cameras)} camera folders "
+                             f"({', '.join(p.name for p in cameras)}); keep this view's one")
         files = sorted((cameras[0] if cameras else folder).glob("*.json"))
         if not files:
             raise InputError(f"{folder} ({where}): no OpenPose-style *.json keypoint files")
@@ -182,12 +183,13 @@ def read_coco(path: Path, where: str, layout: str = "auto", person: str | int = 
         (values,) = _convert([values], _layout_for(len(values), layout, field), field)
         values[:, 2] = np.where(values[:, 2] > 0, annotation.get("score", 1.0), 0.0)  # COCO flags -> confidence
         by_image.setdefault(annotation["image_id"], []).append(values)
-    return _choose([by_image.get(image["id"], []) for image in images], person)
+    frames: list[list[np.ndarray | None]] = [list(by_image.get(image["id"], [])) for image in images]
+    return _choose(frames, person)
 
 
 def _choose(frames: list[list[np.ndarray | None]], person: str | int) -> np.ndarray:
     """One person per frame: ``people[person]``, or the longest 2D track (``auto``)."""
-    if person != "auto":
+    if isinstance(person, int):
         chosen = [people[person] if person < len(people) else None for people in frames]
     else:
         chosen = _longest_track(frames)

@@ -64,7 +64,7 @@ def simulate(keypoints_world: np.ndarray, body_vertices: np.ndarray, body_faces:
         by_scene, by_body = _occluded(scene_mesh, body_vertices[t], body_faces, c2w[t][:3, 3], keypoints_world[t])
         sigma = np.full(joints, noise.sigma_px)
         sigma[by_scene | by_body] *= noise.occluded_sigma_scale
-        conf = rng.uniform(0.75, 0.98, joints)
+        conf = np.asarray(rng.uniform(0.75, 0.98, joints))
         conf[by_body] = rng.uniform(0.3, 0.6, by_body.sum())
         conf[by_scene] = rng.uniform(0.05, 0.35, by_scene.sum())
         xy = pix + rng.normal(0, 1, (joints, 2)) * sigma[:, None]

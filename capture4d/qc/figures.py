@@ -102,7 +102,8 @@ def feet(path, point_names: list[str], fps: float, contact: np.ndarray, sliding_
     for i, name in enumerate(point_names):
         sliding_ax.plot(seconds, sliding_mm[:, i], ".", ms=2, label=name)
     sliding_ax.axhline(max_mm, color="tab:red", ls="--", label=f"maximum mean {max_mm:g} mm")
-    sliding_ax.set(title="sliding of the fitted feet while in contact", xlabel="time (s)", ylabel="mm per frame", ylim=(0, None))
+    sliding_ax.set(title="sliding of the fitted feet while in contact", xlabel="time (s)", ylabel="mm per frame",
+                   ylim=(0, None))
     sliding_ax.legend(fontsize=8, ncol=5, loc="upper right")
     _save(fig, path)
 
@@ -123,7 +124,7 @@ def top_view(path, height: np.ndarray, x: np.ndarray, y: np.ndarray, cell_m: flo
     ax.plot(*pelvis[0], "o", color="tab:red", ms=5)
     for name, xy in markers.items():
         ax.plot(*xy, "*", color="gold", mec="black", ms=14)
-        ax.annotate(f"marker {name}", xy, xytext=(6, 6), textcoords="offset points", fontsize=8)
+        ax.annotate(f"marker {name}", tuple(xy), xytext=(6, 6), textcoords="offset points", fontsize=8)
     ax.set(xlabel="x (m)", ylabel="y (m)", title="top view (dots: start)", aspect="equal")
     ax.legend(fontsize=8, loc="upper right")
     _save(fig, path)

@@ -9,7 +9,7 @@ place; cameras are ``K`` and camera-to-world ``c2w`` with OpenCV axes.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 import cv2
 import imageio_ffmpeg
@@ -97,7 +97,7 @@ def draw_skeleton(image: np.ndarray, joints: np.ndarray, K: np.ndarray, c2w: np.
     for j, parent in enumerate(parents):
         if parent >= 0 and depth[j] > NEAR_M and depth[parent] > NEAR_M:
             cv2.line(image, points[j], points[parent], _side_rgb(names[j]), width, cv2.LINE_AA, _SHIFT)
-    for j in np.flatnonzero(depth > NEAR_M):
+    for j in np.flatnonzero(depth > NEAR_M).tolist():
         cv2.circle(image, points[j], width << _SHIFT, _side_rgb(names[j]), -1, cv2.LINE_AA, _SHIFT)
 
 
@@ -106,7 +106,7 @@ def draw_keypoints(image: np.ndarray, keypoints: np.ndarray) -> None:
     radius = (_width(image) + 1) << _SHIFT
     for x, y, conf in keypoints:
         if conf > 0:
-            centre = _fixed(np.array([x, y]))
+            centre = tuple(_fixed(np.array([x, y])).tolist())
             colour = (int(255 * (1 - min(conf, 1.0))), int(255 * min(conf, 1.0)), 0)
             cv2.circle(image, centre, radius + (1 << _SHIFT), (0, 0, 0), -1, cv2.LINE_AA, _SHIFT)
             cv2.circle(image, centre, radius, colour, -1, cv2.LINE_AA, _SHIFT)
@@ -145,7 +145,7 @@ def side_by_side(images: Sequence[np.ndarray]) -> np.ndarray:
 def write_overlay_video(path: str | Path, frames: Iterable[Sequence[np.ndarray]], fps: float, crf: int = 23) -> int:
     """Write each item of ``frames`` (one RGB image per view) side by side as H.264 (yuv420p,
     ``+faststart``) to ``path``, atomically; returns the number of frames written."""
-    writer, size, count = None, None, 0
+    writer, size, count = None, (0, 0), 0
     with atomic_path(path) as tmp:
         try:
             for views in frames:
@@ -157,7 +157,8 @@ def write_overlay_video(path: str | Path, frames: Iterable[Sequence[np.ndarray]]
                         macro_block_size=1, output_params=["-crf", str(crf), "-movflags", "+faststart"])
                     writer.send(None)
                 if image.shape[1::-1] != size:
-                    raise ValueError(f"frame {count} is {image.shape[1]}x{image.shape[0]}, the video {size[0]}x{size[1]}")
+                    raise ValueError(f"frame {count} is {image.shape[1]}x{image.shape[0]}, "
+                                     f"the video {size[0]}x{size[1]}")
                 writer.send(np.ascontiguousarray(image, dtype=np.uint8).tobytes())
                 count += 1
         finally:

@@ -27,16 +27,18 @@ def key_numbers(qc: dict, contact: dict, replay: dict, evaluation: dict | None =
     lengths = qc["trajectory_length_m"]
     rows += [("trajectory", "duration (s)", _format(qc["duration_s"])),
              ("trajectory", "human (pelvis) length (m)", _format(lengths["human"]))]
-    rows += [("trajectory", f"camera {view} length (m)", _format(length)) for view, length in lengths["cameras"].items()]
+    rows += [("trajectory", f"camera {view} length (m)", _format(length))
+             for view, length in lengths["cameras"].items()]
     rows += [("contact alignment", key, _format(contact[key]))
              for key in ("status", "residual_before_m", "residual_after_m", "yaw_deg") if key in contact]
     rows += [("simulation replay", f"penetration {stat} (m)", _format(replay["penetration_m"][stat]))
              for stat in ("median", "p95", "max")]
     rows += [("simulation replay", "foot contact ratio (left, right)", _format(replay["foot_contact_ratio"])),
              ("simulation replay", "foot sliding (mm)", _format(replay["foot_sliding_mm"])),
-             ("simulation replay", "tracking reward, perturbed (median)", _format(replay["tracking_perturbed"]["median"]))]
-    rows += [("simulation replay", f"skill {s['skill']} frames {s['start']}-{s['end']} (mean reward)", _format(s["mean"]))
-             for s in replay["skills"]]
+             ("simulation replay", "tracking reward, perturbed (median)",
+              _format(replay["tracking_perturbed"]["median"]))]
+    rows += [("simulation replay", f"skill {s['skill']} frames {s['start']}-{s['end']} (mean reward)",
+              _format(s["mean"])) for s in replay["skills"]]
     if evaluation:
         rows += [("evaluation", key, _format(value)) for key, value in evaluation.items()
                  if isinstance(value, (int, float)) and not isinstance(value, bool)]
@@ -48,7 +50,7 @@ def key_numbers(qc: dict, contact: dict, replay: dict, evaluation: dict | None =
     return rows
 
 
-def table_html(columns: list[str], rows: list[list]) -> str:
+def table_html(columns: list[str], rows: list[list] | list[tuple]) -> str:
     """An HTML table; cells that end in 'pass' or 'warn', or start with 'warn' or 'failed', are coloured."""
     def cell(value):
         text = _format(value)
@@ -66,7 +68,8 @@ def page_html(title: str, body: str) -> str:
             f"<style>{STYLE}</style></head><body><h1>{html.escape(title)}</h1>{body}</body></html>\n")
 
 
-def overview_html(title: str, status: str, rows: list[tuple[str, str, str]], figure_paths: dict[str, str | Path]) -> str:
+def overview_html(title: str, status: str, rows: list[tuple[str, str, str]],
+                  figure_paths: dict[str, str | Path]) -> str:
     """The overview page: overall status, the key numbers, then every figure with its caption."""
     parts = [f"<p>QC status: <b>{html.escape(status)}</b></p>", table_html(["section", "quantity", "value"], rows)]
     for name, path in figure_paths.items():

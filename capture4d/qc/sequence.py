@@ -56,7 +56,8 @@ def _keypoints(keypoints3d: dict, cameras: dict, aligned_cameras: dict, body: di
     trusted = confidence >= thresholds["min_keypoint_conf"]
     figures.keypoints(path, views, list(KEYPOINTS), fps, confidence, fitted, triangulated,
                       thresholds["min_keypoint_conf"], thresholds["max_reprojection_px"])
-    numbers, checks = {}, {}
+    numbers: dict[str, dict] = {}
+    checks: dict[str, dict] = {}
     for i, view in enumerate(views):
         fitted_trusted = np.where(trusted[i], fitted[i], np.nan)
         numbers[view] = {

@@ -31,7 +31,7 @@ def detect(image: np.ndarray) -> dict[int, np.ndarray]:
         return {}
     found: dict[int, list[np.ndarray]] = {}
     for marker_id, c in zip(ids.ravel().tolist(), corners):
-        found.setdefault(marker_id, []).append(c.reshape(4, 2).astype(np.float64))
+        found.setdefault(int(marker_id), []).append(c.reshape(4, 2).astype(np.float64))
     # An id seen twice in one image is ambiguous there: drop it rather than guess.
     return {marker_id: c[0] for marker_id, c in found.items() if len(c) == 1}
 

@@ -11,7 +11,7 @@ from ..io import InputError
 
 def _header_counts(path: Path) -> dict[str, int]:
     """The element counts a PLY header promises ({'vertex': N, 'face': M})."""
-    counts = {}
+    counts: dict[str, int] = {}
     with open(path, "rb") as handle:
         if handle.readline().strip() != b"ply":
             raise InputError(f"{path}: not a PLY file")

@@ -160,8 +160,8 @@ def humanoid_mjcf(model: BodyModel, betas: np.ndarray, kp: float = 1000.0, kd: f
             for axis in HINGE_ORDER[j]:
                 vector = np.eye(3)["xyz".index(axis)]
                 ET.SubElement(body, "joint", name=f"{SMPL_JOINTS[j]}_{axis}", axis=_fmt(vector))
-        ET.SubElement(body, "geom", name=SMPL_JOINTS[j], **{k: (v if k == "type" else _fmt(v))
-                                                           for k, v in geoms[j].items()})
+        ET.SubElement(body, "geom", {"name": SMPL_JOINTS[j], **{k: (str(v) if k == "type" else _fmt(v))
+                                                               for k, v in geoms[j].items()}})
         bodies[j] = body
 
     actuators = ET.SubElement(root, "actuator")

@@ -37,7 +37,8 @@ def _seed_below(heightmap: dict, xy: np.ndarray, max_z: float) -> tuple[int, int
         ok = (height > float(heightmap["floor_z"]) + RAISED_M) & (height < max_z) & (dist2 <= SEED_RADIUS_M ** 2)
     if not ok.any():
         return None
-    return np.unravel_index(np.argmin(np.where(ok, dist2, np.inf)), ok.shape)
+    row, col = np.unravel_index(np.argmin(np.where(ok, dist2, np.inf)), ok.shape)
+    return int(row), int(col)
 
 
 def _seed_support(heightmap: dict, root: np.ndarray, front: np.ndarray) -> tuple[int, int] | None:
@@ -50,7 +51,8 @@ def _seed_support(heightmap: dict, root: np.ndarray, front: np.ndarray) -> tuple
               & (dx ** 2 + dy ** 2 <= SUPPORT_RADIUS_M ** 2) & (dx * front[0] + dy * front[1] > 0))
     if not ok.any():
         return None
-    return np.unravel_index(np.argmax(np.where(ok, height, -np.inf)), ok.shape)
+    row, col = np.unravel_index(np.argmax(np.where(ok, height, -np.inf)), ok.shape)
+    return int(row), int(col)
 
 
 def _rectangle(xy: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -65,6 +67,7 @@ def _rectangle(xy: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray, np.n
         area = np.prod(hi - lo)
         if best is None or area < best[0] - 1e-12:
             best = (area, u, v, lo, hi)
+    assert best is not None  # the loop ran
     _, u, v, lo, hi = best
     mid, half = (lo + hi) / 2, (hi - lo) / 2
     centre = mid[0] * u + mid[1] * v

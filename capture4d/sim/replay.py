@@ -76,7 +76,7 @@ class ReplayEnv:
             for side, ids in enumerate(self.foot_geoms):
                 foot = against_scene & np.isin(geoms, ids).any(1)
                 touching[t, side] = bool((dist[foot] < touch_m).any())
-        vel = np.gradient(pos, 1.0 / fps, axis=0) if frames > 1 else np.zeros_like(pos)
+        vel = np.asarray(np.gradient(pos, 1.0 / fps, axis=0)) if frames > 1 else np.zeros_like(pos)
         return {"pos": pos, "quat": quat, "vel": vel, "angvel": angular_velocity(quat, fps),
                 "penetration_m": penetration, "foot_contact": touching}
 

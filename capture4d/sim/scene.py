@@ -50,8 +50,9 @@ def scene_urdf(obj_filename: str, name: str = "scene") -> str:
     inertial = ET.SubElement(link, "inertial")
     ET.SubElement(inertial, "mass", value="0")
     ET.SubElement(inertial, "inertia", ixx="0", ixy="0", ixz="0", iyy="0", iyz="0", izz="0")
-    for tag, extra in (("visual", {}), ("collision", {"concave": "yes"})):
-        element = ET.SubElement(link, tag, **extra)
+    extras: tuple[tuple[str, dict[str, str]], ...] = (("visual", {}), ("collision", {"concave": "yes"}))
+    for tag, extra in extras:
+        element = ET.SubElement(link, tag, extra)
         ET.SubElement(element, "origin", xyz="0 0 0", rpy="0 0 0")
         geometry = ET.SubElement(element, "geometry")
         ET.SubElement(geometry, "mesh", filename=obj_filename, scale="1 1 1")

@@ -14,7 +14,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
+from collections.abc import Iterator
 
 import cv2
 import numpy as np
@@ -138,7 +138,7 @@ def frame_number(path: Path, scene: str, sequence: str) -> int:
 def numbered_images(view_dir: Path, scene: str, sequence: str) -> dict[int, Path]:
     """The images of ``images/`` by frame number (empty when there is no such folder)."""
     folder = view_dir / "images"
-    numbered = {}
+    numbered: dict[int, Path] = {}
     for path in sorted(folder.iterdir()) if folder.is_dir() else []:
         if path.suffix.lower() not in IMAGE_SUFFIXES:
             continue

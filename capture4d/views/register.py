@@ -150,7 +150,7 @@ def fit_yaw_translation(source: np.ndarray, target: np.ndarray, source_rot: np.n
     a, b = source - mu_s, target - mu_t
     cos = np.sum(a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1])
     sin = np.sum(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
-    if source_rot is not None:
+    if source_rot is not None and target_rot is not None:
         m = np.einsum("nij,nkj->ik", target_rot, source_rot)  # sum of R_target R_source^T
         cos += rotation_weight_m2 * (m[0, 0] + m[1, 1])
         sin += rotation_weight_m2 * (m[1, 0] - m[0, 1])
@@ -359,7 +359,7 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
     n_knots = [len(fit.parameters["knots"]) for fit in fits]
     splits = np.cumsum([4 + 6 * k for k in n_knots])[:-1]
     human = keypoints is not None
-    if human:
+    if keypoints is not None:
         human_frames = np.arange(0, keypoints.shape[1], every)
         rows = [human_frames if keypoint_rows is None else np.asarray(keypoint_rows[v])[human_frames]
                 for v in range(len(fits))]
@@ -383,8 +383,8 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
     def human_errors(cams):
         P = np.stack([projection_matrices(fit.K, cams[v][1]) for v, fit in enumerate(fits)])
         points = dlt(P, keypoints[:, human_frames, :, :2], weights)
-        errors = [np.linalg.norm(project_points(P[v], np.nan_to_num(points)) - keypoints[v, human_frames, :, :2], axis=-1)
-                  for v in range(len(fits))]
+        errors = [np.linalg.norm(project_points(P[v], np.nan_to_num(points)) - keypoints[v, human_frames, :, :2],
+                                 axis=-1) for v in range(len(fits))]
         return np.stack(errors)[:, both]
 
     def residuals(params):
@@ -399,8 +399,8 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
         return np.concatenate(out)
 
     start = np.concatenate([np.concatenate([[f.parameters["yaw"]], f.parameters["translation"],
-                                            f.parameters["knot_offsets"].ravel(), f.parameters["knot_rotations"].ravel()])
-                            for f in fits])
+                                            f.parameters["knot_offsets"].ravel(),
+                                            f.parameters["knot_rotations"].ravel()]) for f in fits])
     first = np.concatenate([[0], splits])
 
     def columns(v, t):
@@ -420,7 +420,8 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
         k = n_knots[v]
         if k > 2:
             i = np.arange(k - 2)[None, :, None, None] + np.arange(3)[None, None, None, :]
-            smooth_cols = first[v] + 4 + 3 * k * np.arange(2)[:, None, None, None] + 3 * i + np.arange(3)[None, None, :, None]
+            smooth_cols = (first[v] + 4 + 3 * k * np.arange(2)[:, None, None, None] + 3 * i
+                           + np.arange(3)[None, None, :, None])
             blocks.append(np.pad(smooth_cols.reshape(-1, 3), ((0, 0), (0, 13)), mode="edge"))
     if human:
         at_frame = np.concatenate([columns(u, times[u][rows[u]]) for u in range(len(fits))], 1)

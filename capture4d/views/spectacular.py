@@ -87,7 +87,8 @@ def read_calibration(path: str | Path, scene: str, sequence: str) -> Calibration
                          f"{camera['model']} frames are distorted; only undistorted (pinhole) recordings are read")
     rotation = imu_to_camera[:3, :3] if imu_to_camera.shape == (4, 4) else None
     if rotation is None or not np.all(np.isfinite(imu_to_camera)) or \
-            not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-4) or not np.allclose(imu_to_camera[3], [0, 0, 0, 1]):
+            not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-4) or \
+            not np.allclose(imu_to_camera[3], [0, 0, 0, 1]):
         raise InputError(f"{describe(path, scene, sequence, 'cameras[0].imuToCamera')}: expected a rigid 4x4 "
                          f"transform")
     if min(fx, fy, width, height) <= 0:

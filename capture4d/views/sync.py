@@ -29,7 +29,7 @@ SIGHTED = 0.7  # a sighting of the cue scores at least this fraction of its trac
 
 def _shift(image: np.ndarray, dy: int, dx: int) -> np.ndarray:
     """``image`` moved so that out[y, x] = image[y + dy, x + dx] (edges repeated)."""
-    return cv2.warpAffine(image, np.float32([[1, 0, -dx], [0, 1, -dy]]), image.shape[::-1],
+    return cv2.warpAffine(image, np.array([[1, 0, -dx], [0, 1, -dy]], np.float32), image.shape[::-1],
                           flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
 
 
@@ -283,9 +283,9 @@ def plot_evidence(path, cue: dict[str, dict], keypoints: dict | None, sheet: dic
         views = list(cue)
         by_cue = cue[views[1]]["proposal"]["start"] - cue[views[0]]["proposal"]["start"]
         ax.axvline(by_cue, color="tab:green", ls=":", label=f"cue: {by_cue:+d}")
-        if all(sheet[v] is not None for v in views):
-            ax.axvline(sheet[views[1]] - sheet[views[0]], color="tab:red", ls="-.", lw=0.8,
-                       label=f"sheet: {sheet[views[1]] - sheet[views[0]]:+d}")
+        first, second = sheet[views[0]], sheet[views[1]]
+        if first is not None and second is not None:
+            ax.axvline(second - first, color="tab:red", ls="-.", lw=0.8, label=f"sheet: {second - first:+d}")
         ax.set_xlabel(f"offset: {views[1]} start - {views[0]} start (frames)")
         ax.set_ylabel("px")
         ax.set_title("two-view agreement of the performer's keypoints over the offset: lowest at the true one",
