@@ -38,23 +38,30 @@ def _module_file(name: str, roots: tuple[Path, ...]) -> Path | None:
     return None
 
 
+# The parsed modules, by path and version (modification time and size): a workflow parses
+# the same modules for each of its rules.
+def _version(path: Path) -> tuple[int, int]:
+    stat = path.stat()
+    return stat.st_mtime_ns, stat.st_size
+
+
 @cache
-def _tree(path: Path) -> ast.Module:
+def _tree(path: Path, version: tuple[int, int]) -> ast.Module:
     return ast.parse(path.read_text(), str(path))
 
 
 @cache
-def _syntax_hash(path: Path) -> bytes:
+def _syntax_hash(path: Path, version: tuple[int, int]) -> bytes:
     """The module's syntax, without comments and layout."""
-    return hashlib.sha256(ast.dump(_tree(path)).encode()).digest()
+    return hashlib.sha256(ast.dump(_tree(path, version)).encode()).digest()
 
 
 @cache
-def _imported_names(path: Path, package: str | None) -> tuple[str, ...]:
+def _imported_names(path: Path, version: tuple[int, int], package: str | None) -> tuple[str, ...]:
     """Absolute dotted names that ``path`` imports; ``from a import b`` gives ``a`` and ``a.b``
     (b may be a submodule). ``package`` is the dotted package of ``path``, for relative imports."""
     names = []
-    for node in ast.walk(_tree(path)):
+    for node in ast.walk(_tree(path, version)):
         if isinstance(node, ast.Import):
             names += [alias.name for alias in node.names]
         elif isinstance(node, ast.ImportFrom):
@@ -76,8 +83,7 @@ def _package_of(path: Path, root: Path) -> str | None:
     return ".".join(parts if path.name == "__init__.py" else parts[:-1])
 
 
-@cache
-def import_closure(script: Path) -> Closure:
+def import_closure(script: str | Path) -> Closure:
     """The closure of ``script``'s imports, resolved in its own folder (its helper modules) and the
     checkout it belongs to (``scripts/x.py``'s parent: the package there is the one that runs,
     as ``scripts/_checkout.py`` puts it first on the path)."""
@@ -90,7 +96,7 @@ def import_closure(script: Path) -> Closure:
         if path in closure.modules:
             continue
         closure.modules.add(path)
-        for name in _imported_names(path, _package_of(path, roots[1])):
+        for name in _imported_names(path, _version(path), _package_of(path, roots[1])):
             top = name.split(".")[0]
             if top == PACKAGE or _module_file(top, roots[:1]):
                 parts = name.split(".")
@@ -111,5 +117,5 @@ def fingerprint(script: str | Path) -> str:
     for path in sorted(import_closure(script).modules):
         if path.is_relative_to(package):
             digest.update(str(path.relative_to(package)).encode())
-            digest.update(_syntax_hash(path))
+            digest.update(_syntax_hash(path, _version(path)))
     return digest.hexdigest()[:16]

@@ -12,10 +12,8 @@ from capture4d.views import VIEWS
 from capture4d.views.sync import common_interval, keypoint_offset, plot_evidence, propose_start, spot_candidates
 
 
-def main():
-    w, p = snakemake.wildcards, snakemake.params
-    log = logging.getLogger("capture4d")
-    sheet = {view: p.starts[f"{view}_start"] for view in VIEWS}
+def _cue(w, window: int) -> tuple[dict, dict]:
+    """Per view: the cue's proposal and signal over every frame, and the frame count."""
     cue, frames = {}, {}
     for view, folder, meta in zip(VIEWS, snakemake.input.frames, snakemake.input.views):
         frames[view] = read_json(meta)["frames"]
@@ -24,8 +22,13 @@ def main():
             image = read_image(Path(folder) / f"{f:06d}.jpg", w.scene, w.sequence)
             candidates.append(spot_candidates(image))
             brightness.append(image.mean())
-        proposal, signal = propose_start(np.stack(candidates), np.array(brightness), p.window)
+        proposal, signal = propose_start(np.stack(candidates), np.array(brightness), window)
         cue[view] = {"proposal": proposal, "signal": signal}
+    return cue, frames
+
+
+def _by_keypoints(w, p, frames: dict) -> dict:
+    """The offset at which both registered views' keypoints agree best (views.sync.keypoint_offset)."""
     kp, cams = [], []
     for view, path, fit in zip(VIEWS, snakemake.input.keypoints, snakemake.input.registrations):
         kp.append(read_npz(path, ("keypoints",))["keypoints"])
@@ -33,8 +36,16 @@ def main():
         if len(kp[-1]) != frames[view] or len(cams[-1]["c2w"]) != frames[view]:
             raise InputError(f"{path}, {fit} (scene {w.scene!r}, sequence {w.sequence!r}): {len(kp[-1])} keypoint "
                              f"and {len(cams[-1]['c2w'])} camera frames, {view} has {frames[view]}")
-    by_keypoints = keypoint_offset(kp[0], kp[1], cams[0]["K"], cams[0]["c2w"], cams[1]["K"], cams[1]["c2w"],
-                                   p.min_overlap, p.truncate_px)
+    return keypoint_offset(kp[0], kp[1], cams[0]["K"], cams[0]["c2w"], cams[1]["K"], cams[1]["c2w"],
+                           p.min_overlap, p.truncate_px)
+
+
+def main():
+    w, p = snakemake.wildcards, snakemake.params
+    log = logging.getLogger("capture4d")
+    sheet = {view: p.starts[f"{view}_start"] for view in VIEWS}
+    cue, frames = _cue(w, p.window)
+    by_keypoints = _by_keypoints(w, p, frames)
     # The evidence is a log file: Snakemake keeps it when this job fails (and deletes outputs).
     evidence = snakemake.log.evidence
     plot_evidence(evidence, cue, by_keypoints, sheet)

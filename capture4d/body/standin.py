@@ -239,44 +239,80 @@ def _region(joint_name: str) -> int:
     return 0
 
 
+def _part_skinning(t: np.ndarray, offsets: np.ndarray, anchor_a: int, anchor_b: int | None, region: int,
+                   blend: bool, d_joints: np.ndarray, radius_basis: np.ndarray):
+    """Skinning weights (V, 24), shape directions (V, 3, 10) and pose correctives of one part
+    whose vertices lie at axis parameter ``t`` from joint a to b, ``offsets`` from the axis."""
+    parent = SMPL_PARENTS[anchor_a]
+    zero = np.zeros(len(t))
+    blend_start = np.clip((_BLEND - t) / _BLEND, 0, 1) * 0.5 if blend and parent >= 0 else zero
+    blend_end = np.clip((t - 1 + _BLEND) / _BLEND, 0, 1) * 0.5 if blend and anchor_b is not None else zero
+    w = np.zeros((len(t), NUM_JOINTS))
+    w[:, anchor_a] = 1.0 - blend_start - blend_end
+    if parent >= 0:
+        w[:, parent] += blend_start
+    if anchor_b is not None:
+        w[:, anchor_b] += blend_end
+    # Shape: the axis point follows its joints, the radial offset scales per region.
+    d_end = d_joints[:, anchor_b if anchor_b is not None else anchor_a]
+    sd = (1 - t)[:, None, None] * d_joints[:, anchor_a][None] + t[:, None, None] * d_end[None]
+    sd = sd + offsets[:, None, :] * radius_basis[:, region][None, :, None]
+    # Pose correctives: an outward bulge where a vertex spans a bent joint,
+    # (1 - cos angle) times the bulge, which is linear in the diagonal of (R - I).
+    pd = np.zeros((len(t), 3, 9 * (NUM_JOINTS - 1)))
+    outward = _BULGE * offsets
+    for bent, amount in ((anchor_a, blend_start), (anchor_b, blend_end)):
+        if bent is None or bent == 0 or not amount.any():
+            continue
+        for diag in (0, 4, 8):
+            pd[:, :, 9 * (bent - 1) + diag] -= amount[:, None] * outward
+    return w, np.transpose(sd, (0, 2, 1)), pd
+
+
+def _regressor(rings: dict[int, np.ndarray], n_verts: int) -> np.ndarray:
+    """The joint regressor: each joint the mean of its ring; the pelvis between hips and spine."""
+    regressor = np.zeros((NUM_JOINTS, n_verts))
+    for joint, ring in rings.items():
+        regressor[joint, ring] = 1.0 / len(ring)
+    hips = 0.5 * (regressor[J["left_hip"]] + regressor[J["right_hip"]])
+    regressor[0] = _PELVIS_HIP_WEIGHT * hips + (1 - _PELVIS_HIP_WEIGHT) * regressor[J["spine1"]]
+    missing = [SMPL_JOINTS[j] for j in range(NUM_JOINTS) if not regressor[j].any()]
+    assert not missing, f"stand-in: no regressor ring for {missing}"
+    return regressor
+
+
+def _landmarks(v_template: np.ndarray, weights: np.ndarray, joints: np.ndarray) -> tuple[list, list]:
+    """The face's COCO vertices, and each foot's big toe, small toe and heel vertices."""
+    head = J["head"]
+    head_verts = np.where(weights[:, head] > 0.99)[0]
+    face = [head_verts[np.argmin(np.linalg.norm(v_template[head_verts] - (joints[head] + p), axis=1))]
+            for p in _FACE_POINTS]
+    feet = []
+    for side, medial in (("left", -1.0), ("right", 1.0)):  # the midline is at -x of the left foot
+        foot_verts = np.where(weights[:, [J[f"{side}_ankle"], J[f"{side}_foot"]]].sum(1) > 0.99)[0]
+        low = foot_verts[v_template[foot_verts, 1] < v_template[foot_verts, 1].min() + 0.01]
+        front = low[v_template[low, 2] > v_template[low, 2].max() - 0.025]
+        toes = front[np.argsort(medial * v_template[front, 0])]
+        feet += [toes[-1], toes[0], low[np.argmin(v_template[low, 2])]]  # big toe, small toe, heel
+    return face, feet
+
+
 def build_standin() -> dict[str, np.ndarray]:
     """All arrays of the stand-in model, as an SMPL ``.npz`` would hold them."""
     joints = rest_joints()
     d_joints, radius_basis = _shape_basis(joints)
     verts, faces, weights, shapedirs, posedirs = [], [], [], [], []
-    regressor_rings: dict[int, list] = {}
+    regressor_rings: dict[int, np.ndarray] = {}
     n_verts = 0
 
     def add_part(v, f, anchor_a, anchor_b, t, offsets, region, blend=True):
         """Append one part; ``t`` is the axis parameter of each vertex from joint a to b."""
         nonlocal n_verts
-        parent = SMPL_PARENTS[anchor_a]
-        zero = np.zeros(len(v))
-        blend_start = np.clip((_BLEND - t) / _BLEND, 0, 1) * 0.5 if blend and parent >= 0 else zero
-        blend_end = np.clip((t - 1 + _BLEND) / _BLEND, 0, 1) * 0.5 if blend and anchor_b is not None else zero
-        w = np.zeros((len(v), NUM_JOINTS))
-        w[:, anchor_a] = 1.0 - blend_start - blend_end
-        if parent >= 0:
-            w[:, parent] += blend_start
-        if anchor_b is not None:
-            w[:, anchor_b] += blend_end
-        # Shape: the axis point follows its joints, the radial offset scales per region.
-        d_end = d_joints[:, anchor_b if anchor_b is not None else anchor_a]
-        sd = (1 - t)[:, None, None] * d_joints[:, anchor_a][None] + t[:, None, None] * d_end[None]
-        sd = sd + offsets[:, None, :] * radius_basis[:, region][None, :, None]
-        # Pose correctives: an outward bulge where a vertex spans a bent joint,
-        # (1 - cos angle) times the bulge, which is linear in the diagonal of (R - I).
-        pd = np.zeros((len(v), 3, 9 * (NUM_JOINTS - 1)))
-        outward = _BULGE * offsets
-        for bent, amount in ((anchor_a, blend_start), (anchor_b, blend_end)):
-            if bent is None or bent == 0 or not amount.any():
-                continue
-            for diag in (0, 4, 8):
-                pd[:, :, 9 * (bent - 1) + diag] -= amount[:, None] * outward
+        w, sd, pd = _part_skinning(t, offsets, anchor_a, anchor_b, region, blend, d_joints, radius_basis)
         verts.append(v)
         faces.append(f + n_verts)
         weights.append(w)
-        shapedirs.append(np.transpose(sd, (0, 2, 1)))
+        shapedirs.append(sd)
         posedirs.append(pd)
         n_verts += len(v)
         return n_verts - len(v)
@@ -306,32 +342,12 @@ def build_standin() -> dict[str, np.ndarray]:
         add_part(v, f, joint, None, np.zeros(len(v)), v - joints[joint], _region(joint_name), blend=False)
 
     v_template = np.concatenate(verts)
-    n = len(v_template)
-    regressor = np.zeros((NUM_JOINTS, n))
-    for joint, ring in regressor_rings.items():
-        regressor[joint, ring] = 1.0 / len(ring)
-    hips = 0.5 * (regressor[J["left_hip"]] + regressor[J["right_hip"]])
-    regressor[0] = _PELVIS_HIP_WEIGHT * hips + (1 - _PELVIS_HIP_WEIGHT) * regressor[J["spine1"]]
-    missing = [SMPL_JOINTS[j] for j in range(NUM_JOINTS) if not regressor[j].any()]
-    assert not missing, f"stand-in: no regressor ring for {missing}"
-
-    head = J["head"]
-    head_verts = np.where(np.concatenate(weights)[:, head] > 0.99)[0]
-    face = [head_verts[np.argmin(np.linalg.norm(v_template[head_verts] - (joints[head] + p), axis=1))]
-            for p in _FACE_POINTS]
-    feet = []
-    for side, medial in (("left", -1.0), ("right", 1.0)):  # the midline is at -x of the left foot
-        foot_verts = np.where(np.concatenate(weights)[:, [J[f"{side}_ankle"], J[f"{side}_foot"]]].sum(1) > 0.99)[0]
-        low = foot_verts[v_template[foot_verts, 1] < v_template[foot_verts, 1].min() + 0.01]
-        front = low[v_template[low, 2] > v_template[low, 2].max() - 0.025]
-        toes = front[np.argsort(medial * v_template[front, 0])]
-        feet += [toes[-1], toes[0], low[np.argmin(v_template[low, 2])]]  # big toe, small toe, heel
-
+    face, feet = _landmarks(v_template, np.concatenate(weights), joints)
     return {
         "v_template": v_template,
         "shapedirs": np.concatenate(shapedirs),
         "posedirs": np.concatenate(posedirs),
-        "J_regressor": regressor,
+        "J_regressor": _regressor(regressor_rings, len(v_template)),
         "weights": np.concatenate(weights),
         "f": np.concatenate(faces).astype(np.uint32),
         "kintree_table": np.array([[2**32 - 1 if p < 0 else p for p in SMPL_PARENTS],

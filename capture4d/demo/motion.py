@@ -309,33 +309,41 @@ def solve_motion(plan: Plan, rest_joints: np.ndarray, fps: float) -> dict[str, n
                                              @ Rotation.from_rotvec([0, 0, -sign * 1.25]).as_matrix())
             rot[i, J[f"{side}_elbow"]] = Rotation.from_rotvec([0, -sign * 0.25, 0]).as_matrix()
         glob = _global_rotations(rot[i], parents)
-        for side, (hip, knee, ankle, l1, l2) in legs.items():
-            hip_world = pelvis[i] + glob[0] @ offsets[hip]
-            target = feet[side][0][i]
-            d_vec = target - hip_world
-            d = np.clip(np.linalg.norm(d_vec), abs(l1 - l2) + 1e-3, (l1 + l2) * 0.9999)
-            u = d_vec / np.linalg.norm(d_vec)
-            forward = np.array([np.cos(feet[side][1][i]), np.sin(feet[side][1][i]), 0.0])
-            fwd = forward - (forward @ u) * u
-            fwd /= np.linalg.norm(fwd)
-            cos_a = np.clip((l1**2 + d**2 - l2**2) / (2 * l1 * d), -1, 1)
-            knee_world = hip_world + l1 * (cos_a * u + np.sqrt(1 - cos_a**2) * fwd)
-            ankle_world = hip_world + d * u
-            # Thigh and shin frames: rest bone direction and canonical forward (+Z) -> world.
-            thigh = (_frame_rotation(knee_world - hip_world, fwd)
-                     @ _frame_rotation(offsets[knee], np.array([0, 0, 1.0])).T)
-            shin = (_frame_rotation(ankle_world - knee_world, forward)
-                    @ _frame_rotation(offsets[ankle], np.array([0, 0, 1.0])).T)
-            foot = canonical_to_world(feet[side][1][i])
-            rot[i, hip] = glob[parents[hip]].T @ thigh
-            glob = _global_rotations(rot[i], parents)
-            rot[i, knee] = glob[parents[knee]].T @ shin
-            glob = _global_rotations(rot[i], parents)
-            rot[i, ankle] = glob[parents[ankle]].T @ foot
-            glob = _global_rotations(rot[i], parents)
+        for side, leg in legs.items():
+            glob = _leg_ik(rot[i], glob, pelvis[i], offsets, leg, feet[side][0][i], feet[side][1][i])
     aa = Rotation.from_matrix(rot.reshape(-1, 3, 3)).as_rotvec().reshape(n, 24, 3)
     transl = pelvis - rest_joints[0]
     return {"global_orient": aa[:, 0], "body_pose": aa[:, 1:], "transl": transl, "times": times}
+
+
+def _leg_ik(local: np.ndarray, glob: np.ndarray, pelvis: np.ndarray, offsets: np.ndarray, leg: tuple,
+            target: np.ndarray, foot_yaw: float) -> np.ndarray:
+    """Set one leg's local rotations in ``local`` (24, 3, 3; in place) so that its ankle reaches
+    ``target`` with the knee forward and the foot along ``foot_yaw``; the new global rotations."""
+    parents = SMPL_PARENTS
+    hip, knee, ankle, l1, l2 = leg
+    hip_world = pelvis + glob[0] @ offsets[hip]
+    d_vec = target - hip_world
+    d = np.clip(np.linalg.norm(d_vec), abs(l1 - l2) + 1e-3, (l1 + l2) * 0.9999)
+    u = d_vec / np.linalg.norm(d_vec)
+    forward = np.array([np.cos(foot_yaw), np.sin(foot_yaw), 0.0])
+    fwd = forward - (forward @ u) * u
+    fwd /= np.linalg.norm(fwd)
+    cos_a = np.clip((l1**2 + d**2 - l2**2) / (2 * l1 * d), -1, 1)
+    knee_world = hip_world + l1 * (cos_a * u + np.sqrt(1 - cos_a**2) * fwd)
+    ankle_world = hip_world + d * u
+    # Thigh and shin frames: rest bone direction and canonical forward (+Z) -> world.
+    thigh = (_frame_rotation(knee_world - hip_world, fwd)
+             @ _frame_rotation(offsets[knee], np.array([0, 0, 1.0])).T)
+    shin = (_frame_rotation(ankle_world - knee_world, forward)
+            @ _frame_rotation(offsets[ankle], np.array([0, 0, 1.0])).T)
+    foot = canonical_to_world(foot_yaw)
+    local[hip] = glob[parents[hip]].T @ thigh
+    glob = _global_rotations(local, parents)
+    local[knee] = glob[parents[knee]].T @ shin
+    glob = _global_rotations(local, parents)
+    local[ankle] = glob[parents[ankle]].T @ foot
+    return _global_rotations(local, parents)
 
 
 def _global_rotations(local: np.ndarray, parents) -> np.ndarray:

@@ -103,6 +103,20 @@ def _waypoints(root: np.ndarray, start: int, end: int, fps: float) -> dict:
     return {"waypoints": path.tolist(), "waypoint_times": times.tolist()}
 
 
+def _seed(skill: str, frames: np.ndarray, root: np.ndarray, feet: np.ndarray, heightmap: dict):
+    """(frame, seed cell or None, where it was looked for) of a segment's object (see skill_plan)."""
+    if skill in ("sit", "lie", "prone"):
+        k = frames[np.argmin(root[frames, 2])]
+        return k, _seed_below(heightmap, root[k, :2], root[k, 2]), "under the pelvis"
+    if skill == "climb":
+        k = frames[np.argmax(feet[frames, :, 2].mean(-1))]
+        return k, _seed_below(heightmap, feet[k, :, :2].mean(0), feet[k, :, 2].mean() + 0.1), "under the feet"
+    k = frames[len(frames) // 2]
+    lateral = (feet[frames, 1, :2] - feet[frames, 0, :2]).mean(0)
+    return (k, _seed_support(heightmap, root[k], np.array([-lateral[1], lateral[0]])),
+            "within 1 m in front of the root")
+
+
 def skill_plan(skills: list, root: np.ndarray, feet: np.ndarray, heightmap: dict, fps: float) -> list[dict]:
     """One dict per sheet segment [start_frame, end_frame, skill] (frames inclusive, on the
     clock of ``root`` (T, 3) and ``feet`` (T, 2, 3) (left, right); an end past the motion is
@@ -143,20 +157,7 @@ def skill_plan(skills: list, root: np.ndarray, feet: np.ndarray, heightmap: dict
         if skill == "follow":
             plan.append(entry | _waypoints(root, start, end, fps))
             continue
-        frames = np.arange(start, end + 1)
-        if skill in ("sit", "lie", "prone"):
-            k = frames[np.argmin(root[frames, 2])]
-            seed = _seed_below(heightmap, root[k, :2], root[k, 2])
-            found = "under the pelvis"
-        elif skill == "climb":
-            k = frames[np.argmax(feet[frames, :, 2].mean(-1))]
-            seed = _seed_below(heightmap, feet[k, :, :2].mean(0), feet[k, :, 2].mean() + 0.1)
-            found = "under the feet"
-        else:
-            k = frames[len(frames) // 2]
-            lateral = (feet[frames, 1, :2] - feet[frames, 0, :2]).mean(0)
-            seed = _seed_support(heightmap, root[k], np.array([-lateral[1], lateral[0]]))
-            found = "within 1 m in front of the root"
+        k, seed, found = _seed(skill, np.arange(start, end + 1), root, feet, heightmap)
         if seed is None:
             raise InputError(f"{where}: no object {found} at frame {int(k)} in the height map "
                              f"(no surface more than {RAISED_M} m above the floor)")

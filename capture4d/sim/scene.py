@@ -60,6 +60,16 @@ def scene_urdf(obj_filename: str, name: str = "scene") -> str:
     return '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode") + "\n"
 
 
+def _triangles(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Corners (F, 3, 3), unit normals and areas of the triangles that are not degenerate."""
+    tri = vertices[faces]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area = 0.5 * np.linalg.norm(cross, axis=1)
+    keep = area > 1e-10
+    tri, cross, area = tri[keep], cross[keep], area[keep]
+    return tri, cross / (2 * area[:, None]), area
+
+
 def slab_decomposition(vertices: np.ndarray, faces: np.ndarray, target_faces: int = 20000,
                        tile_m: float = 1.5, flatness_m: float = 0.03, max_gap_m: float = 0.15,
                        thickness_m: float = 0.05, min_part_m: float = 0.15,
@@ -78,13 +88,7 @@ def slab_decomposition(vertices: np.ndarray, faces: np.ndarray, target_faces: in
     ``noise_m2`` that would need splitting are dropped as noise. Neighbouring parts share
     their boundary edges, so no gaps open between them.
     """
-    simple_v, simple_f = _simplified(vertices, faces, target_faces)
-    tri = simple_v[simple_f]
-    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    area = 0.5 * np.linalg.norm(cross, axis=1)
-    keep = area > 1e-10
-    tri, cross, area = tri[keep], cross[keep], area[keep]
-    unit = cross / (2 * area[:, None])
+    tri, unit, area = _triangles(*_simplified(vertices, faces, target_faces))
     if not len(tri):
         return []
     owner, samples = _area_samples(tri, area, max_gap_m / 3)

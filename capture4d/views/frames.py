@@ -77,13 +77,21 @@ def read_meta(view_dir: Path, scene: str, sequence: str) -> ViewMeta:
             fail(key, f"must be positive, got {values[key]!r}")
     if meta.rotation not in _UPRIGHT_AXES:
         fail("rotate_upright_cw", f"must be 0, 90, 180 or 270, got {meta.rotation}")
-    if K[0, 0] <= 0 or K[1, 1] <= 0:
-        fail("K", f"focal lengths must be positive, got fx={K[0, 0]:g}, fy={K[1, 1]:g}")
-    if not np.allclose(K[2], [0, 0, 1]) or K[1, 0] != 0:
-        fail("K", f"expected [[fx, s, cx], [0, fy, cy], [0, 0, 1]], got {K.tolist()}")
-    if not (0 <= K[0, 2] < meta.width and 0 <= K[1, 2] < meta.height):
-        fail("K", f"principal point ({K[0, 2]:g}, {K[1, 2]:g}) outside the {meta.width}x{meta.height} image")
+    problem = _intrinsics_problem(K, meta.width, meta.height)
+    if problem:
+        fail("K", problem)
     return meta
+
+
+def _intrinsics_problem(K: np.ndarray, width: int, height: int) -> str | None:
+    """What is wrong with a pinhole K for a width x height image, or None."""
+    if K[0, 0] <= 0 or K[1, 1] <= 0:
+        return f"focal lengths must be positive, got fx={K[0, 0]:g}, fy={K[1, 1]:g}"
+    if not np.allclose(K[2], [0, 0, 1]) or K[1, 0] != 0:
+        return f"expected [[fx, s, cx], [0, fy, cy], [0, 0, 1]], got {K.tolist()}"
+    if not (0 <= K[0, 2] < width and 0 <= K[1, 2] < height):
+        return f"principal point ({K[0, 2]:g}, {K[1, 2]:g}) outside the {width}x{height} image"
+    return None
 
 
 def sensor_to_upright(rotation: int) -> np.ndarray:

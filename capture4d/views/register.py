@@ -323,6 +323,128 @@ def _project_each(c2w: np.ndarray, K: np.ndarray, points: np.ndarray) -> np.ndar
     return pix[:, :2] / pix[:, 2:3]
 
 
+def _scene_matches(fits: list[ViewFit], points_per_frame: int):
+    """Per view: its inlier registered frames, and (at most ``points_per_frame`` per frame, spread
+    over the frame's matches) each scene point's frame row, 2D and 3D position."""
+    frames, point_row, pts2d, pts3d = [], [], [], []
+    for fit in fits:
+        inliers = set(fit.parameters["inlier_frames"].tolist())
+        kept = [f for f in sorted(fit.details) if f in inliers]
+        picks = [np.unique(np.linspace(0, len(fit.details[f]["points2D"]) - 1, points_per_frame).astype(int))
+                 for f in kept]
+        frames.append(np.array(kept, dtype=int))
+        point_row.append(np.concatenate([np.full(len(p), i) for i, p in enumerate(picks)] or [np.zeros(0, int)]))
+        pts2d.append(np.concatenate([fit.details[f]["points2D"][p] for f, p in zip(kept, picks)] or [np.zeros((0, 2))]))
+        pts3d.append(np.concatenate([fit.details[f]["points3D"][p] for f, p in zip(kept, picks)] or [np.zeros((0, 3))]))
+    return frames, point_row, pts2d, pts3d
+
+
+class _JointRefinement:
+    """The least-squares problem of refine_cameras: all views' parameters in one vector (per view:
+    yaw, translation, knot offsets, knot rotations), its residuals and their sparsity."""
+
+    def __init__(self, fits: list[ViewFit], fps: float, smoothness: float, keypoints: np.ndarray | None,
+                 human_weight: float, min_conf: float, every: int, keypoint_rows: list[np.ndarray] | None,
+                 points_per_frame: int):
+        self.fits, self.smoothness, self.human_weight, self.keypoints = fits, smoothness, human_weight, keypoints
+        self.times = [np.arange(len(fit.phone_c2w)) / fps for fit in fits]
+        self.frames, self.point_row, self.pts2d, self.pts3d = _scene_matches(fits, points_per_frame)
+        self.n_knots = [len(fit.parameters["knots"]) for fit in fits]
+        self.splits = np.cumsum([4 + 6 * k for k in self.n_knots])[:-1]
+        self.first = np.concatenate([[0], self.splits])
+        self.human = False
+        if keypoints is not None:
+            self.human_frames = np.arange(0, keypoints.shape[1], every)
+            self.rows = [self.human_frames if keypoint_rows is None
+                         else np.asarray(keypoint_rows[v])[self.human_frames] for v in range(len(fits))]
+            conf = keypoints[:, self.human_frames][..., 2]
+            self.weights = np.where(conf >= min_conf, conf, 0.0)
+            self.both = (self.weights > 0).all(0)
+            self.human = bool(self.both.any())
+
+    def start(self) -> np.ndarray:
+        return np.concatenate([np.concatenate([[f.parameters["yaw"]], f.parameters["translation"],
+                                               f.parameters["knot_offsets"].ravel(),
+                                               f.parameters["knot_rotations"].ravel()]) for f in self.fits])
+
+    def cameras(self, params):
+        """Each view's cameras at its registered frames and, with the human term, at the keypoints' frames."""
+        out = []
+        for v, (fit, x) in enumerate(zip(self.fits, np.split(params, self.splits))):
+            at = np.concatenate([self.frames[v], self.rows[v]]) if self.human else self.frames[v]
+            c2w = _view_cameras(fit, x, self.times[v], at)
+            out.append((c2w[:len(self.frames[v])], c2w[len(self.frames[v]):]))
+        return out
+
+    def scene_errors(self, cams):
+        return [_project_each(cams[v][0][self.point_row[v]], fit.K, self.pts3d[v]) - self.pts2d[v]
+                for v, fit in enumerate(self.fits)]
+
+    def human_errors(self, cams):
+        from ..geometry import dlt, project_points, projection_matrices
+
+        assert self.keypoints is not None
+        observed = self.keypoints[:, self.human_frames, :, :2]
+        P = np.stack([projection_matrices(fit.K, cams[v][1]) for v, fit in enumerate(self.fits)])
+        points = dlt(P, observed, self.weights)
+        errors = [np.linalg.norm(project_points(P[v], np.nan_to_num(points)) - observed[v], axis=-1)
+                  for v in range(len(self.fits))]
+        return np.stack(errors)[:, self.both]
+
+    def residuals(self, params):
+        cams = self.cameras(params)
+        out = []
+        for v, (x, scene) in enumerate(zip(np.split(params, self.splits), self.scene_errors(cams))):
+            out.append(scene.ravel())
+            if self.n_knots[v] > 2:  # smoothness in mm and mrad of second difference
+                out.append(np.diff(x[4:].reshape(2, -1, 3), n=2, axis=1).ravel() * np.sqrt(self.smoothness) * 1000)
+        if self.human:
+            out.append(self.human_weight * self.human_errors(cams).ravel())
+        return np.concatenate(out)
+
+    def _columns(self, v, t):
+        """(len(t), 16): the parameters view ``v``'s camera at each time depends on: yaw,
+        translation and the two knots around it (offset and rotation)."""
+        k = self.n_knots[v]
+        j = np.clip(np.searchsorted(self.fits[v].parameters["knots"], t, side="right") - 1, 0, k - 2)
+        knot = np.concatenate([4 + block * 3 * k + 3 * (j[:, None] + i) + np.arange(3)
+                               for block in (0, 1) for i in (0, 1)], 1)
+        return self.first[v] + np.concatenate([np.broadcast_to(np.arange(4), (len(t), 4)), knot], 1)
+
+    def sparsity(self, n_params: int):
+        """Which residual depends on which parameter, in the order residuals() writes them, so
+        the finite-difference Jacobian needs a few evaluations rather than one per parameter."""
+        from scipy.sparse import coo_matrix
+
+        blocks = []  # (columns per residual row)
+        for v in range(len(self.fits)):
+            blocks.append(np.repeat(self._columns(v, self.times[v][self.frames[v]])[self.point_row[v]], 2, axis=0))
+            k = self.n_knots[v]
+            if k > 2:
+                i = np.arange(k - 2)[None, :, None, None] + np.arange(3)[None, None, None, :]
+                smooth_cols = (self.first[v] + 4 + 3 * k * np.arange(2)[:, None, None, None] + 3 * i
+                               + np.arange(3)[None, None, :, None])
+                blocks.append(np.pad(smooth_cols.reshape(-1, 3), ((0, 0), (0, 13)), mode="edge"))
+        if self.human:
+            at_frame = np.concatenate([self._columns(u, self.times[u][self.rows[u]])
+                                       for u in range(len(self.fits))], 1)
+            blocks.append(np.tile(at_frame[np.nonzero(self.both)[0]], (len(self.fits), 1)))
+        width = max(c.shape[1] for c in blocks)
+        cols = np.concatenate([np.pad(b, ((0, 0), (0, width - b.shape[1])), mode="edge") for b in blocks])
+        sparsity = coo_matrix((np.ones(cols.size), (np.repeat(np.arange(len(cols)), cols.shape[1]), cols.ravel())),
+                              shape=(len(cols), n_params)).tocsr()
+        sparsity.data[:] = 1  # repeated columns (padding) summed above
+        return sparsity
+
+    def report(self, params, tag):
+        cams = self.cameras(params)
+        errors = np.concatenate([np.linalg.norm(e, axis=1) for e in self.scene_errors(cams)])
+        out = {f"scene_reprojection_px_{tag}": float(np.median(errors))}
+        if self.human:
+            out[f"human_two_view_px_{tag}"] = float(np.median(self.human_errors(cams)))
+        return out
+
+
 def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints: np.ndarray | None = None,
                    human_weight: float = 0.1, min_conf: float = 0.6, every: int = 5,
                    robust_px: float = 2.0, keypoint_rows: list[np.ndarray] | None = None,
@@ -341,112 +463,17 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
     (one per row of its ``phone_c2w``) and a report of the residuals before and after.
     """
     from scipy.optimize import least_squares
-    from scipy.sparse import coo_matrix
 
-    from ..geometry import dlt, project_points, projection_matrices
-
-    times = [np.arange(len(fit.phone_c2w)) / fps for fit in fits]
-    frames, point_row, pts2d, pts3d = [], [], [], []
-    for fit in fits:
-        inliers = set(fit.parameters["inlier_frames"].tolist())
-        kept = [f for f in sorted(fit.details) if f in inliers]
-        picks = [np.unique(np.linspace(0, len(fit.details[f]["points2D"]) - 1, points_per_frame).astype(int))
-                 for f in kept]
-        frames.append(np.array(kept, dtype=int))
-        point_row.append(np.concatenate([np.full(len(p), i) for i, p in enumerate(picks)] or [np.zeros(0, int)]))
-        pts2d.append(np.concatenate([fit.details[f]["points2D"][p] for f, p in zip(kept, picks)] or [np.zeros((0, 2))]))
-        pts3d.append(np.concatenate([fit.details[f]["points3D"][p] for f, p in zip(kept, picks)] or [np.zeros((0, 3))]))
-    n_knots = [len(fit.parameters["knots"]) for fit in fits]
-    splits = np.cumsum([4 + 6 * k for k in n_knots])[:-1]
-    human = keypoints is not None
-    if keypoints is not None:
-        human_frames = np.arange(0, keypoints.shape[1], every)
-        rows = [human_frames if keypoint_rows is None else np.asarray(keypoint_rows[v])[human_frames]
-                for v in range(len(fits))]
-        conf = keypoints[:, human_frames][..., 2]
-        weights = np.where(conf >= min_conf, conf, 0.0)
-        both = (weights > 0).all(0)
-        human = bool(both.any())
-
-    def cameras(params):
-        """Each view's cameras at its registered frames and, with the human term, at the keypoints' frames."""
-        out = []
-        for v, (fit, x) in enumerate(zip(fits, np.split(params, splits))):
-            at = np.concatenate([frames[v], rows[v]]) if human else frames[v]
-            c2w = _view_cameras(fit, x, times[v], at)
-            out.append((c2w[:len(frames[v])], c2w[len(frames[v]):]))
-        return out
-
-    def scene_errors(cams):
-        return [_project_each(cams[v][0][point_row[v]], fit.K, pts3d[v]) - pts2d[v] for v, fit in enumerate(fits)]
-
-    def human_errors(cams):
-        P = np.stack([projection_matrices(fit.K, cams[v][1]) for v, fit in enumerate(fits)])
-        points = dlt(P, keypoints[:, human_frames, :, :2], weights)
-        errors = [np.linalg.norm(project_points(P[v], np.nan_to_num(points)) - keypoints[v, human_frames, :, :2],
-                                 axis=-1) for v in range(len(fits))]
-        return np.stack(errors)[:, both]
-
-    def residuals(params):
-        cams = cameras(params)
-        out = []
-        for v, (x, scene) in enumerate(zip(np.split(params, splits), scene_errors(cams))):
-            out.append(scene.ravel())
-            if n_knots[v] > 2:  # smoothness in mm and mrad of second difference
-                out.append(np.diff(x[4:].reshape(2, -1, 3), n=2, axis=1).ravel() * np.sqrt(smoothness) * 1000)
-        if human:
-            out.append(human_weight * human_errors(cams).ravel())
-        return np.concatenate(out)
-
-    start = np.concatenate([np.concatenate([[f.parameters["yaw"]], f.parameters["translation"],
-                                            f.parameters["knot_offsets"].ravel(),
-                                            f.parameters["knot_rotations"].ravel()]) for f in fits])
-    first = np.concatenate([[0], splits])
-
-    def columns(v, t):
-        """(len(t), 16): the parameters view ``v``'s camera at each time depends on: yaw,
-        translation and the two knots around it (offset and rotation)."""
-        k = n_knots[v]
-        j = np.clip(np.searchsorted(fits[v].parameters["knots"], t, side="right") - 1, 0, k - 2)
-        knot = np.concatenate([4 + block * 3 * k + 3 * (j[:, None] + i) + np.arange(3)
-                               for block in (0, 1) for i in (0, 1)], 1)
-        return first[v] + np.concatenate([np.broadcast_to(np.arange(4), (len(t), 4)), knot], 1)
-
-    # Which residual depends on which parameter, in the order residuals() writes them, so
-    # the finite-difference Jacobian needs a few evaluations rather than one per parameter.
-    blocks = []  # (columns per residual row)
-    for v in range(len(fits)):
-        blocks.append(np.repeat(columns(v, times[v][frames[v]])[point_row[v]], 2, axis=0))
-        k = n_knots[v]
-        if k > 2:
-            i = np.arange(k - 2)[None, :, None, None] + np.arange(3)[None, None, None, :]
-            smooth_cols = (first[v] + 4 + 3 * k * np.arange(2)[:, None, None, None] + 3 * i
-                           + np.arange(3)[None, None, :, None])
-            blocks.append(np.pad(smooth_cols.reshape(-1, 3), ((0, 0), (0, 13)), mode="edge"))
-    if human:
-        at_frame = np.concatenate([columns(u, times[u][rows[u]]) for u in range(len(fits))], 1)
-        blocks.append(np.tile(at_frame[np.nonzero(both)[0]], (len(fits), 1)))
-    blocks = [np.pad(b, ((0, 0), (0, max(c.shape[1] for c in blocks) - b.shape[1])), mode="edge") for b in blocks]
-    cols = np.concatenate(blocks)
-    sparsity = coo_matrix((np.ones(cols.size), (np.repeat(np.arange(len(cols)), cols.shape[1]), cols.ravel())),
-                          shape=(len(cols), len(start))).tocsr()
-    sparsity.data[:] = 1  # repeated columns (padding) summed above
-
-    def report(params, tag):
-        cams = cameras(params)
-        errors = np.concatenate([np.linalg.norm(e, axis=1) for e in scene_errors(cams)])
-        out = {f"scene_reprojection_px_{tag}": float(np.median(errors))}
-        if human:
-            out[f"human_two_view_px_{tag}"] = float(np.median(human_errors(cams)))
-        return out
-
-    summary = report(start, "before")
-    result = least_squares(residuals, start, loss="soft_l1", f_scale=robust_px, x_scale="jac", max_nfev=50,
-                           jac_sparsity=sparsity)
-    summary.update(report(result.x, "after"))
-    per_view = np.split(result.x, splits)
+    problem = _JointRefinement(fits, fps, smoothness, keypoints, human_weight, min_conf, every, keypoint_rows,
+                               points_per_frame)
+    start = problem.start()
+    summary = problem.report(start, "before")
+    result = least_squares(problem.residuals, start, loss="soft_l1", f_scale=robust_px, x_scale="jac", max_nfev=50,
+                           jac_sparsity=problem.sparsity(len(start)))
+    summary.update(problem.report(result.x, "after"))
+    per_view = np.split(result.x, problem.splits)
     summary["yaw_deg"] = [float(np.degrees(x[0])) for x in per_view]
     summary["heading_correction_deg"] = [[float(np.degrees(h.min())), float(np.degrees(h.max()))] for h in
                                          (offsets_at(f.parameters["knots"], x[4 + 3 * k:].reshape(-1, 3), t)[:, 2]
-                                          for f, x, k, t in zip(fits, per_view, n_knots, times))]
-    return [_view_cameras(fit, x, t) for fit, x, t in zip(fits, per_view, times)], summary
+                                          for f, x, k, t in zip(fits, per_view, problem.n_knots, problem.times))]
+    return [_view_cameras(fit, x, t) for fit, x, t in zip(fits, per_view, problem.times)], summary
