@@ -79,6 +79,7 @@ def test_a_package_change_reruns_the_rules_whose_scripts_import_it(demo_run, tmp
     """A copy of the workflow with one statement added to capture4d/human/fit.py plans fit_body
     and what follows; a comment alone plans nothing."""
     source = tmp_path / "workflow"
+    source.mkdir()
     for name in ("Snakefile", "rules", "scripts", "capture4d", "schemas", "envs", "report"):
         copy = shutil.copytree if (ROOT / name).is_dir() else shutil.copy2
         copy(ROOT / name, source / name, **({"ignore": shutil.ignore_patterns("__pycache__")}
