@@ -1,12 +1,14 @@
 """Rule align_contact: body and cameras moved together so the feet meet the contact markers."""
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
+from dataclasses import replace
 
 import numpy as np
 import torch
 
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import load_body_model
+from capture4d.contracts import Cameras
 from capture4d.geometry import project
 from capture4d.human import contact
 from capture4d.io import read_json, read_npz, write_json, write_npz
@@ -35,7 +37,7 @@ def main():
     log = logging.getLogger("capture4d")
     where = f"{p.sheet} (scene {w.scene!r}, sequence {w.sequence!r})"
     body = read_npz(snakemake.input.body, BODY_KEYS)
-    cameras = [read_npz(path, ("c2w", "K")) for path in snakemake.input.cameras]
+    cameras = [Cameras.load(path) for path in snakemake.input.cameras]
     fps = read_json(snakemake.input.sync)["fps"]
     model = BodyModel(load_body_model(p.body_model), dtype=torch.float64)
     feet = body["feet"]  # heels and big toes: the contact points come from them (capture4d.body.soles)
@@ -71,9 +73,9 @@ def main():
     aligned = contact.move_body(M, body, model.rest_joints(torch.as_tensor(body["betas"]))[0].numpy())
     # Check the promise: the re-posed body seen by the moved cameras projects where it did.
     moved_joints = model.pose(aligned)["joints"]
-    new_c2w = [contact.transform_cameras(M, cam["c2w"]) for cam in cameras]
-    change = max(np.abs(project(moved_joints[i], cam["K"], c2w[i])[0] - project(body["joints"][i], cam["K"],
-                                                                                   cam["c2w"][i])[0]).max()
+    new_c2w = [contact.transform_cameras(M, cam.c2w) for cam in cameras]
+    change = max(np.abs(project(moved_joints[i], cam.K, c2w[i])[0] - project(body["joints"][i], cam.K,
+                                                                               cam.c2w[i])[0]).max()
                  for cam, c2w in zip(cameras, new_c2w) for i in range(len(moved_joints)))
     report["projection_change_px"] = float(change)
     log.info("%s: %s", where, {k: report.get(k) for k in ("status", "residual_before_m", "residual_after_m",
@@ -82,8 +84,8 @@ def main():
     full = dict(np.load(snakemake.input.body, allow_pickle=False))
     full.update(aligned)
     write_npz(snakemake.output.body, **full)
-    for path_in, path_out, c2w in zip(snakemake.input.cameras, snakemake.output.cameras, new_c2w):
-        write_npz(path_out, **{**dict(np.load(path_in, allow_pickle=False)), "c2w": c2w})
+    for cam, path_out, c2w in zip(cameras, snakemake.output.cameras, new_c2w):
+        replace(cam, c2w=c2w).save(path_out)
     write_json(snakemake.output.report, report)
 
 

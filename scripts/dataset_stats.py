@@ -2,7 +2,8 @@
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 
-from capture4d.io import atomic_path, read_json, read_npz, write_json
+from capture4d.contracts import HeightMap
+from capture4d.io import atomic_path, read_json, write_json
 from capture4d.logs import run_stage
 from capture4d.qc.dataset import FAILED_REASON, dataset_stats, plot_figure3, sequence_table, write_tsv
 from capture4d.qc.metrics import floor_area_m2
@@ -15,8 +16,8 @@ def main():
     qcs = {tuple(key): read_json(path) for key, path in zip(p.sequences, i.qc)}
     floor_areas = {}
     for scene, path in zip(p.scenes, i.heightmaps):
-        heightmap = read_npz(path, ("height", "cell_m", "floor_z"))
-        floor_areas[scene] = floor_area_m2(heightmap["height"], float(heightmap["cell_m"]), float(heightmap["floor_z"]))
+        grid = HeightMap.load(path)
+        floor_areas[scene] = floor_area_m2(grid.height, float(grid.cell_m), float(grid.floor_z))
     failed = [(scene, sequence, FAILED_REASON) for scene, sequence in p.failed_in_sheet]
     failed += [tuple(f) for f in p.failed]
     stats = dataset_stats(qcs, floor_areas, failed)

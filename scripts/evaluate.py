@@ -4,6 +4,7 @@ import logging
 
 import numpy as np
 
+from capture4d.contracts import Cameras
 from capture4d.human import evaluate as metrics
 from capture4d.io import read_json, read_npz, write_json
 from capture4d.logs import run_stage
@@ -24,7 +25,7 @@ def main():
     for view, cams_path, truth_path, meta_path, keypoints_path in zip(
             VIEWS, snakemake.input.cameras, snakemake.input.truth_cameras, snakemake.input.views,
             snakemake.input.keypoints):
-        cameras = read_npz(cams_path, ("c2w",))["c2w"]
+        cameras = Cameras.load(cams_path).c2w
         view_meta = read_json(meta_path)
         upright = sensor_to_upright(view_meta["rotate_upright_cw"])
         truth_c2w = read_synchronised(truth_path, ("c2w",), sync, view)["c2w"] @ upright

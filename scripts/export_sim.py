@@ -9,6 +9,7 @@ import torch
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import load_body_model
 from capture4d.body.skeleton import JOINT_INDEX
+from capture4d.contracts import HeightMap
 from capture4d.io import InputError, atomic_path, read_json, read_npz, write_json, write_npz
 from capture4d.logs import run_stage
 from capture4d.sim.humanoid import HINGES, humanoid_mjcf
@@ -38,7 +39,7 @@ def main():
         tmp.write_bytes(pickle.dumps({f"{w.scene}_{w.sequence}": clip}))
 
     skills = p.skills
-    heightmap = read_npz(snakemake.input.heightmap, ("height", "x", "y", "cell_m", "floor_z"))
+    heightmap = HeightMap.load(snakemake.input.heightmap).as_dict()
     feet = joints[:, [JOINT_INDEX["left_foot"], JOINT_INDEX["right_foot"]]]
     try:
         plan = skill_plan(skills, joints[:, 0], feet, heightmap, fps)

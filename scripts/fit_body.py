@@ -10,6 +10,7 @@ from capture4d.body.model_file import load_body_model
 from capture4d.human.fit import FitWeights, GMMPrior, fit, keypoint_weights
 from capture4d.geometry import projection_matrices
 from capture4d.human.stance import StanceSettings, foot_contact
+from capture4d.contracts import Cameras, HeightMap
 from capture4d.io import read_json, read_npz, write_npz
 from capture4d.logs import run_stage
 
@@ -19,9 +20,9 @@ def main():
     log = logging.getLogger("capture4d")
     device = ("cuda" if torch.cuda.is_available() else "cpu") if p.device == "auto" else p.device
     triangulated = read_npz(snakemake.input.keypoints3d, ("joints", "valid", "keypoints2d"))
-    cameras = [read_npz(f, ("c2w", "K")) for f in snakemake.input.cameras]
+    cameras = [Cameras.load(f).as_dict() for f in snakemake.input.cameras]
     P = np.stack([projection_matrices(c["K"], c["c2w"]) for c in cameras])
-    heightmap = read_npz(snakemake.input.heightmap, ("height", "x", "y", "cell_m", "floor_z"))
+    heightmap = HeightMap.load(snakemake.input.heightmap).as_dict()
     fps = read_json(snakemake.input.sync)["fps"]
     gmm = None
     if p.gmm_prior:

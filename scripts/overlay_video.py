@@ -11,6 +11,7 @@ from tqdm import tqdm
 
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import load_body_model
+from capture4d.contracts import Cameras
 from capture4d.io import read_image, read_json, read_npz
 from capture4d.logs import run_stage
 from capture4d.qc.overlay import draw_overlay, output_size, scale_intrinsics, scale_points, write_overlay_video
@@ -25,7 +26,7 @@ def main():
     body = read_npz(snakemake.input.body, ("global_orient", "body_pose", "betas", "transl"))
     model = BodyModel(load_body_model(p.body_model), dtype=torch.float64)
     faces = model.faces.numpy()
-    cameras = [read_npz(f, ("c2w", "K", "width", "height")) for f in snakemake.input.cameras]
+    cameras = [Cameras.load(f).as_dict() for f in snakemake.input.cameras]
     keypoints = [read_synchronised(f, ("keypoints",), sync, view)["keypoints"]
                  for f, view in zip(snakemake.input.keypoints, VIEWS)]
     height = min(p.max_height, *(int(c["height"]) for c in cameras))

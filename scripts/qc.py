@@ -4,6 +4,7 @@ import logging
 import shutil
 
 from capture4d.human.stance import StanceSettings
+from capture4d.contracts import Cameras, HeightMap
 from capture4d.io import atomic_path, read_json, read_npz, write_json
 from capture4d.logs import run_stage
 from capture4d.qc.overview import key_numbers, overview_html
@@ -18,12 +19,12 @@ def main():
     contact = read_json(i.contact)
     qc = sequence_qc(
         registrations={v: read_json(path) for v, path in zip(VIEWS, i.registrations)},
-        cameras={v: read_npz(path, ("c2w", "K")) for v, path in zip(VIEWS, i.cameras)},
-        aligned_cameras={v: read_npz(path, ("c2w", "K")) for v, path in zip(VIEWS, i.aligned_cameras)},
+        cameras={v: Cameras.load(path).as_dict() for v, path in zip(VIEWS, i.cameras)},
+        aligned_cameras={v: Cameras.load(path).as_dict() for v, path in zip(VIEWS, i.aligned_cameras)},
         keypoints3d=read_npz(i.keypoints3d, ("joints", "valid", "keypoints2d")),
         body=read_npz(i.body, ("joints", "keypoints", "feet", "stage_losses", "loss_terms")),
         sync=read_json(i.sync), contact=contact,
-        heightmap=read_npz(i.heightmap, ("height", "x", "y", "cell_m", "floor_z")),
+        heightmap=HeightMap.load(i.heightmap).as_dict(),
         thresholds=snakemake.params.thresholds,
         figure_paths={name: o[name] for name in FIGURES},
         stance=StanceSettings(**snakemake.params.stance))

@@ -4,7 +4,8 @@ import logging
 
 import numpy as np
 
-from capture4d.io import read_json, read_npz, write_json, write_npz
+from capture4d.contracts import Cameras
+from capture4d.io import read_json, read_npz, write_json
 from capture4d.logs import run_stage
 from capture4d.views import VIEWS, read_synchronised
 from capture4d.views.register import ViewFit, refine_cameras
@@ -40,9 +41,9 @@ def main():
     logging.getLogger("capture4d").info("%s/%s cameras refined: %s", w.scene, w.sequence, report)
     for view, c2w, fit, path, meta in zip(VIEWS, cameras, fits, snakemake.output.cameras, snakemake.input.views):
         meta = read_json(meta)
-        write_npz(path, frame_ids=np.arange(len(c2w)), view_frame_ids=sync["start"][view] + np.arange(len(c2w)),
-                  c2w=c2w, K=fit.K, width=meta["width"], height=meta["height"],
-                  registered_frames=np.array(sorted(fit.details)))
+        Cameras(frame_ids=np.arange(len(c2w)), view_frame_ids=sync["start"][view] + np.arange(len(c2w)),
+                c2w=c2w, K=fit.K, width=meta["width"], height=meta["height"],
+                registered_frames=np.array(sorted(fit.details))).save(path)
     write_json(snakemake.output.report, report)
 
 

@@ -5,6 +5,7 @@ import time
 
 import numpy as np
 
+from capture4d.contracts import HeightMap
 from capture4d.io import read_json, read_npz, write_json, write_npz
 from capture4d.logs import run_stage
 from capture4d.sim import imitation
@@ -21,7 +22,7 @@ def main():
     clip = read_npz(snakemake.input.qpos, ("qpos", "fps"))
     qpos, fps = clip["qpos"], float(clip["fps"])
     plan = read_json(snakemake.input.plan)["segments"]
-    heightmap = read_npz(snakemake.input.heightmap, ("height", "x", "y", "cell_m", "floor_z"))
+    heightmap = HeightMap.load(snakemake.input.heightmap).as_dict()
     env = ReplayEnv(snakemake.input.humanoid, snakemake.input.scene, p.contact_margin_m)
     started = time.perf_counter()
     reference = env.replay(qpos, fps, p.touch_m)

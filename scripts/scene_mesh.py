@@ -5,7 +5,8 @@ import logging
 import numpy as np
 import open3d as o3d
 
-from capture4d.io import atomic_path, write_json, write_npz
+from capture4d.contracts import HeightMap
+from capture4d.io import atomic_path, write_json
 from capture4d.logs import run_stage
 from capture4d.scene.mesh import clean_and_simplify, height_map
 from capture4d.scene.ply import read_mesh
@@ -24,7 +25,7 @@ def main():
     with atomic_path(snakemake.output.mesh) as tmp:
         if not o3d.io.write_triangle_mesh(str(tmp), mesh):
             raise OSError(f"could not write {snakemake.output.mesh}")
-    write_npz(snakemake.output.heightmap, **grid)
+    HeightMap(**grid).save(snakemake.output.heightmap)
     write_json(snakemake.output.stats, stats)
 
 

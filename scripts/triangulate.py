@@ -4,9 +4,10 @@ import logging
 
 import numpy as np
 
+from capture4d.contracts import Cameras
 from capture4d.geometry import projection_matrices
 from capture4d.human.triangulate import KEPT, Settings, triangulate
-from capture4d.io import read_json, read_npz, write_npz
+from capture4d.io import read_json, write_npz
 from capture4d.logs import run_stage
 from capture4d.views import VIEWS, read_synchronised
 
@@ -16,7 +17,7 @@ def main():
     sync = read_json(snakemake.input.sync)
     keypoints = np.stack([read_synchronised(f, ("keypoints",), sync, view)["keypoints"]
                           for f, view in zip(snakemake.input.keypoints, VIEWS)])
-    cameras = [read_npz(f, ("c2w", "K")) for f in snakemake.input.cameras]
+    cameras = [Cameras.load(f).as_dict() for f in snakemake.input.cameras]
     P = np.stack([projection_matrices(c["K"], c["c2w"]) for c in cameras])
     result = triangulate(keypoints, P, sync["fps"], Settings.from_config(dict(snakemake.params.items())))
     counts = dict(zip(result["status_names"].tolist(), result["status_counts"].tolist()))
