@@ -141,6 +141,8 @@ contact:                        # the paper's contact-marker alignment (align_co
   gate_m: 0.03                  # keep the unaligned result when the feet miss the markers by more (release: 0.03)
   tolerance_m: 0.03             # feet already this close to their markers: keep the registration (a performer
                                 # stands on a marker to a few cm; aligning closer fits the stance, not the cameras)
+  scan_gate_px: 2.0             # keep the registration when the move would put the scan's matched points
+                                # further off than this (median px): the feet, not the cameras, are off
   use_proposed: false           # align with the proposed contacts when the sheet has none
   propose:                      # contact frames proposed from the motion, written beside the annotation
     still_speed_mps: 0.1        # the standing foot (or both feet) slower than this

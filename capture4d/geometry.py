@@ -62,6 +62,23 @@ def project(points: np.ndarray, K: np.ndarray, c2w: np.ndarray) -> tuple[np.ndar
     return pix, depth
 
 
+def project_each(c2w: np.ndarray, K: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Pixels of ``points`` (N, 3), each in its own camera ``c2w`` (N, 4, 4)."""
+    cam = np.einsum("nji,nj->ni", c2w[:, :3, :3], points - c2w[:, :3, 3])
+    pix = cam @ K.T
+    return pix[:, :2] / pix[:, 2:3]
+
+
+def scan_reprojection_px(c2w: np.ndarray, K: np.ndarray, point_frame: np.ndarray, points2D: np.ndarray,
+                         points3D: np.ndarray) -> float:
+    """Median reprojection (px) of scan points that a view's frames matched, each through its own
+    frame's camera: ``c2w`` (T, 4, 4) per frame, ``point_frame`` (N,) the row of ``c2w`` each
+    match belongs to (rows outside 0..T-1 are left out)."""
+    inside = (point_frame >= 0) & (point_frame < len(c2w))
+    pixels = project_each(c2w[point_frame[inside]], K, points3D[inside])
+    return float(np.median(np.linalg.norm(pixels - points2D[inside], axis=1)))
+
+
 def pixel_corner_intrinsics(K: np.ndarray) -> np.ndarray:
     """``K`` for tools whose first pixel's centre is at (0.5, 0.5) (COLMAP, Open3D's ray
     casting) from this project's ``K``, whose first pixel's centre is at (0, 0) (OpenCV)."""

@@ -154,6 +154,7 @@ rule align_contact:
         unpack(marker_inputs),
         body="results/{scene}/{sequence}/body.npz",
         cameras=expand("results/{{scene}}/{{sequence}}/{view}/cameras.npz", view=VIEWS),
+        registrations=expand("results/{{scene}}/{{sequence}}/{view}/registration.npz", view=VIEWS),
         sync="results/{scene}/{sequence}/sync.json",
         sheet=config["sequences"],
     output:

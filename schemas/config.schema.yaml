@@ -200,11 +200,12 @@ properties:
   contact:
     type: object
     additionalProperties: false
-    required: [method, gate_m, tolerance_m, use_proposed, propose]
+    required: [method, gate_m, tolerance_m, scan_gate_px, use_proposed, propose]
     properties:
       method: {enum: [closed_form, gradient_descent]}
       gate_m: {$ref: "#/$defs/positive"}
       tolerance_m: {type: number, minimum: 0}
+      scan_gate_px: {$ref: "#/$defs/positive"}
       use_proposed: {type: boolean}
       propose:
         type: object

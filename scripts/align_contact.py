@@ -7,11 +7,12 @@ import torch
 
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import load_body_model
-from capture4d.geometry import project
+from capture4d.geometry import project, scan_reprojection_px
 from capture4d.human import contact
 from capture4d.io import read_json, read_npz, write_json, write_npz
 from capture4d.logs import run_stage
 from capture4d.sheet import read_markers, sequence_row
+from capture4d.views import VIEWS
 
 BODY_KEYS = ("global_orient", "body_pose", "betas", "transl", "joints", "keypoints", "feet")
 
@@ -30,13 +31,28 @@ def _markers(scene: str) -> tuple[dict, dict]:
     return positions, sources
 
 
+def _scan_check(cameras: list[dict], sync: dict):
+    """M -> the median reprojection (px) of the scan points the registered frames matched, with
+    both views' cameras moved by M (register_views' matches, in synchronised frames)."""
+    matches = []
+    for path, view in zip(snakemake.input.registrations, VIEWS):
+        data = read_npz(path, ("point_frame", "points2D", "points3D"))
+        matches.append((data["point_frame"] - sync["start"][view], data["points2D"], data["points3D"]))
+
+    def scan_px(M: np.ndarray) -> float:
+        return max(scan_reprojection_px(contact.transform_cameras(M, cam["c2w"]), cam["K"], *match)
+                   for cam, match in zip(cameras, matches))
+    return scan_px
+
+
 def main():
     w, p = snakemake.wildcards, snakemake.params
     log = logging.getLogger("capture4d")
     where = f"{snakemake.input.sheet} (scene {w.scene!r}, sequence {w.sequence!r})"
     body = read_npz(snakemake.input.body, BODY_KEYS)
     cameras = [read_npz(path, ("c2w", "K")) for path in snakemake.input.cameras]
-    fps = read_json(snakemake.input.sync)["fps"]
+    sync = read_json(snakemake.input.sync)
+    fps = sync["fps"]
     model = BodyModel(load_body_model(p.body_model), dtype=torch.float64)
     feet = body["feet"]  # heels and big toes: the contact points come from them (capture4d.body.soles)
 
@@ -50,14 +66,15 @@ def main():
     if not annotated and p.use_proposed:
         used = [{"frame": c["frame"], "marker": c["marker"], "foot": c["foot"]} for c in proposed]
     report = {"annotated": annotated, "proposed": proposed, "method": p.method, "gate_m": p.gate_m,
-              "tolerance_m": p.tolerance_m,
+              "tolerance_m": p.tolerance_m, "scan_gate_px": p.scan_gate_px,
               "markers": {str(i): {"position": markers[i], "source": sources[i]} for i in sorted(markers)}}
     M = np.eye(4)
     if not used:
         report.update(status="skipped", reason="no contacts annotated" + (" or proposed" if p.use_proposed else ""))
     else:
         contacts = contact.resolve_contacts(used, markers, len(feet), where)
-        M, decision = contact.decide_alignment(feet, contacts, p.method, p.tolerance_m, p.gate_m)
+        M, decision = contact.decide_alignment(feet, contacts, p.method, p.tolerance_m, p.gate_m,
+                                               _scan_check(cameras, sync), p.scan_gate_px)
         report.update(decision)
         if decision["status"] == "within_tolerance":
             log.info("%s: the feet already meet the markers within %.3f m (%.3f m); moving the registered "
@@ -67,6 +84,14 @@ def main():
             log.warning("%s: foot-to-marker residual %.3f m after alignment exceeds the gate %.3f m; "
                         "keeping the unaligned body and cameras. %s", where, decision["residual_after_m"], p.gate_m,
                         decision["advice"])
+        elif decision["status"] == "scan_disagrees":
+            log.warning("%s: the contacts would move the cameras by %.3f m and %.2f deg of yaw, which puts the "
+                        "scan's points %.1f px off in the registered frames (%.1f px as registered, gate %.1f px): "
+                        "the feet, not the cameras, are off (%s); keeping the registration", where,
+                        float(np.linalg.norm(decision["translation_m"])), decision["yaw_deg"],
+                        decision["scan_px_after"], decision["scan_px_before"], p.scan_gate_px,
+                        ", ".join(f"contact {i} {c['distance_before_m']:.3f} m from its target"
+                                  for i, c in enumerate(decision["contacts"])))
 
     aligned = contact.move_body(M, body, model.rest_joints(torch.as_tensor(body["betas"]))[0].numpy())
     # Check the promise: the re-posed body seen by the moved cameras projects where it did.

@@ -4,6 +4,7 @@ import logging
 
 import numpy as np
 
+from capture4d.geometry import projection_matrices
 from capture4d.human import evaluate as metrics
 from capture4d.io import read_json, read_npz, write_json
 from capture4d.logs import run_stage
@@ -16,9 +17,12 @@ def main():
     sync = read_json(snakemake.input.sync)
     truth_sync = read_json(snakemake.input.truth_sync)
     truth = read_npz(snakemake.input.truth_body, ("joints", "keypoints", "feet", "transl"))
-    body = read_npz(snakemake.input.body, ("joints", "feet"))
-    keypoints3d = read_npz(snakemake.input.keypoints3d, ("joints",))["joints"]
+    body = read_npz(snakemake.input.body, ("joints", "keypoints", "feet"))
+    triangulated = read_npz(snakemake.input.keypoints3d, ("joints", "joints_dlt", "valid", "keypoints2d"))
+    keypoints3d = triangulated["joints"]
+    found = triangulated["valid"].any(0)  # keypoints the detector gives at all (BlazePose: no small toes)
     n = min(len(truth["joints"]), len(body["joints"]))  # the truth ends with the performance
+    truth_P = []
     fps = sync["fps"]
     result = {"frames_evaluated": n, "views": {}, "keypoints_2d": {}}
     for view, cams_path, truth_path, meta_path, keypoints_path in zip(
@@ -29,6 +33,7 @@ def main():
         upright = sensor_to_upright(view_meta["rotate_upright_cw"])
         truth_c2w = read_synchronised(truth_path, ("c2w",), sync, view)["c2w"] @ upright
         result["views"][view] = metrics.camera_errors(cameras, truth_c2w)
+        truth_P.append(projection_matrices(np.asarray(view_meta["K"]), truth_c2w))
         # The 2D detector on whichever recorded frames it was given, against the true keypoints.
         detected = read_npz(keypoints_path, ("keypoints", "view_frame_ids", "backend"))
         pixels, inside = metrics.project_truth(truth["keypoints"], read_npz(truth_path, ("c2w",))["c2w"] @ upright,
@@ -41,9 +46,14 @@ def main():
     result["cam_rot_err_deg"] = max(v["rotation_median_deg"] for v in result["views"].values())
     joints, truth_joints = body["joints"][:n], truth["joints"][:n]
     contact = metrics.truth_contact(truth["feet"][:n], fps)
+    result["keypoints_3d"] = metrics.keypoints_against_floor(
+        {"triangulated": keypoints3d[:n], "dlt_estimated_cameras": triangulated["joints_dlt"][:n],
+         "fitted_body": body["keypoints"][:n]},
+        triangulated["keypoints2d"][:, :n], np.stack(truth_P)[:, :n], truth["keypoints"][:n], found)
+    coco, feet = found & (np.arange(len(found)) < 17), found & (np.arange(len(found)) >= 17)
     result.update(
-        kp3d_mpjpe_mm=metrics.mpjpe(keypoints3d[:n, :17], truth["keypoints"][:n, :17]),  # COCO-17
-        kp3d_feet_mpjpe_mm=metrics.mpjpe(keypoints3d[:n, 17:], truth["keypoints"][:n, 17:]),
+        kp3d_mpjpe_mm=metrics.mpjpe(keypoints3d[:n, coco], truth["keypoints"][:n, coco]),  # COCO-17
+        kp3d_feet_mpjpe_mm=metrics.mpjpe(keypoints3d[:n, feet], truth["keypoints"][:n, feet]),  # as found
         feet_contact_points_mm=metrics.mpjpe(body["feet"][:n], truth["feet"][:n]),
         mpjpe_mm=metrics.mpjpe(joints, truth_joints),
         w_mpjpe_mm=metrics.w_mpjpe(joints, truth_joints),

@@ -9,7 +9,7 @@ from capture4d.body.soles import contact_point, foot_points
 from capture4d.demo.capture import sole_forward
 from capture4d.demo.motion import demo_plan, solve_motion
 from capture4d.demo.room import build_room
-from capture4d.geometry import look_at, project
+from capture4d.geometry import look_at, project, scan_reprojection_px
 from capture4d.human import contact
 from capture4d.io import InputError
 from capture4d.scene import markers
@@ -138,6 +138,33 @@ def test_a_known_misplacement_is_undone_onto_the_markers(performance):
     assert all(c["distance_after_m"] < 0.01 and c["foot"] == "both" for c in decision["contacts"])
     np.testing.assert_allclose(M @ error, np.eye(4), atol=0.01)
 
+
+
+def _scan_check(true_c2w: np.ndarray, registered_c2w: np.ndarray):
+    """A view that matched 200 scan points per frame with the true cameras, registered as ``registered_c2w``."""
+    rng = np.random.default_rng(3)
+    points3D = rng.uniform([-2, 2, 0], [6, 6, 2.5], (len(true_c2w) * 200, 3))
+    point_frame = np.repeat(np.arange(len(true_c2w)), 200)
+    points2D = np.concatenate([project(points3D[point_frame == f], K, c2w)[0] for f, c2w in enumerate(true_c2w)])
+    return lambda M: scan_reprojection_px(contact.transform_cameras(M, registered_c2w), K, point_frame, points2D,
+                                          points3D)
+
+
+def test_the_scan_decides_whether_the_feet_or_the_cameras_are_off():
+    # Both feet 5 cm beside markers 0 and 1 (a fit's feet, or a stance), seen by well-registered cameras.
+    contacts = contact.resolve_contacts([{"frame": 0, "marker": 0}, {"frame": 1, "marker": 1}], MARKERS, 2, "s")
+    off = np.array([0.05, 0.0, 0.0])
+    feet = np.array([_stance(MARKERS[0] + off), _stance(MARKERS[1] + off)])
+    true_c2w = np.stack([look_at(np.array([1.0, -3.0, 1.5]), np.array([1.5, 2.0, 0.8]))] * 2)
+    M, decision = contact.decide_alignment(feet, contacts, "closed_form", 0.03, 0.03, _scan_check(true_c2w, true_c2w))
+    assert decision["status"] == "scan_disagrees" and np.array_equal(M, np.eye(4))
+    assert decision["scan_px_before"] < 1e-6 and decision["scan_px_after"] > 3
+    # The same 5 cm in the registration (body and cameras off together): moving them agrees with the scan.
+    error = contact.yaw_transform(0.0, off)
+    M, decision = contact.decide_alignment(feet, contacts, "closed_form", 0.03, 0.03,
+                                           _scan_check(true_c2w, error @ true_c2w))
+    assert decision["status"] == "aligned" and decision["scan_px_after"] < 1e-6 < decision["scan_px_before"]
+    np.testing.assert_allclose(M @ error, np.eye(4), atol=1e-9)
 
 MARKERS = {0: np.array([0.0, 0.0, 0.0]), 1: np.array([3.0, 1.0, 0.0]), 2: np.array([0.5, 3.0, 0.0])}
 

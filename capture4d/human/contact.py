@@ -13,6 +13,8 @@ comparison.
 """
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
@@ -196,7 +198,8 @@ def _advice(report: dict, gate_m: float) -> str:
 
 
 def decide_alignment(feet: np.ndarray, contacts: list[dict], method: str, tolerance_m: float,
-                     gate_m: float) -> tuple[np.ndarray, dict]:
+                     gate_m: float, scan_px: Callable[[np.ndarray], float] | None = None,
+                     scan_gate_px: float = 2.0) -> tuple[np.ndarray, dict]:
     """Fit M to the resolved ``contacts`` for the feet (T, 4, 3: heels and big toes) and decide
     whether to apply it.
 
@@ -209,6 +212,14 @@ def decide_alignment(feet: np.ndarray, contacts: list[dict], method: str, tolera
     (``off_contact``) and, per contact, the residual a refit would leave had the performer
     stood on it otherwise (one foot, the other, both: ``other_stances_m``); ``advice`` says
     which, if any, would have matched.
+
+    ``scan_px(M)`` is the median reprojection (px) of the scan points the registered frames
+    matched, with the cameras moved by M. The cameras were registered against the scan, so a
+    move the scan disagrees with (it would put the scan's points more than ``scan_gate_px``
+    off) shows the feet, not the cameras, are off (the fit's feet or the performer's stance):
+    the status is then "scan_disagrees" and the registration is kept. Had the registration
+    been off instead, moving the cameras onto the markers would bring the scan closer, not
+    further.
     """
     points = np.array([contact_point(feet[c["frame"]], c["foot"]) for c in contacts])
     targets = np.array([c["target"] for c in contacts])
@@ -217,13 +228,16 @@ def decide_alignment(feet: np.ndarray, contacts: list[dict], method: str, tolera
     moved = transform_points(candidate, points)
     before = rms_distance(points, targets)
     after = rms_distance(moved, targets)
+    scan = {} if scan_px is None else {"scan_px_before": scan_px(np.eye(4)), "scan_px_after": scan_px(candidate)}
     if before <= tolerance_m:
         status = "within_tolerance"
     elif after > gate_m:
         status = "rejected"
+    elif scan and scan["scan_px_after"] > max(scan_gate_px, scan["scan_px_before"]):
+        status = "scan_disagrees"
     else:
         status = "aligned"
-    report = {"status": status, "residual_before_m": before, "residual_after_m": after,
+    report = {"status": status, "residual_before_m": before, "residual_after_m": after, **scan,
               "yaw_deg": float(np.degrees(phi)), "translation_m": shift, "transform": candidate,
               "contacts": [{"frame": c["frame"], "marker": c["marker"], "foot": c["foot"], "target": c["target"],
                             "feet_before": p, "feet_after": m, "distance_before_m": float(np.linalg.norm(p - t)),

@@ -12,13 +12,17 @@ evaluation code), camera errors, and synchronisation error.
   0.1 m/s in the truth).
 - 2D detector error: the detected keypoints against the true keypoints projected with the
   true cameras, per view (median and p90 in pixels, the detection rate, per joint group).
+- 3D keypoints against their floor: the triangulated keypoints, the fitted body's keypoints and
+  a per-frame weighted DLT of the same 2D keypoints through the true cameras (what a method
+  adds over plain triangulation), on the keypoints the detector finds at all (BlazePose has no
+  small toes: a keypoint never seen is filled, not measured).
 """
 from __future__ import annotations
 
 import numpy as np
 
 from ..body.skeleton import KEYPOINTS
-from ..geometry import project, rotation_angle_deg, umeyama
+from ..geometry import dlt, project, rotation_angle_deg, umeyama
 
 CHUNK = 100
 # Joint groups of the KEYPOINTS layout for the detector's 2D error.
@@ -27,7 +31,10 @@ KEYPOINT_GROUPS = {"face": KEYPOINTS[:5], "arms": KEYPOINTS[5:11], "hips": KEYPO
 
 
 def _align(pred: np.ndarray, fit_pred: np.ndarray, fit_truth: np.ndarray, with_scale: bool = True) -> np.ndarray:
-    s, r, t = umeyama(fit_pred.reshape(-1, 3), fit_truth.reshape(-1, 3), with_scale)
+    """``pred`` moved by the similarity that takes ``fit_pred`` to ``fit_truth`` (NaN points left out of the fit)."""
+    source, target = fit_pred.reshape(-1, 3), fit_truth.reshape(-1, 3)
+    finite = np.isfinite(source).all(1) & np.isfinite(target).all(1)
+    s, r, t = umeyama(source[finite], target[finite], with_scale)
     return s * pred @ r.T + t
 
 
@@ -38,7 +45,7 @@ def w_mpjpe(pred: np.ndarray, truth: np.ndarray) -> float:
         if len(p) < 2:
             continue
         errors.append(np.linalg.norm(_align(p, p[:2], g[:2]) - g, axis=-1).ravel())
-    return float(np.concatenate(errors).mean() * 1000)
+    return float(np.nanmean(np.concatenate(errors)) * 1000)
 
 
 def wa_mpjpe(pred: np.ndarray, truth: np.ndarray) -> float:
@@ -46,11 +53,12 @@ def wa_mpjpe(pred: np.ndarray, truth: np.ndarray) -> float:
     for start in range(0, len(pred), CHUNK):
         p, g = pred[start:start + CHUNK], truth[start:start + CHUNK]
         errors.append(np.linalg.norm(_align(p, p, g) - g, axis=-1).ravel())
-    return float(np.concatenate(errors).mean() * 1000)
+    return float(np.nanmean(np.concatenate(errors)) * 1000)
 
 
 def mpjpe(pred: np.ndarray, truth: np.ndarray) -> float:
-    return float(np.linalg.norm(pred - truth, axis=-1).mean() * 1000)
+    """Mean joint error (mm); NaN points (a joint no two views saw) are left out."""
+    return float(np.nanmean(np.linalg.norm(pred - truth, axis=-1)) * 1000)
 
 
 def rte_percent(pred_root: np.ndarray, truth_root: np.ndarray) -> float:
@@ -130,3 +138,30 @@ def detector_errors(detected: np.ndarray, truth_px: np.ndarray, inside: np.ndarr
         columns = [KEYPOINTS.index(name) for name in names]
         result["groups"][group] = _spread(error[:, columns][counted[:, columns]])
     return result
+
+
+def keypoint_errors(points: np.ndarray, truth: np.ndarray) -> dict:
+    """3D keypoints (T, J, 3) against the truth: world MPJPE, its median and p90, W-MPJPE (mm),
+    and the share of joint-frames with a point (NaN is a joint no two views saw)."""
+    error = np.linalg.norm(points - truth, axis=-1) * 1000
+    finite = np.isfinite(error)
+    return {"mpjpe_mm": float(error[finite].mean()), "median_mm": float(np.median(error[finite])),
+            "p90_mm": float(np.percentile(error[finite], 90)), "w_mpjpe_mm": w_mpjpe(points, truth),
+            "coverage": float(finite.mean())}
+
+
+def keypoints_against_floor(estimates: dict[str, np.ndarray], keypoints2d: np.ndarray, truth_P: np.ndarray,
+                            truth: np.ndarray, found: np.ndarray) -> dict:
+    """Each of ``estimates`` (name -> (T, J, 3) keypoints) and the floor, a per-frame weighted DLT
+    of the same 2D keypoints (V, T, J, 3: x, y, confidence) through the true projections
+    ``truth_P`` (V, T, 3, 4), against the truth (T, J, 3) on the keypoints ``found`` (J,) by the
+    detector; with each estimate's W-MPJPE and median as a ratio of the floor's."""
+    floor = dlt(truth_P, keypoints2d[..., :2], keypoints2d[..., 2])[:, found]
+    report = {"keypoints": [name for name, f in zip(KEYPOINTS, found) if f],
+              "dlt_true_cameras": keypoint_errors(floor, truth[:, found])}
+    for name, points in estimates.items():
+        errors = keypoint_errors(points[:, found], truth[:, found])
+        errors["w_mpjpe_to_floor"] = errors["w_mpjpe_mm"] / report["dlt_true_cameras"]["w_mpjpe_mm"]
+        errors["median_to_floor"] = errors["median_mm"] / report["dlt_true_cameras"]["median_mm"]
+        report[name] = errors
+    return report

@@ -25,7 +25,7 @@ import numpy as np
 import pycolmap
 from scipy.spatial.transform import Rotation
 
-from ..geometry import invert, pixel_corner_intrinsics, project, rot_z, rotation_angle_deg
+from ..geometry import invert, pixel_corner_intrinsics, project, project_each, rot_z, rotation_angle_deg
 
 log = logging.getLogger(__name__)
 
@@ -295,6 +295,7 @@ def reprojection_px(c2w: np.ndarray, K: np.ndarray, points2D: np.ndarray, points
     return np.linalg.norm(project(points3D, K, c2w)[0] - points2D, axis=1)
 
 
+
 @dataclass
 class ViewFit:
     """One phone's trajectory fit: what the joint refinement starts from."""
@@ -315,12 +316,6 @@ def _view_cameras(fit: ViewFit, params: np.ndarray, times: np.ndarray, rows: np.
     return drifted_cameras(fit.phone_c2w[rows], times[rows], fit.parameters["scale"], params[0], params[1:4],
                            fit.parameters["knots"], offsets, rotations, rotation_yaw=fit.parameters["yaw"])
 
-
-def _project_each(c2w: np.ndarray, K: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Pixels of ``points`` (N, 3), each in its own camera ``c2w`` (N, 4, 4)."""
-    cam = np.einsum("nji,nj->ni", c2w[:, :3, :3], points - c2w[:, :3, 3])
-    pix = cam @ K.T
-    return pix[:, :2] / pix[:, 2:3]
 
 
 def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints: np.ndarray | None = None,
@@ -378,7 +373,7 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
         return out
 
     def scene_errors(cams):
-        return [_project_each(cams[v][0][point_row[v]], fit.K, pts3d[v]) - pts2d[v] for v, fit in enumerate(fits)]
+        return [project_each(cams[v][0][point_row[v]], fit.K, pts3d[v]) - pts2d[v] for v, fit in enumerate(fits)]
 
     def human_errors(cams):
         P = np.stack([projection_matrices(fit.K, cams[v][1]) for v, fit in enumerate(fits)])
