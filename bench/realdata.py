@@ -107,6 +107,17 @@ def constant_part_mm(joints: np.ndarray, reference: np.ndarray, mask: np.ndarray
     return 1000 * float(np.median(np.linalg.norm(means, axis=-1)))
 
 
+def varying_errors_mm(joints: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Each joint-frame's error less its joint's mean error vector (constant_part_mm): the part a
+    temporal method can remove, against a reference whose own per-joint offset it cannot."""
+    parts = []
+    for j in JOINTS:
+        if mask[:, j].any():
+            offsets = joints[mask[:, j], j] - reference[mask[:, j], j]
+            parts.append(np.linalg.norm(offsets - offsets.mean(0), axis=-1))
+    return 1000 * np.concatenate(parts)
+
+
 def median(values: np.ndarray) -> float:
     return float(np.median(values)) if len(values) else float("nan")
 
@@ -224,7 +235,7 @@ def main() -> None:
     config = yaml.safe_load((ROOT / "config.yaml").read_text())
     cams = read_calibration(args.data / "calibration.toml")
     before = load_before(args.before) if args.before else None
-    rows, speed = [], []
+    rows, speed, varying = [], [], []
     for person in (0, 1):
         keypoints, shift = read_detections(args.data, cams, person)
         reference = read_reference(args.data / "reference" / f"P{person + 1}.trc")
@@ -257,6 +268,10 @@ def main() -> None:
                 e_old = errors_mm(old_joints, reference, same)
                 row += [np.median(e_old), np.percentile(e_old, 90), 100 * (old_valid & truth).sum() / truth.sum()]
             rows.append(tuple(row))
+            v_dlt, v_new = varying_errors_mm(plain, reference, same), varying_errors_mm(result["joints"], reference, same)
+            varying.append((f"{pair[0] + 1}-{pair[1] + 1}", f"P{person + 1}", np.median(v_dlt), np.percentile(v_dlt, 90),
+                            np.median(v_new), np.percentile(v_new, 90), np.median(v_new) / np.median(v_dlt),
+                            np.percentile(v_new, 90) / np.percentile(v_dlt, 90)))
             speed.append((f"{pair[0] + 1}-{pair[1] + 1}", f"P{person + 1}", frames / min(timings)))
             if person == 0 and pair == (0, 1):
                 counts = dict(zip(result["status_names"], result["status_counts"].tolist()))
@@ -270,6 +285,10 @@ def main() -> None:
                 "DLT's error that is the same in every frame, see constant_part_mm)", tuple(header), rows)
     ok = all(r[8] <= 0.9 and r[9] <= 0.8 and r[7] >= 95 for r in rows)
     print(f"done criteria (median <= 0.9x, p90 <= 0.8x of the plain DLT, coverage >= 95 %) on every pair and person: {ok}")
+    print_table("The varying part: each joint's error less its mean over the trial (what the reference's own "
+                "per-joint offset leaves to a method), same joint-frames",
+                ("pair", "person", "dlt_var_med_mm", "dlt_var_p90_mm", "new_var_med_mm", "new_var_p90_mm",
+                 "var_med_ratio", "var_p90_ratio"), varying)
     print_table("Throughput, warm (best of 5), 2 cameras, 100 frames", ("pair", "person", "frames_per_s"), speed)
     pair, tri = (0, 1), config["triangulate"]
     fresh = [(f"new, P{person + 1}", time_fresh(args.data, pair, person, tri, NEW)) for person in (0, 1)]
