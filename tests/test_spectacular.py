@@ -17,7 +17,7 @@ from capture4d.geometry import look_at, rigid, rot_z
 from capture4d.io import InputError
 from capture4d.sheet import write_sequences
 from capture4d.views.register import fit_yaw_translation
-from capture4d.views.spectacular import ingest, upright_rotation
+from capture4d.views.spectacular import device_configuration, ingest, upright_rotation
 
 ROOT = Path(__file__).resolve().parents[1]
 NO_NOISE = ImuNoise(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -48,6 +48,13 @@ def test_upright_rotation_follows_gravity():
     assert upright_rotation(upright[None]) == 0
     assert upright_rotation((upright @ UPRIGHT_TO_SENSOR)[None]) == 90
 
+
+def test_an_iphone_recording_selects_the_sdks_ios_preset(tmp_path):
+    # As the SDK's own sai-cli: metadata.json's platform picks the parameter set; none, the defaults.
+    assert device_configuration(tmp_path) == {}
+    (tmp_path / "metadata.json").write_text(json.dumps({"platform": "ios"}))
+    preset = device_configuration(tmp_path)["parameterSets"]
+    assert preset[0] == "wrapper-base" and preset[1].startswith("ios")
 
 def test_missing_or_malformed_calibration_names_the_file(tmp_path):
     tiny_recording(tmp_path)

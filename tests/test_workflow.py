@@ -74,10 +74,13 @@ def test_markers_contact_alignment_and_simulator_export(demo_run):
     alignment = json.loads((sequence / "contact.json").read_text())
     # cut short, the performance never reaches marker 1
     assert alignment["annotated"] == [{"frame": 0, "marker": 0, "point": None, "foot": "both"}]
-    assert alignment["status"] in ("within_tolerance", "aligned")
+    assert alignment["status"] in ("within_tolerance", "aligned", "scan_disagrees")
     assert alignment["residual_after_m"] < 0.01 and alignment["projection_change_px"] < 1e-6
+    assert alignment["scan_px_before"] < 1.0  # the registered cameras meet the scan
     for view in ("v1", "v2"):
-        assert (sequence / view / "cameras_aligned.npz").is_file()
+        moved = not np.array_equal(np.load(sequence / view / "cameras_aligned.npz")["c2w"],
+                                   np.load(sequence / view / "cameras.npz")["c2w"])
+        assert moved == (alignment["status"] == "aligned")
     sim = sequence / "sim"
     humanoid = mujoco.MjModel.from_xml_path(str(sim / "humanoid.xml"))
     assert (humanoid.nq, humanoid.nu) == (76, 69)
