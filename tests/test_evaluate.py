@@ -47,3 +47,27 @@ def test_camera_errors():
     errors = m.camera_errors(other, c2w)
     assert errors["centre_median_m"] == pytest.approx(0.03)
     assert errors["rotation_median_deg"] == pytest.approx(2.0)
+
+
+def test_keypoints_are_measured_against_the_dlt_floor_on_the_keypoints_found():
+    from capture4d.geometry import look_at, project_points, projection_matrices
+
+    truth = _motion(120)[:, :23] + np.array([0.0, 3.0, 1.0])
+    K = np.array([[800.0, 0, 320], [0, 800.0, 240], [0, 0, 1]])
+    eyes = (np.array([-2.0, 0.0, 1.5]), np.array([3.0, 0.0, 1.5]))
+    P = np.stack([projection_matrices(K, np.stack([look_at(eye, truth[t].mean(0)) for t in range(len(truth))]))
+                  for eye in eyes])
+    rng = np.random.default_rng(1)
+    pixels = project_points(P, truth[None]) + rng.normal(0, 4.0, (2, *truth.shape[:2], 2))
+    keypoints2d = np.concatenate([pixels, np.ones((*pixels.shape[:-1], 1))], -1)
+    found = np.ones(23, bool)
+    found[[18, 21]] = False  # never detected: left out, whatever the estimates hold there
+    estimates = {"perfect": truth.copy(), "halfway": truth.copy()}
+    estimates["perfect"][:, ~found] = 10.0
+    floor_points = m.dlt(P, keypoints2d[..., :2], keypoints2d[..., 2])
+    estimates["halfway"] = 0.5 * (truth + floor_points)
+    report = m.keypoints_against_floor(estimates, keypoints2d, P, truth, found)
+    assert len(report["keypoints"]) == 21 and report["dlt_true_cameras"]["coverage"] == 1.0
+    assert report["dlt_true_cameras"]["median_mm"] > 1.0
+    assert report["perfect"]["median_mm"] == pytest.approx(0, abs=1e-9)
+    assert report["halfway"]["median_to_floor"] == pytest.approx(0.5, abs=1e-6)
