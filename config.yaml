@@ -99,7 +99,9 @@ register:
 triangulate:
   min_conf: 0.6                 # a "trusted" 2D keypoint for QC's reprojection figures and refine_cameras' human
                                 # term; triangulation itself weights every detection above floor_conf
-  floor_conf: 0.1               # a detection below this confidence is treated as missing
+  floor_conf: 0.01              # a detection below this confidence is treated as missing (MediaPipe gives an
+                                # occluded landmark a low visibility but a usable place: 0.1 dropped 4 % of
+                                # the demo's joint-frames, 0.01 none, no change on real OpenPose detections)
   gate_px: 20.0                 # a view's detection this far (plus the view's median residual) from the refined
                                 # joint disagrees with it and stops pulling it
   sigma_px: 5.0                 # the detector's typical error (px): the reprojection term's unit

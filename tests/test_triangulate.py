@@ -104,7 +104,7 @@ def test_short_gaps_are_filled_long_ones_dropped_with_reasons():
     knee, ankle = KEYPOINT_INDEX["left_knee"], KEYPOINT_INDEX["left_ankle"]
     keypoints[:, 20:24, knee, 2] = 0.0  # both views, 4 frames (0.13 s)
     keypoints[1, 30:80, ankle, 2] = 0.0  # one view, 50 frames (1.7 s)
-    keypoints[1, 30:80:10, ankle, 2] = 0.05  # a few of them below floor_conf
+    keypoints[1, 30:80:10, ankle, 2] = 0.005  # a few of them below floor_conf
     result = triangulate(keypoints, P, FPS)
     status = result["status"]
     assert (status[20:24, knee] == STATUS.index("filled_in_time")).all()

@@ -43,7 +43,7 @@ STATUS = KEPT + DROPPED
 
 @dataclass(frozen=True)
 class Settings:
-    floor_conf: float = 0.1  # a detection below this confidence is treated as missing
+    floor_conf: float = 0.01  # a detection below this confidence is treated as missing
     gate_px: float = 20.0  # a view's detection this far from the refined joint disagrees with it
     sigma_px: float = 5.0  # the detector's typical error
     robust_px: float = 10.0  # scale of the Huber kernel on the reprojection error
