@@ -76,22 +76,9 @@ def main():
         M, decision = contact.decide_alignment(feet, contacts, p.method, p.tolerance_m, p.gate_m,
                                                _scan_check(cameras, sync), p.scan_gate_px)
         report.update(decision)
-        if decision["status"] == "within_tolerance":
-            log.info("%s: the feet already meet the markers within %.3f m (%.3f m); moving the registered "
-                     "cameras would fit the performer's stance, not a registration error: kept", where,
-                     p.tolerance_m, decision["residual_before_m"])
-        elif decision["status"] == "rejected":
-            log.warning("%s: foot-to-marker residual %.3f m after alignment exceeds the gate %.3f m; "
-                        "keeping the unaligned body and cameras. %s", where, decision["residual_after_m"], p.gate_m,
-                        decision["advice"])
-        elif decision["status"] == "scan_disagrees":
-            log.warning("%s: the contacts would move the cameras by %.3f m and %.2f deg of yaw, which puts the "
-                        "scan's points %.1f px off in the registered frames (%.1f px as registered, gate %.1f px): "
-                        "the feet, not the cameras, are off (%s); keeping the registration", where,
-                        float(np.linalg.norm(decision["translation_m"])), decision["yaw_deg"],
-                        decision["scan_px_after"], decision["scan_px_before"], p.scan_gate_px,
-                        ", ".join(f"contact {i} {c['distance_before_m']:.3f} m from its target"
-                                  for i, c in enumerate(decision["contacts"])))
+        if decision["status"] != "aligned":
+            level = logging.INFO if decision["status"] == "within_tolerance" else logging.WARNING
+            log.log(level, "%s: %s", where, contact.explain_kept(decision, p.tolerance_m, p.gate_m, p.scan_gate_px))
 
     aligned = contact.move_body(M, body, model.rest_joints(torch.as_tensor(body["betas"]))[0].numpy())
     # Check the promise: the re-posed body seen by the moved cameras projects where it did.

@@ -12,6 +12,23 @@ from capture4d.views import VIEWS, read_synchronised
 from capture4d.views.frames import sensor_to_upright
 
 
+def _view_figures(view: str, cams_path: str, truth_path: str, meta_path: str, keypoints_path: str, sync: dict,
+                  truth_sync: dict, truth_keypoints: np.ndarray) -> tuple[dict, dict, np.ndarray]:
+    """A view's camera errors, its 2D detector's errors, and its true projections per synchronised frame."""
+    cameras = read_npz(cams_path, ("c2w",))["c2w"]
+    view_meta = read_json(meta_path)
+    upright = sensor_to_upright(view_meta["rotate_upright_cw"])
+    K = np.asarray(view_meta["K"])
+    truth_c2w = read_synchronised(truth_path, ("c2w",), sync, view)["c2w"] @ upright
+    # The 2D detector on whichever recorded frames it was given, against the true keypoints.
+    detected = read_npz(keypoints_path, ("keypoints", "view_frame_ids", "backend"))
+    pixels, inside = metrics.project_truth(truth_keypoints, read_npz(truth_path, ("c2w",))["c2w"] @ upright, K,
+                                           (view_meta["width"], view_meta["height"]), detected["view_frame_ids"],
+                                           truth_sync[f"{view}_start"])
+    detector = {"backend": str(detected["backend"]), **metrics.detector_errors(detected["keypoints"], pixels, inside)}
+    return metrics.camera_errors(cameras, truth_c2w), detector, projection_matrices(K, truth_c2w)
+
+
 def main():
     w = snakemake.wildcards
     sync = read_json(snakemake.input.sync)
@@ -25,22 +42,11 @@ def main():
     truth_P = []
     fps = sync["fps"]
     result = {"frames_evaluated": n, "views": {}, "keypoints_2d": {}}
-    for view, cams_path, truth_path, meta_path, keypoints_path in zip(
-            VIEWS, snakemake.input.cameras, snakemake.input.truth_cameras, snakemake.input.views,
-            snakemake.input.keypoints):
-        cameras = read_npz(cams_path, ("c2w",))["c2w"]
-        view_meta = read_json(meta_path)
-        upright = sensor_to_upright(view_meta["rotate_upright_cw"])
-        truth_c2w = read_synchronised(truth_path, ("c2w",), sync, view)["c2w"] @ upright
-        result["views"][view] = metrics.camera_errors(cameras, truth_c2w)
-        truth_P.append(projection_matrices(np.asarray(view_meta["K"]), truth_c2w))
-        # The 2D detector on whichever recorded frames it was given, against the true keypoints.
-        detected = read_npz(keypoints_path, ("keypoints", "view_frame_ids", "backend"))
-        pixels, inside = metrics.project_truth(truth["keypoints"], read_npz(truth_path, ("c2w",))["c2w"] @ upright,
-                                               np.asarray(view_meta["K"]), (view_meta["width"], view_meta["height"]),
-                                               detected["view_frame_ids"], truth_sync[f"{view}_start"])
-        result["keypoints_2d"][view] = {"backend": str(detected["backend"]),
-                                        **metrics.detector_errors(detected["keypoints"], pixels, inside)}
+    for view, *paths in zip(VIEWS, snakemake.input.cameras, snakemake.input.truth_cameras, snakemake.input.views,
+                            snakemake.input.keypoints):
+        result["views"][view], result["keypoints_2d"][view], P = _view_figures(view, *paths, sync, truth_sync,
+                                                                                truth["keypoints"])
+        truth_P.append(P)
     detector = result["keypoints_2d"].values()
     result["cam_center_err_m"] = max(v["centre_median_m"] for v in result["views"].values())
     result["cam_rot_err_deg"] = max(v["rotation_median_deg"] for v in result["views"].values())

@@ -159,6 +159,8 @@ def test_the_scan_decides_whether_the_feet_or_the_cameras_are_off():
     M, decision = contact.decide_alignment(feet, contacts, "closed_form", 0.03, 0.03, _scan_check(true_c2w, true_c2w))
     assert decision["status"] == "scan_disagrees" and np.array_equal(M, np.eye(4))
     assert decision["scan_px_before"] < 1e-6 and decision["scan_px_after"] > 3
+    said = contact.explain_kept(decision, 0.03, 0.03, 2.0)
+    assert "the feet, not the cameras, are off" in said and "contact 0 0.050 m from its target" in said
     # The same 5 cm in the registration (body and cameras off together): moving them agrees with the scan.
     error = contact.yaw_transform(0.0, off)
     M, decision = contact.decide_alignment(feet, contacts, "closed_form", 0.03, 0.03,

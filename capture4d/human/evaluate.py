@@ -19,6 +19,8 @@ evaluation code), camera errors, and synchronisation error.
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from ..body.skeleton import KEYPOINTS
@@ -157,8 +159,8 @@ def keypoints_against_floor(estimates: dict[str, np.ndarray], keypoints2d: np.nd
     ``truth_P`` (V, T, 3, 4), against the truth (T, J, 3) on the keypoints ``found`` (J,) by the
     detector; with each estimate's W-MPJPE and median as a ratio of the floor's."""
     floor = dlt(truth_P, keypoints2d[..., :2], keypoints2d[..., 2])[:, found]
-    report = {"keypoints": [name for name, f in zip(KEYPOINTS, found) if f],
-              "dlt_true_cameras": keypoint_errors(floor, truth[:, found])}
+    report: dict[str, Any] = {"keypoints": [name for name, f in zip(KEYPOINTS, found) if f],
+                              "dlt_true_cameras": keypoint_errors(floor, truth[:, found])}
     for name, points in estimates.items():
         errors = keypoint_errors(points[:, found], truth[:, found])
         errors["w_mpjpe_to_floor"] = errors["w_mpjpe_mm"] / report["dlt_true_cameras"]["w_mpjpe_mm"]
