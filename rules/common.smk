@@ -207,8 +207,9 @@ def keypoints_inputs(wildcards):
                       truth_sync=f"{truth}/{wildcards.sequence}/sync.json",
                       truth_scene=f"{truth}/scene_mesh.ply")
     elif config["keypoints"]["backend"] == "import":
-        view_dir = Path(DATA, wildcards.scene, wildcards.sequence, wildcards.view)
-        inputs["recording"] = str(view_dir / "intrinsics.json")
+        view_dir = Path(phone_folder(wildcards.scene, wildcards.sequence, wildcards.view))
+        # the intrinsics of the recorded frames: the phone's, or view_ingest's of its SpectacularAI recording
+        inputs["recording"] = str(Path(view_folder(wildcards.scene, wildcards.sequence, wildcards.view)) / "intrinsics.json")
         try:  # the keypoint files themselves, so that replacing one re-runs the import
             inputs["imported"] = [str(f) for f in keypoint_files(view_dir, f"scene {wildcards.scene!r}")]
         except InputError:  # none there: a missing input of this sequence, not a stop for every sequence

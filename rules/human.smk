@@ -12,6 +12,7 @@ rule keypoints_2d:
         simulated=config["keypoints"]["simulated"],
         import_layout=config["keypoints"]["import_layout"],
         import_person=config["keypoints"]["import_person"],
+        phone_folder=lambda w: phone_folder(w.scene, w.sequence, w.view),  # where imported keypoints lie
         body_model=config["body_model"]["path"],
     log:
         "logs/{scene}/{sequence}/{view}/keypoints_2d.log",

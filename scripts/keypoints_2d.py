@@ -53,13 +53,13 @@ def detected(w, frame_ids):
 
 def imported(w, p, view, frames):
     """Keypoints from OpenPose-style or COCO files, in the recorded frames' pixels, turned upright."""
-    view_dir = Path(snakemake.input.recording).parent
+    view_dir = Path(p.phone_folder)
     keypoints = read_imported(view_dir, w.scene, w.sequence, p.import_layout, p.import_person)
     if len(keypoints) < frames:
         raise InputError(f"{view_dir} (scene {w.scene!r}, sequence {w.sequence!r}): the imported keypoints cover "
                          f"{len(keypoints)} frames, {w.view} has {frames}")
     keypoints = keypoints[:frames].copy()
-    meta = read_meta(view_dir, w.scene, w.sequence)
+    meta = read_meta(Path(snakemake.input.recording).parent, w.scene, w.sequence)
     keypoints[..., :2] = np.where(keypoints[..., 2:] > 0, upright_points(keypoints[..., :2], meta, view["scale"]), 0)
     boxes = boxes_from_keypoints(keypoints, (view["width"], view["height"]))
     return keypoints, boxes, f"imported keypoints ({p.import_layout} layout, person {p.import_person})"

@@ -135,3 +135,29 @@ def test_recording_through_snakemake_is_tracked_and_accurate(tmp_path):
     # Gravity-aligned, OpenCV camera axes: the rotations agree once the yaw is applied.
     cos = (np.trace(rot_z(yaw) @ vio[:, :3, :3] @ np.swapaxes(truth[frame, :3, :3], 1, 2), axis1=1, axis2=2) - 1) / 2
     assert np.degrees(np.median(np.arccos(np.clip(cos, -1, 1)))) < 1.0
+
+
+def test_imported_keypoints_of_a_recording_take_the_ingested_intrinsics(tmp_path):
+    # A phone folder with a SpectacularAI recording and a detector's OpenPose files: the import
+    # reads the keypoints there and the intrinsics view_ingest writes (the folder has none).
+    for view in ("v1", "v2"):
+        phone = tmp_path / "data/room/take1" / view
+        tiny_recording(phone)
+        (phone / "pose").mkdir()
+        (phone / "pose/take1_000000000000_keypoints.json").write_text(json.dumps({"people": []}))
+    write_sequences(tmp_path / "data/sequences.tsv", [{
+        "scene": "room", "sequence": "take1", "indoor": True, "v1_start": 0, "v2_start": 0, "failed": False,
+        "contacts": "[]", "skills": "[]"}])
+    config = yaml.safe_load((ROOT / "config.yaml").read_text())
+    config["demo"]["enabled"] = False
+    config["keypoints"]["backend"] = "import"
+    config.update(data_root="data", sequences="data/sequences.tsv", markers="data/markers.tsv", truth_root="")
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(config))
+    result = subprocess.run([sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"),
+                             "--directory", str(tmp_path), "--cores", "1", "-n",
+                             "results/room/take1/v1/keypoints.npz"], capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-5000:]
+    job = result.stdout.split("rule keypoints_2d:")[1].split("rule ")[0]
+    inputs = job.split("input:")[1].split("\n")[0]
+    assert "results/room/take1/v1/recording/intrinsics.json" in inputs
+    assert "data/room/take1/v1/pose/take1_000000000000_keypoints.json" in inputs
