@@ -25,3 +25,6 @@ rule all:
         sequence_targets(),
         QC_TARGETS,
         OVERLAY_TARGETS,
+
+
+read_signatures_once()

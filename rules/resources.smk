@@ -22,7 +22,15 @@ def scaled(base, per_frame=0):
         resource = lambda wildcards, input, attempt: int((base + per_frame * sequence_frames(input)) * attempt)
     else:
         resource = lambda wildcards, attempt: int(base * attempt)
-    # Snakemake reads a resource function's signature at each of its evaluations (several
-    # per job); given once here, planning 1000 sequences takes a tenth less time.
-    overwrite_function_params(resource, inspect.signature(resource).parameters)
     return resource
+
+
+def read_signatures_once():
+    """Snakemake reads an input, params or resources function's signature at each of its
+    evaluations (several per job); given once here, after every rule is defined."""
+    for rule in workflow.rules:
+        for item in [*rule.input, *rule.params, *rule.resources.values()]:
+            function = getattr(item, "callable", None) or getattr(getattr(item, "_file", None), "callable", None)
+            function = function or (item if callable(item) else None)
+            if function is not None:
+                overwrite_function_params(function, inspect.signature(function).parameters)
