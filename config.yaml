@@ -123,8 +123,9 @@ fit:
   stance:                       # foot contact from the 3D keypoints (heel, big toe; ankle without feet), not the fit:
     speed_on: 0.25              # the fit holds feet still on it, QC measures sliding on it. Enters contact slower
     speed_off: 0.45             # than speed_on (m/s) and lower than height_on (m, above the point's resting height),
-    height_on: 0.03             # leaves it faster than speed_off or higher than height_off
-    height_off: 0.05
+    height_on: 0.08             # leaves it faster than speed_off or higher than height_off. A detector's heel and
+    height_off: 0.10            # toe wander in height (MediaPipe on the demo: 5.7 cm median above rest in stance):
+                                # speed separates stance from swing, height only the clear swing
     smooth_s: 0.05              # positions smoothed over this long (Gaussian sigma) before their speed is taken
     min_s: 0.1                  # shorter contacts are dropped
   weights:

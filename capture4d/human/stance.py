@@ -32,8 +32,8 @@ RESTING_PERCENTILE = 5.0
 class StanceSettings:
     speed_on: float = 0.25  # m/s
     speed_off: float = 0.45
-    height_on: float = 0.03  # m above the point's resting clearance
-    height_off: float = 0.05
+    height_on: float = 0.08  # m above the point's resting clearance
+    height_off: float = 0.10
     smooth_s: float = 0.05
     min_s: float = 0.1
 
