@@ -99,7 +99,9 @@ register:
 triangulate:
   min_conf: 0.6                 # a "trusted" 2D keypoint for QC's reprojection figures and refine_cameras' human
                                 # term; triangulation itself weights every detection above floor_conf
-  floor_conf: 0.1               # a detection below this confidence is treated as missing
+  floor_conf: 0.01              # a detection below this confidence is treated as missing (MediaPipe gives an
+                                # occluded landmark a low visibility but a usable place: 0.1 dropped 4 % of
+                                # the demo's joint-frames, 0.01 none, no change on real OpenPose detections)
   gate_px: 20.0                 # a view's detection this far (plus the view's median residual) from the refined
                                 # joint disagrees with it and stops pulling it
   sigma_px: 5.0                 # the detector's typical error (px): the reprojection term's unit
@@ -121,8 +123,9 @@ fit:
   stance:                       # foot contact from the 3D keypoints (heel, big toe; ankle without feet), not the fit:
     speed_on: 0.25              # the fit holds feet still on it, QC measures sliding on it. Enters contact slower
     speed_off: 0.45             # than speed_on (m/s) and lower than height_on (m, above the point's resting height),
-    height_on: 0.03             # leaves it faster than speed_off or higher than height_off
-    height_off: 0.05
+    height_on: 0.08             # leaves it faster than speed_off or higher than height_off. A detector's heel and
+    height_off: 0.10            # toe wander in height (MediaPipe on the demo: 5.7 cm median above rest in stance):
+                                # speed separates stance from swing, height only the clear swing
     smooth_s: 0.05              # positions smoothed over this long (Gaussian sigma) before their speed is taken
     min_s: 0.1                  # shorter contacts are dropped
   weights:
@@ -141,6 +144,8 @@ contact:                        # the paper's contact-marker alignment (align_co
   gate_m: 0.03                  # keep the unaligned result when the feet miss the markers by more (release: 0.03)
   tolerance_m: 0.03             # feet already this close to their markers: keep the registration (a performer
                                 # stands on a marker to a few cm; aligning closer fits the stance, not the cameras)
+  scan_gate_px: 2.0             # keep the registration when the move would put the scan's matched points
+                                # further off than this (median px): the feet, not the cameras, are off
   use_proposed: false           # align with the proposed contacts when the sheet has none
   propose:                      # contact frames proposed from the motion, written beside the annotation
     still_speed_mps: 0.1        # the standing foot (or both feet) slower than this

@@ -12,6 +12,7 @@ rule keypoints_2d:
         simulated=config["keypoints"]["simulated"],
         import_layout=config["keypoints"]["import_layout"],
         import_person=config["keypoints"]["import_person"],
+        phone_folder=lambda w: phone_folder(w.scene, w.sequence, w.view),  # where imported keypoints lie
         body_model=config["body_model"]["path"],
         code=code("keypoints_2d.py"),
     log:
@@ -187,6 +188,7 @@ rule align_contact:
         unpack(marker_inputs),
         body="results/{scene}/{sequence}/body.npz",
         cameras=expand("results/{{scene}}/{{sequence}}/{view}/cameras.npz", view=VIEWS),
+        registrations=expand("results/{{scene}}/{{sequence}}/{view}/registration.npz", view=VIEWS),
         sync="results/{scene}/{sequence}/sync.json",
     output:
         body="results/{scene}/{sequence}/body_aligned.npz",
@@ -198,6 +200,7 @@ rule align_contact:
         method=config["contact"]["method"],
         gate_m=config["contact"]["gate_m"],
         tolerance_m=config["contact"]["tolerance_m"],
+        scan_gate_px=config["contact"]["scan_gate_px"],
         use_proposed=config["contact"]["use_proposed"],
         propose=config["contact"]["propose"],
         body_model=config["body_model"]["path"],

@@ -5,6 +5,7 @@ import logging
 import numpy as np
 
 from capture4d.contracts import Cameras
+from capture4d.geometry import projection_matrices
 from capture4d.human import evaluate as metrics
 from capture4d.io import read_json, read_npz, write_json
 from capture4d.logs import run_stage
@@ -12,39 +13,54 @@ from capture4d.views import VIEWS, read_synchronised
 from capture4d.views.frames import sensor_to_upright
 
 
+def _view_figures(view: str, cams_path: str, truth_path: str, meta_path: str, keypoints_path: str, sync: dict,
+                  truth_sync: dict, truth_keypoints: np.ndarray) -> tuple[dict, dict, np.ndarray]:
+    """A view's camera errors, its 2D detector's errors, and its true projections per synchronised frame."""
+    cameras = Cameras.load(cams_path).c2w
+    view_meta = read_json(meta_path)
+    upright = sensor_to_upright(view_meta["rotate_upright_cw"])
+    K = np.asarray(view_meta["K"])
+    truth_c2w = read_synchronised(truth_path, ("c2w",), sync, view)["c2w"] @ upright
+    # The 2D detector on whichever recorded frames it was given, against the true keypoints.
+    detected = read_npz(keypoints_path, ("keypoints", "view_frame_ids", "backend"))
+    pixels, inside = metrics.project_truth(truth_keypoints, read_npz(truth_path, ("c2w",))["c2w"] @ upright, K,
+                                           (view_meta["width"], view_meta["height"]), detected["view_frame_ids"],
+                                           truth_sync[f"{view}_start"])
+    detector = {"backend": str(detected["backend"]), **metrics.detector_errors(detected["keypoints"], pixels, inside)}
+    return metrics.camera_errors(cameras, truth_c2w), detector, projection_matrices(K, truth_c2w)
+
+
 def main():
     w = snakemake.wildcards
     sync = read_json(snakemake.input.sync)
     truth_sync = read_json(snakemake.input.truth_sync)
     truth = read_npz(snakemake.input.truth_body, ("joints", "keypoints", "feet", "transl"))
-    body = read_npz(snakemake.input.body, ("joints", "feet"))
-    keypoints3d = read_npz(snakemake.input.keypoints3d, ("joints",))["joints"]
+    body = read_npz(snakemake.input.body, ("joints", "keypoints", "feet"))
+    triangulated = read_npz(snakemake.input.keypoints3d, ("joints", "joints_dlt", "valid", "keypoints2d"))
+    keypoints3d = triangulated["joints"]
+    found = triangulated["valid"].any(0)  # keypoints the detector gives at all (BlazePose: no small toes)
     n = min(len(truth["joints"]), len(body["joints"]))  # the truth ends with the performance
+    truth_P = []
     fps = sync["fps"]
     result = {"frames_evaluated": n, "views": {}, "keypoints_2d": {}}
-    for view, cams_path, truth_path, meta_path, keypoints_path in zip(
-            VIEWS, snakemake.input.cameras, snakemake.input.truth_cameras, snakemake.input.views,
-            snakemake.input.keypoints):
-        cameras = Cameras.load(cams_path).c2w
-        view_meta = read_json(meta_path)
-        upright = sensor_to_upright(view_meta["rotate_upright_cw"])
-        truth_c2w = read_synchronised(truth_path, ("c2w",), sync, view)["c2w"] @ upright
-        result["views"][view] = metrics.camera_errors(cameras, truth_c2w)
-        # The 2D detector on whichever recorded frames it was given, against the true keypoints.
-        detected = read_npz(keypoints_path, ("keypoints", "view_frame_ids", "backend"))
-        pixels, inside = metrics.project_truth(truth["keypoints"], read_npz(truth_path, ("c2w",))["c2w"] @ upright,
-                                               np.asarray(view_meta["K"]), (view_meta["width"], view_meta["height"]),
-                                               detected["view_frame_ids"], truth_sync[f"{view}_start"])
-        result["keypoints_2d"][view] = {"backend": str(detected["backend"]),
-                                        **metrics.detector_errors(detected["keypoints"], pixels, inside)}
+    for view, *paths in zip(VIEWS, snakemake.input.cameras, snakemake.input.truth_cameras, snakemake.input.views,
+                            snakemake.input.keypoints):
+        result["views"][view], result["keypoints_2d"][view], P = _view_figures(view, *paths, sync, truth_sync,
+                                                                                truth["keypoints"])
+        truth_P.append(P)
     detector = result["keypoints_2d"].values()
     result["cam_center_err_m"] = max(v["centre_median_m"] for v in result["views"].values())
     result["cam_rot_err_deg"] = max(v["rotation_median_deg"] for v in result["views"].values())
     joints, truth_joints = body["joints"][:n], truth["joints"][:n]
     contact = metrics.truth_contact(truth["feet"][:n], fps)
+    result["keypoints_3d"] = metrics.keypoints_against_floor(
+        {"triangulated": keypoints3d[:n], "dlt_estimated_cameras": triangulated["joints_dlt"][:n],
+         "fitted_body": body["keypoints"][:n]},
+        triangulated["keypoints2d"][:, :n], np.stack(truth_P)[:, :n], truth["keypoints"][:n], found)
+    coco, feet = found & (np.arange(len(found)) < 17), found & (np.arange(len(found)) >= 17)
     result.update(
-        kp3d_mpjpe_mm=metrics.mpjpe(keypoints3d[:n, :17], truth["keypoints"][:n, :17]),  # COCO-17
-        kp3d_feet_mpjpe_mm=metrics.mpjpe(keypoints3d[:n, 17:], truth["keypoints"][:n, 17:]),
+        kp3d_mpjpe_mm=metrics.mpjpe(keypoints3d[:n, coco], truth["keypoints"][:n, coco]),  # COCO-17
+        kp3d_feet_mpjpe_mm=metrics.mpjpe(keypoints3d[:n, feet], truth["keypoints"][:n, feet]),  # as found
         feet_contact_points_mm=metrics.mpjpe(body["feet"][:n], truth["feet"][:n]),
         mpjpe_mm=metrics.mpjpe(joints, truth_joints),
         w_mpjpe_mm=metrics.w_mpjpe(joints, truth_joints),
