@@ -1,4 +1,5 @@
 # Configuration checks, the list of scenes and sequences, and path helpers.
+import inspect
 import os
 import re
 import sys
@@ -6,6 +7,7 @@ from pathlib import Path
 
 import yaml
 from snakemake.common.tbdstring import TBDString
+from snakemake.common import overwrite_function_params
 from snakemake.utils import update_config
 
 from capture4d.config import check_config, typed_overrides, value_source
@@ -335,3 +337,14 @@ def scene_targets():
         if has_truth(scene):
             targets.append(f"{base}/eval.json")
     return targets
+
+
+def read_signatures_once():
+    """Snakemake reads an input, params or resources function's signature at each of its
+    evaluations (several per job); given once here, after every rule is defined."""
+    for step in workflow.rules:
+        for item in [*step.input, *step.params, *step.resources.values()]:
+            function = getattr(item, "callable", None) or getattr(getattr(item, "_file", None), "callable", None)
+            function = function or (item if callable(item) else None)
+            if function is not None:
+                overwrite_function_params(function, inspect.signature(function).parameters)

@@ -6,10 +6,8 @@
 # with the frames of its sync.json input (a group's later members cannot: their inputs do
 # not exist when the group is submitted). Both are multiplied by the attempt, so a job killed
 # for memory or time is resubmitted (--retries) with twice, then three times as much.
-import inspect
 import json
 
-from snakemake.common import overwrite_function_params
 
 
 def sequence_frames(input):
@@ -24,13 +22,3 @@ def scaled(base, per_frame=0):
         resource = lambda wildcards, attempt: int(base * attempt)
     return resource
 
-
-def read_signatures_once():
-    """Snakemake reads an input, params or resources function's signature at each of its
-    evaluations (several per job); given once here, after every rule is defined."""
-    for rule in workflow.rules:
-        for item in [*rule.input, *rule.params, *rule.resources.values()]:
-            function = getattr(item, "callable", None) or getattr(getattr(item, "_file", None), "callable", None)
-            function = function or (item if callable(item) else None)
-            if function is not None:
-                overwrite_function_params(function, inspect.signature(function).parameters)

@@ -254,17 +254,19 @@ def decide_alignment(feet: np.ndarray, contacts: list[dict], method: str, tolera
 def explain_kept(decision: dict, tolerance_m: float, gate_m: float, scan_gate_px: float) -> str:
     """Why ``decide_alignment`` kept the registration, in a sentence for the log."""
     if decision["status"] == "within_tolerance":
-        return (f"the feet already meet the markers within {tolerance_m:.3f} m ({decision['residual_before_m']:.3f} m); "
-                "moving the registered cameras would fit the performer's stance, not a registration error: kept")
+        return (f"the feet already meet the markers within {tolerance_m:.3f} m "
+                f"({decision['residual_before_m']:.3f} m); moving the registered cameras would fit the performer's "
+                "stance, not a registration error: kept")
     if decision["status"] == "rejected":
         return (f"foot-to-marker residual {decision['residual_after_m']:.3f} m after alignment exceeds the gate "
                 f"{gate_m:.3f} m; keeping the unaligned body and cameras. {decision['advice']}")
     offsets = ", ".join(f"contact {i} {c['distance_before_m']:.3f} m from its target"
                         for i, c in enumerate(decision["contacts"]))
     return (f"the contacts would move the cameras by {np.linalg.norm(decision['translation_m']):.3f} m and "
-            f"{decision['yaw_deg']:.2f} deg of yaw, which puts the scan's points {decision['scan_px_after']:.1f} px off "
-            f"in the registered frames ({decision['scan_px_before']:.1f} px as registered, gate {scan_gate_px:.1f} px): "
-            f"the feet, not the cameras, are off ({offsets}); keeping the registration")
+            f"{decision['yaw_deg']:.2f} deg of yaw, which puts the scan's points "
+            f"{decision['scan_px_after']:.1f} px off in the registered frames ({decision['scan_px_before']:.1f} px "
+            f"as registered, gate {scan_gate_px:.1f} px): the feet, not the cameras, are off ({offsets}); "
+            "keeping the registration")
 
 
 def move_body(M: np.ndarray, body: dict, pelvis_rest: np.ndarray,
