@@ -110,8 +110,9 @@ def model_statistics(model: pycolmap.Reconstruction, min_points: int = 20) -> di
 
 
 def reconstruct_incremental(image_dir: Path, work_dir: Path, threads: int, max_features: int = 8192,
-                            camera_params: str = "") -> pycolmap.Reconstruction:
-    """Plain structure-from-motion (unknown poses) of an image folder: the largest model."""
+                            camera_params: str = "", mask_dir: Path | None = None) -> pycolmap.Reconstruction:
+    """Plain structure-from-motion (unknown poses) of an image folder: the largest model.
+    ``mask_dir``: COLMAP masks (``<image name>.png``, features where a mask is black are dropped)."""
     database = work_dir / "database.db"
     if database.exists():
         database.unlink()
@@ -120,6 +121,8 @@ def reconstruct_incremental(image_dir: Path, work_dir: Path, threads: int, max_f
     if camera_params:
         reader.camera_model = "PINHOLE"
         reader.camera_params = camera_params
+    if mask_dir is not None:
+        reader.mask_path = str(mask_dir)
     pycolmap.extract_features(database, image_dir, camera_mode=pycolmap.CameraMode.SINGLE, reader_options=reader,
                               extraction_options=_extraction_options(max_features, threads), device=pycolmap.Device.cpu)
     matching = pycolmap.FeatureMatchingOptions()
