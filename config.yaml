@@ -171,3 +171,30 @@ overlay:                        # qc/overlay.mp4 per sequence: the fitted body d
   step: 1                       # every step-th synchronised frame (1 = all)
   mesh_alpha: 0.5               # opacity of the body mesh
   crf: 23                       # H.264 quality, 0 (lossless) to 51 (worst)
+
+mono:                           # the paper's monocular baseline (supplementary section 2) on one view; rules/mono.smk
+  enabled: false                # on: its eval.json beside the two-view one (eval.json's "monocular"); costs minutes
+  view: v1                      # the phone whose video it reconstructs
+  stride: 4                     # the scene backend sees every stride-th synchronised frame (the body: every frame)
+  chunk:                        # chunks of those frames, each reconstructed in its own scale, chained by Procrustes
+    size: 20                    # frames per chunk
+    overlap: 6                  # frames shared by adjacent chunks (their depth maps give the corresponding points)
+  scene:
+    backend: sfm                # sfm (pycolmap per chunk, CPU), or import (<phone folder>/mono/chunk_*.npz of a
+                                # pi3/VGGT/DUSt3R run: capture4d/mono/formats.py, README)
+    max_features: 2048          # SIFT features per frame (sfm)
+    cell_px: 4                  # depth-map cell size in pixels (sfm)
+    threshold: 0.02             # Procrustes RANSAC inlier distance, as a fraction of the overlap's spread
+    min_confidence: 0.0         # depth cells with confidence at most this are not used
+  human:
+    backend: fit                # fit (single-view SMPL fit to the 2D keypoints, CPU), or import (<phone folder>/mono/
+                                # human.npz of a VIMO/GVHMR/4D-Humans run)
+    min_conf: 0.3               # 2D keypoints below this confidence are left out of the fit
+    iterations: [40, 150]       # L-BFGS: orientation and position, then the whole body
+    prior: 200.0                # weight of the joint-angle prior against the reprojection (px^2 per frame)
+  scale:                        # the metric scale, eq. 6: median of point-map depth over body depth
+    points: feet                # feet (the soles on the floor: maps of the static scene, such as sfm's) or body
+                                # (vertices facing the camera: maps that cover the person, a network's)
+    search_px: 24               # nearest map cell with depth within this many pixels of a point's pixel
+  world:
+    threshold_m: 0.3            # into the scan's world: a registered frame of the view this far off is an outlier

@@ -183,6 +183,7 @@ rule align_contact:
 rule evaluate:
     """The final cameras, keypoints and body against ground truth: the world-frame motion metrics, and the 2D detector's error."""
     input:
+        unpack(monocular_evaluation),
         body="results/{scene}/{sequence}/body_aligned.npz",
         keypoints3d="results/{scene}/{sequence}/keypoints3d.npz",
         cameras=expand("results/{{scene}}/{{sequence}}/{view}/cameras_aligned.npz", view=VIEWS),

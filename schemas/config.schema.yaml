@@ -2,7 +2,7 @@ $schema: "https://json-schema.org/draft/2020-12/schema"
 title: workflow configuration (config.yaml)
 type: object
 additionalProperties: false
-required: [data_root, sequences, markers, truth_root, demo, body_model, scene, views, spectacularai, sync, keypoints, register, triangulate, fit, contact, export, overlay]
+required: [data_root, sequences, markers, truth_root, demo, body_model, scene, views, spectacularai, sync, keypoints, register, triangulate, fit, contact, export, overlay, mono]
 $defs:
   positive: {type: number, exclusiveMinimum: 0}
   count: {type: integer, minimum: 1}
@@ -276,3 +276,50 @@ properties:
       step: {$ref: "#/$defs/count"}
       mesh_alpha: {type: number, minimum: 0, maximum: 1}
       crf: {type: integer, minimum: 0, maximum: 51}
+  mono:
+    type: object
+    additionalProperties: false
+    required: [enabled, view, stride, chunk, scene, human, scale, world]
+    properties:
+      enabled: {type: boolean}
+      view: {enum: [v1, v2]}
+      stride: {$ref: "#/$defs/count"}
+      chunk:
+        type: object
+        additionalProperties: false
+        required: [size, overlap]
+        properties:
+          size: {type: integer, minimum: 3}
+          overlap: {type: integer, minimum: 1}
+      scene:
+        type: object
+        additionalProperties: false
+        required: [backend, max_features, cell_px, threshold, min_confidence]
+        properties:
+          backend: {enum: [sfm, import]}
+          max_features: {type: integer, minimum: 100}
+          cell_px: {$ref: "#/$defs/count"}
+          threshold: {$ref: "#/$defs/positive"}
+          min_confidence: {type: number, minimum: 0, maximum: 1}
+      human:
+        type: object
+        additionalProperties: false
+        required: [backend, min_conf, iterations, prior]
+        properties:
+          backend: {enum: [fit, import]}
+          min_conf: {type: number, minimum: 0, maximum: 1}
+          iterations: {type: array, items: {$ref: "#/$defs/count"}, minItems: 2, maxItems: 2}
+          prior: {type: number, minimum: 0}
+      scale:
+        type: object
+        additionalProperties: false
+        required: [points, search_px]
+        properties:
+          points: {enum: [body, feet]}
+          search_px: {type: number, minimum: 0}
+      world:
+        type: object
+        additionalProperties: false
+        required: [threshold_m]
+        properties:
+          threshold_m: {$ref: "#/$defs/positive"}

@@ -7,6 +7,7 @@ import numpy as np
 from capture4d.human import evaluate as metrics
 from capture4d.io import read_json, read_npz, write_json
 from capture4d.logs import run_stage
+from capture4d.mono.evaluate import side_by_side
 from capture4d.views import VIEWS, read_synchronised
 from capture4d.views.frames import sensor_to_upright
 
@@ -62,6 +63,9 @@ def main():
         sync_keypoints_err_frames=abs(sync["keypoints"]["offset"] - (truth_sync["v2_start"] - truth_sync["v1_start"])),
         sheet_sync_err_frames=max(abs(sync["start"][v] - truth_sync[f"{v}_start"]) for v in VIEWS),
     )
+    if snakemake.input.get("monocular"):  # the monocular baseline on one view, side by side (rules/mono.smk)
+        monocular = read_json(snakemake.input.monocular)
+        result["monocular"] = {**monocular, "table": side_by_side(result, monocular)}
     logging.getLogger("capture4d").info("%s/%s: %s", w.scene, w.sequence, result)
     write_json(snakemake.output[0], result)
 

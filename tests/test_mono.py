@@ -8,8 +8,9 @@ from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import STANDIN, load_body_model
 from capture4d.geometry import look_at
 from capture4d.io import InputError, write_npz
-from capture4d.mono.align import (ChunkScene, chain_chunks, chunk_ranges, procrustes, robust_procrustes,
+from capture4d.mono.align import (ChunkScene, chain_chunks, grow_chunks, procrustes, robust_procrustes,
                                   similarity_matrix, transform_cameras)
+from capture4d.mono.evaluate import side_by_side
 from capture4d.mono.formats import read_human, read_scene_chunk, write_human, write_scene_chunk
 from capture4d.mono.human import camera_translation, fit_single_view, pelvis_rest, weak_perspective
 from capture4d.mono.scale import metric_scale
@@ -44,14 +45,29 @@ def test_procrustes_recovers_a_similarity_exactly_and_with_outliers():
     assert not inliers[bad].any() and inliers.sum() == 160
 
 
-def test_chunk_ranges_cover_every_frame_with_the_overlap():
-    ranges = chunk_ranges(100, 24, 8)
+def _ranges(frames, size, overlap, stationary=()):
+    """grow_chunks' ranges where a chunk reconstructs unless it has fewer than 3 frames outside
+    ``stationary`` (a phone panning on the spot: no parallax)."""
+    def reconstruct(start, stop):
+        moving = [f for f in range(start, stop) if f not in stationary]
+        return None if len(moving) < 3 else ChunkScene(np.arange(start, stop), None, K, SIZE, None, None)
+    return [r for r, _ in grow_chunks(frames, size, overlap, reconstruct)]
+
+
+def test_chunks_cover_every_frame_with_the_overlap_and_grow_over_a_standstill():
+    ranges = _ranges(100, 24, 8)
     assert ranges[0][0] == 0 and ranges[-1][1] == 100
     assert all(b - a == 24 for a, b in ranges)
     assert all(a1 < b0 and b0 - a1 >= 8 for (_, b0), (a1, _) in zip(ranges, ranges[1:]))
-    assert chunk_ranges(10, 24, 8) == [(0, 10)]
+    assert _ranges(10, 24, 8) == [(0, 10)]
+    grown = _ranges(100, 12, 4, stationary=range(20, 60))
+    assert all(len([f for f in range(a, b) if not 20 <= f < 60]) >= 3 for a, b in grown)
+    assert any(b - a > 12 for a, b in grown) and grown[-1][1] == 100
+    assert all(a1 < b0 and b0 - a1 >= 4 for (_, b0), (a1, _) in zip(grown, grown[1:]))
+    with pytest.raises(RuntimeError, match="do not reconstruct"):
+        _ranges(30, 12, 4, stationary=range(0, 30))
     with pytest.raises(ValueError, match="overlap"):
-        chunk_ranges(100, 8, 8)
+        _ranges(100, 8, 8)
 
 
 def _render_depth(points, c2w):
@@ -81,7 +97,7 @@ def test_chained_chunks_recover_a_known_trajectory():
     truth = _walk(40)
     depth = np.stack([_render_depth(points, c) for c in truth])
     chunks, similarities = [], []
-    for k, (start, stop) in enumerate(chunk_ranges(40, 12, 4)):
+    for k, (start, stop) in enumerate(_ranges(40, 12, 4)):
         s, rotation, translation = _similarity(rng)  # every chunk in its own frame and scale
         similarities.append(similarity_matrix(s, rotation, translation))
         d = depth[start:stop] * s
@@ -193,3 +209,13 @@ def test_single_view_fit_finds_the_depth_from_the_body_size(model):
     np.testing.assert_allclose(transl[:, 2], body["transl"][:, 2], rtol=0.05)
     np.testing.assert_array_equal(fitted["facing_away"], away)
     assert np.all(fitted["reprojection_px"] < 3.0)
+
+
+def test_side_by_side_compares_the_cameras_of_the_monocular_view():
+    two_view = {"w_mpjpe_mm": 70.0, "cam_center_err_m": 0.05, "views": {"v1": {"centre_median_m": 0.05,
+                "rotation_median_deg": 0.8}, "v2": {"centre_median_m": 0.02, "rotation_median_deg": 0.9}}}
+    monocular = {"view": "v2", "w_mpjpe_mm": 210.0, "cam_center_err_m": 0.2, "cam_rot_err_deg": 3.6}
+    rows = {row["key"]: row for row in side_by_side(two_view, monocular)}
+    assert rows["w_mpjpe_mm"]["ratio"] == pytest.approx(3.0)
+    assert rows["cam_center_err_m"]["two_view"] == 0.02 and rows["cam_rot_err_deg"]["ratio"] == pytest.approx(4.0)
+    assert rows["jitter"]["two_view"] is None and rows["jitter"]["ratio"] is None

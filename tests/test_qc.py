@@ -195,8 +195,9 @@ def test_overview_embeds_figures_and_table(tmp_path):
     contact = _synthetic_sequence()["contact"]
     detector = {"backend": "mediapipe", "detection_rate": 0.99, "median_px": 4.5, "p90_px": 11.0,
                 "groups": {"face": {"median_px": 5.0, "p90_px": 9.0}, "feet": {"median_px": 6.0, "p90_px": 14.0}}}
+    monocular = {"view": "v1", "table": [{"metric": "W-MPJPE (mm)", "two_view": 71.5, "monocular": 250.0}]}
     rows = key_numbers(qc, contact, replay, evaluation={"mpjpe_mm": 22.5, "views": {"v1": {}},
-                                                        "keypoints_2d": {"v1": detector}})
+                                                        "keypoints_2d": {"v1": detector}, "monocular": monocular})
     page = overview_html("QC of a/s1", qc["status"], rows, paths)
     images = re.findall(r"src='data:image/png;base64,([^']+)'", page)
     assert [base64.b64decode(data) for data in images] == [Path(p).read_bytes() for p in paths.values()]
@@ -204,6 +205,7 @@ def test_overview_embeds_figures_and_table(tmp_path):
     assert ("<td>2D keypoints vs truth (mediapipe)</td><td>v1 detection rate, median / p90 (px)</td>"
             "<td>0.99, 4.5 / 11</td>") in page
     assert "<td>face 5/9, feet 6/14</td>" in page
+    assert "<td>two-view vs monocular (v1)</td><td>W-MPJPE (mm)</td><td>71.5 vs 250</td>" in page
     assert "<td>skill sit frames 1-5 (mean reward)</td><td>0.85</td>" in page
     assert "registered_ratio_v2" in page and "class='warn'" in page
     for name in paths:

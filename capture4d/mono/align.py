@@ -11,6 +11,7 @@ similarities: every chunk goes into the first chunk's frame.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -34,18 +35,30 @@ class ChunkScene:
     confidence: np.ndarray
 
 
-def chunk_ranges(frames: int, size: int, overlap: int) -> list[tuple[int, int]]:
-    """Half-open [start, stop) ranges of ``size`` frames, adjacent ones sharing ``overlap``;
-    the last one ends at ``frames`` and is at least ``size`` long where there are enough frames."""
+def grow_chunks(frames: int, size: int, overlap: int, reconstruct: Callable[[int, int], ChunkScene | None],
+                grow: float = 1.5) -> list[tuple[tuple[int, int], ChunkScene]]:
+    """Chunks of ``size`` of ``frames`` frames, adjacent ones sharing ``overlap``, the last one ending
+    at the last frame: ``reconstruct(start, stop)`` gives the chunk of frames [start, stop), or
+    None where it cannot (structure from motion without parallax: a phone panning on the spot);
+    such a chunk grows by ``grow`` until it reconstructs, or holds every remaining frame and
+    still does not (an error). Returns ((start, stop), chunk) pairs."""
     if not 0 <= overlap < size:
         raise ValueError(f"chunk overlap {overlap} must be at least 0 and less than the chunk size {size}")
-    if frames <= size:
-        return [(0, frames)]
-    step = size - overlap
-    starts = list(range(0, frames - size, step)) + [frames - size]
-    if len(starts) > 1 and starts[-1] - starts[-2] < step // 2:  # a last chunk nearly a copy of the one before
-        starts.pop(-2)
-    return [(start, start + size) for start in starts]
+    chunks: list[tuple[tuple[int, int], ChunkScene]] = []
+    start, length = 0, size
+    while True:
+        stop = min(start + length, frames)
+        chunk = reconstruct(start, stop)
+        if chunk is None and stop == frames:
+            raise RuntimeError(f"frames {start}-{frames - 1} do not reconstruct, even as one chunk of {stop - start}")
+        if chunk is None:
+            length = int(np.ceil(length * grow))
+            continue
+        chunks.append(((start, stop), chunk))
+        if stop == frames:
+            return chunks
+        start, length = stop - overlap, size
+        start = min(start, max(frames - size, 0))  # the last chunk full size, ending at the last frame
 
 
 def similarity_matrix(s: float, rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
@@ -203,3 +216,11 @@ def frame_owners(chunks: list[ChunkScene], frames: int) -> np.ndarray:
         owner[ids[closer]] = k
         best[ids[closer]] = np.abs(ids[closer] - middle)
     return owner
+
+
+def to_synchronised(chunk: ChunkScene, start: int, frames: int) -> ChunkScene:
+    """The chunk's rows within the synchronised interval, its frame ids counted from ``start``
+    (the chunk files hold the view's own frame numbers)."""
+    ids = chunk.frame_ids - start
+    keep = (ids >= 0) & (ids < frames)
+    return ChunkScene(ids[keep], chunk.c2w[keep], chunk.K, chunk.image_size, chunk.depth[keep], chunk.confidence[keep])

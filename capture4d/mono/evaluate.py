@@ -32,7 +32,11 @@ def camera_metrics(c2w: np.ndarray, truth_c2w: np.ndarray) -> dict[str, float]:
 
 
 def side_by_side(two_view: dict, monocular: dict) -> list[dict]:
-    """Rows of the comparison: metric, two-view, monocular, and their ratio."""
+    """Rows of the comparison: metric, two-view, monocular, and their ratio. The cameras are
+    compared on the monocular view (the two-view eval.json's own figures are the worse view's)."""
+    view = two_view.get("views", {}).get(monocular.get("view"), {})
+    two_view = {**two_view, "cam_center_err_m": view.get("centre_median_m", two_view.get("cam_center_err_m")),
+                "cam_rot_err_deg": view.get("rotation_median_deg", two_view.get("cam_rot_err_deg"))}
     rows = []
     for key, name in COMPARED:
         a, b = two_view.get(key), monocular.get(key)

@@ -68,3 +68,16 @@ def metric_scale(depth: np.ndarray, confidence: np.ndarray, K: np.ndarray, image
             "p25": float(p25), "p75": float(p75), "relative_iqr": float((p75 - p25) / scale),
             "relative_mad": float(np.median(np.abs(ratio - scale)) / scale)}
 
+
+
+def sample_points(vertices: np.ndarray, faces: np.ndarray, foot_vertices: np.ndarray, valid: np.ndarray,
+                  mode: str, step: int = 10) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 6's body points (T, P, 3) in each camera and which to use (T, P): every ``step``-th
+    vertex facing the camera (``body``), or the feet's heel and toe points (``feet``); frames
+    not ``valid`` are not used."""
+    if mode == "feet":
+        points = vertices[:, foot_vertices]
+        return points, np.repeat(valid[:, None], points.shape[1], 1)
+    if mode != "body":
+        raise ValueError(f"unknown sampling {mode!r}: expected one of {SAMPLES}")
+    return vertices[:, ::step], front_vertices(vertices, faces)[:, ::step] & valid[:, None]

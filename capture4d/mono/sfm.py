@@ -9,6 +9,7 @@ depths fall in the same cells and give the overlap's corresponding points.
 """
 from __future__ import annotations
 
+import logging
 import tempfile
 from pathlib import Path
 
@@ -16,8 +17,9 @@ import cv2
 import numpy as np
 
 from ..geometry import invert, pixel_corner_intrinsics
+from ..io import read_image
 from ..scene.colmap import reconstruct_incremental
-from .align import ChunkScene
+from .align import ChunkScene, grow_chunks
 
 FULL_TRACK = 5  # a point seen in this many of the chunk's frames has confidence 1
 
@@ -55,7 +57,7 @@ def _depth_map(image, model, image_size: tuple[int, int], cell_px: int) -> tuple
 
 def reconstruct_chunk(frames: dict[int, Path], regions: dict[int, np.ndarray], K: np.ndarray,
                       image_size: tuple[int, int], threads: int, max_features: int = 2048,
-                      cell_px: int = 4) -> ChunkScene:
+                      cell_px: int = 4, sequential_overlap: int = 0) -> ChunkScene:
     """Structure from motion of one chunk: ``frames`` maps frame ids to image files, ``regions``
     frame ids to (H, W) masks of the person (left out). Frames COLMAP does not register are
     left out of the chunk."""
@@ -63,7 +65,8 @@ def reconstruct_chunk(frames: dict[int, Path], regions: dict[int, np.ndarray], K
     params = ",".join(f"{v:.6f}" for v in (corner[0, 0], corner[1, 1], corner[0, 2], corner[1, 2]))
     with tempfile.TemporaryDirectory(prefix="mono_sfm_") as tmp:
         images, masks = _stage(frames, regions, Path(tmp))
-        model = reconstruct_incremental(images, Path(tmp) / "sfm", threads, max_features, params, masks)
+        model = reconstruct_incremental(images, Path(tmp) / "sfm", threads, max_features, params, masks,
+                                        sequential_overlap)
     registered = sorted((int(Path(image.name).stem), image) for image in model.images.values() if image.has_pose)
     if len(registered) < 2:
         raise RuntimeError(f"frames {min(frames)}-{max(frames)}: COLMAP registered {len(registered)} of them")
@@ -71,3 +74,58 @@ def reconstruct_chunk(frames: dict[int, Path], regions: dict[int, np.ndarray], K
     c2w = np.stack([invert(np.vstack([image.cam_from_world().matrix(), [0, 0, 0, 1]])) for _, image in registered])
     return ChunkScene(np.array([frame for frame, _ in registered]), c2w, np.asarray(K, float), image_size,
                       np.stack([m[0] for m in maps]), np.stack([m[1] for m in maps]))
+
+
+
+def reconstruct_chunks(frames: dict[int, Path], regions, K: np.ndarray, image_size: tuple[int, int], size: int,
+                       overlap: int, threads: int, max_features: int = 2048, cell_px: int = 4,
+                       sequential_overlap: int = 10) -> list[ChunkScene]:
+    """Chunks of ``size`` of the ``frames`` (frame id -> image), adjacent ones sharing ``overlap``
+    (``align.grow_chunks``: a chunk whose first and last frames differ by a pure rotation, which
+    does not reconstruct, or registers fewer than half its frames, grows). ``regions`` gives a
+    frame's person mask (a function of the frame id)."""
+    log = logging.getLogger("capture4d")
+    ids = np.array(sorted(frames))
+
+    def attempt(start: int, stop: int) -> ChunkScene | None:
+        picked = ids[start:stop]
+        first, last = (read_image(frames[f]) for f in (picked[0], picked[-1]))
+        if pure_rotation(first, last, K, ~regions(picked[0]), ~regions(picked[-1])):
+            log.info("frames %d-%d: the camera only turned (no parallax)", picked[0], picked[-1])
+            return None
+        try:
+            chunk = reconstruct_chunk({int(f): frames[f] for f in picked}, {int(f): regions(f) for f in picked}, K,
+                                      image_size, threads, max_features, cell_px, sequential_overlap)
+        except RuntimeError:
+            chunk = None
+        registered = 0 if chunk is None else len(chunk.frame_ids)
+        log.info("frames %d-%d: %d of %d registered, %d depth cells", picked[0], picked[-1], registered, len(picked),
+                 0 if chunk is None else int((chunk.confidence > 0).sum()))
+        return chunk if registered >= len(picked) / 2 else None
+
+    return [chunk for _, chunk in grow_chunks(len(ids), size, overlap, attempt)]
+
+
+
+def pure_rotation(image_a: np.ndarray, image_b: np.ndarray, K: np.ndarray, keep_a: np.ndarray, keep_b: np.ndarray,
+                  max_deg: float = 0.5, max_skew: float = 0.03, max_features: int = 1500) -> bool:
+    """Whether the camera only turned between two frames (no parallax: structure from motion can
+    find no depth): one homography explains the SIFT matches (75th percentile within ``max_deg``)
+    and it is a rotation, K^-1 H K orthogonal (its singular values within ``max_skew``; a plane
+    seen from two places is explained by a homography too, not by a rotation). ``keep_a``,
+    ``keep_b``: (H, W) where features may be taken (outside the person)."""
+    sift = cv2.SIFT_create(max_features)
+    found = [sift.detectAndCompute(cv2.cvtColor(image, cv2.COLOR_RGB2GRAY), keep.astype(np.uint8) * 255)
+             for image, keep in ((image_a, keep_a), (image_b, keep_b))]
+    if any(descriptors is None or len(descriptors) < 20 for _, descriptors in found):
+        return False  # too little to tell: let structure from motion try
+    pairs = cv2.BFMatcher().knnMatch(found[0][1], found[1][1], k=2)
+    good = [p[0] for p in pairs if len(p) == 2 and p[0].distance < 0.8 * p[1].distance]
+    a = np.float32([found[0][0][m.queryIdx].pt for m in good]).reshape(-1, 2)
+    b = np.float32([found[1][0][m.trainIdx].pt for m in good]).reshape(-1, 2)
+    H = cv2.findHomography(a, b, cv2.RANSAC, 2.0)[0] if len(good) >= 20 else None
+    if H is None:
+        return False
+    off = np.percentile(np.linalg.norm(cv2.perspectiveTransform(a[:, None], H)[:, 0] - b, axis=1), 75)
+    singular = np.linalg.svd(np.linalg.inv(K) @ H @ K, compute_uv=False)
+    return bool(np.degrees(np.arctan(off / K[0, 0])) < max_deg and singular[0] / singular[-1] - 1 < max_skew)

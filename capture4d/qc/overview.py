@@ -40,6 +40,10 @@ def key_numbers(qc: dict, contact: dict, replay: dict, evaluation: dict | None =
     if evaluation:
         rows += [("evaluation", key, _format(value)) for key, value in evaluation.items()
                  if isinstance(value, (int, float)) and not isinstance(value, bool)]
+        monocular = evaluation.get("monocular")
+        if monocular:  # the paper's comparison: two phones against the monocular baseline on one
+            rows += [(f"two-view vs monocular ({monocular['view']})", row["metric"],
+                      f"{_format(row['two_view'])} vs {_format(row['monocular'])}") for row in monocular["table"]]
         for view, d in evaluation.get("keypoints_2d", {}).items():
             groups = ", ".join(f"{g} {_format(e['median_px'])}/{_format(e['p90_px'])}" for g, e in d["groups"].items())
             rows += [(f"2D keypoints vs truth ({d['backend']})", f"{view} detection rate, median / p90 (px)",

@@ -110,9 +110,11 @@ def model_statistics(model: pycolmap.Reconstruction, min_points: int = 20) -> di
 
 
 def reconstruct_incremental(image_dir: Path, work_dir: Path, threads: int, max_features: int = 8192,
-                            camera_params: str = "", mask_dir: Path | None = None) -> pycolmap.Reconstruction:
+                            camera_params: str = "", mask_dir: Path | None = None,
+                            sequential_overlap: int = 0) -> pycolmap.Reconstruction:
     """Plain structure-from-motion (unknown poses) of an image folder: the largest model.
-    ``mask_dir``: COLMAP masks (``<image name>.png``, features where a mask is black are dropped)."""
+    ``mask_dir``: COLMAP masks (``<image name>.png``, features where a mask is black are dropped);
+    ``sequential_overlap``: match each image with that many next ones (in name order), not all."""
     database = work_dir / "database.db"
     if database.exists():
         database.unlink()
@@ -128,7 +130,13 @@ def reconstruct_incremental(image_dir: Path, work_dir: Path, threads: int, max_f
     matching = pycolmap.FeatureMatchingOptions()
     matching.num_threads = threads
     matching.use_gpu = False
-    pycolmap.match_exhaustive(database, matching_options=matching, device=pycolmap.Device.cpu)
+    if sequential_overlap:
+        pairing = pycolmap.SequentialPairingOptions()
+        pairing.overlap = sequential_overlap
+        pycolmap.match_sequential(database, matching_options=matching, pairing_options=pairing,
+                                  device=pycolmap.Device.cpu)
+    else:
+        pycolmap.match_exhaustive(database, matching_options=matching, device=pycolmap.Device.cpu)
     options = pycolmap.IncrementalPipelineOptions()
     options.num_threads = threads
     if camera_params:

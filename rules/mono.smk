@@ -1,0 +1,177 @@
+# The paper's monocular baseline (supplementary section 2) on one view of a sequence: per-chunk
+# cameras and depth maps, a body per frame, chained and scaled to metres (eq. 3-6), registered
+# into the scan's world, evaluated side by side with the two-view result. Off unless mono.enabled.
+
+MONO = config["mono"]
+
+
+def mono_view_folder(wildcards):
+    return phone_folder(wildcards.scene, wildcards.sequence, wildcards.view)
+
+
+def mono_scene_inputs(wildcards):
+    """The built-in backend reads the view's frames and person masks; import a GPU run's chunk files."""
+    base = f"results/{wildcards.scene}/{wildcards.sequence}"
+    inputs = {"view": f"{base}/{wildcards.view}/view.json", "sync": f"{base}/sync.json"}
+    if MONO["scene"]["backend"] == "import":
+        folder = Path(mono_view_folder(wildcards), "mono")
+        inputs["imported"] = sorted(str(p) for p in folder.glob("chunk_*.npz")) or str(folder / "chunk_000.npz")
+    else:
+        inputs.update(frames=f"{base}/{wildcards.view}/frames", keypoints=f"{base}/{wildcards.view}/keypoints.npz")
+    return inputs
+
+
+def mono_human_inputs(wildcards):
+    base = f"results/{wildcards.scene}/{wildcards.sequence}"
+    inputs = {"view": f"{base}/{wildcards.view}/view.json", "sync": f"{base}/sync.json"}
+    if MONO["human"]["backend"] == "import":
+        inputs["imported"] = f"{mono_view_folder(wildcards)}/mono/human.npz"
+    else:
+        inputs["keypoints"] = f"{base}/{wildcards.view}/keypoints.npz"
+    return inputs
+
+
+def mono_targets():
+    """The monocular result of every sequence (and its evaluation where ground truth exists)."""
+    if not MONO["enabled"]:
+        return []
+    targets = []
+    for scene, sequence in SEQUENCES:
+        base = f"results/{scene}/{sequence}/mono/{MONO['view']}"
+        targets += [f"{base}/body.npz", f"{base}/cameras.npz", f"{base}/mono.json"]
+        if has_truth(scene):
+            targets.append(f"{base}/eval.json")
+    return targets
+
+
+def monocular_evaluation(wildcards):
+    """For the evaluate rule: the monocular evaluation to set beside the two-view one, when enabled."""
+    if not MONO["enabled"]:
+        return {}
+    return {"monocular": f"results/{wildcards.scene}/{wildcards.sequence}/mono/{MONO['view']}/eval.json"}
+
+
+rule mono_scene:
+    """Per chunk of the view's frames: cameras and depth maps in the chunk's own scale (pycolmap, or imported)."""
+    input:
+        unpack(mono_scene_inputs),
+    output:
+        directory("results/{scene}/{sequence}/mono/{view}/chunks"),
+    params:
+        backend=MONO["scene"]["backend"],
+        stride=MONO["stride"],
+        chunk_size=MONO["chunk"]["size"],
+        chunk_overlap=MONO["chunk"]["overlap"],
+        max_features=MONO["scene"]["max_features"],
+        cell_px=MONO["scene"]["cell_px"],
+    log:
+        "logs/{scene}/{sequence}/mono/{view}/mono_scene.log",
+    benchmark:
+        "benchmarks/{scene}/{sequence}/mono/{view}/mono_scene.tsv"
+    threads: 2
+    resources:
+        mem_mb=scaled(2000),
+        runtime=scaled(30),
+    conda:
+        "../envs/scene.yaml"
+    container:
+        CONTAINER.format("scene")
+    script:
+        "../scripts/mono_scene.py"
+
+
+rule mono_human:
+    """SMPL per frame in the view's camera with eq. 5's weak-perspective camera (single-view fit, or imported)."""
+    input:
+        unpack(mono_human_inputs),
+    output:
+        "results/{scene}/{sequence}/mono/{view}/human.npz",
+    params:
+        backend=MONO["human"]["backend"],
+        min_conf=MONO["human"]["min_conf"],
+        iterations=MONO["human"]["iterations"],
+        prior=MONO["human"]["prior"],
+        body_model=config["body_model"]["path"],
+    log:
+        "logs/{scene}/{sequence}/mono/{view}/mono_human.log",
+    benchmark:
+        "benchmarks/{scene}/{sequence}/mono/{view}/mono_human.tsv"
+    threads: 2
+    resources:
+        mem_mb=scaled(1500, 2),
+        runtime=scaled(10, 0.05),
+    conda:
+        "../envs/human.yaml"
+    container:
+        CONTAINER.format("human")
+    script:
+        "../scripts/mono_human.py"
+
+
+rule mono_align:
+    """Chunks chained (eq. 3-4), metric scale (eq. 6), body and cameras into the scan's world."""
+    input:
+        chunks="results/{scene}/{sequence}/mono/{view}/chunks",
+        human="results/{scene}/{sequence}/mono/{view}/human.npz",
+        registration="results/{scene}/{sequence}/{view}/registration.npz",
+        view="results/{scene}/{sequence}/{view}/view.json",
+        sync="results/{scene}/{sequence}/sync.json",
+    output:
+        body="results/{scene}/{sequence}/mono/{view}/body.npz",
+        cameras="results/{scene}/{sequence}/mono/{view}/cameras.npz",
+        report="results/{scene}/{sequence}/mono/{view}/mono.json",
+    params:
+        threshold=MONO["scene"]["threshold"],
+        min_confidence=MONO["scene"]["min_confidence"],
+        scale_points=MONO["scale"]["points"],
+        search_px=MONO["scale"]["search_px"],
+        world_threshold_m=MONO["world"]["threshold_m"],
+        body_model=config["body_model"]["path"],
+    log:
+        "logs/{scene}/{sequence}/mono/{view}/mono_align.log",
+    benchmark:
+        "benchmarks/{scene}/{sequence}/mono/{view}/mono_align.tsv"
+    threads: 1
+    resources:
+        mem_mb=scaled(2000, 4),
+        runtime=scaled(10, 0.02),
+    conda:
+        "../envs/human.yaml"
+    container:
+        CONTAINER.format("human")
+    script:
+        "../scripts/mono_align.py"
+
+
+rule mono_evaluate:
+    """The monocular body and cameras against ground truth, with the two-view branch's metrics."""
+    input:
+        body="results/{scene}/{sequence}/mono/{view}/body.npz",
+        cameras="results/{scene}/{sequence}/mono/{view}/cameras.npz",
+        view="results/{scene}/{sequence}/{view}/view.json",
+        sync="results/{scene}/{sequence}/sync.json",
+        truth_body=f"{TRUTH}/{{scene}}/{{sequence}}/body.npz",
+        truth_cameras=f"{TRUTH}/{{scene}}/{{sequence}}/cameras_{{view}}.npz",
+    output:
+        "results/{scene}/{sequence}/mono/{view}/eval.json",
+    log:
+        "logs/{scene}/{sequence}/mono/{view}/mono_evaluate.log",
+    benchmark:
+        "benchmarks/{scene}/{sequence}/mono/{view}/mono_evaluate.tsv"
+    threads: 1
+    resources:
+        mem_mb=scaled(1000, 1),
+        runtime=scaled(5, 0.01),
+    conda:
+        "../envs/human.yaml"
+    container:
+        CONTAINER.format("human")
+    script:
+        "../scripts/mono_evaluate.py"
+
+
+rule mono_all:
+    """Target: the monocular baseline of every sequence (snakemake mono_all; also built by the default
+    target through eval.json when mono.enabled and ground truth exists)."""
+    input:
+        mono_targets(),
