@@ -258,3 +258,49 @@ def scene_targets():
         if has_truth(scene):
             targets.append(f"{base}/eval.json")
     return targets
+
+
+# The monocular baseline (rules/mono.smk): its inputs and targets.
+MONO = config["mono"]
+
+
+def mono_scene_inputs(wildcards):
+    """The built-in backend reads the view's frames and person masks; import a GPU run's chunk files."""
+    base = f"results/{wildcards.scene}/{wildcards.sequence}"
+    inputs = {"view": f"{base}/{wildcards.view}/view.json", "sync": f"{base}/sync.json"}
+    if MONO["scene"]["backend"] == "import":
+        folder = Path(phone_folder(wildcards.scene, wildcards.sequence, wildcards.view), "mono")
+        inputs["imported"] = sorted(str(p) for p in folder.glob("chunk_*.npz")) or str(folder / "chunk_000.npz")
+    else:
+        inputs.update(frames=f"{base}/{wildcards.view}/frames", keypoints=f"{base}/{wildcards.view}/keypoints.npz")
+    return inputs
+
+
+def mono_human_inputs(wildcards):
+    base = f"results/{wildcards.scene}/{wildcards.sequence}"
+    inputs = {"view": f"{base}/{wildcards.view}/view.json", "sync": f"{base}/sync.json"}
+    if MONO["human"]["backend"] == "import":
+        inputs["imported"] = f"{phone_folder(wildcards.scene, wildcards.sequence, wildcards.view)}/mono/human.npz"
+    else:
+        inputs["keypoints"] = f"{base}/{wildcards.view}/keypoints.npz"
+    return inputs
+
+
+def mono_targets():
+    """The monocular result of every sequence (and its evaluation where ground truth exists)."""
+    if not MONO["enabled"]:
+        return []
+    targets = []
+    for scene, sequence in SEQUENCES:
+        base = f"results/{scene}/{sequence}/mono/{MONO['view']}"
+        targets += [f"{base}/body.npz", f"{base}/cameras.npz", f"{base}/mono.json"]
+        if has_truth(scene):
+            targets.append(f"{base}/eval.json")
+    return targets
+
+
+def monocular_evaluation(wildcards):
+    """For the evaluate rule: the monocular evaluation to set beside the two-view one, when enabled."""
+    if not MONO["enabled"]:
+        return {}
+    return {"monocular": f"results/{wildcards.scene}/{wildcards.sequence}/mono/{MONO['view']}/eval.json"}

@@ -53,11 +53,12 @@ def main():
     body = world.bodies_in_world(model, world.bodies_in_frame(model, bodies, c2w), matrix)
     write_npz(snakemake.output.body, **body, valid=human["valid"], frame_ids=np.arange(frames))
     write_npz(snakemake.output.cameras, c2w=matrix @ c2w, K=K, frame_ids=np.arange(frames))
-    report = {"view": w.view, "frames": frames, "chunks": len(chunks), "chunk_frames": [len(c.frame_ids) for c in chunks],
-              "frames_with_map": int(scene["has_map"].sum()), "frames_interpolated": scene["interpolated"],
-              "frames_with_person": int(human["valid"].sum()), "human_backend": str(read_npz(snakemake.input.human).get("backend", "import")),
-              "boundaries": in_metres(boundaries, scale["scale"]), "metric_scale": scale, "scale_points": p.scale_points,
-              "world": registration}
+    report = {"view": w.view, "frames": frames, "chunks": len(chunks),
+              "chunk_frames": [len(c.frame_ids) for c in chunks], "frames_with_map": int(scene["has_map"].sum()),
+              "frames_interpolated": scene["interpolated"], "frames_with_person": int(human["valid"].sum()),
+              "human_backend": str(read_npz(snakemake.input.human).get("backend", "import")),
+              "boundaries": in_metres(boundaries, scale["scale"]), "metric_scale": scale,
+              "scale_points": p.scale_points, "world": registration}
     log.info("%s/%s %s monocular: %s", w.scene, w.sequence, w.view, report)
     write_json(snakemake.output.report, report)
 

@@ -17,8 +17,8 @@ def main():
     cameras = read_npz(snakemake.input.cameras, ("c2w",))["c2w"]
     truth_c2w = (read_synchronised(snakemake.input.truth_cameras, ("c2w",), sync, w.view)["c2w"]
                  @ sensor_to_upright(view["rotate_upright_cw"]))
-    result = {"view": w.view, **motion_metrics(body["joints"], body["feet"], truth["joints"], truth["feet"], sync["fps"]),
-              **camera_metrics(cameras, truth_c2w)}
+    result = {"view": w.view, **camera_metrics(cameras, truth_c2w),
+              **motion_metrics(body["joints"], body["feet"], truth["joints"], truth["feet"], sync["fps"])}
     logging.getLogger("capture4d").info("%s/%s %s monocular: %s", w.scene, w.sequence, w.view, result)
     write_json(snakemake.output[0], result)
 

@@ -25,7 +25,8 @@ def imported(start: int, frames: int) -> dict:
     missing = [int(f) for f in wanted if int(f) not in index]
     if missing:
         raise InputError(f"{snakemake.input.imported} (scene {w.scene!r}, sequence {w.sequence!r}, field 'frame_ids'): "
-                         f"{len(missing)} of the synchronised frames {wanted[0]}-{wanted[-1]} missing, the first {missing[0]}")
+                         f"{len(missing)} of the synchronised frames {wanted[0]}-{wanted[-1]} missing, "
+                         f"the first {missing[0]}")
     rows = np.array([index[int(f)] for f in wanted])
     per_frame = ("frame_ids", "global_orient", "body_pose", "cam", "valid")
     return {k: (v[rows] if k in per_frame or (k == "betas" and v.ndim == 2) else v) for k, v in human.items()}

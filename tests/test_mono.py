@@ -6,7 +6,7 @@ from scipy.spatial.transform import Rotation
 
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import STANDIN, load_body_model
-from capture4d.geometry import look_at
+from capture4d.geometry import look_at, rigid
 from capture4d.io import InputError, write_npz
 from capture4d.mono.align import (ChunkScene, chain_chunks, grow_chunks, procrustes, robust_procrustes,
                                   similarity_matrix, transform_cameras)
@@ -14,7 +14,7 @@ from capture4d.mono.evaluate import side_by_side
 from capture4d.mono.formats import read_human, read_scene_chunk, write_human, write_scene_chunk
 from capture4d.mono.human import camera_translation, fit_single_view, pelvis_rest, weak_perspective
 from capture4d.mono.scale import metric_scale
-from capture4d.mono.world import chained
+from capture4d.mono.world import bodies_in_frame, chained, register_to_scene
 
 K = np.array([[250.0, 0, 159.5], [0, 250.0, 119.5], [0, 0, 1]])
 SIZE = (320, 240)
@@ -219,3 +219,21 @@ def test_side_by_side_compares_the_cameras_of_the_monocular_view():
     assert rows["w_mpjpe_mm"]["ratio"] == pytest.approx(3.0)
     assert rows["cam_center_err_m"]["two_view"] == 0.02 and rows["cam_rot_err_deg"]["ratio"] == pytest.approx(4.0)
     assert rows["jitter"]["two_view"] is None and rows["jitter"]["ratio"] is None
+
+
+def test_bodies_move_with_their_cameras_and_cameras_register_to_the_scene(model):
+    rng = np.random.default_rng(7)
+    frames = 12
+    body = {"global_orient": rng.normal(size=(frames, 3)) * 0.5, "body_pose": rng.normal(size=(frames, 23, 3)) * 0.1,
+            "betas": np.zeros(10), "transl": rng.uniform([-0.5, -0.5, 2], [0.5, 0.5, 4], (frames, 3))}
+    c2w = np.stack([rigid(Rotation.random(random_state=rng).as_matrix(), rng.normal(size=3)) for _ in range(frames)])
+    moved = bodies_in_frame(model, body, c2w)  # the section 1.2 formula, per frame
+    in_camera = model.pose(body)["joints"]
+    np.testing.assert_allclose(moved["joints"], np.einsum("tij,tkj->tki", c2w[:, :3, :3], in_camera)
+                               + c2w[:, None, :3, 3], atol=1e-9)
+    scene = rigid(Rotation.random(random_state=rng).as_matrix(), [3.0, -1.0, 0.5])
+    anchors = {t: scene @ c2w[t] for t in range(0, frames, 2)}
+    anchors[4] = rigid(np.eye(3), [9.0, 9.0, 9.0]) @ anchors[4]  # a wrong registration
+    matrix, report = register_to_scene(c2w, anchors, rng=rng)
+    np.testing.assert_allclose(matrix, scene, atol=1e-9)
+    assert report["inlier_anchors"] == 5 and report["scale_to_scene"] == pytest.approx(1.0)

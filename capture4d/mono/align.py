@@ -186,7 +186,8 @@ def _boundary(earlier: ChunkScene, later: ChunkScene, g_earlier: np.ndarray, g_l
 
 
 def chain_chunks(chunks: list[ChunkScene], threshold: float = 0.02, min_points: int = 30,
-                 min_confidence: float = 0.0, rng: np.random.Generator | None = None) -> tuple[list[np.ndarray], list[dict]]:
+                 min_confidence: float = 0.0,
+                 rng: np.random.Generator | None = None) -> tuple[list[np.ndarray], list[dict]]:
     """Similarities (4x4) taking each chunk into the first chunk's frame, and the drift report
     per boundary. A boundary with fewer than ``min_points`` corresponding points is an error."""
     rng = rng or np.random.default_rng(0)

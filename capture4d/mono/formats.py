@@ -51,7 +51,8 @@ def _field(arrays: dict, key: str, shape: tuple, path, where: dict, dtype=float)
 def _frame_ids(arrays: dict, path, where: dict) -> np.ndarray:
     ids = _field(arrays, "frame_ids", (None,), path, where)
     if not len(ids) or np.any(ids != np.round(ids)) or np.any(ids < 0) or np.any(np.diff(ids) <= 0):
-        raise InputError(f"{describe(path, field='frame_ids', **where)}: expected increasing whole frame numbers from 0")
+        raise InputError(f"{describe(path, field='frame_ids', **where)}: expected increasing whole frame "
+                         "numbers from 0")
     return ids.astype(int)
 
 

@@ -57,7 +57,7 @@ def _depth_map(image, model, image_size: tuple[int, int], cell_px: int) -> tuple
 
 def reconstruct_chunk(frames: dict[int, Path], regions: dict[int, np.ndarray], K: np.ndarray,
                       image_size: tuple[int, int], threads: int, max_features: int = 2048,
-                      cell_px: int = 4, sequential_overlap: int = 0) -> ChunkScene:
+                      cell_px: int = 4, sequential_overlap: int = 0, init_min_tri_angle: float = 4.0) -> ChunkScene:
     """Structure from motion of one chunk: ``frames`` maps frame ids to image files, ``regions``
     frame ids to (H, W) masks of the person (left out). Frames COLMAP does not register are
     left out of the chunk."""
@@ -66,7 +66,7 @@ def reconstruct_chunk(frames: dict[int, Path], regions: dict[int, np.ndarray], K
     with tempfile.TemporaryDirectory(prefix="mono_sfm_") as tmp:
         images, masks = _stage(frames, regions, Path(tmp))
         model = reconstruct_incremental(images, Path(tmp) / "sfm", threads, max_features, params, masks,
-                                        sequential_overlap)
+                                        sequential_overlap, init_min_tri_angle)
     registered = sorted((int(Path(image.name).stem), image) for image in model.images.values() if image.has_pose)
     if len(registered) < 2:
         raise RuntimeError(f"frames {min(frames)}-{max(frames)}: COLMAP registered {len(registered)} of them")

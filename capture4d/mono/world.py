@@ -76,7 +76,8 @@ def bodies_in_frame(model: BodyModel, body: dict, c2w: np.ndarray) -> dict[str, 
     return {**moved, "joints": posed["joints"], "feet": feet}
 
 
-def anchor_cameras(registration: dict[str, np.ndarray], K: np.ndarray, start: int, frames: int) -> dict[int, np.ndarray]:
+def anchor_cameras(registration: dict[str, np.ndarray], K: np.ndarray, start: int,
+                   frames: int) -> dict[int, np.ndarray]:
     """The view's frames registered into the scene's sparse model (``register_views``'s 2D-3D
     inlier matches, COLMAP's pixels), as scene-world cameras keyed by synchronised frame."""
     corner = pixel_corner_intrinsics(K)
@@ -118,7 +119,7 @@ def register_to_scene(c2w: np.ndarray, anchors: dict[int, np.ndarray], threshold
     residual = np.linalg.norm(moved[:, :3, 3] - target[:, :3, 3], axis=1)
     return matrix, {"anchors": len(frames), "inlier_anchors": int(inliers.reshape(-1, 4)[:, 0].sum()),
                     "residual_median_m": float(np.median(residual)), "residual_max_m": float(residual.max()),
-                    "scale_to_scene": float(similarity[0]), "with_scale": with_scale}
+                    "scale_to_scene": float(similarity[0])}
 
 
 def bodies_in_world(model: BodyModel, body: dict, matrix: np.ndarray) -> dict[str, np.ndarray]:

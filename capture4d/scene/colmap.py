@@ -111,10 +111,12 @@ def model_statistics(model: pycolmap.Reconstruction, min_points: int = 20) -> di
 
 def reconstruct_incremental(image_dir: Path, work_dir: Path, threads: int, max_features: int = 8192,
                             camera_params: str = "", mask_dir: Path | None = None,
-                            sequential_overlap: int = 0) -> pycolmap.Reconstruction:
+                            sequential_overlap: int = 0,
+                            init_min_tri_angle: float | None = None) -> pycolmap.Reconstruction:
     """Plain structure-from-motion (unknown poses) of an image folder: the largest model.
     ``mask_dir``: COLMAP masks (``<image name>.png``, features where a mask is black are dropped);
-    ``sequential_overlap``: match each image with that many next ones (in name order), not all."""
+    ``sequential_overlap``: match each image with that many next ones (in name order), not all;
+    ``init_min_tri_angle``: the initial pair's triangulation angle (degrees, COLMAP's default 16)."""
     database = work_dir / "database.db"
     if database.exists():
         database.unlink()
@@ -139,6 +141,8 @@ def reconstruct_incremental(image_dir: Path, work_dir: Path, threads: int, max_f
         pycolmap.match_exhaustive(database, matching_options=matching, device=pycolmap.Device.cpu)
     options = pycolmap.IncrementalPipelineOptions()
     options.num_threads = threads
+    if init_min_tri_angle is not None:
+        options.mapper.init_min_tri_angle = init_min_tri_angle
     if camera_params:
         options.ba_refine_focal_length = False
         options.ba_refine_principal_point = False
