@@ -31,24 +31,28 @@ def main():
     K = np.asarray(view["K"])
     paths = sorted(Path(snakemake.input.chunks).glob("chunk_*.npz"))
     chunks = [to_synchronised(read_scene_chunk(path, w.scene, w.sequence), start, frames) for path in paths]
+    chunks = [chunk for chunk in chunks if len(chunk.frame_ids)]  # a chunk outside the synchronised interval
     try:
-        transforms, boundaries = chain_chunks([c for c in chunks if len(c.frame_ids)], p.threshold,
-                                              min_confidence=p.min_confidence)
+        transforms, boundaries = chain_chunks(chunks, p.threshold, min_confidence=p.min_confidence)
+        scene = world.chained(chunks, transforms, frames)
     except ValueError as err:
         raise InputError(f"{snakemake.input.chunks} (scene {w.scene!r}, sequence {w.sequence!r}): {err}") from None
-    scene = world.chained([c for c in chunks if len(c.frame_ids)], transforms, frames)
     human = read_human(snakemake.input.human, w.scene, w.sequence)
     model = BodyModel(load_body_model(p.body_model), dtype=torch.float64)
     bodies = world.camera_bodies(model, human)
     points, use = sample_points(bodies["vertices"], model.faces.numpy(), model.foot_vertices.numpy(),
                                 human["valid"] & scene["has_map"], p.scale_points)
-    scale = metric_scale(scene["depth"], scene["confidence"], K, (view["width"], view["height"]), points, use,
-                         p.min_confidence, p.search_px)
-    log.info("metric scale (eq. 6): %s", scale)
-    c2w = world.metric_cameras(scene["c2w"], scale["scale"])
-    anchors = world.anchor_cameras(read_npz(snakemake.input.registration, ("registered_frames", "point_frame",
-                                                                           "points2D", "points3D")), K, start, frames)
-    matrix, registration = world.register_to_scene(c2w, anchors, p.world_threshold_m)
+    try:
+        scale = metric_scale(scene["depth"], scene["confidence"], K, (view["width"], view["height"]), points, use,
+                             p.min_confidence, p.search_px)
+        log.info("metric scale (eq. 6): %s", scale)
+        c2w = world.metric_cameras(scene["c2w"], scale["scale"])
+        keys = ("registered_frames", "point_frame", "points2D", "points3D")
+        registered = read_npz(snakemake.input.registration, keys)
+        anchors = world.anchor_cameras(registered, K, start, frames)
+        matrix, registration = world.register_to_scene(c2w, anchors, p.world_threshold_m)
+    except ValueError as err:
+        raise InputError(f"{w.scene}/{w.sequence} view {w.view}, monocular baseline: {err}") from None
     log.info("into the scan's world: %s", registration)
     body = world.bodies_in_world(model, world.bodies_in_frame(model, bodies, c2w), matrix)
     write_npz(snakemake.output.body, **body, valid=human["valid"], frame_ids=np.arange(frames))
