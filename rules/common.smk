@@ -287,9 +287,8 @@ def mono_human_inputs(wildcards):
 
 
 def mono_targets():
-    """The monocular result of every sequence (and its evaluation where ground truth exists)."""
-    if not MONO["enabled"]:
-        return []
+    """The monocular result of every sequence (and its evaluation where ground truth exists): the
+    target mono_all, which builds them whether or not mono.enabled puts them beside eval.json."""
     targets = []
     for scene, sequence in SEQUENCES:
         base = f"results/{scene}/{sequence}/mono/{MONO['view']}"

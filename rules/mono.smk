@@ -123,7 +123,7 @@ rule mono_evaluate:
 
 
 rule mono_all:
-    """Target: the monocular baseline of every sequence (snakemake mono_all; also built by the default
-    target through eval.json when mono.enabled and ground truth exists)."""
+    """Target: the monocular baseline of every sequence (snakemake mono_all, with or without mono.enabled;
+    the default target builds it through eval.json when mono.enabled and ground truth exists)."""
     input:
         mono_targets(),
