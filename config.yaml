@@ -195,6 +195,6 @@ mono:                           # the paper's monocular baseline (supplementary 
   scale:                        # the metric scale, eq. 6: median of point-map depth over body depth
     points: feet                # feet (the soles on the floor: maps of the static scene, such as sfm's) or body
                                 # (vertices facing the camera: maps that cover the person, a network's)
-    search_px: 24               # nearest map cell with depth within this many pixels of a point's pixel
+    search_px: 64               # nearest map cell with depth within this many pixels of a point's pixel (feet: in its row)
   world:
     threshold_m: 0.3            # into the scan's world: a registered frame of the view this far off is an outlier

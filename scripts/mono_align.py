@@ -44,7 +44,7 @@ def main():
                                 human["valid"] & scene["has_map"], p.scale_points)
     try:
         scale = metric_scale(scene["depth"], scene["confidence"], K, (view["width"], view["height"]), points, use,
-                             p.min_confidence, p.search_px)
+                             p.min_confidence, p.search_px, same_row=p.scale_points == "feet")
         log.info("metric scale (eq. 6): %s", scale)
         c2w = world.metric_cameras(scene["c2w"], scale["scale"])
         keys = ("registered_frames", "point_frame", "points2D", "points3D")

@@ -131,6 +131,9 @@ def test_metric_scale_recovers_a_known_scale():
     assert result["points"] == frames * 300 and result["frames"] == frames
     found = metric_scale(depth, (depth > 0).astype(float), K, SIZE, points + [0.01, 0, 0], use, search_px=20)
     assert found["scale"] == pytest.approx(units_per_metre, rel=0.02)
+    row = metric_scale(depth, (depth > 0).astype(float), K, SIZE, points + [0.01, 0, 0], use, search_px=20,
+                       same_row=True)  # the points moved along the rows: found there too
+    assert row["scale"] == pytest.approx(units_per_metre, rel=0.02) and row["points"] >= found["points"] * 0.5
     with pytest.raises(ValueError, match="metric scale"):
         metric_scale(np.zeros_like(depth), np.zeros_like(depth), K, SIZE, points, use)
 

@@ -6,7 +6,9 @@ points are the body's vertices that face the camera (``body``: for point maps th
 the person, as a network's do) or the feet's soles (``feet``: for maps of the static scene
 only, such as structure from motion's, with the person masked out; the floor under a
 standing foot is at the sole's depth), looked up at the nearest map cell with depth within
-``search_px``.
+``search_px`` (for the feet in the same image row: a level camera sees the floor at one
+depth along a row, where the nearest cell below the foot is nearer the camera; on the demo
+that took eq. 6's error from -11 % to -5 %).
 """
 from __future__ import annotations
 
@@ -26,19 +28,24 @@ def front_vertices(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return (normals * vertices).sum(-1) < 0
 
 
-def _nearest_cells(valid: np.ndarray, radius_cells: float) -> tuple[np.ndarray, np.ndarray]:
-    """For every cell of a (h, w) map: the flat index of the nearest valid cell and whether it is within reach."""
+def _nearest_cells(valid: np.ndarray, radius_cells: float, same_row: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """For every cell of a (h, w) map: the flat index of the nearest valid cell (in the same row when
+    ``same_row``) and whether it is within reach."""
     if not valid.any():
         return np.zeros(valid.size, int), np.zeros(valid.size, bool)
-    distance, (rows, cols) = ndimage.distance_transform_edt(~valid, return_indices=True)
+    sampling = (1e6, 1.0) if same_row else (1.0, 1.0)  # another row is out of reach
+    distance, (rows, cols) = ndimage.distance_transform_edt(~valid, sampling=sampling, return_indices=True)
     return (rows * valid.shape[1] + cols).ravel(), (distance <= radius_cells).ravel()
 
 
 def metric_scale(depth: np.ndarray, confidence: np.ndarray, K: np.ndarray, image_size: tuple[int, int],
-                 points: np.ndarray, use: np.ndarray, min_confidence: float = 0.0, search_px: float = 0.0) -> dict:
+                 points: np.ndarray, use: np.ndarray, min_confidence: float = 0.0, search_px: float = 0.0,
+                 same_row: bool = False) -> dict:
     """Eq. 6. ``depth``, ``confidence`` (T, h, w) per frame in the common units; ``points`` (T, P, 3)
-    body points in each frame's camera (metres), ``use`` (T, P) the ones to sample. Returns the
-    scale (units per metre) with the number of points and frames used and the ratios' spread."""
+    body points in each frame's camera (metres), ``use`` (T, P) the ones to sample; a point without
+    depth at its cell takes the nearest cell's within ``search_px`` (in its row with ``same_row``:
+    a level camera sees the floor at one depth along a row). Returns the scale (units per metre)
+    with the number of points and frames used and the ratios' spread."""
     width, height = image_size
     rows, cols = depth.shape[1:]
     cell = max(width / cols, height / rows)
@@ -53,7 +60,8 @@ def metric_scale(depth: np.ndarray, confidence: np.ndarray, K: np.ndarray, image
         inside = (u > -0.5) & (u < width - 0.5) & (v > -0.5) & (v < height - 0.5)
         col = np.clip(((u + 0.5) * cols / width).astype(int), 0, cols - 1)
         row = np.clip(((v + 0.5) * rows / height).astype(int), 0, rows - 1)
-        nearest, reach = _nearest_cells((depth[t] > 0) & (confidence[t] > min_confidence), search_px / cell + 0.5)
+        nearest, reach = _nearest_cells((depth[t] > 0) & (confidence[t] > min_confidence), search_px / cell + 0.5,
+                                        same_row)
         flat = row * cols + col
         hit = inside & reach[flat]
         if hit.any():
