@@ -57,7 +57,7 @@ def _ranges(frames, size, overlap, stationary=()):
 def test_chunks_cover_every_frame_with_the_overlap_and_grow_over_a_standstill():
     ranges = _ranges(100, 24, 8)
     assert ranges[0][0] == 0 and ranges[-1][1] == 100
-    assert all(b - a == 24 for a, b in ranges)
+    assert all(24 <= b - a <= 24 + 8 for a, b in ranges)
     assert all(a1 < b0 and b0 - a1 >= 8 for (_, b0), (a1, _) in zip(ranges, ranges[1:]))
     assert _ranges(10, 24, 8) == [(0, 10)]
     grown = _ranges(100, 12, 4, stationary=range(20, 60))

@@ -37,8 +37,8 @@ class ChunkScene:
 
 def grow_chunks(frames: int, size: int, overlap: int, reconstruct: Callable[[int, int], ChunkScene | None],
                 grow: float = 1.5) -> list[tuple[tuple[int, int], ChunkScene]]:
-    """Chunks of ``size`` of ``frames`` frames, adjacent ones sharing ``overlap``, the last one ending
-    at the last frame: ``reconstruct(start, stop)`` gives the chunk of frames [start, stop), or
+    """Chunks of ``size`` of ``frames`` frames (a few more where a short tail would be left), adjacent
+    ones sharing ``overlap``, the last one ending at the last frame: ``reconstruct(start, stop)`` gives the chunk of frames [start, stop), or
     None where it cannot (structure from motion without parallax: a phone panning on the spot);
     such a chunk grows by ``grow`` until it reconstructs, or holds every remaining frame and
     still does not (an error). Returns ((start, stop), chunk) pairs."""
@@ -48,6 +48,8 @@ def grow_chunks(frames: int, size: int, overlap: int, reconstruct: Callable[[int
     start, length = 0, size
     while True:
         stop = min(start + length, frames)
+        if frames - stop < (size - overlap) // 2:  # a short tail joins this chunk, not a near copy of it
+            stop = frames
         chunk = reconstruct(start, stop)
         if chunk is None and stop == frames:
             raise RuntimeError(f"frames {start}-{frames - 1} do not reconstruct, even as one chunk of {stop - start}")
