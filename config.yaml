@@ -186,6 +186,7 @@ mono:                           # the paper's monocular baseline (supplementary 
     cell_px: 4                  # depth-map cell size in pixels (sfm)
     threshold: 0.02             # Procrustes RANSAC inlier distance, as a fraction of the overlap's spread
     min_confidence: 0.0         # depth cells with confidence at most this are not used
+    min_inliers: 0.3            # a chunk boundary where fewer of the shared points agree once aligned is an error
   human:
     backend: fit                # fit (single-view SMPL fit to the 2D keypoints, CPU), or import (<phone folder>/mono/
                                 # human.npz of a VIMO/GVHMR/4D-Humans run)

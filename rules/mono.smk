@@ -75,6 +75,7 @@ rule mono_align:
     params:
         threshold=MONO["scene"]["threshold"],
         min_confidence=MONO["scene"]["min_confidence"],
+        min_inliers=MONO["scene"]["min_inliers"],
         scale_points=MONO["scale"]["points"],
         search_px=MONO["scale"]["search_px"],
         world_threshold_m=MONO["world"]["threshold_m"],

@@ -294,13 +294,14 @@ properties:
       scene:
         type: object
         additionalProperties: false
-        required: [backend, max_features, cell_px, threshold, min_confidence]
+        required: [backend, max_features, cell_px, threshold, min_confidence, min_inliers]
         properties:
           backend: {enum: [sfm, import]}
           max_features: {type: integer, minimum: 100}
           cell_px: {$ref: "#/$defs/count"}
           threshold: {$ref: "#/$defs/positive"}
           min_confidence: {type: number, minimum: 0, maximum: 1}
+          min_inliers: {type: number, minimum: 0, maximum: 1}
       human:
         type: object
         additionalProperties: false

@@ -33,7 +33,8 @@ def main():
     chunks = [to_synchronised(read_scene_chunk(path, w.scene, w.sequence), start, frames) for path in paths]
     chunks = [chunk for chunk in chunks if len(chunk.frame_ids)]  # a chunk outside the synchronised interval
     try:
-        transforms, boundaries = chain_chunks(chunks, p.threshold, min_confidence=p.min_confidence)
+        transforms, boundaries = chain_chunks(chunks, p.threshold, min_confidence=p.min_confidence,
+                                              min_inliers=p.min_inliers)
         scene = world.chained(chunks, transforms, frames)
     except ValueError as err:
         raise InputError(f"{snakemake.input.chunks} (scene {w.scene!r}, sequence {w.sequence!r}): {err}") from None

@@ -116,6 +116,10 @@ def test_chained_chunks_recover_a_known_trajectory():
     assert len(boundaries) == len(chunks) - 1
     assert all(b["centre_gap_max"] < 1e-6 and b["rotation_gap_median_deg"] < 1e-5 for b in boundaries)
     assert all(0.75 < b["inlier_ratio"] < 0.85 for b in boundaries)
+    wrong = chunks[2].depth * rng.uniform(0.3, 3.0, chunks[2].depth.shape)  # a chunk reconstructed wrong
+    chunks[2] = ChunkScene(chunks[2].frame_ids, chunks[2].c2w, K, SIZE, wrong, chunks[2].confidence)
+    with pytest.raises(ValueError, match=r"chunks 1 and 2 \(shared frames 16-19\): .* agree once aligned"):
+        chain_chunks(chunks, min_inliers=0.3, rng=rng)
 
 
 def test_metric_scale_recovers_a_known_scale():

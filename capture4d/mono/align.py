@@ -38,10 +38,11 @@ class ChunkScene:
 def grow_chunks(frames: int, size: int, overlap: int, reconstruct: Callable[[int, int], ChunkScene | None],
                 grow: float = 1.5) -> list[tuple[tuple[int, int], ChunkScene]]:
     """Chunks of ``size`` of ``frames`` frames (a few more where a short tail would be left), adjacent
-    ones sharing ``overlap``, the last one ending at the last frame: ``reconstruct(start, stop)`` gives the chunk of frames [start, stop), or
-    None where it cannot (structure from motion without parallax: a phone panning on the spot);
-    such a chunk grows by ``grow`` until it reconstructs, or holds every remaining frame and
-    still does not (an error). Returns ((start, stop), chunk) pairs."""
+    ones sharing ``overlap``, the last one ending at the last frame. ``reconstruct(start, stop)``
+    gives the chunk of frames [start, stop), or None where it cannot (structure from motion
+    without parallax: a phone panning on the spot); such a chunk grows by ``grow`` until it
+    reconstructs, or holds every remaining frame and still does not (an error). Returns
+    ((start, stop), chunk) pairs."""
     if not 0 <= overlap < size:
         raise ValueError(f"chunk overlap {overlap} must be at least 0 and less than the chunk size {size}")
     chunks: list[tuple[tuple[int, int], ChunkScene]] = []
@@ -188,10 +189,12 @@ def _boundary(earlier: ChunkScene, later: ChunkScene, g_earlier: np.ndarray, g_l
 
 
 def chain_chunks(chunks: list[ChunkScene], threshold: float = 0.02, min_points: int = 30,
-                 min_confidence: float = 0.0,
+                 min_confidence: float = 0.0, min_inliers: float = 0.0,
                  rng: np.random.Generator | None = None) -> tuple[list[np.ndarray], list[dict]]:
     """Similarities (4x4) taking each chunk into the first chunk's frame, and the drift report
-    per boundary. A boundary with fewer than ``min_points`` corresponding points is an error."""
+    per boundary. A boundary with fewer than ``min_points`` corresponding points, or where fewer
+    than ``min_inliers`` of them agree with the fit (two chunks whose shapes of the shared scene
+    differ: one of them is wrong), is an error."""
     rng = rng or np.random.default_rng(0)
     transforms, boundaries = [np.eye(4)], []
     for k in range(1, len(chunks)):
@@ -201,6 +204,12 @@ def chain_chunks(chunks: list[ChunkScene], threshold: float = 0.02, min_points: 
                              f"share {len(source)} points with depth in both (need {min_points}): the chunks "
                              "cannot be aligned; use a larger chunk overlap")
         fit, inliers = robust_procrustes(source, target, threshold, rng=rng)
+        if inliers.mean() < min_inliers:
+            shared = np.intersect1d(chunks[k - 1].frame_ids, chunks[k].frame_ids)
+            raise ValueError(f"chunks {k - 1} and {k} (shared frames {shared.min()}-{shared.max()}): "
+                             f"{inliers.mean():.0%} of their {len(source)} shared points agree once aligned "
+                             f"(need {min_inliers:.0%}); "
+                             "one of them is reconstructed wrong (a phone that hardly moves?)")
         transforms.append(transforms[-1] @ similarity_matrix(*fit))
         boundaries.append({"chunks": [k - 1, k], **_boundary(chunks[k - 1], chunks[k], transforms[-2], transforms[-1],
                                                               inliers)})
