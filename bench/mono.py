@@ -77,7 +77,7 @@ def main() -> None:
     print_table(f"two-view vs monocular ({view})", ("metric", "two-view", "monocular", "ratio"),
                 [(r["metric"], r["two_view"], r["monocular"], r["ratio"]) for r in evaluation["monocular"]["table"]])
     bench = args.results.parents[1].parent / "benchmarks" / args.results.relative_to(args.results.parents[1]) / "mono"
-    rows = rule_benchmarks(bench)
+    rows = [row for row in rule_benchmarks(bench) if row[0].startswith(f"{view}/")]
     print_table("mono rules (benchmark: files)", ("rule", "s", "max_rss MiB"), rows + [("total", sum(r[1] for r in rows),
                                                                                          max(r[2] for r in rows))])
     report = read_json(args.results / "mono" / view / "mono.json")

@@ -37,7 +37,8 @@ def main():
                                               min_inliers=p.min_inliers)
         scene = world.chained(chunks, transforms, frames)
     except ValueError as err:
-        raise InputError(f"{snakemake.input.chunks} (scene {w.scene!r}, sequence {w.sequence!r}): {err}") from None
+        raise InputError(f"{snakemake.input.chunks} (scene {w.scene!r}, sequence {w.sequence!r}): {err} (frames "
+                         f"counted from the synchronised start, the view's frame {start})") from None
     human = read_human(snakemake.input.human, w.scene, w.sequence)
     model = BodyModel(load_body_model(p.body_model), dtype=torch.float64)
     bodies = world.camera_bodies(model, human)
