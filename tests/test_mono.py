@@ -211,11 +211,14 @@ def test_single_view_fit_finds_the_depth_from_the_body_size(model):
         points = model.keypoints(torch.as_tensor(posed["vertices"]), torch.as_tensor(posed["joints"])).numpy()
     pix = points @ K.T
     keypoints = np.concatenate([pix[..., :2] / pix[..., 2:], np.ones((*pix.shape[:2], 1))], -1)
+    keypoints = np.concatenate([keypoints, np.zeros_like(keypoints[:1])])  # a last frame without a person
     fitted = fit_single_view(model, keypoints, K)
     transl = camera_translation(fitted["cam"], pelvis_rest(model, fitted["betas"]), K)
-    np.testing.assert_allclose(transl[:, 2], body["transl"][:, 2], rtol=0.05)
-    np.testing.assert_array_equal(fitted["facing_away"], away)
-    assert np.all(fitted["reprojection_px"] < 3.0)
+    np.testing.assert_allclose(transl[:frames, 2], body["transl"][:, 2], rtol=0.05)
+    np.testing.assert_array_equal(fitted["facing_away"][:frames], away)
+    assert np.all(fitted["reprojection_px"][:frames] < 3.0)
+    assert fitted["valid"].tolist() == [True] * frames + [False]
+    np.testing.assert_array_equal(fitted["cam"][frames], fitted["cam"][frames - 1])  # the nearest fitted frame's
 
 
 def test_side_by_side_compares_the_cameras_of_the_monocular_view():

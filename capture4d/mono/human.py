@@ -130,8 +130,8 @@ def fit_single_view(model: BodyModel, keypoints: np.ndarray, K: np.ndarray, min_
               for k, v in candidates[0][0].items()}
     _minimise(list(params), params, lambda: _frame_losses(model, params, observed, Kt, 10.0, prior),
               iterations[1], "single-view fit, all")
-    nearest = np.flatnonzero(valid)[np.abs(np.arange(len(obs))[:, None] - np.flatnonzero(valid)[None]).argmin(1)]
-    rows = np.searchsorted(np.flatnonzero(valid), nearest)
+    fitted = np.flatnonzero(valid)  # each frame's row: its own, else the nearest fitted frame's
+    rows = np.round(np.interp(np.arange(len(obs)), fitted, np.arange(len(fitted)))).astype(int)
     out = {k: v.detach().numpy()[rows] for k, v in params.items()}
     betas = np.zeros(model.shapedirs.shape[-1])
     residual = np.full(len(obs), np.nan)
