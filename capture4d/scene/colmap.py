@@ -110,8 +110,13 @@ def model_statistics(model: pycolmap.Reconstruction, min_points: int = 20) -> di
 
 
 def reconstruct_incremental(image_dir: Path, work_dir: Path, threads: int, max_features: int = 8192,
-                            camera_params: str = "") -> pycolmap.Reconstruction:
-    """Plain structure-from-motion (unknown poses) of an image folder: the largest model."""
+                            camera_params: str = "", mask_dir: Path | None = None,
+                            sequential_overlap: int = 0,
+                            init_min_tri_angle: float | None = None) -> pycolmap.Reconstruction:
+    """Plain structure-from-motion (unknown poses) of an image folder: the largest model.
+    ``mask_dir``: COLMAP masks (``<image name>.png``, features where a mask is black are dropped);
+    ``sequential_overlap``: match each image with that many next ones (in name order), not all;
+    ``init_min_tri_angle``: the initial pair's triangulation angle (degrees, COLMAP's default 16)."""
     database = work_dir / "database.db"
     if database.exists():
         database.unlink()
@@ -120,14 +125,24 @@ def reconstruct_incremental(image_dir: Path, work_dir: Path, threads: int, max_f
     if camera_params:
         reader.camera_model = "PINHOLE"
         reader.camera_params = camera_params
+    if mask_dir is not None:
+        reader.mask_path = str(mask_dir)
     pycolmap.extract_features(database, image_dir, camera_mode=pycolmap.CameraMode.SINGLE, reader_options=reader,
                               extraction_options=_extraction_options(max_features, threads), device=pycolmap.Device.cpu)
     matching = pycolmap.FeatureMatchingOptions()
     matching.num_threads = threads
     matching.use_gpu = False
-    pycolmap.match_exhaustive(database, matching_options=matching, device=pycolmap.Device.cpu)
+    if sequential_overlap:
+        pairing = pycolmap.SequentialPairingOptions()
+        pairing.overlap = sequential_overlap
+        pycolmap.match_sequential(database, matching_options=matching, pairing_options=pairing,
+                                  device=pycolmap.Device.cpu)
+    else:
+        pycolmap.match_exhaustive(database, matching_options=matching, device=pycolmap.Device.cpu)
     options = pycolmap.IncrementalPipelineOptions()
     options.num_threads = threads
+    if init_min_tri_angle is not None:
+        options.mapper.init_min_tri_angle = init_min_tri_angle
     if camera_params:
         options.ba_refine_focal_length = False
         options.ba_refine_principal_point = False
