@@ -11,7 +11,7 @@ similarities: every chunk goes into the first chunk's frame.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 

@@ -24,7 +24,7 @@ def front_vertices(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     face_normals = np.cross(b - a, c - a)
     normals = np.zeros_like(vertices)
     for k in range(3):
-        np.add.at(normals, (slice(None), faces[:, k]), face_normals)
+        np.add.at(normals, (slice(None), faces[:, k]), face_normals)  # type: ignore[arg-type]  # numpy's stubs
     return (normals * vertices).sum(-1) < 0
 
 

@@ -114,15 +114,15 @@ def pure_rotation(image_a: np.ndarray, image_b: np.ndarray, K: np.ndarray, keep_
     and it is a rotation, K^-1 H K orthogonal (its singular values within ``max_skew``; a plane
     seen from two places is explained by a homography too, not by a rotation). ``keep_a``,
     ``keep_b``: (H, W) where features may be taken (outside the person)."""
-    sift = cv2.SIFT_create(max_features)
+    sift = cv2.SIFT_create(max_features)  # type: ignore[attr-defined]  # OpenCV's stubs lack it
     found = [sift.detectAndCompute(cv2.cvtColor(image, cv2.COLOR_RGB2GRAY), keep.astype(np.uint8) * 255)
              for image, keep in ((image_a, keep_a), (image_b, keep_b))]
     if any(descriptors is None or len(descriptors) < 20 for _, descriptors in found):
         return False  # too little to tell: let structure from motion try
     pairs = cv2.BFMatcher().knnMatch(found[0][1], found[1][1], k=2)
     good = [p[0] for p in pairs if len(p) == 2 and p[0].distance < 0.8 * p[1].distance]
-    a = np.float32([found[0][0][m.queryIdx].pt for m in good]).reshape(-1, 2)
-    b = np.float32([found[1][0][m.trainIdx].pt for m in good]).reshape(-1, 2)
+    a = np.array([found[0][0][m.queryIdx].pt for m in good], np.float32).reshape(-1, 2)
+    b = np.array([found[1][0][m.trainIdx].pt for m in good], np.float32).reshape(-1, 2)
     H = cv2.findHomography(a, b, cv2.RANSAC, 2.0)[0] if len(good) >= 20 else None
     if H is None:
         return False
