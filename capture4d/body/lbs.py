@@ -50,12 +50,11 @@ class BodyModel(torch.nn.Module):
         v_shaped = self.v_template + torch.einsum("vck,...k->...vc", self.shapedirs, betas)
         return torch.einsum("jv,...vc->...jc", self.J_regressor, v_shaped)
 
-    def forward(self, global_orient: torch.Tensor, body_pose: torch.Tensor, betas: torch.Tensor,
-                transl: torch.Tensor, vertex_ids: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
-        """global_orient (T,3), body_pose (T,23,3), betas (10,) or (T,10), transl (T,3).
-
-        ``vertex_ids`` skins only those vertices (fitting needs a handful, not all).
-        """
+    def kinematics(self, global_orient: torch.Tensor, body_pose: torch.Tensor, betas: torch.Tensor,
+                   vertex_ids: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """What skinning needs, before ``transl``: per frame the joint rotations ``rot`` (T,24,3,3),
+        their axis-angles ``pose``, world rotations ``g_rot`` and positions ``g_pos``, the shaped ``rest`` joints, and the
+        selected vertices' shaped and pose-corrected rest positions ``v_posed`` (T,n,3)."""
         frames = global_orient.shape[0]
         if betas.dim() == 1:  # one shape for the sequence: shape the template once
             v_shaped = (self.v_template + torch.einsum("vck,k->vc", self.shapedirs, betas))[None]
@@ -74,21 +73,29 @@ class BodyModel(torch.nn.Module):
             p = self.parents[j]
             global_rot.append(global_rot[p] @ rot[:, j])
             global_pos.append(global_pos[p] + (global_rot[p] @ rel[:, j, :, None])[..., 0])
-        g_rot = torch.stack(global_rot, 1)
-        g_pos = torch.stack(global_pos, 1)
-        joints = g_pos + transl[:, None]
-
         ids = slice(None) if vertex_ids is None else vertex_ids
-        weights = self.weights[ids]
         eye = torch.eye(3, dtype=rot.dtype, device=rot.device)
         pose_feature = (rot[:, 1:] - eye).reshape(frames, -1)
         posedirs = self.posedirs.reshape(-1, self.v_template.shape[0], 3)[:, ids].reshape(pose_feature.shape[1], -1)
         v_posed = v_shaped[:, ids] + (pose_feature @ posedirs).reshape(frames, -1, 3)
+        return {"pose": pose, "rot": rot, "g_rot": torch.stack(global_rot, 1), "g_pos": torch.stack(global_pos, 1), "rest": rest,
+                "v_posed": v_posed}
+
+    def forward(self, global_orient: torch.Tensor, body_pose: torch.Tensor, betas: torch.Tensor,
+                transl: torch.Tensor, vertex_ids: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """global_orient (T,3), body_pose (T,23,3), betas (10,) or (T,10), transl (T,3).
+
+        ``vertex_ids`` skins only those vertices (fitting needs a handful, not all).
+        """
+        state = self.kinematics(global_orient, body_pose, betas, vertex_ids)
+        g_rot, g_pos, rest = state["g_rot"], state["g_pos"], state["rest"]
+        joints = g_pos + transl[:, None]
+        weights = self.weights[slice(None) if vertex_ids is None else vertex_ids]
         # Skinning transform of joint j maps a rest-pose point x to G_j (x - J_j).
         skin_pos = g_pos - (g_rot @ rest[..., None])[..., 0]
         blend_rot = torch.einsum("vj,tjab->tvab", weights, g_rot)
         blend_pos = torch.einsum("vj,tja->tva", weights, skin_pos)
-        vertices = (blend_rot @ v_posed[..., None])[..., 0] + blend_pos + transl[:, None]
+        vertices = (blend_rot @ state["v_posed"][..., None])[..., 0] + blend_pos + transl[:, None]
         return {"vertices": vertices, "joints": joints, "joint_rotations": g_rot}
 
     def pose(self, body: dict) -> dict[str, np.ndarray]:

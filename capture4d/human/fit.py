@@ -23,14 +23,17 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from ..body.jacobian import PARAMS, TRANSL, ancestry, frame_derivatives, joint_jacobian, vertex_jacobian
 from ..body.lbs import BodyModel
+from ..body.skeleton import (COCO17, COCO_BODY_FROM_SMPL, FOOT_CONTACT_FROM_KEYPOINTS, JOINT_INDEX as J,
+                             canonical_to_world)
 from ..body.soles import foot_vertex_sets
-from ..body.skeleton import COCO_BODY_FROM_SMPL, FOOT_CONTACT_FROM_KEYPOINTS, JOINT_INDEX as J, canonical_to_world
 from ..logs import Progress
+from .normal import NormalEquations, solve
 from .stance import foot_contact, ground_for_feet
 
 TORSO = (5, 6, 11, 12)  # COCO shoulders and hips
-ROUND = 25  # L-BFGS iterations between convergence checks (and progress lines)
+HINGE_PASSES = 3  # times a step is solved again with the hinges its trial point made (in)active
 TOE_FLEX = (-0.35, 0.0, 0.35)  # the toes' joint-angle limits (below) and straight: the feet's hulls
 OVERHANG_M = 0.1  # deeper below the height map than this, a foot is under something, not in it
 # Joint-angle limits (radians) on each axis-angle component of the 23 body joints,
@@ -158,123 +161,394 @@ def foot_hull_vertices(model: BodyModel) -> np.ndarray:
     return np.unique(np.concatenate(hulls))
 
 
-def _minimise(optimizer, closure, iterations: int, tolerance: float, progress: Progress) -> tuple[list[float], int]:
-    """L-BFGS in rounds of ROUND iterations until a round gains less than ``tolerance`` of the
-    loss, or ``iterations`` are spent. Returns the loss before and after, and the iterations run."""
-    done, history = 0, [float(closure().detach())]
-    while done < iterations:
-        rounds = min(ROUND, iterations - done)
-        optimizer.param_groups[0].update(max_iter=rounds, max_eval=rounds * 5 // 4)
-        optimizer.step(closure)
-        done += rounds
-        loss = float(closure().detach())
-        progress(done, loss=loss)
-        gained, history = history[-1] - loss, history + [loss]
-        if gained <= tolerance * abs(history[-2]):
+@dataclass
+class _Stage:
+    """One stage of the fit: its name, iteration budget, robust scale (m), and what it moves."""
+
+    name: str
+    iterations: int
+    scale_m: float
+    columns: torch.Tensor  # the frame parameters it moves (of jacobian.PARAMS)
+    shape: bool  # whether it moves the shared shape
+
+    @property
+    def scene(self) -> bool:
+        # Scene terms only once the body is in place (the tight stage): they are stiff.
+        return self.scale_m < 0.1
+
+
+def _stages(iterations: tuple[int, int], device: str) -> tuple[_Stage, ...]:
+    """Stage (a), then (b) twice: first with a wide robust kernel (all of the body pulls), then
+    with a tight one (outlying keypoints stop pulling); reprojection scales along (px). The
+    tight pass keeps the shape as the wide one left it: shared by every frame, it would
+    otherwise take up the scene terms, shortening the legs to lift all feet out of the floor
+    at once (on the demo by 2 cm, the ankles 2 cm above their keypoints)."""
+    every = torch.arange(PARAMS, device=device)
+    root = torch.cat([torch.arange(3, device=device), every[TRANSL]])
+    return (_Stage("stage_a", iterations[0], 1.0, root, False),
+            _Stage("stage_b_wide", max(iterations[1] // 2, 1), 0.5, every, True),
+            _Stage("stage_b", iterations[1], 0.05, every, False))
+
+
+def _robust_weight(sq: torch.Tensor, scale: float) -> torch.Tensor:
+    """d _robust / d sq: the weight of a squared residual in Gauss-Newton (IRLS)."""
+    return scale**4 / (sq + scale**2) ** 2
+
+
+class _SequenceProblem:
+    """The fit's loss over the sequence and its Gauss-Newton normal equations. Frame t's
+    parameters are ``x[t]``: global orientation, body pose, translation (jacobian.PARAMS)."""
+
+    def __init__(self, model: BodyModel, data: dict[str, torch.Tensor], heightmap: dict, fit_weights: FitWeights,
+                 gmm: GMMPrior | None):
+        self.model, self.fw, self.gmm = model, fit_weights, gmm
+        self.X, self.w3, self.kp2, self.P, self.contact = (data[k] for k in ("X", "w3", "kp2", "P", "contact"))
+        self.ground = ground_for_feet(heightmap)
+        face_ids, toe_heel_ids = model.coco_face_vertices, model.foot_keypoint_vertices
+        sole_ids = torch.as_tensor(foot_hull_vertices(model), device=self.X.device)
+        self.vertex_ids = torch.cat([face_ids, toe_heel_ids, sole_ids])
+        self.toes_at = slice(len(face_ids), len(face_ids) + len(toe_heel_ids))
+        self.carried = ancestry(model)
+
+    def outputs(self, x: torch.Tensor, betas: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Keypoints (T,23,3), the feet's contact points (T,4,3), the soles' hull vertices and the joints."""
+        out = self.model(x[:, :3], x[:, 3:TRANSL.start], betas, x[:, TRANSL], vertex_ids=self.vertex_ids)
+        vertices = out["vertices"]
+        face, toes_heels = vertices[:, :self.toes_at.start], vertices[:, self.toes_at]
+        keypoints = torch.cat([face, out["joints"][:, list(COCO_BODY_FROM_SMPL)], toes_heels], 1)
+        return {"keypoints": keypoints, "feet": toes_heels[:, list(FOOT_CONTACT_FROM_KEYPOINTS)],
+                "soles": vertices[:, self.toes_at.stop:], "joints": out["joints"]}
+
+    def evaluate(self, stage: _Stage, x: torch.Tensor, betas: torch.Tensor) -> tuple[float, dict[str, torch.Tensor]]:
+        """The stage's loss at (x, betas), and where its hinges are active there: the sole vertices
+        in the ground (T, n) and the side of its limit each pose value is beyond (T, 69: -1, 0, 1)."""
+        with torch.no_grad():
+            out = self.outputs(x, betas)
+            if stage.name == "stage_a":
+                return float(self.torso_loss(out["keypoints"])), {}
+            hinges = {"limits": self._beyond_limits(x)}
+            if stage.scene:
+                depth = height_lookup(self.ground, out["soles"][..., :2]) - out["soles"][..., 2]
+                hinges["ground"] = (depth > 0) & (depth < OVERHANG_M)
+            return float(sum(self.terms(out, x, betas, stage).values())), hinges
+
+    def _beyond_limits(self, x: torch.Tensor) -> torch.Tensor:
+        limits = torch.as_tensor(_LIMITS, dtype=x.dtype, device=x.device).reshape(-1, 2)
+        pose = x[:, 3:TRANSL.start]
+        side = (pose > limits[:, 1]).to(torch.int8) - (pose < limits[:, 0]).to(torch.int8)
+        return side if self.gmm is None else torch.zeros_like(side)
+
+    def torso_loss(self, keypoints: torch.Tensor) -> torch.Tensor:
+        sq = ((keypoints[:, TORSO] - self.X[:, TORSO]) ** 2).sum(-1)
+        return (self.w3[:, TORSO] * sq).sum() / self.w3[:, TORSO].sum().clamp(min=1e-6)
+
+    def terms(self, out: dict[str, torch.Tensor], x: torch.Tensor, betas: torch.Tensor,
+              stage: _Stage) -> dict[str, torch.Tensor]:
+        """Every term of stage (b)'s loss."""
+        fw, joints, body_pose = self.fw, out["joints"], x[:, 3:TRANSL.start].reshape(len(x), 23, 3)
+        sq = ((out["keypoints"] - self.X) ** 2).sum(-1)
+        terms = {"keypoints3d": fw.keypoints3d * (self.w3 * _robust(sq, stage.scale_m)).sum()
+                 / self.w3.sum().clamp(min=1e-6) * 1e4}
+        pix, _ = self._project(out["keypoints"])
+        conf = self.kp2[..., 2]
+        err2 = ((pix - self.kp2[..., :2]) ** 2).sum(-1)
+        terms["reprojection"] = fw.reprojection * (conf * _robust(err2, stage.scale_m * 200)).sum() / conf.sum().clamp(
+            min=1e-6)
+        if len(joints) > 2:
+            terms["velocity"] = fw.velocity * ((joints[1:] - joints[:-1]) ** 2).sum(-1).mean() * 1e2
+            terms["acceleration"] = fw.acceleration * ((joints[2:] - 2 * joints[1:-1] + joints[:-2]) ** 2).sum(
+                -1).mean() * 1e2
+        terms["pose_prior"] = fw.pose_prior * (self.gmm(body_pose) if self.gmm is not None
+                                               else _limit_penalty(body_pose))
+        terms["pose_l2"] = fw.pose_l2 * (body_pose**2).sum(-1).sum(-1).mean()
+        terms["shape"] = fw.shape * (betas**2).sum()
+        if stage.scene:
+            terms.update(self._scene_terms(out))
+        return terms
+
+    def _scene_terms(self, out: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """A height map is 2.5-D: a foot far below the surface is under an overhang (a seat),
+        not inside it, so only shallow penetration counts. Summed over a foot's hull vertices:
+        a whole sole a centimetre down costs as much as a keypoint a few centimetres off."""
+        fw, soles, feet = self.fw, out["soles"], out["feet"]
+        depth = height_lookup(self.ground, soles[..., :2]) - soles[..., 2]
+        shallow = (depth < OVERHANG_M).to(depth.dtype)
+        terms = {"feet_above_ground": fw.feet_above_ground * (shallow * torch.relu(depth) ** 2).sum(-1).mean() * 1e2}
+        if len(feet) > 1:
+            both = self.contact[1:] & self.contact[:-1]
+            step = ((feet[1:] - feet[:-1]) ** 2).sum(-1)
+            terms["feet_still"] = fw.feet_still * (step * both).sum() / both.sum().clamp(min=1) * 1e4
+        return terms
+
+    def _project(self, keypoints: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Pixels (V,T,J,2) of the keypoints in every view, and their derivatives (V,T,J,2,3)."""
+        P = self.P[:, :, None]  # (V, T, 1, 3, 4)
+        homo = (P[..., :3] @ keypoints[None, ..., None])[..., 0] + P[..., 3]
+        depth = homo[..., 2:3].clamp(min=1e-3)
+        pix = homo[..., :2] / depth
+        in_front = (homo[..., 2:3] > 1e-3).to(pix.dtype)
+        d_pix = (P[..., :2, :3] - in_front[..., None] * pix[..., None] * P[..., 2:3, :3]) / depth[..., None]
+        return pix, d_pix
+
+    def linearise(self, x: torch.Tensor, betas: torch.Tensor, shape: bool) -> dict:
+        """The outputs, the kinematic state, and the derivatives of joints, keypoints and feet by
+        each frame's parameters (T, n, 3, PARAMS); with ``shape``, of every output by the shape."""
+        state = self.model.kinematics(x[:, :3], x[:, 3:TRANSL.start], betas, self.vertex_ids)
+        derivatives = frame_derivatives(state)
+        joints = joint_jacobian(state, derivatives, self.carried)
+        frames, count = len(x), self.toes_at.stop
+        at = torch.arange(frames, device=x.device).repeat_interleave(count)
+        rows = torch.arange(count, device=x.device).repeat(frames)
+        marked = vertex_jacobian(self.model, state, derivatives, self.carried, at, self.vertex_ids[rows], rows)
+        marked = marked.reshape(frames, count, 3, PARAMS)
+        keypoints = torch.cat([marked[:, :self.toes_at.start], joints[:, list(COCO_BODY_FROM_SMPL)],
+                               marked[:, self.toes_at]], 1)
+        lin = {"out": self.outputs(x, betas), "state": state, "derivatives": derivatives, "joints": joints, "keypoints": keypoints,
+               "feet": keypoints[:, len(COCO17):][:, list(FOOT_CONTACT_FROM_KEYPOINTS)]}
+        if shape:
+            lin["shape"] = torch.func.jacfwd(lambda b: self.outputs(x, b))(betas)
+        return lin
+
+    def normal_equations(self, stage: _Stage, x: torch.Tensor, betas: torch.Tensor,
+                         hinges: dict[str, torch.Tensor]) -> NormalEquations:
+        """Gauss-Newton's normal equations of the stage's loss at (x, betas), in all frame
+        parameters (``restricted`` picks the stage's), with the hinge terms that ``hinges`` holds active."""
+        self.lin = lin = self.linearise(x, betas, stage.shape)
+        torso = stage.name == "stage_a"
+        normal = NormalEquations.zeros(len(x), PARAMS, len(betas) if stage.shape else 0, 0 if torso else 2, x)
+        if torso:
+            self._keypoint_rows(normal, lin, None)
+            return normal
+        self._keypoint_rows(normal, lin, stage.scale_m)
+        self._reprojection_rows(normal, lin, stage.scale_m)
+        self._temporal_rows(normal, lin, stage.scene)
+        self._prior_rows(normal, x, betas, stage.shape)
+        self.add_hinges(normal, x, hinges)
+        return normal
+
+    def add_hinges(self, normal: NormalEquations, x: torch.Tensor, hinges: dict[str, torch.Tensor],
+                   sign: float = 1.0) -> float:
+        """Rows of the joint limits and the ground where ``hinges`` says (linearised at x, as by
+        ``normal_equations``; ``sign`` -1 takes them out again). Returns their loss at x (signed)."""
+        loss = 0.0
+        if "ground" in hinges and hinges["ground"].any():
+            loss += self._ground_rows(normal, self.lin, hinges["ground"], sign)
+        side = hinges["limits"]
+        if side.any():
+            limits = torch.as_tensor(_LIMITS, dtype=x.dtype, device=x.device).reshape(-1, 2)
+            pose = x[:, 3:TRANSL.start]
+            excess = torch.where(side > 0, pose - limits[:, 1], pose - limits[:, 0]) * (side != 0)
+            weight = sign * self.fw.pose_prior / len(x)
+            torch.diagonal(normal.blocks[0], dim1=-2, dim2=-1)[:, 3:TRANSL.start] += weight * (side != 0)
+            normal.grad[:, 3:TRANSL.start] += weight * excess
+            loss += float(weight * (excess**2).sum())
+        return loss
+
+    def _keypoint_rows(self, normal: NormalEquations, lin: dict, scale_m: float | None) -> None:
+        """The 3D keypoints, robust at ``scale_m``; None: stage (a)'s torso, plain least squares."""
+        joints = list(TORSO) if scale_m is None else slice(None)
+        residual = lin["out"]["keypoints"][:, joints] - self.X[:, joints]
+        w3 = self.w3[:, joints]
+        if scale_m is None:
+            weight = w3 / w3.sum().clamp(min=1e-6)
+        else:
+            weight = self.fw.keypoints3d * 1e4 / w3.sum().clamp(min=1e-6) * w3 * _robust_weight(
+                (residual**2).sum(-1), scale_m)
+        frames = len(residual)
+        shape = lin["shape"]["keypoints"][:, joints].flatten(1, 2) if "shape" in lin else None
+        normal.add(torch.arange(frames, device=residual.device), lin["keypoints"][:, joints].flatten(1, 2)[None],
+                   residual.flatten(1), weight.repeat_interleave(3, -1), shape)
+
+    def _reprojection_rows(self, normal: NormalEquations, lin: dict, scale_m: float) -> None:
+        if self.kp2.shape[0] == 0:
+            return
+        pix, d_pix = self._project(lin["out"]["keypoints"])
+        conf = self.kp2[..., 2]
+        residual = pix - self.kp2[..., :2]  # (V, T, J, 2)
+        weight = self.fw.reprojection / conf.sum().clamp(min=1e-6) * conf * _robust_weight(
+            (residual**2).sum(-1), scale_m * 200)
+        frames = residual.shape[1]
+
+        def by_frame(a: torch.Tensor) -> torch.Tensor:  # (V, T, J, 2, ...) -> (T, V * J * 2, ...)
+            return a.transpose(0, 1).reshape(frames, -1, *a.shape[4:])
+
+        jac = by_frame(d_pix @ lin["keypoints"][None])
+        shape = by_frame(d_pix @ lin["shape"]["keypoints"][None]) if "shape" in lin else None
+        normal.add(torch.arange(frames, device=pix.device), jac[None], by_frame(residual),
+                   by_frame(weight[..., None].expand_as(residual)), shape)
+
+    def _temporal_rows(self, normal: NormalEquations, lin: dict, scene: bool) -> None:
+        """Velocity and acceleration of the joints; with the scene terms, the feet still in contact."""
+        frames, fw = len(lin["joints"]), self.fw
+        if frames <= 2:
+            return
+        joints = ("joints", lin["out"]["joints"])
+        for weight, coeffs in ((fw.velocity, (-1.0, 1.0)), (fw.acceleration, (1.0, -2.0, 1.0))):
+            if weight:
+                rows = frames - len(coeffs) + 1
+                per_row = torch.full((rows, joints[1].shape[1]), weight * 1e2 / (rows * joints[1].shape[1]),
+                                     dtype=joints[1].dtype, device=joints[1].device)
+                self._stencil_rows(normal, lin, joints, coeffs, per_row)
+        if scene and fw.feet_still:
+            both = (self.contact[1:] & self.contact[:-1]).to(normal.grad.dtype)
+            self._stencil_rows(normal, lin, ("feet", lin["out"]["feet"]), (-1.0, 1.0),
+                               fw.feet_still * 1e4 * both / both.sum().clamp(min=1))
+
+    @staticmethod
+    def _stencil_rows(normal: NormalEquations, lin: dict, points: tuple[str, torch.Tensor], coeffs: tuple[float, ...],
+                      weight: torch.Tensor) -> None:
+        """Residuals sum_a coeffs[a] points[t + a] (T', n, 3), weighted per point (T', n)."""
+        name, values = points
+        rows = len(values) - len(coeffs) + 1
+        residual = sum(c * values[a:a + rows] for a, c in enumerate(coeffs))
+        jac = torch.stack([c * lin[name][a:a + rows].flatten(1, 2) for a, c in enumerate(coeffs)])
+        shape = None
+        if "shape" in lin:
+            shape = sum(c * lin["shape"][name][a:a + rows] for a, c in enumerate(coeffs)).flatten(1, 2)
+        normal.add(torch.arange(rows, device=values.device), jac, residual.flatten(1), weight.repeat_interleave(3, -1),
+                   shape)
+
+    def _prior_rows(self, normal: NormalEquations, x: torch.Tensor, betas: torch.Tensor, shape: bool) -> None:
+        """The GMM pose prior (its best component per frame), the pose's and the shape's L2 (the
+        joint limits are hinges: ``add_hinges``)."""
+        fw, frames = self.fw, len(x)
+        pose = x[:, 3:TRANSL.start]
+        hessian = normal.blocks[0][:, 3:TRANSL.start, 3:TRANSL.start]
+        diagonal = torch.diagonal(hessian, dim1=-2, dim2=-1)
+        if self.gmm is not None:
+            diff = pose[:, None] - self.gmm.means[None]
+            energy = 0.5 * torch.einsum("tki,kij,tkj->tk", diff, self.gmm.precisions, diff) + self.gmm.constants
+            best = energy.argmin(1)
+            precision = self.gmm.precisions[best] * (0.5 * fw.pose_prior / frames)
+            hessian += precision
+            normal.grad[:, 3:TRANSL.start] += (precision @ diff[torch.arange(frames), best][..., None])[..., 0]
+        diagonal += fw.pose_l2 / frames
+        normal.grad[:, 3:TRANSL.start] += fw.pose_l2 / frames * pose
+        if shape:
+            normal.shared += fw.shape * torch.eye(len(betas), dtype=x.dtype, device=x.device)
+            normal.grad_shared += fw.shape * betas
+
+    def _ground_rows(self, normal: NormalEquations, lin: dict, inside: torch.Tensor, sign: float = 1.0) -> float:
+        """Each sole vertex ``inside`` (T, n) the ground: its depth, by the height map's slope
+        under it and its own height. Only those vertices are differentiated, packed per frame."""
+        soles = lin["out"]["soles"]
+        with torch.enable_grad():
+            xy = soles[..., :2].detach().requires_grad_(True)
+            height = height_lookup(self.ground, xy)
+            slope = torch.autograd.grad(height.sum(), xy)[0]
+        depth = height.detach() - soles[..., 2]
+        frame, vertex = torch.nonzero(inside, as_tuple=True)
+        slot = torch.cumsum(inside.to(torch.long), 1)[frame, vertex] - 1  # its place among its frame's
+        rows = vertex + self.toes_at.stop
+        jac = vertex_jacobian(self.model, lin["state"], lin["derivatives"], self.carried, frame,
+                              self.vertex_ids[rows], rows)
+
+        def packed(rows: torch.Tensor) -> torch.Tensor:  # (P, n) -> (T, k, n)
+            out = torch.zeros(len(soles), int(slot.max()) + 1, rows.shape[-1], dtype=rows.dtype, device=rows.device)
+            out[frame, slot] = rows
+            return out
+
+        def down(d: torch.Tensor) -> torch.Tensor:  # d depth from d vertex (P, 3, n)
+            return slope[frame, vertex, 0, None] * d[:, 0] + slope[frame, vertex, 1, None] * d[:, 1] - d[:, 2]
+
+        shape = packed(down(lin["shape"]["soles"][frame, vertex])) if "shape" in lin else None
+        residual = packed(depth[frame, vertex, None])[..., 0]
+        weight = packed(torch.ones_like(depth[frame, vertex, None]))[..., 0] * (
+            sign * self.fw.feet_above_ground * 1e2 / len(soles))
+        normal.add(torch.arange(len(soles), device=soles.device), packed(down(jac))[None], residual, weight, shape)
+        return float((weight * residual**2).sum())
+
+
+def _restricted(normal: NormalEquations, columns: torch.Tensor) -> NormalEquations:
+    """The normal equations in the frame parameters ``columns`` only (the others held)."""
+    return NormalEquations([block[:, columns][:, :, columns] for block in normal.blocks], normal.grad[:, columns],
+                           normal.cross[:, columns], normal.shared, normal.grad_shared)
+
+
+def _changed(model: dict[str, torch.Tensor], trial: dict[str, torch.Tensor]) -> tuple[dict, dict]:
+    """The hinge rows to take out of the model (active in it, not at the trial point) and to put
+    in (the other way round), so that the model's hinges become the trial point's."""
+    out, into = {}, {}
+    if "ground" in model:
+        out["ground"], into["ground"] = model["ground"] & ~trial["ground"], trial["ground"] & ~model["ground"]
+    if "limits" in model:
+        moved = model["limits"] != trial["limits"]
+        out["limits"], into["limits"] = torch.where(moved, model["limits"], 0), torch.where(moved, trial["limits"], 0)
+    return out, into
+
+
+def _levenberg_marquardt(problem: _SequenceProblem, stage: _Stage, x: torch.Tensor, betas: torch.Tensor,
+                         tolerance: float, progress: Progress) -> tuple[torch.Tensor, torch.Tensor, list[float], int]:
+    """Levenberg-Marquardt on the stage's loss: each step solves the damped Gauss-Newton normal
+    equations (robust terms reweighted at the current fit) and is kept only if it lowers the
+    loss; the damping follows the ratio of actual to predicted gain (Nielsen). The hinges (joint
+    limits, feet in the ground) are an active set: the rows of those a trial step makes active
+    or inactive are put in or taken out and the step solved again (up to HINGE_PASSES times).
+    The stage stops once a step gains less than ``tolerance`` of the loss (or at its budget).
+    Returns the fit, the loss before and after, and the steps taken."""
+    cost, hinges = problem.evaluate(stage, x, betas)
+    first, damping, growth, done = cost, 1e-3, 2.0, 0
+    while done < stage.iterations:
+        normal = problem.normal_equations(stage, x, betas, hinges)
+        model, passes, baseline = hinges, 0, 0.0  # baseline: the model's loss at x minus the true loss
+        while damping < 1e10:
+            dx, d_shape, predicted = solve(_restricted(normal, stage.columns), damping)
+            trial_x = x.clone()
+            trial_x[:, stage.columns] += dx
+            trial_betas = betas + d_shape if stage.shape else betas
+            trial, trial_hinges = problem.evaluate(stage, trial_x, trial_betas)
+            out, into = _changed(model, trial_hinges)
+            if passes < HINGE_PASSES and any(bool(v.any()) for v in (*out.values(), *into.values())):
+                baseline += problem.add_hinges(normal, x, into) + problem.add_hinges(normal, x, out, -1.0)
+                model, passes = trial_hinges, passes + 1
+                continue
+            if trial < cost:
+                break
+            damping, growth = damping * growth, growth * 2
+        else:
+            break  # no damped step lowers the loss: converged as far as float precision goes
+        ratio = (cost - trial) / max(predicted - baseline, 1e-300)
+        damping, growth = damping * max(1 / 3, 1 - (2 * min(ratio, 1.0) - 1) ** 3), 2.0
+        done, gained, cost, hinges, x, betas = done + 1, cost - trial, trial, trial_hinges, trial_x, trial_betas
+        progress(done, loss=cost)
+        if gained <= tolerance * cost:
             break
-    progress.done(done, loss=history[-1])
-    return [history[0], history[-1]], done
+    progress.done(done, loss=cost)
+    return x, betas, [first, cost], done
 
 
 def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoints2d: np.ndarray,
         projections: np.ndarray, heightmap: dict, fps: float, fit_weights: FitWeights = FitWeights(),
-        gmm: GMMPrior | None = None, iterations: tuple[int, int] = (60, 1000), device: str = "cpu",
-        tolerance: float = 1e-3, contact: np.ndarray | None = None, dtype: torch.dtype | None = None) -> dict:
+        gmm: GMMPrior | None = None, iterations: tuple[int, int] = (20, 60), device: str = "cpu",
+        tolerance: float = 1e-4, contact: np.ndarray | None = None, dtype: torch.dtype | None = None) -> dict:
     """Fit the sequence. keypoints3d (T,23,3), weights3d (T,23), keypoints2d (V,T,23,3), projections (V,T,3,4),
     keypoints in the KEYPOINTS layout (a weight of 0 ignores a keypoint). ``contact`` (T,4) bool holds the
     feet still (left heel, left toe, right heel, right toe); by default found from the keypoints
-    (``stance.foot_contact`` with its default settings). ``dtype``: float64 on the CPU, float32 on CUDA
-    unless given."""
-    dtype = dtype or (torch.float64 if device == "cpu" else torch.float32)
+    (``stance.foot_contact`` with its default settings). ``dtype``: float64 unless given (the normal
+    equations square the problem's condition number)."""
+    dtype = dtype or torch.float64
     model = model.to(device=device, dtype=dtype)
-    gmm = gmm.to(device, dtype) if gmm is not None else None
-    X = torch.as_tensor(keypoints3d, dtype=dtype, device=device)
-    w3 = torch.as_tensor(weights3d, dtype=dtype, device=device)
-    kp2 = torch.as_tensor(keypoints2d, dtype=dtype, device=device)
-    P = torch.as_tensor(projections, dtype=dtype, device=device)
-    params = {k: v.clone().requires_grad_(True) for k, v in initial_guess(model, X).items()}
-    ground = ground_for_feet(heightmap)
     if contact is None:
         contact = foot_contact(keypoints3d, fps, heightmap, np.asarray(weights3d) > 0)
-    contact = torch.as_tensor(contact, dtype=torch.bool, device=device)
-    face_ids, toe_heel_ids = model.coco_face_vertices, model.foot_keypoint_vertices
-    sole_ids = torch.as_tensor(foot_hull_vertices(model), device=device)
-    vertex_ids = torch.cat([face_ids, toe_heel_ids, sole_ids])
-    toes_at = slice(len(face_ids), len(face_ids) + len(toe_heel_ids))
-    fw = fit_weights
-    # Stage (b) runs twice: first with a wide robust kernel (all of the body pulls), then
-    # with a tight one (outlying keypoints stop pulling); reprojection scales along (px).
-    stages = (("stage_a", iterations[0], 1.0), ("stage_b_wide", iterations[1] // 2, 0.5),
-              ("stage_b", iterations[1], 0.05))
+    data = {"X": keypoints3d, "w3": weights3d, "kp2": keypoints2d, "P": projections}
+    data = {k: torch.as_tensor(v, dtype=dtype, device=device) for k, v in data.items()}
+    data["contact"] = torch.as_tensor(contact, dtype=torch.bool, device=device)
+    problem = _SequenceProblem(model, data, heightmap, fit_weights, gmm.to(device, dtype) if gmm is not None else None)
+    guess = initial_guess(model, data["X"])
+    x = torch.cat([guess["global_orient"], guess["body_pose"].flatten(1), guess["transl"]], 1)
+    betas = guess["betas"]
     history: dict[str, list[float]] = {}
     used: dict[str, int] = {}
-
-    def evaluate(full: bool):
-        out = model(params["global_orient"], params["body_pose"] if full else params["body_pose"].detach(),
-                    params["betas"] if full else params["betas"].detach(), params["transl"], vertex_ids=vertex_ids)
-        vertices = out["vertices"]
-        face, toes_heels, soles = vertices[:, :toes_at.start], vertices[:, toes_at], vertices[:, toes_at.stop:]
-        keypoints = torch.cat([face, out["joints"][:, list(COCO_BODY_FROM_SMPL)], toes_heels], 1)
-        return keypoints, toes_heels[:, list(FOOT_CONTACT_FROM_KEYPOINTS)], soles, out["joints"]
-
-    def closure_for(stage: str, optimizer, scale_m: float):
-        def closure():
-            optimizer.zero_grad()
-            keypoints, feet, soles, joints = evaluate(stage != "stage_a")
-            if stage == "stage_a":
-                sq = ((keypoints[:, TORSO] - X[:, TORSO]) ** 2).sum(-1)
-                loss = (w3[:, TORSO] * sq).sum() / w3[:, TORSO].sum().clamp(min=1e-6)
-            else:
-                loss = sum(_terms(keypoints, feet, soles, joints, scale_m).values())
-            loss.backward()
-            return loss
-        return closure
-
-    def _terms(keypoints, feet, soles, joints, scale_m):
-        sq = ((keypoints - X) ** 2).sum(-1)
-        terms = {"keypoints3d": fw.keypoints3d * (w3 * _robust(sq, scale_m)).sum() / w3.sum().clamp(min=1e-6) * 1e4}
-        homo = torch.cat([keypoints, torch.ones_like(keypoints[..., :1])], -1)
-        pix = (P[:, :, None] * homo[None, :, :, None]).sum(-1)  # (V, T, J, 3), as a sum: no batched 3 x 4 matmuls
-        pix = pix[..., :2] / pix[..., 2:3].clamp(min=1e-3)
-        conf = kp2[..., 2]
-        err2 = ((pix - kp2[..., :2]) ** 2).sum(-1)
-        terms["reprojection"] = fw.reprojection * (conf * _robust(err2, scale_m * 200)).sum() / conf.sum().clamp(min=1e-6)
-        if len(joints) > 2:
-            terms["velocity"] = fw.velocity * ((joints[1:] - joints[:-1]) ** 2).sum(-1).mean() * 1e2
-            terms["acceleration"] = fw.acceleration * ((joints[2:] - 2 * joints[1:-1] + joints[:-2]) ** 2).sum(-1).mean() * 1e2
-        terms["pose_prior"] = fw.pose_prior * (gmm(params["body_pose"]) if gmm is not None
-                                               else _limit_penalty(params["body_pose"]))
-        terms["pose_l2"] = fw.pose_l2 * (params["body_pose"] ** 2).sum(-1).sum(-1).mean()
-        terms["shape"] = fw.shape * (params["betas"] ** 2).sum()
-        # Scene terms only once the body is in place (the tight stage): they are stiff.
-        # A height map is 2.5-D: a foot far below the surface is under an overhang (a seat),
-        # not inside it, so only shallow penetration counts. Summed over a foot's hull
-        # vertices: a whole sole a centimetre down costs as much as a keypoint a few
-        # centimetres off.
-        if scale_m < 0.1:
-            depth = height_lookup(ground, soles[..., :2]) - soles[..., 2]
-            shallow = (depth < OVERHANG_M).to(depth.dtype)
-            terms["feet_above_ground"] = fw.feet_above_ground * (shallow * torch.relu(depth) ** 2).sum(-1).mean() * 1e2
-            if len(feet) > 1:
-                both = contact[1:] & contact[:-1]
-                step = ((feet[1:] - feet[:-1]) ** 2).sum(-1)
-                terms["feet_still"] = fw.feet_still * (step * both).sum() / both.sum().clamp(min=1) * 1e4
-        return terms
-
-    for stage, n_iter, scale_m in stages:
-        names = ["global_orient", "transl"] if stage == "stage_a" else list(params)
-        if stage == "stage_b":
-            # The shape stays as the wide stage left it: shared by every frame, it would
-            # otherwise take up the scene terms, shortening the legs to lift all feet out of
-            # the floor at once (on the demo by 2 cm, the ankles 2 cm above their keypoints).
-            names.remove("betas")
-        optimizer = torch.optim.LBFGS([params[n] for n in names], lr=1.0, history_size=50,
-                                      line_search_fn="strong_wolfe", tolerance_change=1e-12, tolerance_grad=1e-10)
-        progress = Progress(f"fit {stage}", n_iter)
-        history[stage], used[stage] = _minimise(optimizer, closure_for(stage, optimizer, scale_m), n_iter, tolerance, progress)
+    stages = _stages(iterations, device)
+    for stage in stages:
+        progress = Progress(f"fit {stage.name}", stage.iterations)
+        x, betas, history[stage.name], used[stage.name] = _levenberg_marquardt(problem, stage, x, betas, tolerance,
+                                                                               progress)
     with torch.no_grad():
-        keypoints, feet, soles, joints = evaluate(True)
-        final_terms = {k: float(v) for k, v in _terms(keypoints, feet, soles, joints, stages[-1][2]).items()}
-    return {**{k: v.detach().cpu().numpy() for k, v in params.items()},
-            "joints": joints.cpu().numpy(), "keypoints": keypoints.cpu().numpy(), "feet": feet.cpu().numpy(),
-            "contact": contact.cpu().numpy(), "history": history, "iterations": used, "terms": final_terms}
+        out = problem.outputs(x, betas)
+        final_terms = {k: float(v) for k, v in problem.terms(out, x, betas, stages[-1]).items()}
+    params = {"global_orient": x[:, :3], "body_pose": x[:, 3:TRANSL.start].reshape(len(x), 23, 3), "betas": betas,
+              "transl": x[:, TRANSL]}
+    return {**{k: v.cpu().numpy() for k, v in params.items()},
+            **{k: out[k].cpu().numpy() for k in ("joints", "keypoints", "feet")},
+            "contact": data["contact"].cpu().numpy(), "history": history, "iterations": used, "terms": final_terms}

@@ -1,0 +1,119 @@
+"""Normal equations of a least-squares problem over a sequence, and their damped solution.
+
+Each frame has ``p`` parameters of its own, and a few (the body shape) are shared by all
+frames. A residual touches one frame, or a few neighbouring frames (velocity, acceleration,
+a foot held still), so the normal matrix is block-banded over frames, with a border for the
+shared parameters: ``blocks[d][t]`` is the block of frames t and t + d. It is solved by a
+block Cholesky factorisation along the band (linear in frames; torch, so on the fit's
+device) and the shared parameters by their Schur complement.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+
+@dataclass
+class NormalEquations:
+    """H dx = -g with H = sum of w J^T J and g = sum of w J^T r over all residual rows."""
+
+    blocks: list[torch.Tensor]  # blocks[d]: (T - d, p, p), H[t, t + d]
+    grad: torch.Tensor  # (T, p)
+    cross: torch.Tensor  # (T, p, s): H[frame t, shared]
+    shared: torch.Tensor  # (s, s)
+    grad_shared: torch.Tensor  # (s,)
+
+    @classmethod
+    def zeros(cls, frames: int, params: int, shared: int, band: int, like: torch.Tensor) -> NormalEquations:
+        def new(*shape: int) -> torch.Tensor:
+            return torch.zeros(*shape, dtype=like.dtype, device=like.device)
+
+        return cls([new(max(frames - d, 0), params, params) for d in range(band + 1)], new(frames, params),
+                   new(frames, params, shared), new(shared, shared), new(shared))
+
+    def add(self, frames: torch.Tensor, jac: torch.Tensor, residual: torch.Tensor, weight: torch.Tensor,
+            jac_shared: torch.Tensor | None = None) -> None:
+        """Rows of residuals: group r (R of them, each m rows) starts at frame ``frames[r]``;
+        ``jac`` (A, R, m, p) its derivatives by the parameters of frame ``frames[r] + a``,
+        ``residual`` and ``weight`` (R, m), ``jac_shared`` (R, m, s) by the shared parameters."""
+        weighted = jac * weight[None, ..., None]
+        for a in range(len(jac)):
+            at = frames + a
+            self.grad.index_add_(0, at, (weighted[a] * residual[..., None]).sum(1))
+            for b in range(a, len(jac)):
+                self.blocks[b - a].index_add_(0, at, weighted[a].transpose(1, 2) @ jac[b])
+            if jac_shared is not None:
+                self.cross.index_add_(0, at, weighted[a].transpose(1, 2) @ jac_shared)
+        if jac_shared is not None:
+            shared_weighted = jac_shared * weight[..., None]
+            self.shared += torch.einsum("rms,rmu->su", shared_weighted, jac_shared)
+            self.grad_shared += (shared_weighted * residual[..., None]).sum((0, 1))
+
+    def gradient_norm(self) -> float:
+        return float(torch.sqrt((self.grad**2).sum() + (self.grad_shared**2).sum()))
+
+
+def _damping(matrix: torch.Tensor) -> torch.Tensor:
+    """Marquardt's scaling (..., p): the diagonal of ``matrix``, floored well above rounding."""
+    diagonal = torch.diagonal(matrix, dim1=-2, dim2=-1).abs()
+    if diagonal.numel() == 0:
+        return diagonal
+    return diagonal.clamp(min=1e-9 * float(diagonal.max()) + 1e-12)
+
+
+def _factor(blocks: list[torch.Tensor]) -> tuple[list[torch.Tensor], list[list[torch.Tensor]]]:
+    """Block Cholesky along the band: H = L L^T with lower[t] = L[t, t], below[d][t] = L[t + d, t]."""
+    frames, band = len(blocks[0]), len(blocks) - 1
+    lower: list[torch.Tensor] = []
+    below: list[list[torch.Tensor]] = [[] for _ in range(band)]
+    for t in range(frames):
+        pivot = blocks[0][t].clone()
+        for d in range(1, min(band, t) + 1):
+            pivot -= below[d - 1][t - d] @ below[d - 1][t - d].T
+        factor = torch.linalg.cholesky(pivot)
+        lower.append(factor)
+        for d in range(1, min(band, frames - 1 - t) + 1):
+            column = blocks[d][t].T.clone()  # H[t + d, t]
+            for e in range(1, min(band - d, t) + 1):
+                column -= below[d + e - 1][t - e] @ below[e - 1][t - e].T
+            below[d - 1].append(torch.linalg.solve_triangular(factor, column.T, upper=False).T)
+    return lower, below
+
+
+def _solve_factored(lower: list[torch.Tensor], below: list[list[torch.Tensor]], rhs: torch.Tensor) -> torch.Tensor:
+    """H^-1 rhs (T, p, k) from ``_factor``'s L: forward, then back substitution."""
+    frames, band = len(lower), len(below)
+    y: list[torch.Tensor] = []
+    for t in range(frames):
+        b = rhs[t].clone()
+        for d in range(1, min(band, t) + 1):
+            b -= below[d - 1][t - d] @ y[t - d]
+        y.append(torch.linalg.solve_triangular(lower[t], b, upper=False))
+    x: list[torch.Tensor] = [y[0]] * frames
+    for t in reversed(range(frames)):
+        b = y[t].clone()
+        for d in range(1, min(band, frames - 1 - t) + 1):
+            b -= below[d - 1][t].T @ x[t + d]
+        x[t] = torch.linalg.solve_triangular(lower[t].T, b, upper=True)
+    return torch.stack(x)
+
+
+def solve(normal: NormalEquations, damping: float) -> tuple[torch.Tensor, torch.Tensor, float]:
+    """The Levenberg-Marquardt step (dx (T, p), d_shared (s,)) of the normal equations damped
+    by ``damping`` times Marquardt's scaling, and the reduction of the loss its model predicts."""
+    scale, scale_shared = _damping(normal.blocks[0]), _damping(normal.shared)
+    lower, below = _factor([normal.blocks[0] + torch.diag_embed(damping * scale), *normal.blocks[1:]])
+    both = _solve_factored(lower, below, torch.cat([normal.grad[..., None], normal.cross], -1))
+    d_shared = normal.grad_shared
+    if len(d_shared):
+        # Schur complement of the frames' band: S = C - B^T H^-1 B, S ds = -(g_s - B^T H^-1 g).
+        schur = normal.shared + torch.diag(damping * scale_shared) - torch.einsum("tps,tpu->su", normal.cross,
+                                                                                 both[..., 1:])
+        rhs = normal.grad_shared - torch.einsum("tps,tp->s", normal.cross, both[..., 0])
+        d_shared = -torch.linalg.solve(schur, rhs)
+    dx = -(both[..., 0] + (both[..., 1:] @ d_shared))
+    # The model's loss change is 2 g.d + d.H.d; with (H + damping D) d = -g that is -g.d - damping d.D.d.
+    step = (normal.grad * dx).sum() + (normal.grad_shared * d_shared).sum()
+    damped = (scale * dx**2).sum() + (scale_shared * d_shared**2).sum()
+    return dx, d_shared, float(-step + damping * damped)
