@@ -1,6 +1,6 @@
 """Speed of the body fit, before and after, in one run on this machine.
 
-  ./run python bench/perf.py [--before main] [--frames 150 300 450 600 1200] [--pair-frames 450]
+  ./run python bench/perf.py [--before main] [--frames 150 300 450 600 1200] [--before-frames ...] [--pair-frames 450]
 
 Inputs: the demo's triangulated keypoints, cameras and height map (results/demo/seq0, after
 `snakemake --until triangulate`) and its truth (groundtruth/demo/seq0). Lengths up to the
@@ -60,12 +60,13 @@ def worker(frames: int, out: Path, policy: str) -> None:
 
     if policy == "before":  # what fit_body did
         torch.set_num_threads(THREADS)
+    import capture4d
     from capture4d.body.lbs import BodyModel
     from capture4d.body.model_file import STANDIN, load_body_model
     from capture4d.human.fit import FitWeights, fit, keypoint_weights
-    from capture4d.human.triangulate import projection_matrices
+    from capture4d.geometry import projection_matrices
 
-    config = yaml.safe_load((ROOT / "config.yaml").read_text())["fit"]
+    config = yaml.safe_load((Path(capture4d.__file__).parents[1] / "config.yaml").read_text())["fit"]  # its own
     tri = np.load(SEQ / "keypoints3d.npz")
     P = np.stack([projection_matrices(c["K"], c["c2w"]) for c in
                   (np.load(SEQ / v / "cameras.npz") for v in ("v1", "v2"))])
@@ -154,10 +155,12 @@ def evaluation_cost(before: Path, frames: int = 450) -> None:
                 ("code", "vertices", "cpu_s"), [(name, len(cases[name][1]), best[name]) for name in cases])
 
 
-def lengths(before: Path, frame_counts: list[int], fps: float) -> None:
+def lengths(before: Path, frame_counts: list[int], before_counts: list[int], fps: float) -> None:
     rows, first = [], {}
     for frames in frame_counts:
         for name, package, policy in (("before", before, "before"), ("after", None, "after")):
+            if name == "before" and frames not in before_counts:
+                continue
             result = _run([(package, frames, policy)])[0]
             wall = float(result["wall_s"])
             first.setdefault(name, (frames, wall))
@@ -170,9 +173,11 @@ def lengths(before: Path, frame_counts: list[int], fps: float) -> None:
                  "foot_sliding_mm", "iterations"), rows)
 
 
-def side_by_side(before: Path, frames: int) -> None:
+def side_by_side(before: Path, frames: int, fits: list[str]) -> None:
     rows = []
     for name, package, policy in (("before", before, "before"), ("after", None, "after")):
+        if name not in fits:
+            continue
         start = time.perf_counter()
         alone = _run([(package, frames, policy)]) + _run([(package, frames, policy)])
         alone_wall = time.perf_counter() - start
@@ -193,7 +198,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--before", default="main", help="git ref of the fit to compare with")
     parser.add_argument("--frames", type=int, nargs="*", default=[150, 300, 450, 600, 1200])
+    parser.add_argument("--before-frames", type=int, nargs="*", default=None,
+                        help="the lengths the before fit runs at (default: all of --frames)")
     parser.add_argument("--pair-frames", type=int, default=450)
+    parser.add_argument("--pair-fits", nargs="*", default=["before", "after"], choices=["before", "after"],
+                        help="which fits run the side-by-side check")
     parser.add_argument("--worker", nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
@@ -207,14 +216,14 @@ def main() -> None:
                             check=True).stdout.strip()
     print(f"before: the fit of {args.before} ({commit}); after: this checkout; {os.cpu_count()} cores")
     with tempfile.TemporaryDirectory() as tmp:
-        archive = subprocess.run(["git", "archive", args.before, "capture4d"], cwd=ROOT, capture_output=True,
+        archive = subprocess.run(["git", "archive", args.before, "capture4d", "config.yaml"], cwd=ROOT, capture_output=True,
                                  check=True).stdout
         subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
         evaluation_cost(Path(tmp))
         if args.frames:
-            lengths(Path(tmp), args.frames, fps)
+            lengths(Path(tmp), args.frames, args.frames if args.before_frames is None else args.before_frames, fps)
         if args.pair_frames:
-            side_by_side(Path(tmp), args.pair_frames)
+            side_by_side(Path(tmp), args.pair_frames, args.pair_fits)
     rows = rule_benchmarks(ROOT / "benchmarks") if (ROOT / "benchmarks").exists() else []
     if rows:
         print_table("Per-rule wall time and peak memory (benchmark: files)", ("rule", "wall_s", "max_rss_MiB"), rows)

@@ -186,8 +186,8 @@ def test_fit_stops_on_convergence_and_logs_progress(truth, caplog):
     caplog.set_level(logging.INFO, logger="capture4d")
     result = fit(model, short, np.ones(short.shape[:2]), np.zeros((0, len(short), len(KEYPOINTS), 3)),
                  np.zeros((0, len(short), 3, 4)), _flat_floor(), 30.0, FitWeights(reprojection=0.0),
-                 iterations=(60, 2000), tolerance=1e-2)
-    assert result["iterations"]["stage_b"] < 2000  # stopped on convergence, not the budget
+                 iterations=(20, 200), tolerance=1e-2)
+    assert result["iterations"]["stage_b"] < 200  # stopped on convergence, not the budget
     assert metrics.mpjpe(result["keypoints"], short) < 20.0
     lines = [r.getMessage() for r in caplog.records]
     for stage in ("stage_a", "stage_b_wide", "stage_b"):

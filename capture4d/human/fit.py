@@ -11,10 +11,14 @@ flat on the floor and the toes of a rolling foot out of a step), and feet still 
 in contact, where contact is found from the 3D keypoints alone (``stance``), not from
 the fit.
 
-Each stage runs L-BFGS in rounds of ``ROUND`` iterations and stops once a round lowers the
-loss by less than ``tolerance`` of it (or at its iteration budget). The body model skins
-only the vertices the terms read: the face keypoints, the foot keypoints and each foot's
-convex hull. Progress goes to the log (``capture4d.logs.Progress``).
+Each stage runs Levenberg-Marquardt on the stacked residuals (``_levenberg_marquardt``): the
+body model's derivatives are analytic (``body.jacobian``), a frame's parameters touch only
+its own residuals and its neighbours' temporal ones, so the normal equations are
+block-banded over frames (plus the shared shape) and are solved in time linear in the
+frames (``normal``). A stage stops once a step lowers its loss by less than ``tolerance``
+of it (or at its step budget); 10-20 steps a stage on the demo. The body model skins only
+the vertices the terms read: the face keypoints, the foot keypoints and each foot's convex
+hull. Progress goes to the log (``capture4d.logs.Progress``).
 """
 from __future__ import annotations
 
@@ -306,8 +310,17 @@ class _SequenceProblem:
         lin = {"out": self.outputs(x, betas), "state": state, "derivatives": derivatives, "joints": joints, "keypoints": keypoints,
                "feet": keypoints[:, len(COCO17):][:, list(FOOT_CONTACT_FROM_KEYPOINTS)]}
         if shape:
-            lin["shape"] = torch.func.jacfwd(lambda b: self.outputs(x, b))(betas)
+            lin["shape"] = self._shape_jacobian(x, betas, lin["out"])
         return lin
+
+    def _shape_jacobian(self, x: torch.Tensor, betas: torch.Tensor,
+                        out: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """d outputs / d shape, (T, n, 3, s) each. With the pose held, every output is affine in
+        the shape (shaped rest vertices and joints, then rigid transforms), so a unit step of each
+        shape value gives its column exactly: one evaluation per shape value."""
+        steps = torch.eye(len(betas), dtype=x.dtype, device=x.device)
+        moved = [self.outputs(x, betas + step) for step in steps]
+        return {k: torch.stack([m[k] for m in moved], -1) - out[k][..., None] for k in out}
 
     def normal_equations(self, stage: _Stage, x: torch.Tensor, betas: torch.Tensor,
                          hinges: dict[str, torch.Tensor]) -> NormalEquations:
@@ -489,8 +502,8 @@ def _levenberg_marquardt(problem: _SequenceProblem, stage: _Stage, x: torch.Tens
     cost, hinges = problem.evaluate(stage, x, betas)
     first, damping, growth, done = cost, 1e-3, 2.0, 0
     while done < stage.iterations:
-        normal = problem.normal_equations(stage, x, betas, hinges)
-        model, passes, baseline = hinges, 0, 0.0  # baseline: the model's loss at x minus the true loss
+        local = problem.normal_equations(stage, x, betas, hinges)
+        normal, model, passes, baseline = local, hinges, 0, 0.0  # baseline: the model's loss at x minus the loss
         while damping < 1e10:
             dx, d_shape, predicted = solve(_restricted(normal, stage.columns), damping)
             trial_x = x.clone()
@@ -499,11 +512,14 @@ def _levenberg_marquardt(problem: _SequenceProblem, stage: _Stage, x: torch.Tens
             trial, trial_hinges = problem.evaluate(stage, trial_x, trial_betas)
             out, into = _changed(model, trial_hinges)
             if passes < HINGE_PASSES and any(bool(v.any()) for v in (*out.values(), *into.values())):
+                normal = normal if passes else normal.copy()
                 baseline += problem.add_hinges(normal, x, into) + problem.add_hinges(normal, x, out, -1.0)
                 model, passes = trial_hinges, passes + 1
                 continue
             if trial < cost:
                 break
+            # A shorter step, from the model at x again.
+            normal, model, passes, baseline = local, hinges, 0, 0.0
             damping, growth = damping * growth, growth * 2
         else:
             break  # no damped step lowers the loss: converged as far as float precision goes

@@ -50,8 +50,9 @@ class NormalEquations:
             self.shared += torch.einsum("rms,rmu->su", shared_weighted, jac_shared)
             self.grad_shared += (shared_weighted * residual[..., None]).sum((0, 1))
 
-    def gradient_norm(self) -> float:
-        return float(torch.sqrt((self.grad**2).sum() + (self.grad_shared**2).sum()))
+    def copy(self) -> NormalEquations:
+        return NormalEquations([b.clone() for b in self.blocks], self.grad.clone(), self.cross.clone(),
+                               self.shared.clone(), self.grad_shared.clone())
 
 
 def _damping(matrix: torch.Tensor) -> torch.Tensor:
