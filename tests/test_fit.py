@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from capture4d.body import jacobian
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import STANDIN, load_body_model
 from capture4d.demo.capture import demo_motion
@@ -15,7 +16,9 @@ from capture4d.demo.room import build_room
 from capture4d.body.skeleton import JOINT_INDEX, KEYPOINTS
 from capture4d.body.soles import foot_vertex_sets
 from capture4d.human import evaluate as metrics
+from capture4d.human import fit as fit_module
 from capture4d.human.fit import FitWeights, GMMPrior, fit, foot_hull_vertices, height_lookup, initial_guess
+from capture4d.human.normal import NormalEquations, solve
 from capture4d.human.stance import StanceSettings, foot_contact, ground_for_feet
 from capture4d.logs import Progress
 
@@ -243,3 +246,95 @@ def test_progress_lines_at_most_every_few_seconds(caplog):
     assert len(lines) == 2  # the first (so the loop's start shows) and the last
     assert lines[0].startswith("fit stage_x: 1/1000 iterations, loss 1")
     assert lines[1].startswith("fit stage_x: 100/1000 iterations, loss 0.01, done in")
+
+
+def _random_frames(model, frames, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    x = torch.cat([0.5 * torch.randn(frames, 3, generator=g, dtype=torch.float64),
+                   0.4 * torch.randn(frames, 69, generator=g, dtype=torch.float64),
+                   0.1 * torch.randn(frames, 3, generator=g, dtype=torch.float64) + torch.tensor([0, 0, 0.9])], 1)
+    return x, 0.3 * torch.randn(10, generator=g, dtype=torch.float64)
+
+
+def test_body_jacobians_match_autograd():
+    # Every frame's joints and skinned vertices (pose correctives included) by its own parameters.
+    model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
+    x, betas = _random_frames(model, 3)
+    ids = torch.arange(0, len(model.v_template), 5)
+
+    def points(params):
+        out = model(params[:, :3], params[:, 3:72], betas, params[:, 72:], vertex_ids=ids)
+        return torch.cat([out["joints"], out["vertices"]], 1)
+
+    full = torch.autograd.functional.jacobian(points, x)  # (T, n, 3, T, 75)
+    expected = torch.stack([full[t, :, :, t] for t in range(len(x))])
+    state = model.kinematics(x[:, :3], x[:, 3:72], betas, ids)
+    derivatives, carried = jacobian.frame_derivatives(state), jacobian.ancestry(model)
+    joints = jacobian.joint_jacobian(state, derivatives, carried)
+    frames = torch.arange(len(x)).repeat_interleave(len(ids))
+    rows = torch.arange(len(ids)).repeat(len(x))
+    vertices = jacobian.vertex_jacobian(model, state, derivatives, carried, frames, ids[rows], rows)
+    torch.testing.assert_close(joints, expected[:, :24], rtol=0, atol=1e-12)
+    torch.testing.assert_close(vertices.reshape(len(x), len(ids), 3, -1), expected[:, 24:], rtol=0, atol=1e-12)
+
+
+def test_block_banded_solve_matches_a_dense_solve():
+    g = torch.Generator().manual_seed(0)
+    frames, params, shared, band = 7, 4, 3, 2
+    jac = torch.randn(frames * params + shared + 5, frames * params + shared, generator=g, dtype=torch.float64)
+    for i in range(frames):  # rows of frame i touch frames i..i+band and the shared parameters
+        jac[:, i * params:(i + 1) * params] *= (torch.arange(len(jac)) % frames >= i - band).to(torch.float64)[:, None]
+    dense = jac.T @ jac + torch.eye(len(jac.T), dtype=torch.float64)
+    for i in range(frames):
+        for j in range(frames):
+            if abs(i - j) > band:
+                dense[i * params:(i + 1) * params, j * params:(j + 1) * params] = 0
+    grad = torch.randn(len(dense), generator=g, dtype=torch.float64)
+    blocks = [torch.stack([dense[t * params:(t + 1) * params, (t + d) * params:(t + d + 1) * params]
+                           for t in range(frames - d)]) for d in range(band + 1)]
+    n = frames * params
+    normal = NormalEquations(blocks, grad[:n].reshape(frames, params),
+                             dense[:n, n:].reshape(frames, params, shared), dense[n:, n:], grad[n:])
+    dx, d_shared, _ = solve(normal, 0.0)
+    expected = -torch.linalg.solve(dense, grad)
+    torch.testing.assert_close(torch.cat([dx.flatten(), d_shared]), expected, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("with_gmm", [False, True])
+def test_normal_equations_hold_the_loss_gradient(with_gmm):
+    # Gauss-Newton's g = sum of w J^T r is half the loss's gradient, stage by stage, every term
+    # on (two views, a floor the soles reach, feet in contact, joint limits or a GMM).
+    model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
+    frames = 10
+    x, betas = _random_frames(model, frames)
+    with torch.no_grad():
+        out = model(x[:, :3] + 0.05, x[:, 3:72] + 0.05, 0 * betas, x[:, 72:] + 0.02)
+        keypoints = model.keypoints(out["vertices"], out["joints"])
+    g = torch.Generator().manual_seed(1)
+    K = torch.tensor([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]], dtype=torch.float64)
+    P = torch.stack([K @ torch.cat([torch.eye(3, dtype=torch.float64), torch.tensor([[0.2 * v], [-0.5], [4.0]],
+                                   dtype=torch.float64)], 1) for v in range(2)])[:, None].expand(2, frames, 3, 4)
+    pix = (P[:, :, None, :, :3] @ keypoints[None, ..., None])[..., 0] + P[:, :, None, :, 3]
+    kp2 = torch.cat([pix[..., :2] / pix[..., 2:] + 3 * torch.randn(2, frames, 23, 2, generator=g, dtype=torch.float64),
+                     torch.rand(2, frames, 23, 1, generator=g, dtype=torch.float64)], -1)
+    floor = {"height": np.random.default_rng(0).uniform(0.85, 0.95, (40, 40)), "x": np.arange(40) * 0.1 - 2,
+             "y": np.arange(40) * 0.1 - 2, "cell_m": 0.1, "floor_z": 0.0}
+    data = {"X": keypoints + 0.02 * torch.randn(keypoints.shape, generator=g, dtype=torch.float64),
+            "w3": torch.rand(frames, 23, generator=g, dtype=torch.float64), "kp2": kp2, "P": P.contiguous(),
+            "contact": torch.rand(frames, 4, generator=g) > 0.3}
+    gmm = GMMPrior(np.random.default_rng(0).normal(0, 0.1, (3, 69)), np.stack([np.eye(69) * 0.5] * 3),
+                   np.array([0.2, 0.3, 0.5])) if with_gmm else None
+    problem = fit_module._SequenceProblem(model, data, floor, FitWeights(velocity=1.0), gmm)
+    for stage in fit_module._stages((5, 10), "cpu"):
+        params, shape = x.clone().requires_grad_(True), betas.clone().requires_grad_(True)
+        out = problem.outputs(params, shape)
+        loss = (problem.torso_loss(out["keypoints"]) if stage.name == "stage_a"
+                else sum(problem.terms(out, params, shape, stage).values()))
+        grad_x, grad_shape = torch.autograd.grad(loss, [params, shape])
+        hinges = problem.evaluate(stage, x, betas)[1]
+        if stage.scene:
+            assert hinges["ground"].any() and data["contact"].any()
+        normal = fit_module._restricted(problem.normal_equations(stage, x, betas, hinges), stage.columns)
+        torch.testing.assert_close(2 * normal.grad, grad_x[:, stage.columns], rtol=1e-9, atol=1e-12)
+        if stage.shape:
+            torch.testing.assert_close(2 * normal.grad_shared, grad_shape, rtol=1e-9, atol=1e-12)
