@@ -46,20 +46,22 @@ def _repeat(array, frames: int, axis: int = 0):
     return np.take(array, index, axis=axis)
 
 
-def worker(frames: int, out: Path, policy: str) -> None:
+def worker(frames: int, out: Path) -> None:
     """One fit in this process: imports whichever ``capture4d`` is first on the path."""
-    if policy == "after":  # the rule's thread setting, before torch is imported
+    try:  # the rule's thread setting (main has it too), before torch is imported
         from capture4d.logs import limit_threads
 
         limit_threads(THREADS)
+    except ImportError:  # an older fit: what fit_body did then
+        import torch
+
+        torch.set_num_threads(THREADS)
     import inspect
 
     import numpy as np
     import torch
     import yaml
 
-    if policy == "before":  # what fit_body did
-        torch.set_num_threads(THREADS)
     import capture4d
     from capture4d.body.lbs import BodyModel
     from capture4d.body.model_file import STANDIN, load_body_model
@@ -84,21 +86,21 @@ def worker(frames: int, out: Path, policy: str) -> None:
              iterations=json.dumps(body.get("iterations", {})))
 
 
-def _launch(package: Path | None, frames: int, out: Path, policy: str) -> subprocess.Popen:
+def _launch(package: Path | None, frames: int, out: Path) -> subprocess.Popen:
     env = dict(os.environ)
     for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "KMP_BLOCKTIME"):
         env.pop(name, None)  # each fit sets its own, as its rule does
     env["PYTHONPATH"] = os.pathsep.join(str(p) for p in (package or ROOT, ROOT / "bench"))
-    return subprocess.Popen([sys.executable, __file__, "--worker", str(frames), str(out), policy], env=env, cwd=ROOT)
+    return subprocess.Popen([sys.executable, __file__, "--worker", str(frames), str(out)], env=env, cwd=ROOT)
 
 
 def _run(jobs) -> list[dict]:
-    """Start every (package, frames, policy) together, wait for all; their timings and results."""
+    """Start every (package, frames) together, wait for all; their timings and results."""
     import numpy as np
 
     with tempfile.TemporaryDirectory() as tmp:
         outs = [Path(tmp) / f"{i}.npz" for i in range(len(jobs))]
-        procs = [_launch(package, frames, out, policy) for (package, frames, policy), out in zip(jobs, outs)]
+        procs = [_launch(package, frames, out) for (package, frames), out in zip(jobs, outs)]
         for proc in procs:
             if proc.wait():
                 raise SystemExit(f"a fit worker failed ({proc.args})")
@@ -158,10 +160,10 @@ def evaluation_cost(before: Path, frames: int = 450) -> None:
 def lengths(before: Path, frame_counts: list[int], before_counts: list[int], fps: float) -> None:
     rows, first = [], {}
     for frames in frame_counts:
-        for name, package, policy in (("before", before, "before"), ("after", None, "after")):
+        for name, package in (("before", before), ("after", None)):
             if name == "before" and frames not in before_counts:
                 continue
-            result = _run([(package, frames, policy)])[0]
+            result = _run([(package, frames)])[0]
             wall = float(result["wall_s"])
             first.setdefault(name, (frames, wall))
             base_frames, base_wall = first[name]
@@ -175,14 +177,14 @@ def lengths(before: Path, frame_counts: list[int], before_counts: list[int], fps
 
 def side_by_side(before: Path, frames: int, fits: list[str]) -> None:
     rows = []
-    for name, package, policy in (("before", before, "before"), ("after", None, "after")):
+    for name, package in (("before", before), ("after", None)):
         if name not in fits:
             continue
         start = time.perf_counter()
-        alone = _run([(package, frames, policy)]) + _run([(package, frames, policy)])
+        alone = _run([(package, frames)]) + _run([(package, frames)])
         alone_wall = time.perf_counter() - start
         start = time.perf_counter()
-        together = _run([(package, frames, policy)] * 2)
+        together = _run([(package, frames)] * 2)
         together_wall = time.perf_counter() - start
         alone_cpu = sum(float(r["cpu_s"]) for r in alone)
         together_cpu = sum(float(r["cpu_s"]) for r in together)
@@ -203,10 +205,10 @@ def main() -> None:
     parser.add_argument("--pair-frames", type=int, default=450)
     parser.add_argument("--pair-fits", nargs="*", default=["before", "after"], choices=["before", "after"],
                         help="which fits run the side-by-side check")
-    parser.add_argument("--worker", nargs=3, help=argparse.SUPPRESS)
+    parser.add_argument("--worker", nargs=2, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
-        worker(int(args.worker[0]), Path(args.worker[1]), args.worker[2])
+        worker(int(args.worker[0]), Path(args.worker[1]))
         return
     if not (SEQ / "keypoints3d.npz").exists() or not (TRUTH / "body.npz").exists():
         raise SystemExit("bench/perf.py needs the demo's results up to triangulate: "

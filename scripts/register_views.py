@@ -8,7 +8,7 @@ import numpy as np
 import pycolmap
 
 from capture4d.io import InputError, read_image, read_json, read_npz, write_json, write_npz
-from capture4d.logs import run_stage
+from capture4d.logs import Progress, run_stage
 from capture4d.views.register import (align_trajectory, make_extractor, person_region, register_frame, reprojection_px,
                                       scene_bank)
 
@@ -26,7 +26,9 @@ def main():
     extractor = make_extractor(p.max_features, snakemake.threads)
     sampled = np.unique(np.linspace(0, count - 1, min(p.samples, count)).round().astype(int))
     registered, details = {}, {}
-    for i in sampled:
+    progress = Progress(f"{w.scene}/{w.sequence} {w.view}: registering", len(sampled), unit="frames")
+    for step, i in enumerate(sampled, 1):
+        progress(step, registered=len(registered))
         image = read_image(Path(snakemake.input.frames) / f"{i:06d}.jpg", w.scene, w.sequence)
         person = person_region(image.shape[:2], boxes[i], None if masks is None else masks[i])
         result = register_frame(image, person, K, bank, extractor, p.ratio, p.max_error_px, p.min_inliers)

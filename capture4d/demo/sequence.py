@@ -23,6 +23,7 @@ from scipy.spatial.transform import Rotation
 
 from ..geometry import invert, look_at, rigid, rot_z
 from ..io import write_image, write_json
+from ..logs import Progress
 from .render import Renderer
 from .spectacular import write_recording
 
@@ -190,8 +191,11 @@ def write_view(view: ViewPlan, renderer: Renderer, body_vertices: np.ndarray, fa
     person_px = np.zeros(n_raw, int)
     cue_px = np.zeros(n_raw, int)
 
+    progress = Progress(f"demo capture: rendering {out_dir.parent.name} {view.name}", n_raw, unit="frames")
+
     def frames():
         for f in range(n_raw):
+            progress(f + 1)
             i = int(np.clip(f - view.lead_in, 0, n_synced - 1))
             frame = renderer.render(K, view.c2w[f], w, h, body=(body_vertices[i], faces, look))
             rgb = frame.rgb.copy()

@@ -14,6 +14,8 @@ from typing import Iterable
 
 import numpy as np
 
+from ..logs import Progress
+
 # BlazePose landmark index of each keypoint (KEYPOINTS layout); None: BlazePose has none.
 BLAZEPOSE_TO_KEYPOINTS = (0, 2, 5, 7, 8, 11, 12, 13, 14, 15, 16, 23, 24, 25, 26, 27, 28, 31, None, 29, 32, None, 30)
 BOX_MARGIN = 0.15
@@ -59,7 +61,11 @@ def detect(frames: Iterable[np.ndarray], video: bool = True) -> tuple[np.ndarray
     """Keypoints (T, 23, 3), boxes (T, 4) and person masks (T, H, W) over RGB frames of one size."""
     detector = BlazePose(video=video)
     try:
-        results = [detector(frame) for frame in frames]
+        progress, results, found = Progress("BlazePose", unit="frames"), [], 0
+        for frame in frames:
+            results.append(detector(frame))
+            found += bool(results[-1][0][:, 2].any())
+            progress(len(results), person_found=found)
     finally:
         detector.close()
     return (np.array([r[0] for r in results]).reshape(-1, len(BLAZEPOSE_TO_KEYPOINTS), 3),

@@ -1,9 +1,13 @@
 """Mesh clean-up and simplification with pymeshlab, and the scene's height map."""
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 import open3d as o3d
 import pymeshlab
+
+log = logging.getLogger("capture4d")
 
 
 def clean_and_simplify(vertices: np.ndarray, faces: np.ndarray, min_component_m: float,
@@ -13,6 +17,7 @@ def clean_and_simplify(vertices: np.ndarray, faces: np.ndarray, min_component_m:
     ms.add_mesh(pymeshlab.Mesh(vertex_matrix=np.asarray(vertices, np.float64),
                                face_matrix=np.asarray(faces, np.int32)))
     before = ms.current_mesh().face_number()
+    log.info("scene mesh: cleaning %d faces (duplicates, small pieces, non-manifold parts)", before)
     ms.meshing_remove_duplicate_vertices()
     ms.meshing_remove_duplicate_faces()
     ms.meshing_remove_null_faces()
@@ -22,6 +27,7 @@ def clean_and_simplify(vertices: np.ndarray, faces: np.ndarray, min_component_m:
     ms.meshing_remove_unreferenced_vertices()
     cleaned = ms.current_mesh().face_number()
     if cleaned > target_faces:
+        log.info("scene mesh: decimating %d faces to %d", cleaned, target_faces)
         ms.meshing_decimation_quadric_edge_collapse(targetfacenum=target_faces, preservenormal=True,
                                                     preserveboundary=True, planarquadric=True, autoclean=True)
     mesh = ms.current_mesh()

@@ -7,6 +7,7 @@ import open3d as o3d
 
 from ..geometry import invert
 from ..io import read_depth, read_image
+from ..logs import Progress
 from .frames import Scan
 
 
@@ -16,7 +17,9 @@ def fuse(scan: Scan, scene: str, voxel_m: float, sdf_trunc_m: float, depth_trunc
         voxel_length=voxel_m, sdf_trunc=sdf_trunc_m,
         color_type=o3d.pipelines.integration.TSDFVolumeColorType.RGB8)
     used = 0
-    for frame in scan.frames:
+    progress = Progress(f"scene {scene}: TSDF fusion", len(scan.frames), unit="frames")
+    for step, frame in enumerate(scan.frames, 1):
+        progress(step, fused=used)
         if frame.depth is None:
             continue
         depth = read_depth(scan.root / frame.depth, scan.depth_scale, scene)

@@ -14,6 +14,7 @@ registration disagrees with it, and the residuals are reported before and after.
 """
 from __future__ import annotations
 
+import itertools
 import logging
 import shutil
 import tempfile
@@ -26,6 +27,7 @@ import pycolmap
 from scipy.spatial.transform import Rotation
 
 from ..geometry import invert, pixel_corner_intrinsics, project, rot_z, rotation_angle_deg
+from ..logs import Progress
 
 log = logging.getLogger(__name__)
 
@@ -396,7 +398,9 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
                 out.append(np.diff(x[4:].reshape(2, -1, 3), n=2, axis=1).ravel() * np.sqrt(smoothness) * 1000)
         if human:
             out.append(human_weight * human_errors(cams).ravel())
-        return np.concatenate(out)
+        stacked = np.concatenate(out)
+        progress(next(evaluations), squared_px=float(stacked @ stacked))
+        return stacked
 
     start = np.concatenate([np.concatenate([[f.parameters["yaw"]], f.parameters["translation"],
                                             f.parameters["knot_offsets"].ravel(), f.parameters["knot_rotations"].ravel()])
@@ -440,6 +444,7 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
         return out
 
     summary = report(start, "before")
+    progress, evaluations = Progress("refine_cameras: least squares", unit="residual evaluations"), itertools.count(1)
     result = least_squares(residuals, start, loss="soft_l1", f_scale=robust_px, x_scale="jac", max_nfev=50,
                            jac_sparsity=sparsity)
     summary.update(report(result.x, "after"))
