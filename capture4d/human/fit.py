@@ -474,6 +474,8 @@ class _SequenceProblem:
 
 def _restricted(normal: NormalEquations, columns: torch.Tensor) -> NormalEquations:
     """The normal equations in the frame parameters ``columns`` only (the others held)."""
+    if len(columns) == normal.grad.shape[1]:
+        return normal
     return NormalEquations([block[:, columns][:, :, columns] for block in normal.blocks], normal.grad[:, columns],
                            normal.cross[:, columns], normal.shared, normal.grad_shared)
 
