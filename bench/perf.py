@@ -69,8 +69,11 @@ def worker(frames: int, out: Path) -> None:
     from capture4d.geometry import projection_matrices
 
     config = yaml.safe_load((Path(capture4d.__file__).parents[1] / "config.yaml").read_text())["fit"]  # its own
-    tri = np.load(SEQ / "keypoints3d.npz")
-    P = np.stack([projection_matrices(c["K"], c["c2w"]) for c in
+    # The truth's frames (450 of the demo's 462 synchronised ones: repeated with the same period as the truth)
+    count = len(np.load(TRUTH / "body.npz")["joints"])
+    tri = dict(np.load(SEQ / "keypoints3d.npz"))
+    tri = {"joints": tri["joints"][:count], "valid": tri["valid"][:count], "keypoints2d": tri["keypoints2d"][:, :count]}
+    P = np.stack([projection_matrices(c["K"], c["c2w"])[:count] for c in
                   (np.load(SEQ / v / "cameras.npz") for v in ("v1", "v2"))])
     heightmap = dict(np.load(ROOT / "results/demo/scene/heightmap.npz"))
     fps = json.loads((SEQ / "sync.json").read_text())["fps"]
