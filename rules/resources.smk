@@ -6,10 +6,8 @@
 # with the frames of its sync.json input (a group's later members cannot: their inputs do
 # not exist when the group is submitted). Both are multiplied by the attempt, so a job killed
 # for memory or time is resubmitted (--retries) with twice, then three times as much.
-import inspect
 import json
 
-from snakemake.common import overwrite_function_params
 
 
 def sequence_frames(input):
@@ -22,7 +20,5 @@ def scaled(base, per_frame=0):
         resource = lambda wildcards, input, attempt: int((base + per_frame * sequence_frames(input)) * attempt)
     else:
         resource = lambda wildcards, attempt: int(base * attempt)
-    # Snakemake reads a resource function's signature at each of its evaluations (several
-    # per job); given once here, planning 1000 sequences takes a tenth less time.
-    overwrite_function_params(resource, inspect.signature(resource).parameters)
     return resource
+

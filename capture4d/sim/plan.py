@@ -37,7 +37,8 @@ def _seed_below(heightmap: dict, xy: np.ndarray, max_z: float) -> tuple[int, int
         ok = (height > float(heightmap["floor_z"]) + RAISED_M) & (height < max_z) & (dist2 <= SEED_RADIUS_M ** 2)
     if not ok.any():
         return None
-    return np.unravel_index(np.argmin(np.where(ok, dist2, np.inf)), ok.shape)
+    row, col = np.unravel_index(np.argmin(np.where(ok, dist2, np.inf)), ok.shape)
+    return int(row), int(col)
 
 
 def _seed_support(heightmap: dict, root: np.ndarray, front: np.ndarray) -> tuple[int, int] | None:
@@ -50,7 +51,8 @@ def _seed_support(heightmap: dict, root: np.ndarray, front: np.ndarray) -> tuple
               & (dx ** 2 + dy ** 2 <= SUPPORT_RADIUS_M ** 2) & (dx * front[0] + dy * front[1] > 0))
     if not ok.any():
         return None
-    return np.unravel_index(np.argmax(np.where(ok, height, -np.inf)), ok.shape)
+    row, col = np.unravel_index(np.argmax(np.where(ok, height, -np.inf)), ok.shape)
+    return int(row), int(col)
 
 
 def _rectangle(xy: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -65,6 +67,7 @@ def _rectangle(xy: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray, np.n
         area = np.prod(hi - lo)
         if best is None or area < best[0] - 1e-12:
             best = (area, u, v, lo, hi)
+    assert best is not None  # the loop ran
     _, u, v, lo, hi = best
     mid, half = (lo + hi) / 2, (hi - lo) / 2
     centre = mid[0] * u + mid[1] * v
@@ -98,6 +101,20 @@ def _waypoints(root: np.ndarray, start: int, end: int, fps: float) -> dict:
     times = np.round(0.1 * np.arange(int(frame_t[-1] / 0.1 + 1e-6) + 1), 9)
     path = np.stack([np.interp(times, frame_t, root[start:end + 1, k]) for k in range(2)], -1)
     return {"waypoints": path.tolist(), "waypoint_times": times.tolist()}
+
+
+def _seed(skill: str, frames: np.ndarray, root: np.ndarray, feet: np.ndarray, heightmap: dict):
+    """(frame, seed cell or None, where it was looked for) of a segment's object (see skill_plan)."""
+    if skill in ("sit", "lie", "prone"):
+        k = frames[np.argmin(root[frames, 2])]
+        return k, _seed_below(heightmap, root[k, :2], root[k, 2]), "under the pelvis"
+    if skill == "climb":
+        k = frames[np.argmax(feet[frames, :, 2].mean(-1))]
+        return k, _seed_below(heightmap, feet[k, :, :2].mean(0), feet[k, :, 2].mean() + 0.1), "under the feet"
+    k = frames[len(frames) // 2]
+    lateral = (feet[frames, 1, :2] - feet[frames, 0, :2]).mean(0)
+    return (k, _seed_support(heightmap, root[k], np.array([-lateral[1], lateral[0]])),
+            "within 1 m in front of the root")
 
 
 def skill_plan(skills: list, root: np.ndarray, feet: np.ndarray, heightmap: dict, fps: float) -> list[dict]:
@@ -140,20 +157,7 @@ def skill_plan(skills: list, root: np.ndarray, feet: np.ndarray, heightmap: dict
         if skill == "follow":
             plan.append(entry | _waypoints(root, start, end, fps))
             continue
-        frames = np.arange(start, end + 1)
-        if skill in ("sit", "lie", "prone"):
-            k = frames[np.argmin(root[frames, 2])]
-            seed = _seed_below(heightmap, root[k, :2], root[k, 2])
-            found = "under the pelvis"
-        elif skill == "climb":
-            k = frames[np.argmax(feet[frames, :, 2].mean(-1))]
-            seed = _seed_below(heightmap, feet[k, :, :2].mean(0), feet[k, :, 2].mean() + 0.1)
-            found = "under the feet"
-        else:
-            k = frames[len(frames) // 2]
-            lateral = (feet[frames, 1, :2] - feet[frames, 0, :2]).mean(0)
-            seed = _seed_support(heightmap, root[k], np.array([-lateral[1], lateral[0]]))
-            found = "within 1 m in front of the root"
+        k, seed, found = _seed(skill, np.arange(start, end + 1), root, feet, heightmap)
         if seed is None:
             raise InputError(f"{where}: no object {found} at frame {int(k)} in the height map "
                              f"(no surface more than {RAISED_M} m above the floor)")
