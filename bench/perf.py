@@ -221,7 +221,8 @@ def main() -> None:
                             check=True).stdout.strip()
     print(f"before: the fit of {args.before} ({commit}); after: this checkout; {os.cpu_count()} cores")
     with tempfile.TemporaryDirectory() as tmp:
-        archive = subprocess.run(["git", "archive", args.before, "capture4d", "config.yaml"], cwd=ROOT, capture_output=True,
+        archive = subprocess.run(["git", "archive", args.before, "capture4d", "config.yaml"], cwd=ROOT,
+                                 capture_output=True,
                                  check=True).stdout
         subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
         evaluation_cost(Path(tmp))

@@ -64,8 +64,9 @@ class BodyModel(torch.nn.Module):
     def kinematics(self, global_orient: torch.Tensor, body_pose: torch.Tensor, betas: torch.Tensor,
                    vertex_ids: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         """What skinning needs, before ``transl``: per frame the joint rotations ``rot`` (T,24,3,3),
-        their axis-angles ``pose``, world rotations ``g_rot`` and positions ``g_pos``, the shaped ``rest`` joints, and the
-        selected vertices' shaped and pose-corrected rest positions ``v_posed`` (T,n,3)."""
+        their axis-angles ``pose``, world rotations ``g_rot`` and positions ``g_pos``, the shaped
+        ``rest`` joints, and the selected vertices' shaped and pose-corrected rest positions
+        ``v_posed`` (T,n,3)."""
         frames = global_orient.shape[0]
         if betas.dim() == 1:  # one shape for the sequence: shape the template once
             v_shaped = (self.v_template + torch.einsum("vck,k->vc", self.shapedirs, betas))[None]
@@ -89,8 +90,8 @@ class BodyModel(torch.nn.Module):
         pose_feature = (rot[:, 1:] - eye).reshape(frames, -1)
         posedirs = self.posedirs.reshape(-1, self.v_template.shape[0], 3)[:, ids].reshape(pose_feature.shape[1], -1)
         v_posed = v_shaped[:, ids] + (pose_feature @ posedirs).reshape(frames, -1, 3)
-        return {"pose": pose, "rot": rot, "g_rot": torch.stack(global_rot, 1), "g_pos": torch.stack(global_pos, 1), "rest": rest,
-                "v_posed": v_posed}
+        return {"pose": pose, "rot": rot, "g_rot": torch.stack(global_rot, 1), "g_pos": torch.stack(global_pos, 1),
+                "rest": rest, "v_posed": v_posed}
 
     def forward(self, global_orient: torch.Tensor, body_pose: torch.Tensor, betas: torch.Tensor,
                 transl: torch.Tensor, vertex_ids: torch.Tensor | None = None) -> dict[str, torch.Tensor]:

@@ -23,6 +23,7 @@ hull. Progress goes to the log (``capture4d.logs.Progress``).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
@@ -307,10 +308,12 @@ class _SequenceProblem:
         marked = marked.reshape(frames, count, 3, PARAMS)
         keypoints = torch.cat([marked[:, :self.toes_at.start], joints[:, list(COCO_BODY_FROM_SMPL)],
                                marked[:, self.toes_at]], 1)
-        lin = {"out": self.outputs(x, betas), "state": state, "derivatives": derivatives, "joints": joints, "keypoints": keypoints,
-               "feet": keypoints[:, len(COCO17):][:, list(FOOT_CONTACT_FROM_KEYPOINTS)]}
+        out = self.outputs(x, betas)
+        lin: dict[str, Any] = {"out": out, "state": state, "derivatives": derivatives, "joints": joints,
+                               "keypoints": keypoints,
+                               "feet": keypoints[:, len(COCO17):][:, list(FOOT_CONTACT_FROM_KEYPOINTS)]}
         if shape:
-            lin["shape"] = self._shape_jacobian(x, betas, lin["out"])
+            lin["shape"] = self._shape_jacobian(x, betas, out)
         return lin
 
     def _shape_jacobian(self, x: torch.Tensor, betas: torch.Tensor,
@@ -413,11 +416,11 @@ class _SequenceProblem:
         """Residuals sum_a coeffs[a] points[t + a] (T', n, 3), weighted per point (T', n)."""
         name, values = points
         rows = len(values) - len(coeffs) + 1
-        residual = sum(c * values[a:a + rows] for a, c in enumerate(coeffs))
+        residual = torch.stack([c * values[a:a + rows] for a, c in enumerate(coeffs)]).sum(0)
         jac = torch.stack([c * lin[name][a:a + rows].flatten(1, 2) for a, c in enumerate(coeffs)])
         shape = None
         if "shape" in lin:
-            shape = sum(c * lin["shape"][name][a:a + rows] for a, c in enumerate(coeffs)).flatten(1, 2)
+            shape = torch.stack([c * lin["shape"][name][a:a + rows] for a, c in enumerate(coeffs)]).sum(0).flatten(1, 2)
         normal.add(torch.arange(rows, device=values.device), jac, residual.flatten(1), weight.repeat_interleave(3, -1),
                    shape)
 
