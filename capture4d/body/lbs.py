@@ -114,7 +114,7 @@ class BodyModel(torch.nn.Module):
         """The posed ``vertices``, ``joints`` and ``joint_rotations`` (arrays, no gradient) of
         SMPL parameters given as arrays: ``global_orient``, ``body_pose``, ``betas``, ``transl``."""
         with torch.no_grad():
-            out = self(*(torch.as_tensor(body[k], dtype=self.v_template.dtype)
+            out = self(*(torch.as_tensor(body[k], dtype=self.v_template.dtype, device=self.v_template.device)
                          for k in ("global_orient", "body_pose", "betas", "transl")))
         return {k: v.cpu().numpy() for k, v in out.items()}
 
