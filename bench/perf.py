@@ -1,6 +1,6 @@
 """Speed of the body fit, before and after, in one run on this machine.
 
-  ./run python bench/perf.py [--before main] [--frames 150 300 450 600 1200] [--pair-frames 450]
+  ./run python bench/perf.py [--before main] [--frames 150 300 450 600 1200] [--before-frames ...] [--pair-frames 450]
 
 Inputs: the demo's triangulated keypoints, cameras and height map (results/demo/seq0, after
 `snakemake --until triangulate`) and its truth (groundtruth/demo/seq0). Lengths up to the
@@ -46,28 +46,34 @@ def _repeat(array, frames: int, axis: int = 0):
     return np.take(array, index, axis=axis)
 
 
-def worker(frames: int, out: Path, policy: str) -> None:
+def worker(frames: int, out: Path) -> None:
     """One fit in this process: imports whichever ``capture4d`` is first on the path."""
-    if policy == "after":  # the rule's thread setting, before torch is imported
+    try:  # the rule's thread setting (main has it too), before torch is imported
         from capture4d.logs import limit_threads
 
         limit_threads(THREADS)
+    except ImportError:  # an older fit: what fit_body did then
+        import torch
+
+        torch.set_num_threads(THREADS)
     import inspect
 
     import numpy as np
     import torch
     import yaml
 
-    if policy == "before":  # what fit_body did
-        torch.set_num_threads(THREADS)
+    import capture4d
     from capture4d.body.lbs import BodyModel
     from capture4d.body.model_file import STANDIN, load_body_model
     from capture4d.human.fit import FitWeights, fit, keypoint_weights
-    from capture4d.human.triangulate import projection_matrices
+    from capture4d.geometry import projection_matrices
 
-    config = yaml.safe_load((ROOT / "config.yaml").read_text())["fit"]
-    tri = np.load(SEQ / "keypoints3d.npz")
-    P = np.stack([projection_matrices(c["K"], c["c2w"]) for c in
+    config = yaml.safe_load((Path(capture4d.__file__).parents[1] / "config.yaml").read_text())["fit"]  # its own
+    # The truth's frames (450 of the demo's 462 synchronised ones: repeated with the same period as the truth)
+    count = len(np.load(TRUTH / "body.npz")["joints"])
+    tri = dict(np.load(SEQ / "keypoints3d.npz"))
+    tri = {"joints": tri["joints"][:count], "valid": tri["valid"][:count], "keypoints2d": tri["keypoints2d"][:, :count]}
+    P = np.stack([projection_matrices(c["K"], c["c2w"])[:count] for c in
                   (np.load(SEQ / v / "cameras.npz") for v in ("v1", "v2"))])
     heightmap = dict(np.load(ROOT / "results/demo/scene/heightmap.npz"))
     fps = json.loads((SEQ / "sync.json").read_text())["fps"]
@@ -83,21 +89,21 @@ def worker(frames: int, out: Path, policy: str) -> None:
              iterations=json.dumps(body.get("iterations", {})))
 
 
-def _launch(package: Path | None, frames: int, out: Path, policy: str) -> subprocess.Popen:
+def _launch(package: Path | None, frames: int, out: Path) -> subprocess.Popen:
     env = dict(os.environ)
     for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "KMP_BLOCKTIME"):
         env.pop(name, None)  # each fit sets its own, as its rule does
     env["PYTHONPATH"] = os.pathsep.join(str(p) for p in (package or ROOT, ROOT / "bench"))
-    return subprocess.Popen([sys.executable, __file__, "--worker", str(frames), str(out), policy], env=env, cwd=ROOT)
+    return subprocess.Popen([sys.executable, __file__, "--worker", str(frames), str(out)], env=env, cwd=ROOT)
 
 
 def _run(jobs) -> list[dict]:
-    """Start every (package, frames, policy) together, wait for all; their timings and results."""
+    """Start every (package, frames) together, wait for all; their timings and results."""
     import numpy as np
 
     with tempfile.TemporaryDirectory() as tmp:
         outs = [Path(tmp) / f"{i}.npz" for i in range(len(jobs))]
-        procs = [_launch(package, frames, out, policy) for (package, frames, policy), out in zip(jobs, outs)]
+        procs = [_launch(package, frames, out) for (package, frames), out in zip(jobs, outs)]
         for proc in procs:
             if proc.wait():
                 raise SystemExit(f"a fit worker failed ({proc.args})")
@@ -154,11 +160,13 @@ def evaluation_cost(before: Path, frames: int = 450) -> None:
                 ("code", "vertices", "cpu_s"), [(name, len(cases[name][1]), best[name]) for name in cases])
 
 
-def lengths(before: Path, frame_counts: list[int], fps: float) -> None:
+def lengths(before: Path, frame_counts: list[int], before_counts: list[int], fps: float) -> None:
     rows, first = [], {}
     for frames in frame_counts:
-        for name, package, policy in (("before", before, "before"), ("after", None, "after")):
-            result = _run([(package, frames, policy)])[0]
+        for name, package in (("before", before), ("after", None)):
+            if name == "before" and frames not in before_counts:
+                continue
+            result = _run([(package, frames)])[0]
             wall = float(result["wall_s"])
             first.setdefault(name, (frames, wall))
             base_frames, base_wall = first[name]
@@ -170,14 +178,16 @@ def lengths(before: Path, frame_counts: list[int], fps: float) -> None:
                  "foot_sliding_mm", "iterations"), rows)
 
 
-def side_by_side(before: Path, frames: int) -> None:
+def side_by_side(before: Path, frames: int, fits: list[str]) -> None:
     rows = []
-    for name, package, policy in (("before", before, "before"), ("after", None, "after")):
+    for name, package in (("before", before), ("after", None)):
+        if name not in fits:
+            continue
         start = time.perf_counter()
-        alone = _run([(package, frames, policy)]) + _run([(package, frames, policy)])
+        alone = _run([(package, frames)]) + _run([(package, frames)])
         alone_wall = time.perf_counter() - start
         start = time.perf_counter()
-        together = _run([(package, frames, policy)] * 2)
+        together = _run([(package, frames)] * 2)
         together_wall = time.perf_counter() - start
         alone_cpu = sum(float(r["cpu_s"]) for r in alone)
         together_cpu = sum(float(r["cpu_s"]) for r in together)
@@ -193,11 +203,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--before", default="main", help="git ref of the fit to compare with")
     parser.add_argument("--frames", type=int, nargs="*", default=[150, 300, 450, 600, 1200])
+    parser.add_argument("--before-frames", type=int, nargs="*", default=None,
+                        help="the lengths the before fit runs at (default: all of --frames)")
     parser.add_argument("--pair-frames", type=int, default=450)
-    parser.add_argument("--worker", nargs=3, help=argparse.SUPPRESS)
+    parser.add_argument("--pair-fits", nargs="*", default=["before", "after"], choices=["before", "after"],
+                        help="which fits run the side-by-side check")
+    parser.add_argument("--worker", nargs=2, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
-        worker(int(args.worker[0]), Path(args.worker[1]), args.worker[2])
+        worker(int(args.worker[0]), Path(args.worker[1]))
         return
     if not (SEQ / "keypoints3d.npz").exists() or not (TRUTH / "body.npz").exists():
         raise SystemExit("bench/perf.py needs the demo's results up to triangulate: "
@@ -207,14 +221,15 @@ def main() -> None:
                             check=True).stdout.strip()
     print(f"before: the fit of {args.before} ({commit}); after: this checkout; {os.cpu_count()} cores")
     with tempfile.TemporaryDirectory() as tmp:
-        archive = subprocess.run(["git", "archive", args.before, "capture4d"], cwd=ROOT, capture_output=True,
+        archive = subprocess.run(["git", "archive", args.before, "capture4d", "config.yaml"], cwd=ROOT,
+                                 capture_output=True,
                                  check=True).stdout
         subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
         evaluation_cost(Path(tmp))
         if args.frames:
-            lengths(Path(tmp), args.frames, fps)
+            lengths(Path(tmp), args.frames, args.frames if args.before_frames is None else args.before_frames, fps)
         if args.pair_frames:
-            side_by_side(Path(tmp), args.pair_frames)
+            side_by_side(Path(tmp), args.pair_frames, args.pair_fits)
     rows = rule_benchmarks(ROOT / "benchmarks") if (ROOT / "benchmarks").exists() else []
     if rows:
         print_table("Per-rule wall time and peak memory (benchmark: files)", ("rule", "wall_s", "max_rss_MiB"), rows)

@@ -14,6 +14,7 @@ registration disagrees with it, and the residuals are reported before and after.
 """
 from __future__ import annotations
 
+import itertools
 import logging
 import shutil
 import tempfile
@@ -26,6 +27,7 @@ import pycolmap
 from scipy.spatial.transform import Rotation
 
 from ..geometry import invert, pixel_corner_intrinsics, project, project_each, rot_z, rotation_angle_deg
+from ..logs import Progress
 
 log = logging.getLogger(__name__)
 
@@ -463,7 +465,14 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
                                points_per_frame)
     start = problem.start()
     summary = problem.report(start, "before")
-    result = least_squares(problem.residuals, start, loss="soft_l1", f_scale=robust_px, x_scale="jac", max_nfev=50,
+    progress, evaluations = Progress("refine_cameras: least squares", unit="residual evaluations"), itertools.count(1)
+
+    def residuals(params):
+        stacked = problem.residuals(params)
+        progress(next(evaluations), squared_px=float(stacked @ stacked))
+        return stacked
+
+    result = least_squares(residuals, start, loss="soft_l1", f_scale=robust_px, x_scale="jac", max_nfev=50,
                            jac_sparsity=problem.sparsity(len(start)))
     summary.update(problem.report(result.x, "after"))
     per_view = np.split(result.x, problem.splits)
