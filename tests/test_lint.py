@@ -8,8 +8,6 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 CODE = ("capture4d", "scripts")
 MAX_FUNCTION_LINES = 60
-# Longer today, and being rewritten on another branch (its optimiser).
-LONG_FOR_NOW = {"capture4d/human/fit.py::fit"}
 
 
 def _snakemake(*args):
@@ -48,6 +46,6 @@ def test_no_function_is_longer_than_60_lines():
             if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
                 lines = node.end_lineno - node.lineno + 1
                 name = f"{path.relative_to(ROOT)}::{node.name}"
-                if lines > MAX_FUNCTION_LINES and name not in LONG_FOR_NOW:
+                if lines > MAX_FUNCTION_LINES:
                     long.append(f"{name} ({lines} lines)")
     assert not long, long

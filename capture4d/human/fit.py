@@ -130,7 +130,7 @@ class GMMPrior:
         logdet = np.linalg.slogdet(covars)[1]
         self.constants = torch.as_tensor(-np.log(weights) + 0.5 * logdet, dtype=dtype)
 
-    def to(self, device, dtype) -> "GMMPrior":
+    def to(self, device, dtype) -> GMMPrior:
         """This prior on ``device`` in ``dtype`` (the fit's)."""
         prior = object.__new__(GMMPrior)
         for name in ("means", "precisions", "constants"):
