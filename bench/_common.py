@@ -1,4 +1,5 @@
 """Helpers shared by the benchmark scripts: running the workflow and reading its benchmark files."""
+
 from __future__ import annotations
 
 import csv

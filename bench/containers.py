@@ -9,6 +9,7 @@ the image (podman, with the checkout and WORKDIR mounted at the same paths), eac
 the `snakemake` object the rule would give it (input, output, params, threads, log), into
 two fresh folders; the figures of both models and their differences are printed.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -40,13 +41,25 @@ runpy.run_path(a["script"], init_globals={"snakemake": snakemake}, run_name="__m
 
 
 def run(prefix: list[str], workdir: Path, out: Path, scene: str, threads: int) -> float:
-    config = yaml.safe_load((workdir / "config.yaml").read_text()) if (workdir / "config.yaml").is_file() else \
-        yaml.safe_load((ROOT / "config.yaml").read_text())
-    args = {"scripts": str(ROOT / "scripts"), "script": str(ROOT / "scripts/scene_colmap.py"), "threads": threads,
-            "input": {"frames": f"results/{scene}/scene/frames.json"},
-            "output": {"model": str(out / "sparse"), "database": str(out / "database.db"),
-                       "stats": str(out / "colmap.json")},
-            "params": config["scene"]["colmap"], "wildcards": {"scene": scene}, "log": str(out / "scene_colmap.log")}
+    config = (
+        yaml.safe_load((workdir / "config.yaml").read_text())
+        if (workdir / "config.yaml").is_file()
+        else yaml.safe_load((ROOT / "config.yaml").read_text())
+    )
+    args = {
+        "scripts": str(ROOT / "scripts"),
+        "script": str(ROOT / "scripts/scene_colmap.py"),
+        "threads": threads,
+        "input": {"frames": f"results/{scene}/scene/frames.json"},
+        "output": {
+            "model": str(out / "sparse"),
+            "database": str(out / "database.db"),
+            "stats": str(out / "colmap.json"),
+        },
+        "params": config["scene"]["colmap"],
+        "wildcards": {"scene": scene},
+        "log": str(out / "scene_colmap.log"),
+    }
     start = time.perf_counter()
     result = subprocess.run([*prefix, "-c", DRIVER, json.dumps(args)], cwd=workdir, capture_output=True, text=True)
     if result.returncode != 0:
@@ -68,25 +81,46 @@ def main() -> None:
         image_out.mkdir()
         mounts = [f"--volume={path}:{path}" for path in sorted({str(ROOT), str(workdir)})]
         # PODMAN_OPTS as for containers/build.sh (README: what this machine needs).
-        podman = ["podman", "run", "--rm", *os.environ.get("PODMAN_OPTS", "").split(), "--network=none", *mounts,
-                  f"--workdir={workdir}", args.image, "python"]
+        podman = [
+            "podman",
+            "run",
+            "--rm",
+            *os.environ.get("PODMAN_OPTS", "").split(),
+            "--network=none",
+            *mounts,
+            f"--workdir={workdir}",
+            args.image,
+            "python",
+        ]
         host_s = run([sys.executable], workdir, host_out, args.scene, args.threads)
         image_s = run(podman, workdir, image_out, args.scene, args.threads)
         models = [pycolmap.Reconstruction(str(out / "sparse")) for out in (host_out, image_out)]
         stats = [json.loads((out / "colmap.json").read_text()) for out in (host_out, image_out)]
         rows = [("seconds", f"{host_s:.1f}", f"{image_s:.1f}")]
         rows += [(key, stats[0][key], stats[1][key]) for key in stats[0] if not isinstance(stats[0][key], (dict, list))]
-        rows.append(("images / points", f"{models[0].num_images()} / {models[0].num_points3D()}",
-                     f"{models[1].num_images()} / {models[1].num_points3D()}"))
-        same_files = all((host_out / "sparse" / name).read_bytes() == (image_out / "sparse" / name).read_bytes()
-                         for name in ("cameras.bin", "images.bin", "points3D.bin"))
+        rows.append(
+            (
+                "images / points",
+                f"{models[0].num_images()} / {models[0].num_points3D()}",
+                f"{models[1].num_images()} / {models[1].num_points3D()}",
+            )
+        )
+        same_files = all(
+            (host_out / "sparse" / name).read_bytes() == (image_out / "sparse" / name).read_bytes()
+            for name in ("cameras.bin", "images.bin", "points3D.bin")
+        )
         rows.append(("sparse/*.bin byte for byte", "", "equal" if same_files else "differ"))
         if not same_files and models[0].num_points3D() and models[1].num_points3D():
             a = np.array([p.xyz for p in models[0].points3D.values()])
             b = np.array([p.xyz for p in models[1].points3D.values()])
             distance_mm = 1000 * cKDTree(a).query(b)[0]
-            rows.append(("points: nearest host point, median / max (mm)", "",
-                         f"{np.median(distance_mm):.3f} / {distance_mm.max():.3f}"))
+            rows.append(
+                (
+                    "points: nearest host point, median / max (mm)",
+                    "",
+                    f"{np.median(distance_mm):.3f} / {distance_mm.max():.3f}",
+                )
+            )
     print_table(f"scene_colmap on {workdir}/results/{args.scene}/scene/frames.json", ("", "host", args.image), rows)
 
 

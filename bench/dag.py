@@ -8,6 +8,7 @@ trajectory.json: the dry run checks that they exist, nothing reads them), then t
 `snakemake -n` with the default target and prints the job count, and how many cluster
 jobs the groups make of them.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -35,8 +36,18 @@ def write_dataset(workdir: Path, rows: int, per_scene: int) -> None:
     sheet = []
     for i in range(rows):
         scene, sequence = f"scene{i // per_scene:04d}", f"take{i % per_scene:02d}"
-        sheet.append({"scene": scene, "sequence": sequence, "indoor": True, "v1_start": 10, "v2_start": 12,
-                      "failed": False, "contacts": "[[0, 0]]", "skills": "[]"})
+        sheet.append(
+            {
+                "scene": scene,
+                "sequence": sequence,
+                "indoor": True,
+                "v1_start": 10,
+                "v2_start": 12,
+                "failed": False,
+                "contacts": "[[0, 0]]",
+                "skills": "[]",
+            }
+        )
         for view in ("v1", "v2"):
             folder = workdir / "data" / scene / sequence / view
             folder.mkdir(parents=True)
@@ -49,8 +60,18 @@ def write_dataset(workdir: Path, rows: int, per_scene: int) -> None:
 
 def dry_run(workdir: Path, profile: str | None) -> tuple[float, float, str]:
     """Wall and CPU seconds of `snakemake -n`, and its output."""
-    command = [sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"), "--directory",
-               str(workdir), "-n", "--cores", "2"]
+    command = [
+        sys.executable,
+        "-m",
+        "snakemake",
+        "--snakefile",
+        str(ROOT / "Snakefile"),
+        "--directory",
+        str(workdir),
+        "-n",
+        "--cores",
+        "2",
+    ]
     if profile:
         command += ["--profile", str(ROOT / profile)]
     # Python's bytecode cache as on any machine (some sandboxes switch it off: every run
@@ -72,8 +93,10 @@ def main() -> None:
     parser.add_argument("--per-scene", type=int, default=10)
     parser.add_argument("--profile", default="profiles/slurm", help="'' for none (the local scheduler)")
     args = parser.parse_args()
-    print(f"{args.rows} sequences in {-(-args.rows // args.per_scene)} scenes, {os.cpu_count()} CPUs, "
-          f"profile {args.profile or 'none'}")
+    print(
+        f"{args.rows} sequences in {-(-args.rows // args.per_scene)} scenes, {os.cpu_count()} CPUs, "
+        f"profile {args.profile or 'none'}"
+    )
     rows = []
     with tempfile.TemporaryDirectory(prefix="capture4d_dag_") as tmp:
         warm = Path(tmp, "warm")  # a first, small dry run: imports compiled and cached

@@ -15,6 +15,7 @@ after the joint refinement (refine_cameras), for
   ``register`` settings and ``--before-results``' registrations (default: this checkout's);
 - ``after``: this checkout, with its settings and registrations.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -55,8 +56,9 @@ def _inputs(results: Path, truth: Path, levels: list[float], seed: int) -> dict:
         # The registration covers the synchronised frames or the whole recording.
         first = 0 if len(reg["phone_c2w"]) == len(truth_npz["c2w"]) else start
         K = pixel_corner_intrinsics(reg["K"])
-        camera = pycolmap.Camera(model="PINHOLE", width=meta["width"], height=meta["height"],
-                                 params=[K[0, 0], K[1, 1], K[0, 2], K[1, 2]])
+        camera = pycolmap.Camera(
+            model="PINHOLE", width=meta["width"], height=meta["height"], params=[K[0, 0], K[1, 1], K[0, 2], K[1, 2]]
+        )
         options = pycolmap.AbsolutePoseEstimationOptions()
         options.ransac.max_error = 6.0
         options.ransac.random_seed = 0
@@ -66,27 +68,38 @@ def _inputs(results: Path, truth: Path, levels: list[float], seed: int) -> dict:
             if not 0 <= row < count:
                 continue
             pick = reg["point_frame"] == f
-            pose = pycolmap.estimate_and_refine_absolute_pose(reg["points2D"][pick], reg["points3D"][pick], camera,
-                                                              options)
+            pose = pycolmap.estimate_and_refine_absolute_pose(
+                reg["points2D"][pick], reg["points3D"][pick], camera, options
+            )
             frames.append(row)
             poses.append(np.linalg.inv(np.vstack([pose["cam_from_world"].matrix(), [0, 0, 0, 1]])))
             point_frame.append(np.flatnonzero(pick))
         raw_truth = truth_npz["c2w"] @ to_upright
-        truth_c2w = raw_truth[start:start + count]
+        truth_c2w = raw_truth[start : start + count]
         if np.linalg.norm(poses[0][:3, 3] - truth_c2w[frames[0], :3, 3]) > 0.05:
-            raise SystemExit(f"{view}: registered frame {frames[0]} is not where the truth is; "
-                             "are the results and the ground truth from the same demo run?")
+            raise SystemExit(
+                f"{view}: registered frame {frames[0]} is not where the truth is; "
+                "are the results and the ground truth from the same demo run?"
+            )
         points = np.concatenate(point_frame)
         rows = np.concatenate([np.full(len(p), r) for p, r in zip(point_frame, frames)])
-        out.update({f"{view}_frames": np.array(frames), f"{view}_registered": np.array(poses), f"{view}_K": K,
-                    f"{view}_point_row": rows, f"{view}_points2D": reg["points2D"][points],
-                    f"{view}_points3D": reg["points3D"][points], f"{view}_truth": truth_c2w,
-                    f"{view}_keypoints": np.load(results / SEQ / view / "keypoints.npz")["keypoints"][:count]})
+        out.update(
+            {
+                f"{view}_frames": np.array(frames),
+                f"{view}_registered": np.array(poses),
+                f"{view}_K": K,
+                f"{view}_point_row": rows,
+                f"{view}_points2D": reg["points2D"][points],
+                f"{view}_points3D": reg["points3D"][points],
+                f"{view}_truth": truth_c2w,
+                f"{view}_keypoints": np.load(results / SEQ / view / "keypoints.npz")["keypoints"][:count],
+            }
+        )
         for level in levels:
             model = DriftModel(heading_deg_per_m=level, tilt_deg_per_m=0.12 * level)
             error = vio_drift(truth_npz["c2w"], model, np.random.default_rng([seed, k]), heading0=0.3 + k)
             phone = truth_npz["phone_from_scene"] @ error @ raw_truth
-            out[f"{view}_phone_{level}"] = phone[start:start + count]
+            out[f"{view}_phone_{level}"] = phone[start : start + count]
     return out
 
 
@@ -95,8 +108,12 @@ def _errors(cams: np.ndarray, truth: np.ndarray) -> list[float]:
 
     centre = np.linalg.norm(cams[:, :3, 3] - truth[:, :3, 3], axis=1) * 1000
     rotation = rotation_angle_deg(cams[:, :3, :3], truth[:, :3, :3])
-    return [float(np.median(centre)), float(np.percentile(centre, 90)), float(np.median(rotation)),
-            float(np.percentile(rotation, 90))]
+    return [
+        float(np.median(centre)),
+        float(np.percentile(centre, 90)),
+        float(np.median(rotation)),
+        float(np.percentile(rotation, 90)),
+    ]
 
 
 def worker(inputs: Path, config: Path, output: Path) -> None:
@@ -116,18 +133,35 @@ def worker(inputs: Path, config: Path, output: Path) -> None:
         for view in VIEWS:
             frames, phone = data[f"{view}_frames"], data[f"{view}_phone_{level}"]
             registered = {int(f): pose for f, pose in zip(frames, data[f"{view}_registered"])}
-            c2w, _, parameters = align_trajectory(phone, registered, fps, reg["ransac_threshold_m"], reg["with_scale"],
-                                                  reg["drift_knot_spacing_s"], reg["drift_smoothness"],
-                                                  np.random.default_rng(0), **extra)
-            details = {int(f): {"points2D": data[f"{view}_points2D"][data[f"{view}_point_row"] == f],
-                                "points3D": data[f"{view}_points3D"][data[f"{view}_point_row"] == f]} for f in frames}
+            c2w, _, parameters = align_trajectory(
+                phone,
+                registered,
+                fps,
+                reg["ransac_threshold_m"],
+                reg["with_scale"],
+                reg["drift_knot_spacing_s"],
+                reg["drift_smoothness"],
+                np.random.default_rng(0),
+                **extra,
+            )
+            details = {
+                int(f): {
+                    "points2D": data[f"{view}_points2D"][data[f"{view}_point_row"] == f],
+                    "points3D": data[f"{view}_points3D"][data[f"{view}_point_row"] == f],
+                }
+                for f in frames
+            }
             fits.append(ViewFit(phone, details, data[f"{view}_K"], parameters))
             rows.append(_errors(c2w, data[f"{view}_truth"]))
         fitted = time.perf_counter() - started
         cams, _ = refine_cameras(fits, fps, reg["drift_smoothness"], keypoints, reg["human_weight"], min_conf)
         refined = [_errors(c, data[f"{view}_truth"]) for c, view in zip(cams, VIEWS)]
-        result["levels"][str(float(level))] = {"fit": rows, "refined": refined, "fit_s": fitted,
-                                               "refine_s": time.perf_counter() - started - fitted}
+        result["levels"][str(float(level))] = {
+            "fit": rows,
+            "refined": refined,
+            "fit_s": fitted,
+            "refine_s": time.perf_counter() - started - fitted,
+        }
     output.write_text(json.dumps(result))
 
 
@@ -155,23 +189,31 @@ def main() -> None:
         work = Path(work)
         old = work / "before"
         old.mkdir()
-        archive = subprocess.run(["git", "archive", args.before, "capture4d", "config.yaml"], cwd=ROOT,
-                                 check=True, capture_output=True).stdout
+        archive = subprocess.run(
+            ["git", "archive", args.before, "capture4d", "config.yaml"], cwd=ROOT, check=True, capture_output=True
+        ).stdout
         subprocess.run(["tar", "-x", "-C", str(old)], input=archive, check=True)
         results = {}
         for tag, root, config, registrations in (
-                ("before", old, old / "config.yaml", args.before_results or args.results),
-                ("after", ROOT, ROOT / "config.yaml", args.results)):
+            ("before", old, old / "config.yaml", args.before_results or args.results),
+            ("after", ROOT, ROOT / "config.yaml", args.results),
+        ):
             inputs = work / f"{tag}.npz"
             np.savez(inputs, **_inputs(registrations, args.truth, args.levels, args.seed))
             results[tag] = _run(root, inputs, config, work, tag)
             frames = [len(np.load(inputs)[f"{v}_frames"]) for v in VIEWS]
-            print(f"{tag}: {results[tag]['package']} ({args.before if tag == 'before' else 'this checkout'}), "
-                  f"registered frames per view {frames} from {registrations}")
-    print("\nCamera errors against the demo's truth, synchronised frames; per view v1 | v2: "
-          "centre mm median/p90, rotation deg median/p90")
-    print(f"{'heading deg/m':>13}  {'model':6}  {'stage':8}  {'v1 centre':>11}  {'v1 rot':>11}  "
-          f"{'v2 centre':>11}  {'v2 rot':>11}  {'s':>5}")
+            print(
+                f"{tag}: {results[tag]['package']} ({args.before if tag == 'before' else 'this checkout'}), "
+                f"registered frames per view {frames} from {registrations}"
+            )
+    print(
+        "\nCamera errors against the demo's truth, synchronised frames; per view v1 | v2: "
+        "centre mm median/p90, rotation deg median/p90"
+    )
+    print(
+        f"{'heading deg/m':>13}  {'model':6}  {'stage':8}  {'v1 centre':>11}  {'v1 rot':>11}  "
+        f"{'v2 centre':>11}  {'v2 rot':>11}  {'s':>5}"
+    )
     for level in args.levels:
         for tag in ("before", "after"):
             entry = results[tag]["levels"][str(float(level))]

@@ -12,6 +12,7 @@
    (ground truth, its own humanoid) replayed in the same colliders and scored on the same
    plan is the reference: what the proxies and colliders cost, without the fit's error.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -52,33 +53,54 @@ def alignment_figures(yaw_deg: float, offset: np.ndarray) -> None:
     shifted = contact.move_body(error, body, pelvis_rest)
     shifted_c2w = [contact.transform_cameras(error, cam["c2w"]) for cam in cameras]
 
-    markers = {m["id"]: np.array([m["x"], m["y"], m["z"]]) for m in read_markers(ROOT / "results/demo/scene/markers.tsv")}
+    markers = {
+        m["id"]: np.array([m["x"], m["y"], m["z"]]) for m in read_markers(ROOT / "results/demo/scene/markers.tsv")
+    }
     annotated = sequence_row(ROOT / "data/sequences.tsv", "demo", "seq0")["contacts"]
     contacts = contact.resolve_contacts(annotated, markers, len(body["transl"]), "demo/seq0")
     shifted_joints = model.pose(shifted)["joints"]
     rows = []
     for method in ("closed_form", "gradient_descent"):
         started = time.perf_counter()
-        M, decision = contact.decide_alignment(shifted["feet"], contacts, method, config["tolerance_m"], config["gate_m"])
+        M, decision = contact.decide_alignment(
+            shifted["feet"], contacts, method, config["tolerance_m"], config["gate_m"]
+        )
         seconds = time.perf_counter() - started
         undone = M @ error
         moved = contact.move_body(M, shifted, pelvis_rest)
         moved_joints = model.pose(moved)["joints"]
-        change = max(np.abs(project(moved_joints[i], cam["K"], M @ c2w[i])[0]
-                            - project(shifted_joints[i], cam["K"], c2w[i])[0]).max()
-                     for cam, c2w in zip(cameras, shifted_c2w) for i in range(len(moved_joints)))
-        rows.append((method, decision["status"], 100 * decision["residual_before_m"],
-                     100 * decision["residual_after_m"], float(rotation_angle_deg(undone[:3, :3], np.eye(3))),
-                     1000 * np.linalg.norm(undone[:3, 3]), change, 1000 * seconds))
+        change = max(
+            np.abs(
+                project(moved_joints[i], cam["K"], M @ c2w[i])[0] - project(shifted_joints[i], cam["K"], c2w[i])[0]
+            ).max()
+            for cam, c2w in zip(cameras, shifted_c2w)
+            for i in range(len(moved_joints))
+        )
+        rows.append(
+            (
+                method,
+                decision["status"],
+                100 * decision["residual_before_m"],
+                100 * decision["residual_after_m"],
+                float(rotation_angle_deg(undone[:3, :3], np.eye(3))),
+                1000 * np.linalg.norm(undone[:3, 3]),
+                change,
+                1000 * seconds,
+            )
+        )
     print(f"\nknown error: yaw {yaw_deg} deg, offset {offset.tolist()} m; contacts {annotated}")
-    print_table("Contact alignment of the shifted demo", ("method", "status", "before_cm", "after_cm",
-                                                          "left_yaw_deg", "left_offset_mm", "proj_change_px", "ms"),
-                rows)
+    print_table(
+        "Contact alignment of the shifted demo",
+        ("method", "status", "before_cm", "after_cm", "left_yaw_deg", "left_offset_mm", "proj_change_px", "ms"),
+        rows,
+    )
 
 
 def export_figures(force: bool) -> None:
     targets = ["results/demo/seq0/sim/replay.json"]
-    run_workflow(targets, force=False, extra=["--forcerun", "export_scene", "export_sim", "replay_sim"] if force else [])
+    run_workflow(
+        targets, force=False, extra=["--forcerun", "export_scene", "export_sim", "replay_sim"] if force else []
+    )
     colliders = json.loads((ROOT / "results/demo/sim/colliders.json").read_text())
     replay = json.loads((SIM / "replay.json").read_text())
     started = time.perf_counter()
@@ -87,26 +109,70 @@ def export_figures(force: bool) -> None:
     started = time.perf_counter()
     env = ReplayEnv(SIM / "humanoid.xml", ROOT / "results/demo/sim/scene.xml")
     world_s = time.perf_counter() - started
-    print_table("Colliders and loading", ("triangles", "hulls", "decomposition_s", "humanoid_load_ms",
-                                          "world_load_ms", "geoms"),
-                [(colliders["triangles"], colliders["hulls"], colliders["decomposition_s"], 1000 * humanoid_s,
-                  1000 * world_s, env.model.ngeom)])
+    print_table(
+        "Colliders and loading",
+        ("triangles", "hulls", "decomposition_s", "humanoid_load_ms", "world_load_ms", "geoms"),
+        [
+            (
+                colliders["triangles"],
+                colliders["hulls"],
+                colliders["decomposition_s"],
+                1000 * humanoid_s,
+                1000 * world_s,
+                env.model.ngeom,
+            )
+        ],
+    )
     pen = replay["penetration_m"]
-    print_table("Replay", ("frames", "replay_fps", "pen_median_cm", "pen_p95_cm", "pen_max_cm", "foot_contact_L_R",
-                           "sliding_mm", "track_self_min", "track_perturbed_mean"),
-                [(replay["frames"], replay["replay_fps"], 100 * pen["median"], 100 * pen["p95"], 100 * pen["max"],
-                  "/".join(f"{r:.2f}" for r in replay["foot_contact_ratio"]), replay["foot_sliding_mm"],
-                  replay["tracking_self"]["min"], replay["tracking_perturbed"]["mean"])])
+    print_table(
+        "Replay",
+        (
+            "frames",
+            "replay_fps",
+            "pen_median_cm",
+            "pen_p95_cm",
+            "pen_max_cm",
+            "foot_contact_L_R",
+            "sliding_mm",
+            "track_self_min",
+            "track_perturbed_mean",
+        ),
+        [
+            (
+                replay["frames"],
+                replay["replay_fps"],
+                100 * pen["median"],
+                100 * pen["p95"],
+                100 * pen["max"],
+                "/".join(f"{r:.2f}" for r in replay["foot_contact_ratio"]),
+                replay["foot_sliding_mm"],
+                replay["tracking_self"]["min"],
+                replay["tracking_perturbed"]["mean"],
+            )
+        ],
+    )
     truth_pen, truth_skills = truth_replay(replay["fps"])
-    print_table("Penetration (cm): the fit against the true motion, same colliders", ("motion", "median", "p95",
-                                                                                      "max"),
-                [("fitted", 100 * pen["median"], 100 * pen["p95"], 100 * pen["max"]),
-                 ("truth", *(100 * np.percentile(truth_pen, [50, 95])), 100 * truth_pen.max())])
-    print_table("Skill rewards of the clip's own segments", ("skill", "start", "end", "mean", "max", "truth_mean"),
-                [(s["skill"], s["start"], s["end"], s["mean"], s["max"], t["mean"])
-                 for s, t in zip(replay["skills"], truth_skills)])
-    rows = [r for r in rule_benchmarks(ROOT / "benchmarks/demo")
-            if r[0].split("/")[-1] in ("export_scene", "export_sim", "replay_sim", "align_contact", "scene_markers")]
+    print_table(
+        "Penetration (cm): the fit against the true motion, same colliders",
+        ("motion", "median", "p95", "max"),
+        [
+            ("fitted", 100 * pen["median"], 100 * pen["p95"], 100 * pen["max"]),
+            ("truth", *(100 * np.percentile(truth_pen, [50, 95])), 100 * truth_pen.max()),
+        ],
+    )
+    print_table(
+        "Skill rewards of the clip's own segments",
+        ("skill", "start", "end", "mean", "max", "truth_mean"),
+        [
+            (s["skill"], s["start"], s["end"], s["mean"], s["max"], t["mean"])
+            for s, t in zip(replay["skills"], truth_skills)
+        ],
+    )
+    rows = [
+        r
+        for r in rule_benchmarks(ROOT / "benchmarks/demo")
+        if r[0].split("/")[-1] in ("export_scene", "export_sim", "replay_sim", "align_contact", "scene_markers")
+    ]
     print_table("Rules (wall s, peak RSS MiB)", ("rule", "s", "max_rss_mib"), rows)
 
 

@@ -10,6 +10,7 @@ memory, and how the per-sequence stages scale with sequence length.
 3. Scaling: triangulation and the fit on the sequence repeated 1x, 2x, 4x (played
    forwards, backwards, forwards... so the motion stays continuous), timed in one run.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -41,25 +42,66 @@ TRUTH = ROOT / "groundtruth/demo/seq0"
 def workflow_figures(force: bool) -> None:
     run_workflow(["results/demo/seq0/eval.json"], force)
     result = json.loads((SEQ / "eval.json").read_text())
-    keys = ("cam_center_err_m", "cam_rot_err_deg", "kp3d_mpjpe_mm", "kp3d_feet_mpjpe_mm", "feet_contact_points_mm",
-            "mpjpe_mm", "w_mpjpe_mm", "wa_mpjpe_mm",
-            "rte_pct", "jitter", "jitter_truth", "foot_sliding_mm", "sync_offset_err_frames",
-            "kp2d_detection_rate", "kp2d_median_px", "kp2d_p90_px")
+    keys = (
+        "cam_center_err_m",
+        "cam_rot_err_deg",
+        "kp3d_mpjpe_mm",
+        "kp3d_feet_mpjpe_mm",
+        "feet_contact_points_mm",
+        "mpjpe_mm",
+        "w_mpjpe_mm",
+        "wa_mpjpe_mm",
+        "rte_pct",
+        "jitter",
+        "jitter_truth",
+        "foot_sliding_mm",
+        "sync_offset_err_frames",
+        "kp2d_detection_rate",
+        "kp2d_median_px",
+        "kp2d_p90_px",
+    )
     backend = result["keypoints_2d"]["v1"]["backend"]
-    print_table(f"Demo seq0 against ground truth (eval.json, detector: {backend})",
-                ("metric", "value"), [(k, result[k]) for k in keys])
+    print_table(
+        f"Demo seq0 against ground truth (eval.json, detector: {backend})",
+        ("metric", "value"),
+        [(k, result[k]) for k in keys],
+    )
     for view in VIEWS:
         reg = json.loads((SEQ / view / "registration.json").read_text())
-        print_table(f"Registration {view}", ("registered", "inliers/frame", "residual_before_m", "residual_after_m",
-                                             "reproj_px_registered", "reproj_px_trajectory"),
-                    [(f"{reg['registered']}/{reg['sampled']}", reg["inliers_per_frame_median"],
-                      reg["centre_residual_before_m"]["median"], reg["centre_residual_after_m"]["median"],
-                      reg["reprojection_px_registered_median"], reg["reprojection_px_trajectory_median"])])
+        print_table(
+            f"Registration {view}",
+            (
+                "registered",
+                "inliers/frame",
+                "residual_before_m",
+                "residual_after_m",
+                "reproj_px_registered",
+                "reproj_px_trajectory",
+            ),
+            [
+                (
+                    f"{reg['registered']}/{reg['sampled']}",
+                    reg["inliers_per_frame_median"],
+                    reg["centre_residual_before_m"]["median"],
+                    reg["centre_residual_after_m"]["median"],
+                    reg["reprojection_px_registered_median"],
+                    reg["reprojection_px_trajectory_median"],
+                )
+            ],
+        )
     refined = json.loads((SEQ / "cameras.json").read_text())
-    print_table("Joint camera refinement (both views)", ("scene_px_before", "scene_px_after", "human_two_view_px_before",
-                                                         "human_two_view_px_after"),
-                [(refined["scene_reprojection_px_before"], refined["scene_reprojection_px_after"],
-                  refined["human_two_view_px_before"], refined["human_two_view_px_after"])])
+    print_table(
+        "Joint camera refinement (both views)",
+        ("scene_px_before", "scene_px_after", "human_two_view_px_before", "human_two_view_px_after"),
+        [
+            (
+                refined["scene_reprojection_px_before"],
+                refined["scene_reprojection_px_after"],
+                refined["human_two_view_px_before"],
+                refined["human_two_view_px_after"],
+            )
+        ],
+    )
     rows = [r for r in rule_benchmarks(ROOT / "benchmarks") if r[0].startswith("demo/seq0")]
     rows.append(("total (sequence stages)", sum(r[1] for r in rows), max(r[2] for r in rows)))
     print_table("Per-rule wall time and peak memory (benchmark: files)", ("rule", "wall_s", "max_rss_MiB"), rows)
@@ -77,11 +119,13 @@ def _inputs():
 def _evaluate(body_joints, feet, keypoints3d, truth, fps):
     n = len(truth["joints"])
     contact = metrics.truth_contact(truth["feet"], fps)
-    return {"kp3d_mpjpe_mm": metrics.mpjpe(keypoints3d[:n, :17], truth["keypoints"][:, :17]),
-            "w_mpjpe_mm": metrics.w_mpjpe(body_joints[:n], truth["joints"]),
-            "wa_mpjpe_mm": metrics.wa_mpjpe(body_joints[:n], truth["joints"]),
-            "foot_sliding_mm": metrics.foot_sliding_mm(feet[:n], contact),
-            "jitter": metrics.jitter_km_s3(body_joints[:n], fps)}
+    return {
+        "kp3d_mpjpe_mm": metrics.mpjpe(keypoints3d[:n, :17], truth["keypoints"][:, :17]),
+        "w_mpjpe_mm": metrics.w_mpjpe(body_joints[:n], truth["joints"]),
+        "wa_mpjpe_mm": metrics.wa_mpjpe(body_joints[:n], truth["joints"]),
+        "foot_sliding_mm": metrics.foot_sliding_mm(feet[:n], contact),
+        "jitter": metrics.jitter_km_s3(body_joints[:n], fps),
+    }
 
 
 def _pipeline(keypoints, P, heightmap, model, fps):
@@ -94,8 +138,18 @@ def _pipeline(keypoints, P, heightmap, model, fps):
     joints = result["joints"]
     timings["triangulate_s"] = time.perf_counter() - start
     start = time.perf_counter()
-    body = fit(model, joints, keypoint_weights(result["valid"]), result["keypoints"], P, heightmap, fps,
-               FitWeights(**fitting["weights"]), None, (fitting["iterations_stage_a"], fitting["iterations_stage_b"]))
+    body = fit(
+        model,
+        joints,
+        keypoint_weights(result["valid"]),
+        result["keypoints"],
+        P,
+        heightmap,
+        fps,
+        FitWeights(**fitting["weights"]),
+        None,
+        (fitting["iterations_stage_a"], fitting["iterations_stage_b"]),
+    )
     timings["fit_s"] = time.perf_counter() - start
     return joints, body, timings
 
@@ -106,8 +160,11 @@ def noise_sweep(sigmas) -> None:
     model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
     index = np.minimum(np.arange(frames), len(truth["transl"]) - 1)
     with torch.no_grad():
-        out = model(*(torch.as_tensor(truth[k][index]) for k in ("global_orient", "body_pose")),
-                    torch.as_tensor(truth["betas"]), torch.as_tensor(truth["transl"][index]))
+        out = model(
+            *(torch.as_tensor(truth[k][index]) for k in ("global_orient", "body_pose")),
+            torch.as_tensor(truth["betas"]),
+            torch.as_tensor(truth["transl"][index]),
+        )
         coco = model.keypoints(out["vertices"], out["joints"]).numpy()
     scene_v, scene_f = read_mesh(ROOT / "groundtruth/demo/scene_mesh.ply")
     heightmap = dict(np.load(ROOT / "results/demo/scene/heightmap.npz"))
@@ -118,15 +175,36 @@ def noise_sweep(sigmas) -> None:
         for view, meta, truth_c2w in zip(VIEWS, views, truth_cams):
             c2w = truth_c2w @ sensor_to_upright(meta["rotate_upright_cw"])
             rng = np.random.default_rng([0, zlib.crc32(f"demo/seq0/{view}".encode())])
-            kp, _ = simulate(coco, out["vertices"].numpy(), model.data.faces, scene_v, scene_f, np.asarray(meta["K"]),
-                             c2w, (meta["width"], meta["height"]), NoiseModel(sigma_px=sigma), rng)
+            kp, _ = simulate(
+                coco,
+                out["vertices"].numpy(),
+                model.data.faces,
+                scene_v,
+                scene_f,
+                np.asarray(meta["K"]),
+                c2w,
+                (meta["width"], meta["height"]),
+                NoiseModel(sigma_px=sigma),
+                rng,
+            )
             keypoints.append(kp)
         joints, body, timings = _pipeline(np.stack(keypoints), P, heightmap, model, fps)
         figures = _evaluate(body["joints"], body["feet"], joints, truth, fps)
         rows.append((sigma, *figures.values(), timings["triangulate_s"], timings["fit_s"]))
-    print_table("Noise sweep: simulated detector noise (px) -> accuracy (registered cameras of the demo)",
-                ("sigma_px", "kp3d_mpjpe_mm", "w_mpjpe_mm", "wa_mpjpe_mm", "foot_sliding_mm", "jitter",
-                 "triangulate_s", "fit_s"), rows)
+    print_table(
+        "Noise sweep: simulated detector noise (px) -> accuracy (registered cameras of the demo)",
+        (
+            "sigma_px",
+            "kp3d_mpjpe_mm",
+            "w_mpjpe_mm",
+            "wa_mpjpe_mm",
+            "foot_sliding_mm",
+            "jitter",
+            "triangulate_s",
+            "fit_s",
+        ),
+        rows,
+    )
 
 
 def _repeat(array: np.ndarray, times: int, axis: int) -> np.ndarray:
@@ -147,8 +225,11 @@ def scaling(repeats) -> None:
         total = timings["triangulate_s"] + timings["fit_s"]
         base = base or total
         rows.append((f"{k}x", keypoints.shape[1] * k, timings["triangulate_s"], timings["fit_s"], total, total / base))
-    print_table("Scaling of the per-sequence stages with sequence length (one run, same machine)",
-                ("length", "frames", "triangulate_s", "fit_s", "total_s", "relative"), rows)
+    print_table(
+        "Scaling of the per-sequence stages with sequence length (one run, same machine)",
+        ("length", "frames", "triangulate_s", "fit_s", "total_s", "relative"),
+        rows,
+    )
 
 
 def main() -> None:

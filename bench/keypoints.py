@@ -14,6 +14,7 @@ box (enlarged by 25%) and detected alone; PCK@alpha counts a visible annotated
 keypoint as correct when the detection lies within alpha times the box's longer side.
 Also prints the detector's time per crop.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -58,16 +59,24 @@ def demo_frames(root: Path, every: int) -> None:
         start = time.perf_counter()
         detected, _, _ = detect(read_image(results / view / "frames" / f"{f:06d}.jpg") for f in frame_ids)
         per_frame = (time.perf_counter() - start) / len(frame_ids)
-        c2w = read_npz(truth_dir / f"cameras_{view}.npz", ("c2w",))["c2w"] @ sensor_to_upright(meta["rotate_upright_cw"])
-        pixels, inside = project_truth(truth, c2w, np.asarray(meta["K"]), (meta["width"], meta["height"]),
-                                       frame_ids, truth_sync[f"{view}_start"])
+        c2w = read_npz(truth_dir / f"cameras_{view}.npz", ("c2w",))["c2w"] @ sensor_to_upright(
+            meta["rotate_upright_cw"]
+        )
+        pixels, inside = project_truth(
+            truth, c2w, np.asarray(meta["K"]), (meta["width"], meta["height"]), frame_ids, truth_sync[f"{view}_start"]
+        )
         e = detector_errors(detected, pixels, inside)
-        rows.append((view, e["frames"], e["detection_rate"], e["keypoints_found"], e["median_px"], e["p90_px"],
-                     per_frame))
-        group_rows.append((view, *(f"{e['groups'][g]['median_px']:.1f} / {e['groups'][g]['p90_px']:.1f}"
-                                   for g in KEYPOINT_GROUPS)))
-    print_table(f"BlazePose on the demo's frames ({root}), against the true keypoints",
-                ("view", "frames", "detection_rate", "keypoints_found", "median_px", "p90_px", "s_per_frame"), rows)
+        rows.append(
+            (view, e["frames"], e["detection_rate"], e["keypoints_found"], e["median_px"], e["p90_px"], per_frame)
+        )
+        group_rows.append(
+            (view, *(f"{e['groups'][g]['median_px']:.1f} / {e['groups'][g]['p90_px']:.1f}" for g in KEYPOINT_GROUPS))
+        )
+    print_table(
+        f"BlazePose on the demo's frames ({root}), against the true keypoints",
+        ("view", "frames", "detection_rate", "keypoints_found", "median_px", "p90_px", "s_per_frame"),
+        rows,
+    )
     print_table("Per joint group: median / p90 px", ("view", *KEYPOINT_GROUPS), group_rows)
 
 
@@ -101,11 +110,16 @@ def coco_people(args) -> None:
             row.append(value)
         counts += visible.sum()
         rows.append(tuple(row))
-    print_table("BlazePose on coco-people, per annotated person", ("annotation", "visible", "found", "PCK@0.05",
-                                                                  "PCK@0.1"), rows)
-    print_table("Overall (a person the detector missed counts as all wrong)",
-                ("people", "found", "keypoints", "PCK@0.05", "PCK@0.1", "s_per_crop"),
-                [(len(rows), found, counts, hits[0.05] / counts, hits[0.1] / counts, float(np.mean(seconds)))])
+    print_table(
+        "BlazePose on coco-people, per annotated person",
+        ("annotation", "visible", "found", "PCK@0.05", "PCK@0.1"),
+        rows,
+    )
+    print_table(
+        "Overall (a person the detector missed counts as all wrong)",
+        ("people", "found", "keypoints", "PCK@0.05", "PCK@0.1", "s_per_crop"),
+        [(len(rows), found, counts, hits[0.05] / counts, hits[0.1] / counts, float(np.mean(seconds)))],
+    )
 
 
 if __name__ == "__main__":

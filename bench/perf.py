@@ -18,6 +18,7 @@ backwards, forwards, so it stays continuous.
    after the other, before and after (``--pair-frames`` frames each).
 3. Per-rule wall time and peak memory from benchmarks/, where present.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -73,20 +74,40 @@ def worker(frames: int, out: Path) -> None:
     count = len(np.load(TRUTH / "body.npz")["joints"])
     tri = dict(np.load(SEQ / "keypoints3d.npz"))
     tri = {"joints": tri["joints"][:count], "valid": tri["valid"][:count], "keypoints2d": tri["keypoints2d"][:, :count]}
-    P = np.stack([projection_matrices(c["K"], c["c2w"])[:count] for c in
-                  (np.load(SEQ / v / "cameras.npz") for v in ("v1", "v2"))])
+    P = np.stack(
+        [
+            projection_matrices(c["K"], c["c2w"])[:count]
+            for c in (np.load(SEQ / v / "cameras.npz") for v in ("v1", "v2"))
+        ]
+    )
     heightmap = dict(np.load(ROOT / "results/demo/scene/heightmap.npz"))
     fps = json.loads((SEQ / "sync.json").read_text())["fps"]
     model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
     extra = {k: config[k] for k in ("tolerance",) if k in config and k in inspect.signature(fit).parameters}
     start, cpu = time.perf_counter(), time.process_time()
-    body = fit(model, _repeat(tri["joints"], frames), keypoint_weights(_repeat(tri["valid"], frames)),
-               _repeat(tri["keypoints2d"], frames, 1), _repeat(P, frames, 1), heightmap, fps,
-               FitWeights(**config["weights"]), None, (config["iterations_stage_a"], config["iterations_stage_b"]),
-               "cpu", **extra)
+    body = fit(
+        model,
+        _repeat(tri["joints"], frames),
+        keypoint_weights(_repeat(tri["valid"], frames)),
+        _repeat(tri["keypoints2d"], frames, 1),
+        _repeat(P, frames, 1),
+        heightmap,
+        fps,
+        FitWeights(**config["weights"]),
+        None,
+        (config["iterations_stage_a"], config["iterations_stage_b"]),
+        "cpu",
+        **extra,
+    )
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu
-    np.savez(out, joints=body["joints"], feet=body["feet"], wall_s=wall, cpu_s=cpu,
-             iterations=json.dumps(body.get("iterations", {})))
+    np.savez(
+        out,
+        joints=body["joints"],
+        feet=body["feet"],
+        wall_s=wall,
+        cpu_s=cpu,
+        iterations=json.dumps(body.get("iterations", {})),
+    )
 
 
 def _launch(package: Path | None, frames: int, out: Path) -> subprocess.Popen:
@@ -117,9 +138,11 @@ def _accuracy(result: dict, frames: int, fps: float) -> dict:
 
     truth = np.load(TRUTH / "body.npz")
     joints, feet = _repeat(truth["joints"], frames), _repeat(truth["feet"], frames)
-    return {"w_mpjpe_mm": metrics.w_mpjpe(result["joints"], joints),
-            "wa_mpjpe_mm": metrics.wa_mpjpe(result["joints"], joints),
-            "foot_sliding_mm": metrics.foot_sliding_mm(result["feet"], metrics.truth_contact(feet, fps))}
+    return {
+        "w_mpjpe_mm": metrics.w_mpjpe(result["joints"], joints),
+        "wa_mpjpe_mm": metrics.wa_mpjpe(result["joints"], joints),
+        "foot_sliding_mm": metrics.foot_sliding_mm(result["feet"], metrics.truth_contact(feet, fps)),
+    }
 
 
 def evaluation_cost(before: Path, frames: int = 450) -> None:
@@ -141,12 +164,17 @@ def evaluation_cost(before: Path, frames: int = 450) -> None:
     data = load_body_model(STANDIN)
     new, old = BodyModel(data, dtype=torch.float64), old_lbs.BodyModel(data, dtype=torch.float64)
     keypoint_ids = torch.cat([new.coco_face_vertices, new.foot_keypoint_vertices])
-    ids = {"before": torch.cat([keypoint_ids, torch.as_tensor(np.concatenate(foot_vertex_sets(data.weights)))]),
-           "after": torch.cat([keypoint_ids, torch.as_tensor(foot_hull_vertices(new))])}
+    ids = {
+        "before": torch.cat([keypoint_ids, torch.as_tensor(np.concatenate(foot_vertex_sets(data.weights)))]),
+        "after": torch.cat([keypoint_ids, torch.as_tensor(foot_hull_vertices(new))]),
+    }
     g = torch.Generator().manual_seed(0)
-    args = [torch.randn(frames, 3, generator=g, dtype=torch.float64), 0.3 * torch.randn(frames, 23, 3, generator=g,
-            dtype=torch.float64), torch.zeros(10, dtype=torch.float64), torch.randn(frames, 3, generator=g,
-                                                                                  dtype=torch.float64)]
+    args = [
+        torch.randn(frames, 3, generator=g, dtype=torch.float64),
+        0.3 * torch.randn(frames, 23, 3, generator=g, dtype=torch.float64),
+        torch.zeros(10, dtype=torch.float64),
+        torch.randn(frames, 3, generator=g, dtype=torch.float64),
+    ]
     cases = {"before": (old, ids["before"]), "after": (new, ids["after"])}
     best = {name: np.inf for name in cases}
     for _ in range(5):
@@ -156,8 +184,11 @@ def evaluation_cost(before: Path, frames: int = 450) -> None:
             out = model(*params, vertex_ids=vertex_ids)
             (out["vertices"].square().sum() + out["joints"].square().sum()).backward()
             best[name] = min(best[name], time.process_time() - start)
-    print_table(f"Body model per fit evaluation, {frames} frames, forward + backward (CPU s, 1 thread, best of 5)",
-                ("code", "vertices", "cpu_s"), [(name, len(cases[name][1]), best[name]) for name in cases])
+    print_table(
+        f"Body model per fit evaluation, {frames} frames, forward + backward (CPU s, 1 thread, best of 5)",
+        ("code", "vertices", "cpu_s"),
+        [(name, len(cases[name][1]), best[name]) for name in cases],
+    )
 
 
 def lengths(before: Path, frame_counts: list[int], before_counts: list[int], fps: float) -> None:
@@ -170,12 +201,35 @@ def lengths(before: Path, frame_counts: list[int], before_counts: list[int], fps
             wall = float(result["wall_s"])
             first.setdefault(name, (frames, wall))
             base_frames, base_wall = first[name]
-            rows.append((frames, name, wall, float(result["cpu_s"]), wall / base_wall, frames / base_frames,
-                         *_accuracy(result, frames, fps).values(), str(result["iterations"])))
+            rows.append(
+                (
+                    frames,
+                    name,
+                    wall,
+                    float(result["cpu_s"]),
+                    wall / base_wall,
+                    frames / base_frames,
+                    *_accuracy(result, frames, fps).values(),
+                    str(result["iterations"]),
+                )
+            )
             print(*rows[-1], flush=True)
-    print_table(f"Fit time per length (one process per fit, {THREADS} threads; relative to the shortest)",
-                ("frames", "fit", "wall_s", "cpu_s", "time_x", "frames_x", "w_mpjpe_mm", "wa_mpjpe_mm",
-                 "foot_sliding_mm", "iterations"), rows)
+    print_table(
+        f"Fit time per length (one process per fit, {THREADS} threads; relative to the shortest)",
+        (
+            "frames",
+            "fit",
+            "wall_s",
+            "cpu_s",
+            "time_x",
+            "frames_x",
+            "w_mpjpe_mm",
+            "wa_mpjpe_mm",
+            "foot_sliding_mm",
+            "iterations",
+        ),
+        rows,
+    )
 
 
 def side_by_side(before: Path, frames: int, fits: list[str]) -> None:
@@ -193,37 +247,51 @@ def side_by_side(before: Path, frames: int, fits: list[str]) -> None:
         together_cpu = sum(float(r["cpu_s"]) for r in together)
         rows.append((name, alone_wall, alone_cpu, together_wall, together_cpu, together_cpu / alone_cpu))
         print(*rows[-1], flush=True)
-    print_table(f"Two fits of {frames} frames ({THREADS} threads each) on {os.cpu_count()} cores: one after the other "
-                "vs side by side (CPU summed over both fits' processes)",
-                ("fit", "sequential_wall_s", "sequential_cpu_s", "side_by_side_wall_s", "side_by_side_cpu_s",
-                 "cpu_ratio"), rows)
+    print_table(
+        f"Two fits of {frames} frames ({THREADS} threads each) on {os.cpu_count()} cores: one after the other "
+        "vs side by side (CPU summed over both fits' processes)",
+        ("fit", "sequential_wall_s", "sequential_cpu_s", "side_by_side_wall_s", "side_by_side_cpu_s", "cpu_ratio"),
+        rows,
+    )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--before", default="main", help="git ref of the fit to compare with")
     parser.add_argument("--frames", type=int, nargs="*", default=[150, 300, 450, 600, 1200])
-    parser.add_argument("--before-frames", type=int, nargs="*", default=None,
-                        help="the lengths the before fit runs at (default: all of --frames)")
+    parser.add_argument(
+        "--before-frames",
+        type=int,
+        nargs="*",
+        default=None,
+        help="the lengths the before fit runs at (default: all of --frames)",
+    )
     parser.add_argument("--pair-frames", type=int, default=450)
-    parser.add_argument("--pair-fits", nargs="*", default=["before", "after"], choices=["before", "after"],
-                        help="which fits run the side-by-side check")
+    parser.add_argument(
+        "--pair-fits",
+        nargs="*",
+        default=["before", "after"],
+        choices=["before", "after"],
+        help="which fits run the side-by-side check",
+    )
     parser.add_argument("--worker", nargs=2, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
         worker(int(args.worker[0]), Path(args.worker[1]))
         return
     if not (SEQ / "keypoints3d.npz").exists() or not (TRUTH / "body.npz").exists():
-        raise SystemExit("bench/perf.py needs the demo's results up to triangulate: "
-                         "./run snakemake --cores 2 --until triangulate")
+        raise SystemExit(
+            "bench/perf.py needs the demo's results up to triangulate: ./run snakemake --cores 2 --until triangulate"
+        )
     fps = json.loads((SEQ / "sync.json").read_text())["fps"]
-    commit = subprocess.run(["git", "rev-parse", "--short", args.before], cwd=ROOT, capture_output=True, text=True,
-                            check=True).stdout.strip()
+    commit = subprocess.run(
+        ["git", "rev-parse", "--short", args.before], cwd=ROOT, capture_output=True, text=True, check=True
+    ).stdout.strip()
     print(f"before: the fit of {args.before} ({commit}); after: this checkout; {os.cpu_count()} cores")
     with tempfile.TemporaryDirectory() as tmp:
-        archive = subprocess.run(["git", "archive", args.before, "capture4d", "config.yaml"], cwd=ROOT,
-                                 capture_output=True,
-                                 check=True).stdout
+        archive = subprocess.run(
+            ["git", "archive", args.before, "capture4d", "config.yaml"], cwd=ROOT, capture_output=True, check=True
+        ).stdout
         subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
         evaluation_cost(Path(tmp))
         if args.frames:

@@ -21,6 +21,7 @@ The keypoints are undistorted with the calibration's distortion (OpenCV's model;
 correction is printed) for every method here; Pose2Sim runs with its default
 (``undistort_points = false``).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -46,11 +47,27 @@ from capture4d.keypoints.imported import read_openpose
 
 FPS = 60.0
 # Reference marker -> KEYPOINTS name (the reference's Neck and Head have no KEYPOINTS entry).
-REFERENCE = {"RHip": "right_hip", "RKnee": "right_knee", "RAnkle": "right_ankle", "RBigToe": "right_big_toe",
-             "RSmallToe": "right_small_toe", "RHeel": "right_heel", "LHip": "left_hip", "LKnee": "left_knee",
-             "LAnkle": "left_ankle", "LBigToe": "left_big_toe", "LSmallToe": "left_small_toe", "LHeel": "left_heel",
-             "Nose": "nose", "RShoulder": "right_shoulder", "RElbow": "right_elbow", "RWrist": "right_wrist",
-             "LShoulder": "left_shoulder", "LElbow": "left_elbow", "LWrist": "left_wrist"}
+REFERENCE = {
+    "RHip": "right_hip",
+    "RKnee": "right_knee",
+    "RAnkle": "right_ankle",
+    "RBigToe": "right_big_toe",
+    "RSmallToe": "right_small_toe",
+    "RHeel": "right_heel",
+    "LHip": "left_hip",
+    "LKnee": "left_knee",
+    "LAnkle": "left_ankle",
+    "LBigToe": "left_big_toe",
+    "LSmallToe": "left_small_toe",
+    "LHeel": "left_heel",
+    "Nose": "nose",
+    "RShoulder": "right_shoulder",
+    "RElbow": "right_elbow",
+    "RWrist": "right_wrist",
+    "LShoulder": "left_shoulder",
+    "LElbow": "left_elbow",
+    "LWrist": "left_wrist",
+}
 JOINTS = [KEYPOINT_INDEX[name] for name in REFERENCE.values()]
 # The shared data beside the checkout (or beside the worktrees' folder).
 DATA = next((d for d in (SHARED_DATA, ROOT.parents[1] / "shared" / "data") if d.is_dir()), SHARED_DATA)
@@ -62,9 +79,14 @@ def read_calibration(path: Path) -> list[dict]:
         if name == "metadata":
             continue
         R, _ = cv2.Rodrigues(np.asarray(cam["rotation"], float))
-        cameras.append({"name": name, "K": np.asarray(cam["matrix"], float),
-                        "dist": np.asarray(cam["distortions"], float),
-                        "Rt": np.hstack([R, np.asarray(cam["translation"], float)[:, None]])})
+        cameras.append(
+            {
+                "name": name,
+                "K": np.asarray(cam["matrix"], float),
+                "dist": np.asarray(cam["distortions"], float),
+                "Rt": np.hstack([R, np.asarray(cam["translation"], float)[:, None]]),
+            }
+        )
     return cameras
 
 
@@ -72,11 +94,13 @@ def read_reference(path: Path) -> np.ndarray:
     """(T, 23, 3) reference keypoints in the calibration's world; NaN for those the reference lacks."""
     lines = path.read_text().splitlines()
     names = [n for n in lines[3].split("\t")[2:] if n]
-    rows = np.array([[float(v) for v in line.split("\t")[2:2 + 3 * len(names)]] for line in lines[5:] if line.strip()])
+    rows = np.array(
+        [[float(v) for v in line.split("\t")[2 : 2 + 3 * len(names)]] for line in lines[5:] if line.strip()]
+    )
     out = np.full((len(rows), len(KEYPOINT_INDEX), 3), np.nan)
     for m, name in enumerate(names):
         if name in REFERENCE:
-            x, y, z = rows[:, 3 * m:3 * m + 3].T
+            x, y, z = rows[:, 3 * m : 3 * m + 3].T
             out[:, KEYPOINT_INDEX[REFERENCE[name]]] = np.stack([z, x, y], -1)  # the README's axis swap
     return out
 
@@ -124,8 +148,13 @@ def median(values: np.ndarray) -> float:
 
 def load_before(commit: str):
     """The triangulation module of an earlier commit (its own functions, its torch refinement)."""
-    source = subprocess.run(["git", "show", f"{commit}:capture4d/human/triangulate.py"], cwd=ROOT, check=True,
-                            capture_output=True, text=True).stdout
+    source = subprocess.run(
+        ["git", "show", f"{commit}:capture4d/human/triangulate.py"],
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
     spec = importlib.util.spec_from_loader("capture4d.human._triangulate_before", loader=None)
     module = importlib.util.module_from_spec(spec)
     module.__package__ = "capture4d.human"
@@ -160,16 +189,25 @@ t2 = time.perf_counter()
 t3 = time.perf_counter()
 print(json.dumps({{"import_s": t1 - t0, "read_s": t2 - t1, "first_call_s": t3 - t2}}))
 """
-NEW = ("from capture4d.human.triangulate import Settings, triangulate",
-       "triangulate(kp, P, {fps}, Settings.from_config({tri!r}))")
-BEFORE = ("before = realdata.load_before({commit!r})",
-          "realdata.run_before(before, kp, P, {tri!r})")
+NEW = (
+    "from capture4d.human.triangulate import Settings, triangulate",
+    "triangulate(kp, P, {fps}, Settings.from_config({tri!r}))",
+)
+BEFORE = ("before = realdata.load_before({commit!r})", "realdata.run_before(before, kp, P, {tri!r})")
 
 
 def time_fresh(data: Path, pair, person: int, tri: dict, which: tuple[str, str], commit: str = "") -> dict:
     """The first call in a fresh Python process (imports and reading timed apart)."""
-    fields = dict(root=str(ROOT), bench=str(ROOT / "bench"), data=str(data), pair=pair, person=person, fps=FPS,
-                  tri=tri, commit=commit)
+    fields = dict(
+        root=str(ROOT),
+        bench=str(ROOT / "bench"),
+        data=str(data),
+        pair=pair,
+        person=person,
+        fps=FPS,
+        tri=tri,
+        commit=commit,
+    )
     code = FRESH.format(import_line=which[0].format(**fields), call=which[1].format(**fields), **fields)
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True, cwd=ROOT)
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -197,19 +235,26 @@ print(json.dumps({{"import_s": t1 - t0, "first_call_s": times[0], "warm_s": min(
 
 def time_pose2sim(python: str, data: Path, pair: tuple[int, int]) -> dict:
     """Pose2Sim's triangulate_all on two cameras, person P1 (people[0]), in a scratch project."""
-    package = subprocess.run([python, "-c", "import Pose2Sim, os; print(os.path.dirname(Pose2Sim.__file__))"],
-                             check=True, capture_output=True, text=True).stdout.strip()
+    package = subprocess.run(
+        [python, "-c", "import Pose2Sim, os; print(os.path.dirname(Pose2Sim.__file__))"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.strip()
     project = Path(tempfile.mkdtemp(prefix="p2s-bench-"))
     calibration = tomllib.loads((data / "calibration.toml").read_text())
     lines = []
     for k, c in enumerate(pair):
         cam = calibration[f"cam_{c + 1:02d}"]
         lines += [f"[cam_{k + 1:02d}]", f'name = "cam_{k + 1:02d}"']
-        lines += [f"{key} = {json.dumps(cam[key])}" for key in ("size", "matrix", "distortions", "rotation", "translation")]
+        lines += [
+            f"{key} = {json.dumps(cam[key])}" for key in ("size", "matrix", "distortions", "rotation", "translation")
+        ]
         lines += ["fisheye = false", ""]
     (project / "calibration").mkdir()
-    (project / "calibration" / "Calib.toml").write_text("\n".join(lines + ["[metadata]", "adjusted = false",
-                                                                          "error = 0.0", ""]))
+    (project / "calibration" / "Calib.toml").write_text(
+        "\n".join(lines + ["[metadata]", "adjusted = false", "error = 0.0", ""])
+    )
     for folder in ("pose", "pose-associated"):
         for k, c in enumerate(pair):
             target = project / folder / f"cam{k + 1:02d}_json"
@@ -256,39 +301,91 @@ def main() -> None:
                 triangulate(kp, P, FPS, settings(config))
                 timings.append(time.perf_counter() - start)
             e_dlt, e_new = errors_mm(plain, reference, same), errors_mm(result["joints"], reference, same)
-            row = [f"{pair[0] + 1}-{pair[1] + 1}", f"P{person + 1}",
-                   np.median(e_dlt), np.percentile(e_dlt, 90), 100 * same.sum() / truth.sum(),
-                   np.median(e_new), np.percentile(e_new, 90), 100 * (result["valid"] & truth).sum() / truth.sum(),
-                   np.median(e_new) / np.median(e_dlt), np.percentile(e_new, 90) / np.percentile(e_dlt, 90),
-                   median(errors_mm(result["joints"], reference, truth & result["valid"] & ~same)),
-                   constant_part_mm(plain, reference, same),
-                   int(result["swapped"].sum()), result["iterations"]]
+            row = [
+                f"{pair[0] + 1}-{pair[1] + 1}",
+                f"P{person + 1}",
+                np.median(e_dlt),
+                np.percentile(e_dlt, 90),
+                100 * same.sum() / truth.sum(),
+                np.median(e_new),
+                np.percentile(e_new, 90),
+                100 * (result["valid"] & truth).sum() / truth.sum(),
+                np.median(e_new) / np.median(e_dlt),
+                np.percentile(e_new, 90) / np.percentile(e_dlt, 90),
+                median(errors_mm(result["joints"], reference, truth & result["valid"] & ~same)),
+                constant_part_mm(plain, reference, same),
+                int(result["swapped"].sum()),
+                result["iterations"],
+            ]
             if before is not None:
                 old_joints, old_valid = run_before(before, kp, P, config["triangulate"])
                 e_old = errors_mm(old_joints, reference, same)
                 row += [np.median(e_old), np.percentile(e_old, 90), 100 * (old_valid & truth).sum() / truth.sum()]
             rows.append(tuple(row))
-            v_dlt, v_new = varying_errors_mm(plain, reference, same), varying_errors_mm(result["joints"], reference, same)
-            varying.append((f"{pair[0] + 1}-{pair[1] + 1}", f"P{person + 1}", np.median(v_dlt), np.percentile(v_dlt, 90),
-                            np.median(v_new), np.percentile(v_new, 90), np.median(v_new) / np.median(v_dlt),
-                            np.percentile(v_new, 90) / np.percentile(v_dlt, 90)))
+            v_dlt, v_new = (
+                varying_errors_mm(plain, reference, same),
+                varying_errors_mm(result["joints"], reference, same),
+            )
+            varying.append(
+                (
+                    f"{pair[0] + 1}-{pair[1] + 1}",
+                    f"P{person + 1}",
+                    np.median(v_dlt),
+                    np.percentile(v_dlt, 90),
+                    np.median(v_new),
+                    np.percentile(v_new, 90),
+                    np.median(v_new) / np.median(v_dlt),
+                    np.percentile(v_new, 90) / np.percentile(v_dlt, 90),
+                )
+            )
             speed.append((f"{pair[0] + 1}-{pair[1] + 1}", f"P{person + 1}", frames / min(timings)))
             if person == 0 and pair == (0, 1):
                 counts = dict(zip(result["status_names"], result["status_counts"].tolist()))
                 print(f"cameras 1-2, P1: joint-frames by status {counts}")
-    header = ["pair", "person", "dlt_med_mm", "dlt_p90_mm", "dlt_cov_%", "new_med_mm", "new_p90_mm", "new_cov_%",
-              "med_ratio", "p90_ratio", "new_med_extra_mm", "dlt_constant_mm", "swaps", "iters"]
+    header = [
+        "pair",
+        "person",
+        "dlt_med_mm",
+        "dlt_p90_mm",
+        "dlt_cov_%",
+        "new_med_mm",
+        "new_p90_mm",
+        "new_cov_%",
+        "med_ratio",
+        "p90_ratio",
+        "new_med_extra_mm",
+        "dlt_constant_mm",
+        "swaps",
+        "iters",
+    ]
     if before is not None:
         header += ["before_med_mm", "before_p90_mm", "before_cov_%"]
-    print_table("Two-view triangulation against the 4-camera reference (errors on the joint-frames the plain DLT "
-                "has; new_med_extra_mm: on the new method's joint-frames the plain DLT lacks; dlt_constant_mm: the plain "
-                "DLT's error that is the same in every frame, see constant_part_mm)", tuple(header), rows)
+    print_table(
+        "Two-view triangulation against the 4-camera reference (errors on the joint-frames the plain DLT "
+        "has; new_med_extra_mm: on the new method's joint-frames the plain DLT lacks; dlt_constant_mm: the plain "
+        "DLT's error that is the same in every frame, see constant_part_mm)",
+        tuple(header),
+        rows,
+    )
     ok = all(r[8] <= 0.9 and r[9] <= 0.8 and r[7] >= 95 for r in rows)
-    print(f"done criteria (median <= 0.9x, p90 <= 0.8x of the plain DLT, coverage >= 95 %) on every pair and person: {ok}")
-    print_table("The varying part: each joint's error less its mean over the trial (what the reference's own "
-                "per-joint offset leaves to a method), same joint-frames",
-                ("pair", "person", "dlt_var_med_mm", "dlt_var_p90_mm", "new_var_med_mm", "new_var_p90_mm",
-                 "var_med_ratio", "var_p90_ratio"), varying)
+    print(
+        f"done criteria (median <= 0.9x, p90 <= 0.8x of the plain DLT, coverage >= 95 %) on every pair and person: {ok}"
+    )
+    print_table(
+        "The varying part: each joint's error less its mean over the trial (what the reference's own "
+        "per-joint offset leaves to a method), same joint-frames",
+        (
+            "pair",
+            "person",
+            "dlt_var_med_mm",
+            "dlt_var_p90_mm",
+            "new_var_med_mm",
+            "new_var_p90_mm",
+            "var_med_ratio",
+            "var_p90_ratio",
+        ),
+        varying,
+    )
     print_table("Throughput, warm (best of 5), 2 cameras, 100 frames", ("pair", "person", "frames_per_s"), speed)
     pair, tri = (0, 1), config["triangulate"]
     fresh = [(f"new, P{person + 1}", time_fresh(args.data, pair, person, tri, NEW)) for person in (0, 1)]
@@ -298,29 +395,47 @@ def main() -> None:
     if args.pose2sim:
         try:
             t = time_pose2sim(args.pose2sim, args.data, pair)
-            rows.append(("Pose2Sim triangulate_all (reads its JSON)", t["import_s"], t["first_call_s"],
-                         frames / t["first_call_s"]))
+            rows.append(
+                (
+                    "Pose2Sim triangulate_all (reads its JSON)",
+                    t["import_s"],
+                    t["first_call_s"],
+                    frames / t["first_call_s"],
+                )
+            )
             rows.append(("Pose2Sim triangulate_all, warm", float("nan"), t["warm_s"], frames / t["warm_s"]))
             # Pose2Sim's own two-camera result against the reference, on the plain DLT's joint-frames.
             theirs = read_reference(t["trc"])[:frames]
-            kp, reference = read_detections(args.data, cams, 0)[0][list(pair), :frames], \
-                read_reference(args.data / "reference" / "P1.trc")[:frames]
+            kp, reference = (
+                read_detections(args.data, cams, 0)[0][list(pair), :frames],
+                read_reference(args.data / "reference" / "P1.trc")[:frames],
+            )
             P = np.stack([np.tile(cams[c]["K"] @ cams[c]["Rt"], (frames, 1, 1)) for c in pair])
             same = np.isfinite(dlt(P, kp[..., :2], kp[..., 2])).all(-1) & np.isfinite(reference).all(-1)
             same[:, [j for j in range(same.shape[1]) if j not in JOINTS]] = False
             same &= np.isfinite(theirs).all(-1)
             mine = triangulate(kp, P, FPS, settings(config))["joints"]
-            print_table("Cameras 1-2, P1: Pose2Sim's own two-camera triangulation against the reference",
-                        ("method", "median_mm", "p90_mm", "joint_frames"),
-                        [(name, median(e), np.percentile(e, 90), int(same.sum()))
-                         for name, e in (("Pose2Sim triangulate_all", errors_mm(theirs, reference, same)),
-                                         ("new", errors_mm(mine, reference, same)))])
+            print_table(
+                "Cameras 1-2, P1: Pose2Sim's own two-camera triangulation against the reference",
+                ("method", "median_mm", "p90_mm", "joint_frames"),
+                [
+                    (name, median(e), np.percentile(e, 90), int(same.sum()))
+                    for name, e in (
+                        ("Pose2Sim triangulate_all", errors_mm(theirs, reference, same)),
+                        ("new", errors_mm(mine, reference, same)),
+                    )
+                ],
+            )
             for name, mine in fresh[:2]:
                 print(f"first call: {name} / Pose2Sim's (P1) = {t['first_call_s'] / mine['first_call_s']:.1f}x")
         except (RuntimeError, subprocess.CalledProcessError, FileNotFoundError) as err:
             print(f"Pose2Sim could not be timed: {err}")
-    print_table("First call in a fresh process, cameras 1-2 (imports apart; 'new' and 'before' read the JSON "
-                "before the call; Pose2Sim in its single-person mode triangulates P1)", ("method", "import_s", "call_s", "frames_per_s"), rows)
+    print_table(
+        "First call in a fresh process, cameras 1-2 (imports apart; 'new' and 'before' read the JSON "
+        "before the call; Pose2Sim in its single-person mode triangulates P1)",
+        ("method", "import_s", "call_s", "frames_per_s"),
+        rows,
+    )
 
 
 if __name__ == "__main__":

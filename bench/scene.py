@@ -9,6 +9,7 @@
 3. Herz-Jesu P8: pycolmap incremental reconstruction against the true cameras,
    after a similarity alignment of the camera centres.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -32,13 +33,34 @@ from capture4d.scene.tsdf import fuse
 def demo(force: bool) -> None:
     run_workflow(["results/demo/scene/eval.json"], force)
     result = json.loads((ROOT / "results/demo/scene/eval.json").read_text())
-    rows = [(key, result[key]["chamfer_m"] * 100, result[key]["fscore_2cm"], result[key]["fscore_5cm"],
-             result[key]["accuracy_m"] * 100, result[key]["completeness_m"] * 100) for key in ("mesh", "mesh_raw")]
-    print_table("Demo scene mesh vs ground truth (visible surface)",
-                ("mesh", "chamfer_cm", "F@2cm", "F@5cm", "accuracy_cm", "completeness_cm"), rows)
-    print_table("Demo sparse model", ("points", "mean_reproj_px", "mean_track_length", "registered/images"),
-                [(result["colmap_points"], result["colmap_mean_reproj_px"], result["colmap_mean_track_length"],
-                  f"{result['colmap_registered']}/{result['colmap_images']}")])
+    rows = [
+        (
+            key,
+            result[key]["chamfer_m"] * 100,
+            result[key]["fscore_2cm"],
+            result[key]["fscore_5cm"],
+            result[key]["accuracy_m"] * 100,
+            result[key]["completeness_m"] * 100,
+        )
+        for key in ("mesh", "mesh_raw")
+    ]
+    print_table(
+        "Demo scene mesh vs ground truth (visible surface)",
+        ("mesh", "chamfer_cm", "F@2cm", "F@5cm", "accuracy_cm", "completeness_cm"),
+        rows,
+    )
+    print_table(
+        "Demo sparse model",
+        ("points", "mean_reproj_px", "mean_track_length", "registered/images"),
+        [
+            (
+                result["colmap_points"],
+                result["colmap_mean_reproj_px"],
+                result["colmap_mean_track_length"],
+                f"{result['colmap_registered']}/{result['colmap_images']}",
+            )
+        ],
+    )
     rows = rule_benchmarks(ROOT / "benchmarks")
     rows = [r for r in rows if r[0] == "demo_capture" or r[0].startswith("demo/scene")]
     rows.append(("total", sum(r[1] for r in rows), max(r[2] for r in rows)))
@@ -62,7 +84,9 @@ def seven_scenes(folder: Path) -> None:
     for frame in frames:
         depth = read_depth(frames_dir / frame.depth, 0.001)
         depth[depth > 10] = 0  # 65535 marks no reading in 7-Scenes
-        rays = scene.create_rays_pinhole(o3d.core.Tensor(pixel_corner_intrinsics(K)), o3d.core.Tensor(invert(frame.c2w)), 640, 480)
+        rays = scene.create_rays_pinhole(
+            o3d.core.Tensor(pixel_corner_intrinsics(K)), o3d.core.Tensor(invert(frame.c2w)), 640, 480
+        )
         hit = scene.cast_rays(rays)["t_hit"].numpy()
         direction = rays.numpy()[..., 3:]
         forward = frame.c2w[:3, 2]
@@ -72,10 +96,20 @@ def seven_scenes(folder: Path) -> None:
         errors.append(np.abs(rendered[both] - depth[both]))
         coverage.append(both.sum() / max(valid.sum(), 1))
     err = np.concatenate(errors)
-    print_table("7-Scenes head: fused mesh rendered back vs input Kinect depth",
-                ("frames", "triangles", "fuse_s", "median_abs_mm", "p90_abs_mm", "rendered/valid_px"),
-                [(len(frames), len(mesh.triangles), fuse_s, np.median(err) * 1000, np.percentile(err, 90) * 1000,
-                  float(np.mean(coverage)))])
+    print_table(
+        "7-Scenes head: fused mesh rendered back vs input Kinect depth",
+        ("frames", "triangles", "fuse_s", "median_abs_mm", "p90_abs_mm", "rendered/valid_px"),
+        [
+            (
+                len(frames),
+                len(mesh.triangles),
+                fuse_s,
+                np.median(err) * 1000,
+                np.percentile(err, 90) * 1000,
+                float(np.mean(coverage)),
+            )
+        ],
+    )
 
 
 def herzjesu(folder: Path) -> None:
@@ -104,12 +138,33 @@ def herzjesu(folder: Path) -> None:
     centre_err = np.linalg.norm(scale * est_c @ rot.T + trans - gt_c, axis=1)
     rot_err = rotation_angle_deg(rot @ np.array(est_r), np.array(gt_r))
     extent = np.linalg.norm(gt_c.max(0) - gt_c.min(0))
-    print_table("Herz-Jesu P8: pycolmap incremental SfM vs ground-truth cameras (similarity-aligned)",
-                ("registered", "points", "reproj_px", "sfm_s", "centre_err_median_m", "centre_err_max_m",
-                 "rot_err_median_deg", "rot_err_max_deg", "camera_extent_m"),
-                [(f"{len(names)}/{len(truth)}", model.num_points3D(), model.compute_mean_reprojection_error(),
-                  sfm_s, float(np.median(centre_err)), float(centre_err.max()), float(np.median(rot_err)),
-                  float(rot_err.max()), float(extent))])
+    print_table(
+        "Herz-Jesu P8: pycolmap incremental SfM vs ground-truth cameras (similarity-aligned)",
+        (
+            "registered",
+            "points",
+            "reproj_px",
+            "sfm_s",
+            "centre_err_median_m",
+            "centre_err_max_m",
+            "rot_err_median_deg",
+            "rot_err_max_deg",
+            "camera_extent_m",
+        ),
+        [
+            (
+                f"{len(names)}/{len(truth)}",
+                model.num_points3D(),
+                model.compute_mean_reprojection_error(),
+                sfm_s,
+                float(np.median(centre_err)),
+                float(centre_err.max()),
+                float(np.median(rot_err)),
+                float(rot_err.max()),
+                float(extent),
+            )
+        ],
+    )
 
 
 def main() -> None:
@@ -124,8 +179,10 @@ def main() -> None:
         seven_scenes(args.data / "rgbd-7scenes-head")
     if args.only in (None, "herzjesu"):
         herzjesu(args.data / "herzjesu-p8")
-    print(f"\npeak memory of this script: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB "
-          f"(children: {resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024:.0f} MiB)")
+    print(
+        f"\npeak memory of this script: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB "
+        f"(children: {resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024:.0f} MiB)"
+    )
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ The decomposition's parameters are config.yaml's (export.colliders).
 - rest height: spheres (r 0.1 m) dropped in MuJoCo onto flat spots of the height map,
   their resting centre minus (surface + r).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -55,8 +56,12 @@ def free_points(vertices, faces, hmap) -> tuple[np.ndarray, np.ndarray]:
     high = high[_distance(vertices, faces, high) > 0.15]
     open_floor = _window(height, int(round(0.3 / float(hmap["cell_m"]))), np.inf).max(axis=(2, 3)) < floor + 0.03
     gx, gy = np.meshgrid(hmap["x"], hmap["y"])
-    low = np.concatenate([np.stack([gx[open_floor], gy[open_floor], np.full(open_floor.sum(), floor + h)], 1)
-                          for h in (0.05, 0.1, 0.2, 0.3)])
+    low = np.concatenate(
+        [
+            np.stack([gx[open_floor], gy[open_floor], np.full(open_floor.sum(), floor + h)], 1)
+            for h in (0.05, 0.1, 0.2, 0.3)
+        ]
+    )
     return high, low
 
 
@@ -104,8 +109,11 @@ def rest_heights(xml: str, hmap, count: int, rng) -> np.ndarray:
     iy, ix = np.nonzero(flat)
     pick = rng.choice(len(iy), size=min(count, len(iy)), replace=False)
     spots = np.stack([hmap["x"][ix[pick]], hmap["y"][iy[pick]], height[iy[pick], ix[pick]]], 1)
-    bodies = "".join(f'<body pos="{x} {y} {z + RADIUS + 0.1}"><freejoint/><geom type="sphere" size="{RADIUS}" '
-                     'contype="0" conaffinity="1" condim="6" friction="1 0.05 0.05"/></body>' for x, y, z in spots)
+    bodies = "".join(
+        f'<body pos="{x} {y} {z + RADIUS + 0.1}"><freejoint/><geom type="sphere" size="{RADIUS}" '
+        'contype="0" conaffinity="1" condim="6" friction="1 0.05 0.05"/></body>'
+        for x, y, z in spots
+    )
     model = mujoco.MjModel.from_xml_string(xml.replace("</worldbody>", bodies + "</worldbody>"))
     data = mujoco.MjData(model)
     mujoco.mj_step(model, data, nstep=int(1.5 / model.opt.timestep))
@@ -124,8 +132,9 @@ def main() -> None:
     vertices, faces = read_mesh(args.mesh)
 
     start = time.perf_counter()
-    hulls = DECOMPOSITIONS[args.method](vertices, faces, target_faces=config["target_faces"], tile_m=args.tile,
-                                        **config[args.method])
+    hulls = DECOMPOSITIONS[args.method](
+        vertices, faces, target_faces=config["target_faces"], tile_m=args.tile, **config[args.method]
+    )
     decompose_s = time.perf_counter() - start
     start = time.perf_counter()
     xml = scene_mjcf(hulls)
@@ -144,22 +153,40 @@ def main() -> None:
     outside = outside_distance(hulls, planes, surface)
     rest = rest_heights(xml, hmap, args.spheres, rng)
 
-    print_table(f"Scene colliders ({args.method}) for {args.mesh} ({len(faces)} faces)",
-                ("decompose_s", "mjcf+load_s", "hulls", "mesh_geoms", "mean_hull_verts"),
-                [(decompose_s, load_s, len(hulls), model.ngeom, np.mean([len(V) for V, _ in hulls]))])
-    print_table("False solid: free-space points inside a hull", ("points", "count", "inside_%"),
-                [(name, len(p), 100 * inside_any(planes, p).mean())
-                 for name, p in (("0.9-2.0 m", high), ("0.05-0.3 m over open floor", low))])
-    rows = [(name, int(sel.sum()), 100 * (outside[sel] > 0.02).mean(), 100 * np.percentile(outside[sel], 99),
-             100 * outside[sel].max(), *(100 * np.percentile(top[sel], [5, 50, 95])))
-            for name, sel in (("floor", on_floor), ("raised (seat, bed, step...)", ~on_floor))]
-    print_table("Missing solid: upward surface points outside every hull; hull top above the surface",
-                ("surface", "points", "outside>2cm_%", "out_p99_cm", "out_max_cm", "top_p5_cm", "top_median_cm",
-                 "top_p95_cm"), rows)
-    print_table("Spheres (r 0.1 m) dropped on flat spots: rest height error",
-                ("spheres", "median_cm", "p5_cm", "p95_cm", "|err|>2cm_%"),
-                [(len(rest), 100 * np.median(rest), *(100 * np.percentile(rest, [5, 95])),
-                  100 * (np.abs(rest) > 0.02).mean())])
+    print_table(
+        f"Scene colliders ({args.method}) for {args.mesh} ({len(faces)} faces)",
+        ("decompose_s", "mjcf+load_s", "hulls", "mesh_geoms", "mean_hull_verts"),
+        [(decompose_s, load_s, len(hulls), model.ngeom, np.mean([len(V) for V, _ in hulls]))],
+    )
+    print_table(
+        "False solid: free-space points inside a hull",
+        ("points", "count", "inside_%"),
+        [
+            (name, len(p), 100 * inside_any(planes, p).mean())
+            for name, p in (("0.9-2.0 m", high), ("0.05-0.3 m over open floor", low))
+        ],
+    )
+    rows = [
+        (
+            name,
+            int(sel.sum()),
+            100 * (outside[sel] > 0.02).mean(),
+            100 * np.percentile(outside[sel], 99),
+            100 * outside[sel].max(),
+            *(100 * np.percentile(top[sel], [5, 50, 95])),
+        )
+        for name, sel in (("floor", on_floor), ("raised (seat, bed, step...)", ~on_floor))
+    ]
+    print_table(
+        "Missing solid: upward surface points outside every hull; hull top above the surface",
+        ("surface", "points", "outside>2cm_%", "out_p99_cm", "out_max_cm", "top_p5_cm", "top_median_cm", "top_p95_cm"),
+        rows,
+    )
+    print_table(
+        "Spheres (r 0.1 m) dropped on flat spots: rest height error",
+        ("spheres", "median_cm", "p5_cm", "p95_cm", "|err|>2cm_%"),
+        [(len(rest), 100 * np.median(rest), *(100 * np.percentile(rest, [5, 95])), 100 * (np.abs(rest) > 0.02).mean())],
+    )
 
 
 if __name__ == "__main__":

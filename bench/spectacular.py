@@ -12,6 +12,7 @@
    spectacular) side by side: refine_cameras' cameras against the truth, and, where both
    have finished, every figure of their eval.json (cameras after contact alignment, body).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -40,16 +41,21 @@ def walk(frames: int) -> None:
     report, samples = result["report"], result["trajectory"]["frames"]
     frame = np.array([s["frame"] for s in samples])
     vio = np.array([s["c2w"] for s in samples])
-    print(f"recording: {frames} frames written in {written:.1f} s; {report['sdk']}: tracked {report['tracked']} "
-          f"({100 * report['tracked_ratio']:.1f} %) in {report['vio_seconds']:.1f} s; status {report['status']}")
+    print(
+        f"recording: {frames} frames written in {written:.1f} s; {report['sdk']}: tracked {report['tracked']} "
+        f"({100 * report['tracked_ratio']:.1f} %) in {report['vio_seconds']:.1f} s; status {report['status']}"
+    )
     for with_scale in (False, True):
-        scale, yaw, shift = fit_yaw_translation(vio[:, :3, 3], truth[frame, :3, 3], vio[:, :3, :3],
-                                                truth[frame, :3, :3], with_scale=with_scale)
+        scale, yaw, shift = fit_yaw_translation(
+            vio[:, :3, 3], truth[frame, :3, 3], vio[:, :3, :3], truth[frame, :3, :3], with_scale=with_scale
+        )
         error = np.linalg.norm(scale * vio[:, :3, 3] @ rot_z(yaw).T + shift - truth[frame, :3, 3], axis=1)
         angle = rotation_angle_deg(rot_z(yaw) @ vio[:, :3, :3], truth[frame, :3, :3])
-        print(f"  yaw + translation{' + scale' if with_scale else ''}: scale {scale:.4f}, centre error median "
-              f"{100 * np.median(error):.2f} cm, max {100 * error.max():.2f} cm; rotation median {np.median(angle):.2f} "
-              f"deg, max {angle.max():.2f} deg")
+        print(
+            f"  yaw + translation{' + scale' if with_scale else ''}: scale {scale:.4f}, centre error median "
+            f"{100 * np.median(error):.2f} cm, max {100 * error.max():.2f} cm; rotation median {np.median(angle):.2f} "
+            f"deg, max {angle.max():.2f} deg"
+        )
 
 
 def refined_camera_errors(run: Path, view: str) -> dict:
@@ -60,7 +66,7 @@ def refined_camera_errors(run: Path, view: str) -> dict:
     truth = read_npz(run / f"groundtruth/demo/seq0/cameras_{view}.npz", ("c2w",))["c2w"]
     truth = truth @ sensor_to_upright(meta["rotate_upright_cw"])
     start = sync["start"][view]
-    return camera_errors(cameras, truth[start:start + len(cameras)])
+    return camera_errors(cameras, truth[start : start + len(cameras)])
 
 
 def demos(main: Path, sai: Path) -> None:

@@ -11,6 +11,7 @@
 
     python bench/sync.py [--demo-only | --pose2sim-only] [--pose2sim PATH]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -48,32 +49,72 @@ def demo(sequence: Path, truth: Path, config: dict) -> None:
             candidates.append(spot_candidates(image))
             brightness.append(image.mean())
         registration = np.load(sequence / view / "registration.npz")
-        views[view] = {"candidates": np.stack(candidates), "brightness": np.array(brightness),
-                       "keypoints": np.load(sequence / view / "keypoints.npz")["keypoints"],
-                       "c2w": registration["c2w"], "K": registration["K"]}
+        views[view] = {
+            "candidates": np.stack(candidates),
+            "brightness": np.array(brightness),
+            "keypoints": np.load(sequence / view / "keypoints.npz")["keypoints"],
+            "c2w": registration["c2w"],
+            "K": registration["K"],
+        }
     cue_s = (time.perf_counter() - started) / sum(len(v["candidates"]) for v in views.values())
     rows = []
     for shift in DEMO_SHIFTS:
         cut = _cut(shift)
         true = {v: truth_sync[f"{v}_start"] - cut[v] for v in VIEWS}
-        cue = {v: propose_start(views[v]["candidates"][cut[v]:], views[v]["brightness"][cut[v]:],
-                                config["window"])[0] for v in VIEWS}
+        cue = {
+            v: propose_start(views[v]["candidates"][cut[v] :], views[v]["brightness"][cut[v] :], config["window"])[0]
+            for v in VIEWS
+        }
         started = time.perf_counter()
-        kp = keypoint_offset(views["v1"]["keypoints"][cut["v1"]:], views["v2"]["keypoints"][cut["v2"]:],
-                             views["v1"]["K"], views["v1"]["c2w"][cut["v1"]:], views["v2"]["K"],
-                             views["v2"]["c2w"][cut["v2"]:], config["min_overlap"], config["truncate_px"])
+        kp = keypoint_offset(
+            views["v1"]["keypoints"][cut["v1"] :],
+            views["v2"]["keypoints"][cut["v2"] :],
+            views["v1"]["K"],
+            views["v1"]["c2w"][cut["v1"] :],
+            views["v2"]["K"],
+            views["v2"]["c2w"][cut["v2"] :],
+            config["min_overlap"],
+            config["truncate_px"],
+        )
         kp_s = time.perf_counter() - started
-        speed = speed_offset(views["v1"]["keypoints"][cut["v1"]:], views["v2"]["keypoints"][cut["v2"]:],
-                             config["min_overlap"])
+        speed = speed_offset(
+            views["v1"]["keypoints"][cut["v1"] :], views["v2"]["keypoints"][cut["v2"] :], config["min_overlap"]
+        )
         true_offset = true["v2"] - true["v1"]
-        rows.append((shift, f"{true['v1']}/{true['v2']}", f"{cue['v1']['start']}/{cue['v2']['start']}",
-                     max(abs(cue[v]["start"] - true[v]) for v in VIEWS),
-                     round(min(cue[v]["confidence"] for v in VIEWS), 2), true_offset, round(kp["offset"], 2),
-                     round(abs(kp["offset"] - true_offset), 2), round(kp["confidence"], 2),
-                     speed["offset"], abs(speed["offset"] - true_offset), round(kp_s, 2)))
-    print_table(f"Demo ({sequence}): one view's first frames cut; cue {1000 * cue_s:.0f} ms per frame",
-                ("shift", "true v1/v2", "cue v1/v2", "cue_err_frames", "cue_conf", "true_offset", "keypoints",
-                 "kp_err_frames", "kp_conf", "speed_corr", "speed_err_frames", "kp_s"), rows)
+        rows.append(
+            (
+                shift,
+                f"{true['v1']}/{true['v2']}",
+                f"{cue['v1']['start']}/{cue['v2']['start']}",
+                max(abs(cue[v]["start"] - true[v]) for v in VIEWS),
+                round(min(cue[v]["confidence"] for v in VIEWS), 2),
+                true_offset,
+                round(kp["offset"], 2),
+                round(abs(kp["offset"] - true_offset), 2),
+                round(kp["confidence"], 2),
+                speed["offset"],
+                abs(speed["offset"] - true_offset),
+                round(kp_s, 2),
+            )
+        )
+    print_table(
+        f"Demo ({sequence}): one view's first frames cut; cue {1000 * cue_s:.0f} ms per frame",
+        (
+            "shift",
+            "true v1/v2",
+            "cue v1/v2",
+            "cue_err_frames",
+            "cue_conf",
+            "true_offset",
+            "keypoints",
+            "kp_err_frames",
+            "kp_conf",
+            "speed_corr",
+            "speed_err_frames",
+            "kp_s",
+        ),
+        rows,
+    )
 
 
 def _pose2sim_cameras(folder: Path) -> dict[str, dict]:
@@ -85,8 +126,11 @@ def _pose2sim_cameras(folder: Path) -> dict[str, dict]:
         w2c = np.eye(4)
         w2c[:3, :3] = cv2.Rodrigues(np.array(cam["rotation"], float))[0]
         w2c[:3, 3] = cam["translation"]
-        cameras[name.replace("_", "")] = {"K": np.array(cam["matrix"]), "dist": np.array(cam["distortions"]),
-                                          "c2w": np.linalg.inv(w2c)}
+        cameras[name.replace("_", "")] = {
+            "K": np.array(cam["matrix"]),
+            "dist": np.array(cam["distortions"]),
+            "c2w": np.linalg.inv(w2c),
+        }
     return cameras
 
 
@@ -100,7 +144,7 @@ def _pose2sim_keypoints(folder: Path, camera: str, K: np.ndarray, dist: np.ndarr
         for p, person in enumerate(people[:2]):
             points = np.asarray(person.get("pose_keypoints_2d", []), float).reshape(-1, 3)
             if len(points) == 25:
-                out[f, 25 * p:25 * p + 25] = points
+                out[f, 25 * p : 25 * p + 25] = points
     seen = out[..., 2] > 0
     undistorted = cv2.undistortPoints(out[seen][:, None, :2], K, dist, P=K)[:, 0]
     out[seen, :2] = undistorted
@@ -115,24 +159,31 @@ def pose2sim(folder: Path, config: dict) -> None:
 
     def estimate(a, b, shift):
         cut = {a: max(-shift, 0), b: max(shift, 0)}  # b's start - a's moves by -shift
-        kp = {c: keypoints[c][cut[c]:] for c in (a, b)}
+        kp = {c: keypoints[c][cut[c] :] for c in (a, b)}
         c2w = {c: np.tile(cameras[c]["c2w"], (len(kp[c]), 1, 1)) for c in (a, b)}
         started = time.perf_counter()
-        result = keypoint_offset(kp[a], kp[b], cameras[a]["K"], c2w[a], cameras[b]["K"], c2w[b],
-                                 config["min_overlap"], config["truncate_px"])
+        result = keypoint_offset(
+            kp[a], kp[b], cameras[a]["K"], c2w[a], cameras[b]["K"], c2w[b], config["min_overlap"], config["truncate_px"]
+        )
         return result, speed_offset(kp[a], kp[b], config["min_overlap"]), time.perf_counter() - started
 
     pairs = list(combinations(sorted(cameras), 2))
     native = {pair: estimate(*pair, 0) for pair in pairs}
-    print_table("pose2sim-s00-t02 as recorded: each pair's own offset (frames at 60 fps)",
-                ("pair", "keypoints", "kp_conf", "kp_cost_px", "speed_corr"),
-                [(f"{a}-{b}", round(k["offset"], 2), round(k["confidence"], 2), round(k["cost_px"], 2), sp["offset"])
-                 for (a, b), (k, sp, _) in native.items()])
+    print_table(
+        "pose2sim-s00-t02 as recorded: each pair's own offset (frames at 60 fps)",
+        ("pair", "keypoints", "kp_conf", "kp_cost_px", "speed_corr"),
+        [
+            (f"{a}-{b}", round(k["offset"], 2), round(k["confidence"], 2), round(k["cost_px"], 2), sp["offset"])
+            for (a, b), (k, sp, _) in native.items()
+        ],
+    )
     o = {pair: native[pair][0]["offset"] for pair in pairs}
-    print("loop closure (frames): cam01-cam02 + cam02-cam03 - cam01-cam03 = "
-          f"{o[('cam01', 'cam02')] + o[('cam02', 'cam03')] - o[('cam01', 'cam03')]:+.2f}; "
-          f"cam01-cam03 + cam03-cam04 - cam01-cam04 = "
-          f"{o[('cam01', 'cam03')] + o[('cam03', 'cam04')] - o[('cam01', 'cam04')]:+.2f}")
+    print(
+        "loop closure (frames): cam01-cam02 + cam02-cam03 - cam01-cam03 = "
+        f"{o[('cam01', 'cam02')] + o[('cam02', 'cam03')] - o[('cam01', 'cam03')]:+.2f}; "
+        f"cam01-cam03 + cam03-cam04 - cam01-cam04 = "
+        f"{o[('cam01', 'cam03')] + o[('cam03', 'cam04')] - o[('cam01', 'cam04')]:+.2f}"
+    )
     rows, kp_errors, kp_raw_errors, speed_errors = [], [], [], []
     for a, b in pairs:
         for shift in POSE2SIM_SHIFTS:
@@ -140,17 +191,44 @@ def pose2sim(folder: Path, config: dict) -> None:
             kp_errors.append(abs(result["offset"] - o[(a, b)] + shift))
             kp_raw_errors.append(abs(result["offset"] + shift))
             speed_errors.append(abs(speed["offset"] + shift))
-            rows.append((f"{a}-{b}", shift, round(result["offset"], 2), round(kp_errors[-1], 2),
-                         round(kp_raw_errors[-1], 2), round(result["confidence"], 2), speed["offset"],
-                         speed_errors[-1], round(seconds, 3)))
-    print_table("pose2sim-s00-t02: the second camera of each pair shifted by known offsets (real BODY_25B detections)",
-                ("pair", "shift", "keypoints", "kp_err_frames", "kp_err_vs_0_frames", "kp_conf", "speed_corr",
-                 "speed_err_frames", "kp_s"), rows)
-    for name, errors in (("keypoints (shift recovered)", kp_errors), ("keypoints (against an offset of 0)", kp_raw_errors),
-                         ("speed correlation (against an offset of 0)", speed_errors)):
+            rows.append(
+                (
+                    f"{a}-{b}",
+                    shift,
+                    round(result["offset"], 2),
+                    round(kp_errors[-1], 2),
+                    round(kp_raw_errors[-1], 2),
+                    round(result["confidence"], 2),
+                    speed["offset"],
+                    speed_errors[-1],
+                    round(seconds, 3),
+                )
+            )
+    print_table(
+        "pose2sim-s00-t02: the second camera of each pair shifted by known offsets (real BODY_25B detections)",
+        (
+            "pair",
+            "shift",
+            "keypoints",
+            "kp_err_frames",
+            "kp_err_vs_0_frames",
+            "kp_conf",
+            "speed_corr",
+            "speed_err_frames",
+            "kp_s",
+        ),
+        rows,
+    )
+    for name, errors in (
+        ("keypoints (shift recovered)", kp_errors),
+        ("keypoints (against an offset of 0)", kp_raw_errors),
+        ("speed correlation (against an offset of 0)", speed_errors),
+    ):
         errors = np.array(errors)
-        print(f"{name}: max error {errors.max():.2f} frames, median {np.median(errors):.2f}, "
-              f"within 1 frame {np.mean(errors <= 1):.0%} of {len(errors)}")
+        print(
+            f"{name}: max error {errors.max():.2f} frames, median {np.median(errors):.2f}, "
+            f"within 1 frame {np.mean(errors <= 1):.0%} of {len(errors)}"
+        )
 
 
 def main() -> None:
@@ -159,8 +237,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--demo-only", action="store_true")
     parser.add_argument("--pose2sim-only", action="store_true")
-    parser.add_argument("--pose2sim", type=Path, default=SHARED_DATA / "pose2sim-s00-t02",
-                        help="the pose2sim-s00-t02 folder (default: shared/data beside the checkout)")
+    parser.add_argument(
+        "--pose2sim",
+        type=Path,
+        default=SHARED_DATA / "pose2sim-s00-t02",
+        help="the pose2sim-s00-t02 folder (default: shared/data beside the checkout)",
+    )
     args = parser.parse_args()
     config = yaml.safe_load((ROOT / "config.yaml").read_text())["sync"]
     if not args.demo_only:

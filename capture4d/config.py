@@ -1,4 +1,5 @@
 """Workflow configuration: validation against ``schemas/config.schema.yaml``."""
+
 from __future__ import annotations
 
 from typing import Any
@@ -14,8 +15,10 @@ def check_config(config: dict[str, Any], source: str = "config") -> dict[str, An
     validate(config, load_schema("config.schema.yaml"), source)
     tsdf = config["scene"]["tsdf"]
     if tsdf["sdf_trunc_m"] < 2 * tsdf["voxel_m"]:
-        err = InputError(f"{source}, field 'scene.tsdf.sdf_trunc_m': must be at least twice voxel_m "
-                         f"({tsdf['sdf_trunc_m']} < 2 x {tsdf['voxel_m']})")
+        err = InputError(
+            f"{source}, field 'scene.tsdf.sdf_trunc_m': must be at least twice voxel_m "
+            f"({tsdf['sdf_trunc_m']} < 2 x {tsdf['voxel_m']})"
+        )
         err.field = ("scene", "tsdf", "sdf_trunc_m")
         raise err
     return config

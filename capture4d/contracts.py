@@ -4,6 +4,7 @@ Each class names what it holds (as pycolmap names ``Reconstruction``), and its `
 project's one-line error (:class:`capture4d.io.InputError`, naming the file and the field) for a
 file that is not what it should be, rather than a shape error deep in a later stage.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -75,8 +76,11 @@ class HeightMap(_Contract):
                 return key, f"cell centres are not {float(self.cell_m):g} m apart"
         height = np.asarray(self.height)
         if height.dtype.kind != "f" or height.shape != (len(self.y), len(self.x)):
-            return "height", f"expected float (len(y), len(x)) = ({len(self.y)}, {len(self.x)}), " \
-                             f"got {height.dtype} of shape {height.shape}"
+            return (
+                "height",
+                f"expected float (len(y), len(x)) = ({len(self.y)}, {len(self.x)}), "
+                f"got {height.dtype} of shape {height.shape}",
+            )
         if not np.isfinite(height).any():
             return "height", "no cell has a surface"
         return None
@@ -106,15 +110,23 @@ class Cameras(_Contract):
         if c2w.ndim != 3 or c2w.shape[1:] != (4, 4) or c2w.dtype.kind != "f" or not np.isfinite(c2w).all():
             return "c2w", f"expected finite (T, 4, 4) camera-to-world matrices, got {c2w.dtype} of shape {c2w.shape}"
         rotation = c2w[:, :3, :3]
-        if not (np.allclose(rotation @ rotation.transpose(0, 2, 1), np.eye(3), atol=1e-6)
-                and np.allclose(np.linalg.det(rotation), 1, atol=1e-6) and np.allclose(c2w[:, 3], [0, 0, 0, 1])):
+        if not (
+            np.allclose(rotation @ rotation.transpose(0, 2, 1), np.eye(3), atol=1e-6)
+            and np.allclose(np.linalg.det(rotation), 1, atol=1e-6)
+            and np.allclose(c2w[:, 3], [0, 0, 0, 1])
+        ):
             return "c2w", "not rigid (a rotation and a translation)"
         for key in ("frame_ids", "view_frame_ids"):
             ids = np.asarray(getattr(self, key))
             if ids.shape != (len(c2w),) or ids.dtype.kind not in "iu":
                 return key, f"expected ({len(c2w)},) integers, got {ids.dtype} of shape {ids.shape}"
-        if K.shape != (3, 3) or not np.isfinite(K).all() or K[0, 0] <= 0 or K[1, 1] <= 0 \
-                or not np.allclose(K[2], [0, 0, 1]):
+        if (
+            K.shape != (3, 3)
+            or not np.isfinite(K).all()
+            or K[0, 0] <= 0
+            or K[1, 1] <= 0
+            or not np.allclose(K[2], [0, 0, 1])
+        ):
             return "K", f"expected [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with positive focal lengths, got {K.tolist()}"
         for key in ("width", "height"):
             size = np.asarray(getattr(self, key))
@@ -122,6 +134,8 @@ class Cameras(_Contract):
                 return key, f"expected a positive whole number of pixels, got {size!r}"
         registered = np.asarray(self.registered_frames)
         if registered.ndim != 1 or (len(registered) and registered.dtype.kind not in "iu"):
-            return "registered_frames", f"expected raw frame numbers (n,), got {registered.dtype} of shape " \
-                                        f"{registered.shape}"
+            return (
+                "registered_frames",
+                f"expected raw frame numbers (n,), got {registered.dtype} of shape {registered.shape}",
+            )
         return None

@@ -3,6 +3,7 @@
 World: right-handed, metres, Z up. Cameras: camera-to-world ``c2w`` 4x4 with OpenCV
 axes (x right, y down, z forward).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -26,8 +27,9 @@ def rigid(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
     return out
 
 
-def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0]),
-            roll: float = 0.0) -> np.ndarray:
+def look_at(
+    eye: np.ndarray, target: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0]), roll: float = 0.0
+) -> np.ndarray:
     """Camera-to-world (OpenCV axes) of a camera at ``eye`` looking at ``target``."""
     forward = np.asarray(target, float) - np.asarray(eye, float)
     forward /= np.linalg.norm(forward)
@@ -69,8 +71,9 @@ def project_each(c2w: np.ndarray, K: np.ndarray, points: np.ndarray) -> np.ndarr
     return pix[:, :2] / pix[:, 2:3]
 
 
-def scan_reprojection_px(c2w: np.ndarray, K: np.ndarray, point_frame: np.ndarray, points2D: np.ndarray,
-                         points3D: np.ndarray) -> float:
+def scan_reprojection_px(
+    c2w: np.ndarray, K: np.ndarray, point_frame: np.ndarray, points2D: np.ndarray, points3D: np.ndarray
+) -> float:
     """Median reprojection (px) of scan points that a view's frames matched, each through its own
     frame's camera: ``c2w`` (T, 4, 4) per frame, ``point_frame`` (N,) the row of ``c2w`` each
     match belongs to (rows outside 0..T-1 are left out)."""

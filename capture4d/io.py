@@ -3,6 +3,7 @@
 Every writer goes through a temporary file in the destination folder followed by
 ``os.replace``, so a killed job never leaves a half-written output behind.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -27,12 +28,13 @@ class InputError(ValueError):
     field: tuple = ()  # the config's key path, where the value came from a config (capture4d.config)
 
 
-def describe(path: str | Path, scene: str | None = None, sequence: str | None = None,
-             field: str | None = None) -> str:
+def describe(path: str | Path, scene: str | None = None, sequence: str | None = None, field: str | None = None) -> str:
     """A uniform prefix for error messages: 'file F (scene S, sequence Q, field X)'."""
-    parts = [f"scene {scene!r}" if scene else None,
-             f"sequence {sequence!r}" if sequence else None,
-             f"field {field!r}" if field else None]
+    parts = [
+        f"scene {scene!r}" if scene else None,
+        f"sequence {sequence!r}" if sequence else None,
+        f"field {field!r}" if field else None,
+    ]
     where = ", ".join(p for p in parts if p)
     return f"{path}" + (f" ({where})" if where else "")
 
@@ -56,8 +58,7 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     _remove_stale(path.parent, f".{path.stem}.", suffix or path.suffix)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix or path.suffix,
-                               dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix or path.suffix, dir=path.parent)
     os.close(fd)
     tmp = Path(tmp)
     try:
@@ -185,8 +186,9 @@ def _decode(path: Path, what: str, where: str, flags: int) -> np.ndarray:
         raise InputError(f"{where}: corrupt or truncated {what} ({err})") from None
 
 
-def read_image(path: str | Path, scene: str | None = None, sequence: str | None = None,
-               size: tuple[int, int] | None = None) -> np.ndarray:
+def read_image(
+    path: str | Path, scene: str | None = None, sequence: str | None = None, size: tuple[int, int] | None = None
+) -> np.ndarray:
     """Read an RGB image as uint8 (H, W, 3), decoded completely; ``size`` (width, height) is checked."""
     where = describe(path, scene, sequence)
     image = _decode(Path(path), "image", where, 1)  # cv2.IMREAD_COLOR
@@ -203,11 +205,12 @@ def read_depth(path: str | Path, scale: float, scene: str | None = None) -> np.n
     """Read a uint16 depth PNG, decoded completely, and return metres as float32 (0 = invalid)."""
     where = describe(path, scene)
     depth = _decode(Path(path), "depth image", where, -1)  # cv2.IMREAD_UNCHANGED
-    if depth.dtype == np.int32 and depth.ndim == 2 and depth.min() >= 0 and depth.max() < 2 ** 16:
+    if depth.dtype == np.int32 and depth.ndim == 2 and depth.min() >= 0 and depth.max() < 2**16:
         depth = depth.astype(np.uint16)  # Pillow opens some 16-bit PNGs in its 32-bit mode
     if depth.dtype != np.uint16 or depth.ndim != 2:
-        raise InputError(f"{where}: depth must be a single-channel uint16 PNG, "
-                         f"got {depth.dtype} with shape {depth.shape}")
+        raise InputError(
+            f"{where}: depth must be a single-channel uint16 PNG, got {depth.dtype} with shape {depth.shape}"
+        )
     return depth.astype(np.float32) * scale
 
 
@@ -221,5 +224,7 @@ def check_rigid(c2w: np.ndarray, where: str, atol: float = 1e-4) -> None:
     if det < 0:
         raise InputError(f"{where}: not a rotation (reflected: determinant {det:.4g})")
     if not np.allclose(rot.T @ rot, np.eye(3), atol=atol):
-        raise InputError(f"{where}: not a rotation (scaled or sheared: determinant {det:.4g}, "
-                         f"R^T R differs from identity by {np.abs(rot.T @ rot - np.eye(3)).max():.3g})")
+        raise InputError(
+            f"{where}: not a rotation (scaled or sheared: determinant {det:.4g}, "
+            f"R^T R differs from identity by {np.abs(rot.T @ rot - np.eye(3)).max():.3g})"
+        )

@@ -5,6 +5,7 @@ This module imports nothing heavy at the top: ``scripts/_checkout.py`` calls
 :func:`limit_threads` before numpy or torch are imported, which is when OpenMP and BLAS
 read their settings.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -18,8 +19,13 @@ from collections.abc import Callable
 from .io import InputError, atomic_path
 
 
-THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS",
-                    "VECLIB_MAXIMUM_THREADS")
+THREAD_VARIABLES = (
+    "OMP_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "OPENBLAS_NUM_THREADS",
+    "NUMEXPR_NUM_THREADS",
+    "VECLIB_MAXIMUM_THREADS",
+)
 # Idle OpenMP workers sleep instead of spinning: a spinning worker descheduled on a shared
 # machine burns the CPU its siblings need (two 2-thread fits on 2 cores: 6x the CPU of one).
 PASSIVE_WAIT = {"OMP_WAIT_POLICY": "PASSIVE", "GOMP_SPINCOUNT": "0", "KMP_BLOCKTIME": "0"}
@@ -56,8 +62,14 @@ class Progress:
     ``progress.done(...)`` always logs, with the elapsed time.
     """
 
-    def __init__(self, what: str, total: int | None = None, unit: str = "iterations", every_s: float = 3.0,
-                 log: logging.Logger | None = None):
+    def __init__(
+        self,
+        what: str,
+        total: int | None = None,
+        unit: str = "iterations",
+        every_s: float = 3.0,
+        log: logging.Logger | None = None,
+    ):
         self.what, self.total, self.unit, self.every_s = what, total, unit, every_s
         self.log = log or logging.getLogger("capture4d")
         self.start = time.monotonic()
@@ -113,8 +125,9 @@ def run_stage(log_path: str | Path, main: Callable[[], None]) -> None:
     failed = log_path.with_suffix(".failed")
     failed.unlink(missing_ok=True)
     with _native_output_to(log_path) as console_fd:
-        logging.basicConfig(level=logging.INFO, force=True, stream=sys.stderr,
-                            format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+        logging.basicConfig(
+            level=logging.INFO, force=True, stream=sys.stderr, format="%(asctime)s %(levelname)s %(name)s: %(message)s"
+        )
         logging.captureWarnings(True)
         log = logging.getLogger("capture4d")
         try:

@@ -8,6 +8,7 @@ only the script). The fingerprint hashes each module's syntax tree, so comments 
 do not count as a change. ``tests/test_environments.py`` checks each rule's software
 environment against the third-party imports.
 """
+
 from __future__ import annotations
 
 import ast
@@ -24,6 +25,7 @@ PACKAGE = Path(__file__).resolve().parent.name
 class Closure:
     """``modules``: the files of this checkout that run (the script, its helpers, the package's
     modules and their ``__init__.py``); ``third_party``: top-level import names from elsewhere."""
+
     modules: set[Path] = field(default_factory=set)
     third_party: set[str] = field(default_factory=set)
 
@@ -67,7 +69,7 @@ def _imported_names(path: Path, version: tuple[int, int], package: str | None) -
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 parts = (package or "").split(".")
-                base = ".".join(parts[:len(parts) - node.level + 1] + ([node.module] if node.module else []))
+                base = ".".join(parts[: len(parts) - node.level + 1] + ([node.module] if node.module else []))
             else:
                 base = node.module or ""
             names.append(base)

@@ -1,4 +1,5 @@
 """JSON-schema validation with one clear message per problem."""
+
 from __future__ import annotations
 
 from functools import cache
@@ -26,8 +27,9 @@ def _field(error: jsonschema.ValidationError) -> str:
 def validate(document: Any, schema: dict, where: str) -> None:
     """Raise :class:`InputError` naming ``where`` and the offending field."""
     validator = jsonschema.Draft202012Validator(schema)
-    errors = sorted(validator.iter_errors(document),
-                    key=lambda e: (len(e.absolute_path), list(map(str, e.absolute_path))))
+    errors = sorted(
+        validator.iter_errors(document), key=lambda e: (len(e.absolute_path), list(map(str, e.absolute_path)))
+    )
     if errors:
         best = jsonschema.exceptions.best_match(errors)
         err = InputError(f"{where}, field {_field(best)!r}: {best.message}")

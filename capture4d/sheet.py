@@ -4,6 +4,7 @@ Cells are converted from text to typed values and then checked against the JSON
 schemas in ``schemas/``. Every error names the file, the row (with its scene and
 sequence) and the field.
 """
+
 from __future__ import annotations
 
 import csv
@@ -63,13 +64,22 @@ def _int(text: str) -> int:
         raise ValueError(f"expected a whole number, got {text!r}") from None
 
 
-_SEQUENCE_TYPES = {"scene": str.strip, "sequence": str.strip, "indoor": _bool, "v1_start": _optional_int,
-                   "v2_start": _optional_int, "failed": _bool, "contacts": _json_list, "skills": _json_list}
+_SEQUENCE_TYPES = {
+    "scene": str.strip,
+    "sequence": str.strip,
+    "indoor": _bool,
+    "v1_start": _optional_int,
+    "v2_start": _optional_int,
+    "failed": _bool,
+    "contacts": _json_list,
+    "skills": _json_list,
+}
 _MARKER_TYPES = {"scene": str.strip, "id": _int, "x": _number, "y": _number, "z": _number}
 
 
-def _read_table(path: Path, columns: tuple[str, ...], types: dict, schema_name: str,
-                label=lambda row: "") -> list[tuple[str, dict[str, Any]]]:
+def _read_table(
+    path: Path, columns: tuple[str, ...], types: dict, schema_name: str, label=lambda row: ""
+) -> list[tuple[str, dict[str, Any]]]:
     """(where, row) per data line; ``where`` is 'file, line N' for later messages."""
     try:
         text = path.read_text(encoding="utf-8-sig")  # a spreadsheet's byte-order mark is not part of the header
@@ -109,12 +119,20 @@ def _sequence_label(row) -> str:
 def _contact(item) -> dict[str, Any]:
     """A validated contact in the one form the stages read: frame, marker or point, foot."""
     if isinstance(item, dict):
-        return {"frame": item["frame"], "marker": item.get("marker"), "point": item.get("point"),
-                "foot": item.get("foot", "both")}
+        return {
+            "frame": item["frame"],
+            "marker": item.get("marker"),
+            "point": item.get("point"),
+            "foot": item.get("foot", "both"),
+        }
     frame, target, *foot = item
     marker = target if isinstance(target, int) else None
-    return {"frame": frame, "marker": marker, "point": None if marker is not None else target,
-            "foot": foot[0] if foot else "both"}
+    return {
+        "frame": frame,
+        "marker": marker,
+        "point": None if marker is not None else target,
+        "foot": foot[0] if foot else "both",
+    }
 
 
 def read_sequences(path: str | Path) -> list[dict[str, Any]]:
@@ -133,8 +151,10 @@ def read_sequences(path: str | Path) -> list[dict[str, Any]]:
         row["contacts"] = [_contact(item) for item in row["contacts"]]
         for i, (start, end, skill) in enumerate(row["skills"]):
             if end < start:
-                raise InputError(f"{where}{_sequence_label(row)}, field 'skills[{i}]': {skill} segment ends "
-                                 f"(frame {end}) before it starts (frame {start})")
+                raise InputError(
+                    f"{where}{_sequence_label(row)}, field 'skills[{i}]': {skill} segment ends "
+                    f"(frame {end}) before it starts (frame {start})"
+                )
     return [row for _, row in rows]
 
 
@@ -147,8 +167,13 @@ def sequence_row(path: str | Path, scene: str, sequence: str) -> dict[str, Any]:
 
 def read_markers(path: str | Path) -> list[dict[str, Any]]:
     path = Path(path)
-    rows = _read_table(path, MARKER_COLUMNS, _MARKER_TYPES, "markers.schema.yaml",
-                       lambda row: f" (scene {str(row.get('scene', '')).strip()!r})")
+    rows = _read_table(
+        path,
+        MARKER_COLUMNS,
+        _MARKER_TYPES,
+        "markers.schema.yaml",
+        lambda row: f" (scene {str(row.get('scene', '')).strip()!r})",
+    )
     seen = set()
     for where, row in rows:
         if (row["scene"], row["id"]) in seen:

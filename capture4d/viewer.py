@@ -3,6 +3,7 @@ both phones' camera frustums and the contact markers, in the Z-up world.
 
     python -m capture4d.viewer results/demo/seq0     # then open the printed URL
 """
+
 from __future__ import annotations
 
 import argparse
@@ -32,6 +33,7 @@ MARKER_COLOR = (30, 170, 60)
 @dataclass
 class Camera:
     """One phone's camera per frame, in viser's terms."""
+
     wxyz: np.ndarray  # (T, 4) orientation quaternion
     position: np.ndarray  # (T, 3)
     fov: float  # vertical field of view, radians
@@ -86,8 +88,12 @@ def load_sequence(sequence_dir: Path, body_model: str = "standin") -> Sequence:
         raise InputError(f"{sequence_dir / 'sync.json'}, field 'fps': missing or not positive")
     model = BodyModel(load_body_model(body_model))
     with torch.no_grad():
-        vertices = model(*(torch.as_tensor(body[key], dtype=torch.float32)
-                           for key in ("global_orient", "body_pose", "betas", "transl")))["vertices"]
+        vertices = model(
+            *(
+                torch.as_tensor(body[key], dtype=torch.float32)
+                for key in ("global_orient", "body_pose", "betas", "transl")
+            )
+        )["vertices"]
     frames = len(vertices)
     cameras = {view: load_camera(sequence_dir / view / "cameras_aligned.npz", frames) for view in VIEWS}
     return Sequence(float(fps), vertices.numpy(), model.faces.numpy(), cameras)
@@ -120,18 +126,25 @@ class Viewer:
         server.scene.add_mesh_simple("/scene", scene.vertices, scene.faces, color=SCENE_COLOR)
         for marker in scene.markers:
             position = (marker["x"], marker["y"], marker["z"])
-            server.scene.add_icosphere(f"/markers/{marker['id']}", radius=0.04, color=MARKER_COLOR,
-                                       position=position)
+            server.scene.add_icosphere(f"/markers/{marker['id']}", radius=0.04, color=MARKER_COLOR, position=position)
             server.scene.add_label(f"/markers/{marker['id']}/label", f"marker {marker['id']}")
         frames = len(sequence.body_vertices)
         frame = min(max(frame, 0), frames - 1)
-        self.body = server.scene.add_mesh_simple("/body", sequence.body_vertices[frame], sequence.body_faces,
-                                                 color=BODY_COLOR)
+        self.body = server.scene.add_mesh_simple(
+            "/body", sequence.body_vertices[frame], sequence.body_faces, color=BODY_COLOR
+        )
         self.frustums = {
             view: server.scene.add_camera_frustum(
-                f"/cameras/{view}", fov=camera.fov, aspect=camera.aspect, scale=0.25, color=CAMERA_COLORS[view],
-                wxyz=camera.wxyz[frame], position=camera.position[frame])
-            for view, camera in sequence.cameras.items()}
+                f"/cameras/{view}",
+                fov=camera.fov,
+                aspect=camera.aspect,
+                scale=0.25,
+                color=CAMERA_COLORS[view],
+                wxyz=camera.wxyz[frame],
+                position=camera.position[frame],
+            )
+            for view, camera in sequence.cameras.items()
+        }
 
         self.slider = server.gui.add_slider("frame", min=0, max=frames - 1, step=1, initial_value=frame)
         self.playing = server.gui.add_checkbox("play", initial_value=False)
@@ -161,8 +174,15 @@ class Viewer:
         self.server.stop()
 
 
-def serve(sequence_dir: str | Path, scene_dir: str | Path | None = None, body_model: str = "standin",
-          port: int = 8080, host: str = "127.0.0.1", frame: int = 0, max_scene_faces: int = 50_000) -> Viewer:
+def serve(
+    sequence_dir: str | Path,
+    scene_dir: str | Path | None = None,
+    body_model: str = "standin",
+    port: int = 8080,
+    host: str = "127.0.0.1",
+    frame: int = 0,
+    max_scene_faces: int = 50_000,
+) -> Viewer:
     """Start the viewer of a sequence folder (``results/<scene>/<sequence>``) in the background;
     the scene's folder is ``results/<scene>/scene`` unless given."""
     sequence_dir = _require(Path(sequence_dir), "sequence folder")
@@ -181,8 +201,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--max-scene-faces", type=int, default=50_000, help="decimate the scene mesh to this")
     args = parser.parse_args(argv)
     try:
-        viewer = serve(args.sequence_dir, args.scene_dir, args.body_model, args.port, args.host, args.frame,
-                       args.max_scene_faces)
+        viewer = serve(
+            args.sequence_dir, args.scene_dir, args.body_model, args.port, args.host, args.frame, args.max_scene_faces
+        )
     except InputError as err:
         parser.exit(1, f"error: {err}\n")
     print(f"capture4d viewer: open {viewer.url} (Ctrl-C stops it)", flush=True)

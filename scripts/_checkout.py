@@ -6,6 +6,7 @@ without installing it there. It also sizes OpenMP, BLAS and PyTorch to the rule'
 ``threads``, with idle workers sleeping rather than spinning: imported before numpy and
 torch, it runs before they read those settings.
 """
+
 import sys
 from pathlib import Path
 

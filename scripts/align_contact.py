@@ -1,4 +1,5 @@
 """Rule align_contact: body and cameras moved together so the feet meet the contact markers."""
+
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 from dataclasses import replace
@@ -42,8 +43,11 @@ def _scan_check(cameras: list[Cameras], sync: dict):
         matches.append((data["point_frame"] - sync["start"][view], data["points2D"], data["points3D"]))
 
     def scan_px(M: np.ndarray) -> float:
-        return max(scan_reprojection_px(contact.transform_cameras(M, cam.c2w), cam.K, *match)
-                   for cam, match in zip(cameras, matches))
+        return max(
+            scan_reprojection_px(contact.transform_cameras(M, cam.c2w), cam.K, *match)
+            for cam, match in zip(cameras, matches)
+        )
+
     return scan_px
 
 
@@ -61,22 +65,36 @@ def main():
     markers, sources = _markers(w.scene)
     proposed = contact.propose_contacts(feet, markers, fps, **p.propose)
     for c in proposed:
-        log.info("%s: proposed contact at frame %d (%s): marker %d under %s, %.3f m", where, c["frame"], c["where"],
-                 c["marker"], "both feet" if c["foot"] == "both" else f"the {c['foot']} foot", c["distance_m"])
+        log.info(
+            "%s: proposed contact at frame %d (%s): marker %d under %s, %.3f m",
+            where,
+            c["frame"],
+            c["where"],
+            c["marker"],
+            "both feet" if c["foot"] == "both" else f"the {c['foot']} foot",
+            c["distance_m"],
+        )
     annotated = p.contacts
     used = annotated
     if not annotated and p.use_proposed:
         used = [{"frame": c["frame"], "marker": c["marker"], "foot": c["foot"]} for c in proposed]
-    report = {"annotated": annotated, "proposed": proposed, "method": p.method, "gate_m": p.gate_m,
-              "tolerance_m": p.tolerance_m, "scan_gate_px": p.scan_gate_px,
-              "markers": {str(i): {"position": markers[i], "source": sources[i]} for i in sorted(markers)}}
+    report = {
+        "annotated": annotated,
+        "proposed": proposed,
+        "method": p.method,
+        "gate_m": p.gate_m,
+        "tolerance_m": p.tolerance_m,
+        "scan_gate_px": p.scan_gate_px,
+        "markers": {str(i): {"position": markers[i], "source": sources[i]} for i in sorted(markers)},
+    }
     M = np.eye(4)
     if not used:
         report.update(status="skipped", reason="no contacts annotated" + (" or proposed" if p.use_proposed else ""))
     else:
         contacts = contact.resolve_contacts(used, markers, len(feet), where)
-        M, decision = contact.decide_alignment(feet, contacts, p.method, p.tolerance_m, p.gate_m,
-                                               _scan_check(cameras, sync), p.scan_gate_px)
+        M, decision = contact.decide_alignment(
+            feet, contacts, p.method, p.tolerance_m, p.gate_m, _scan_check(cameras, sync), p.scan_gate_px
+        )
         report.update(decision)
         if decision["status"] != "aligned":
             level = logging.INFO if decision["status"] == "within_tolerance" else logging.WARNING
@@ -86,12 +104,27 @@ def main():
     # Check the promise: the re-posed body seen by the moved cameras projects where it did.
     moved_joints = model.pose(aligned)["joints"]
     new_c2w = [contact.transform_cameras(M, cam.c2w) for cam in cameras]
-    change = max(np.abs(project(moved_joints[i], cam.K, c2w[i])[0] - project(body["joints"][i], cam.K,
-                                                                               cam.c2w[i])[0]).max()
-                 for cam, c2w in zip(cameras, new_c2w) for i in range(len(moved_joints)))
+    change = max(
+        np.abs(project(moved_joints[i], cam.K, c2w[i])[0] - project(body["joints"][i], cam.K, cam.c2w[i])[0]).max()
+        for cam, c2w in zip(cameras, new_c2w)
+        for i in range(len(moved_joints))
+    )
     report["projection_change_px"] = float(change)
-    log.info("%s: %s", where, {k: report.get(k) for k in ("status", "residual_before_m", "residual_after_m",
-                                                          "yaw_deg", "translation_m", "projection_change_px")})
+    log.info(
+        "%s: %s",
+        where,
+        {
+            k: report.get(k)
+            for k in (
+                "status",
+                "residual_before_m",
+                "residual_after_m",
+                "yaw_deg",
+                "translation_m",
+                "projection_change_px",
+            )
+        },
+    )
 
     full = dict(np.load(snakemake.input.body, allow_pickle=False))
     full.update(aligned)

@@ -1,4 +1,5 @@
 """Rule check_recording: both phones' recording folders are complete and readable."""
+
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 

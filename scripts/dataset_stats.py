@@ -1,4 +1,5 @@
 """Rule dataset_stats: Figure 3's histograms, statistics and a per-sequence table over what finished."""
+
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 
@@ -27,8 +28,13 @@ def main():
     with atomic_path(o.table_html) as tmp:
         tmp.write_text(page_html("Sequences of the dataset", table_html(columns, rows)))
     write_json(o.stats, stats)
-    logging.getLogger("capture4d").info("dataset: %d sequences in %d scenes, %d failed, %d with warnings",
-                                        stats["sequences"], stats["scenes"], len(stats["failed"]), len(stats["warned"]))
+    logging.getLogger("capture4d").info(
+        "dataset: %d sequences in %d scenes, %d failed, %d with warnings",
+        stats["sequences"],
+        stats["scenes"],
+        len(stats["failed"]),
+        len(stats["warned"]),
+    )
 
 
 run_stage(snakemake.log[0], main)

@@ -1,4 +1,5 @@
 """Rule export_scene: the scene mesh for simulators — OBJ + URDF, MuJoCo colliders, height map."""
+
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 import shutil
@@ -18,15 +19,20 @@ def main():
     with atomic_path(out.urdf) as tmp:
         tmp.write_text(scene_urdf(Path(out.obj).name, name=scene))
     started = time.perf_counter()
-    hulls = DECOMPOSITIONS[p.method](vertices, faces, target_faces=p.target_faces, tile_m=p.tile_m,
-                                     **p.settings)
+    hulls = DECOMPOSITIONS[p.method](vertices, faces, target_faces=p.target_faces, tile_m=p.tile_m, **p.settings)
     seconds = time.perf_counter() - started
     with atomic_path(out.mjcf) as tmp:
         tmp.write_text(scene_mjcf(hulls, name=scene))
     with atomic_path(out.heightmap) as tmp:
         shutil.copyfile(snakemake.input.heightmap, tmp)
-    report = {"triangles": len(faces), "hulls": len(hulls), "decomposition_s": seconds,
-              "hull_vertices": sum(len(v) for v, _ in hulls), "method": p.method, "parameters": p.settings}
+    report = {
+        "triangles": len(faces),
+        "hulls": len(hulls),
+        "decomposition_s": seconds,
+        "hull_vertices": sum(len(v) for v, _ in hulls),
+        "method": p.method,
+        "parameters": p.settings,
+    }
     logging.getLogger("capture4d").info("scene %s: %s", scene, report)
     write_json(out.report, report)
 

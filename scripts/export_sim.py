@@ -1,4 +1,5 @@
 """Rule export_sim: the sequence for simulators — humanoid MJCF, motion clips, skill plan."""
+
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 import pickle
@@ -29,8 +30,11 @@ def main():
     joints, rotations = posed["joints"], posed["joint_rotations"]
 
     with atomic_path(out.humanoid) as tmp:
-        tmp.write_text(humanoid_mjcf(model, body["betas"], kp=p.humanoid["kp"], kd=p.humanoid["kd"],
-                                     name=f"{w.scene}_{w.sequence}"))
+        tmp.write_text(
+            humanoid_mjcf(
+                model, body["betas"], kp=p.humanoid["kp"], kd=p.humanoid["kd"], name=f"{w.scene}_{w.sequence}"
+            )
+        )
     qpos = smpl_to_qpos(body["global_orient"], body["body_pose"], joints[:, 0])
     write_npz(out.qpos, qpos=qpos, fps=fps, hinges=np.array(HINGES))
     write_npz(out.amass, **amass_motion(body["global_orient"], body["body_pose"], body["transl"], body["betas"], fps))
@@ -44,12 +48,17 @@ def main():
     try:
         plan = skill_plan(skills, joints[:, 0], feet, heightmap, fps)
     except InputError as err:
-        raise InputError(f"{p.sheet} (scene {w.scene!r}, sequence {w.sequence!r}), "
-                         f"field 'skills': {err}") from None
-    write_json(out.plan, {"scene": w.scene, "sequence": w.sequence, "fps": fps, "frames": len(qpos),
-                          "segments": plan})
-    log.info("%s/%s: humanoid with %d hinges, %d frames at %g fps, plan %s", w.scene, w.sequence, len(HINGES),
-             len(qpos), fps, [(s["skill"], s["start"], s["end"], s.get("target")) for s in plan])
+        raise InputError(f"{p.sheet} (scene {w.scene!r}, sequence {w.sequence!r}), field 'skills': {err}") from None
+    write_json(out.plan, {"scene": w.scene, "sequence": w.sequence, "fps": fps, "frames": len(qpos), "segments": plan})
+    log.info(
+        "%s/%s: humanoid with %d hinges, %d frames at %g fps, plan %s",
+        w.scene,
+        w.sequence,
+        len(HINGES),
+        len(qpos),
+        fps,
+        [(s["skill"], s["start"], s["end"], s.get("target")) for s in plan],
+    )
 
 
 run_stage(snakemake.log[0], main)

@@ -1,4 +1,5 @@
 """Rule fit_body: SMPL parameters over the sequence in the scene's world."""
+
 import _checkout  # noqa: F401  (puts this checkout's package on the path, sizes the thread pools)
 import logging
 
@@ -29,19 +30,53 @@ def main():
         prior = read_npz(p.gmm_prior, ("means", "covars", "weights"))
         gmm = GMMPrior(prior["means"], prior["covars"], prior["weights"])
     contact = foot_contact(triangulated["joints"], fps, heightmap, triangulated["valid"], StanceSettings(**p.stance))
-    log.info("%s/%s: foot contact from the 3D keypoints in %s of frames (left heel, left toe, right heel, right toe)",
-             w.scene, w.sequence, np.round(contact.mean(0), 2).tolist())
+    log.info(
+        "%s/%s: foot contact from the 3D keypoints in %s of frames (left heel, left toe, right heel, right toe)",
+        w.scene,
+        w.sequence,
+        np.round(contact.mean(0), 2).tolist(),
+    )
     model = BodyModel(load_body_model(p.body_model), dtype=torch.float64)
-    result = fit(model, triangulated["joints"], keypoint_weights(triangulated["valid"]), triangulated["keypoints2d"],
-                 P, heightmap, fps, FitWeights(**p.weights), gmm, (p.iterations_stage_a, p.iterations_stage_b), device,
-                 p.tolerance, contact=contact, dtype=None if p.dtype == "auto" else getattr(torch, p.dtype))
-    log.info("%s/%s: fitted %d frames on %s; iterations per stage %s; final terms %s; loss per stage %s", w.scene,
-             w.sequence, len(result["transl"]), device, result["iterations"], result["terms"], result["history"])
-    write_npz(snakemake.output[0], global_orient=result["global_orient"], body_pose=result["body_pose"],
-              betas=result["betas"], transl=result["transl"], joints=result["joints"], keypoints=result["keypoints"],
-              feet=result["feet"], contact=result["contact"], frame_ids=np.arange(len(result["transl"])),
-              loss_terms=np.array(list(result["terms"].items()), dtype=object).astype(str),
-              stage_losses=np.array([[k, *v] for k, v in result["history"].items()], dtype=str))
+    result = fit(
+        model,
+        triangulated["joints"],
+        keypoint_weights(triangulated["valid"]),
+        triangulated["keypoints2d"],
+        P,
+        heightmap,
+        fps,
+        FitWeights(**p.weights),
+        gmm,
+        (p.iterations_stage_a, p.iterations_stage_b),
+        device,
+        p.tolerance,
+        contact=contact,
+        dtype=None if p.dtype == "auto" else getattr(torch, p.dtype),
+    )
+    log.info(
+        "%s/%s: fitted %d frames on %s; iterations per stage %s; final terms %s; loss per stage %s",
+        w.scene,
+        w.sequence,
+        len(result["transl"]),
+        device,
+        result["iterations"],
+        result["terms"],
+        result["history"],
+    )
+    write_npz(
+        snakemake.output[0],
+        global_orient=result["global_orient"],
+        body_pose=result["body_pose"],
+        betas=result["betas"],
+        transl=result["transl"],
+        joints=result["joints"],
+        keypoints=result["keypoints"],
+        feet=result["feet"],
+        contact=result["contact"],
+        frame_ids=np.arange(len(result["transl"])),
+        loss_terms=np.array(list(result["terms"].items()), dtype=object).astype(str),
+        stage_losses=np.array([[k, *v] for k, v in result["history"].items()], dtype=str),
+    )
 
 
 run_stage(snakemake.log[0], main)

@@ -1,4 +1,5 @@
 """Rule keypoints_2d: keypoints and a person box per raw frame of one view (every frame it recorded)."""
+
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 import zlib
@@ -30,15 +31,32 @@ def main():
     else:
         keypoints, boxes, person = detected(w, np.arange(frames))
         masks = {"masks": person}
-        note = ("MediaPipe BlazePose (solutions.pose, model_complexity 1), 33 landmarks mapped to COCO-17 "
-                "and the feet (heel, foot index as the big toe; no small toe)")
+        note = (
+            "MediaPipe BlazePose (solutions.pose, model_complexity 1), 33 landmarks mapped to COCO-17 "
+            "and the feet (heel, foot index as the big toe; no small toe)"
+        )
     missing = float((keypoints[..., 2] == 0).mean())
     found = float(keypoints[..., 2].any(-1).mean())
-    logging.getLogger("capture4d").info("%s/%s %s: %s keypoints for %d frames, person found in %.1f%% of them, "
-                                        "%.1f%% of keypoints missing", w.scene, w.sequence, w.view, p.backend, frames,
-                                        100 * found, 100 * missing)
-    write_npz(snakemake.output[0], frame_ids=np.arange(frames), view_frame_ids=np.arange(frames),
-              keypoints=keypoints, boxes=boxes, backend=p.backend, note=note, **masks)
+    logging.getLogger("capture4d").info(
+        "%s/%s %s: %s keypoints for %d frames, person found in %.1f%% of them, %.1f%% of keypoints missing",
+        w.scene,
+        w.sequence,
+        w.view,
+        p.backend,
+        frames,
+        100 * found,
+        100 * missing,
+    )
+    write_npz(
+        snakemake.output[0],
+        frame_ids=np.arange(frames),
+        view_frame_ids=np.arange(frames),
+        keypoints=keypoints,
+        boxes=boxes,
+        backend=p.backend,
+        note=note,
+        **masks,
+    )
 
 
 def detected(w, frame_ids):
@@ -46,8 +64,10 @@ def detected(w, frame_ids):
     folder = Path(snakemake.input.frames)
     keypoints, boxes, masks = detect(read_image(folder / f"{f:06d}.jpg", w.scene, w.sequence) for f in frame_ids)
     if not keypoints[..., 2].any():
-        raise InputError(f"{folder} (scene {w.scene!r}, sequence {w.sequence!r}): the detector found no person "
-                         f"in any of the {len(frame_ids)} frames of {w.view} it was given")
+        raise InputError(
+            f"{folder} (scene {w.scene!r}, sequence {w.sequence!r}): the detector found no person "
+            f"in any of the {len(frame_ids)} frames of {w.view} it was given"
+        )
     return keypoints, boxes, masks
 
 
@@ -56,8 +76,10 @@ def imported(w, p, view, frames):
     view_dir = Path(p.phone_folder)
     keypoints = read_imported(view_dir, w.scene, w.sequence, p.import_layout, p.import_person)
     if len(keypoints) < frames:
-        raise InputError(f"{view_dir} (scene {w.scene!r}, sequence {w.sequence!r}): the imported keypoints cover "
-                         f"{len(keypoints)} frames, {w.view} has {frames}")
+        raise InputError(
+            f"{view_dir} (scene {w.scene!r}, sequence {w.sequence!r}): the imported keypoints cover "
+            f"{len(keypoints)} frames, {w.view} has {frames}"
+        )
     keypoints = keypoints[:frames].copy()
     meta = read_meta(Path(snakemake.input.recording).parent, w.scene, w.sequence)
     keypoints[..., :2] = np.where(keypoints[..., 2:] > 0, upright_points(keypoints[..., :2], meta, view["scale"]), 0)
@@ -75,16 +97,29 @@ def simulated(w, p, view, frames):
     index = np.clip(np.arange(frames) - start, 0, len(truth["transl"]) - 1)
     model = BodyModel(load_body_model(p.body_model), dtype=torch.float64)
     with torch.no_grad():
-        out = model(*(torch.as_tensor(truth[k][index]) for k in ("global_orient", "body_pose")),
-                    torch.as_tensor(truth["betas"]), torch.as_tensor(truth["transl"][index]))
+        out = model(
+            *(torch.as_tensor(truth[k][index]) for k in ("global_orient", "body_pose")),
+            torch.as_tensor(truth["betas"]),
+            torch.as_tensor(truth["transl"][index]),
+        )
         coco = model.keypoints(out["vertices"], out["joints"]).numpy()
     c2w = cameras["c2w"][:frames] @ sensor_to_upright(view["rotate_upright_cw"])
     scene_v, scene_f = read_mesh(snakemake.input.truth_scene)
     s = p.simulated
     noise = NoiseModel(s["sigma_px"], s["dropout"], s["swap_frames"])
     rng = np.random.default_rng([s["seed"], zlib.crc32(f"{w.scene}/{w.sequence}/{w.view}".encode())])
-    keypoints, boxes = simulate(coco, out["vertices"].numpy(), model.data.faces, scene_v, scene_f,
-                                np.asarray(view["K"]), c2w, (view["width"], view["height"]), noise, rng)
+    keypoints, boxes = simulate(
+        coco,
+        out["vertices"].numpy(),
+        model.data.faces,
+        scene_v,
+        scene_f,
+        np.asarray(view["K"]),
+        c2w,
+        (view["width"], view["height"]),
+        noise,
+        rng,
+    )
     return keypoints, boxes, "simulated detector: true keypoints projected with noise (synthetic captures only)"
 
 

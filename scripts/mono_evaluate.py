@@ -1,4 +1,5 @@
 """Rule mono_evaluate: the monocular body and cameras against ground truth (the two-view branch's metrics)."""
+
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 
@@ -15,10 +16,14 @@ def main():
     truth = read_npz(snakemake.input.truth_body, ("joints", "feet"))
     body = read_npz(snakemake.input.body, ("joints", "feet"))
     cameras = read_npz(snakemake.input.cameras, ("c2w",))["c2w"]
-    truth_c2w = (read_synchronised(snakemake.input.truth_cameras, ("c2w",), sync, w.view)["c2w"]
-                 @ sensor_to_upright(view["rotate_upright_cw"]))
-    result = {"view": w.view, **camera_metrics(cameras, truth_c2w),
-              **motion_metrics(body["joints"], body["feet"], truth["joints"], truth["feet"], sync["fps"])}
+    truth_c2w = read_synchronised(snakemake.input.truth_cameras, ("c2w",), sync, w.view)["c2w"] @ sensor_to_upright(
+        view["rotate_upright_cw"]
+    )
+    result = {
+        "view": w.view,
+        **camera_metrics(cameras, truth_c2w),
+        **motion_metrics(body["joints"], body["feet"], truth["joints"], truth["feet"], sync["fps"]),
+    }
     logging.getLogger("capture4d").info("%s/%s %s monocular: %s", w.scene, w.sequence, w.view, result)
     write_json(snakemake.output[0], result)
 

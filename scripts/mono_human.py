@@ -1,6 +1,7 @@
 """Rule mono_human: SMPL per synchronised frame in one view's camera with eq. 5's weak-perspective
 camera: a single-view fit to the view's 2D keypoints (built in), or a VIMO/GVHMR/4D-Humans-style
 file checked and cut to the synchronised frames (import)."""
+
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 
@@ -24,9 +25,11 @@ def imported(start: int, frames: int) -> dict:
     wanted = start + np.arange(frames)
     missing = [int(f) for f in wanted if int(f) not in index]
     if missing:
-        raise InputError(f"{snakemake.input.imported} (scene {w.scene!r}, sequence {w.sequence!r}, field 'frame_ids'): "
-                         f"{len(missing)} of the synchronised frames {wanted[0]}-{wanted[-1]} missing, "
-                         f"the first {missing[0]}")
+        raise InputError(
+            f"{snakemake.input.imported} (scene {w.scene!r}, sequence {w.sequence!r}, field 'frame_ids'): "
+            f"{len(missing)} of the synchronised frames {wanted[0]}-{wanted[-1]} missing, "
+            f"the first {missing[0]}"
+        )
     rows = np.array([index[int(f)] for f in wanted])
     per_frame = ("frame_ids", "global_orient", "body_pose", "cam", "valid")
     return {k: (v[rows] if k in per_frame or (k == "betas" and v.ndim == 2) else v) for k, v in human.items()}
@@ -45,8 +48,14 @@ def main():
         human = fit_single_view(model, keypoints, np.asarray(view["K"]), p.min_conf, tuple(p.iterations), p.prior)
         human["frame_ids"] = start + np.arange(frames)
     logging.getLogger("capture4d").info(
-        "%s/%s %s: %d frames, %d with a person; median weak-perspective scale %.1f px/m", w.scene, w.sequence, w.view,
-        frames, int(human["valid"].sum()), float(np.median(human["cam"][:, 0])))
+        "%s/%s %s: %d frames, %d with a person; median weak-perspective scale %.1f px/m",
+        w.scene,
+        w.sequence,
+        w.view,
+        frames,
+        int(human["valid"].sum()),
+        float(np.median(human["cam"][:, 0])),
+    )
     extra = {k: human[k] for k in ("facing_away", "reprojection_px") if k in human}
     write_human(snakemake.output[0], human, backend=np.array(p.backend), **extra)
 

@@ -1,5 +1,6 @@
 """Rule mono_scene: per chunk of one view's frames, cameras and depth maps in the chunk's own scale:
 structure from motion with pycolmap (built in), or a GPU model's chunk files checked and copied (import)."""
+
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 from pathlib import Path
 
@@ -21,13 +22,21 @@ def built_in(out: Path, view: dict, start: int, frames: int) -> None:
     shape = (view["height"], view["width"])
     paths = {int(f): Path(snakemake.input.frames) / f"{f:06d}.jpg" for f in keyframes}
     try:
-        chunks = reconstruct_chunks(paths, lambda f: person_region(shape, detections["boxes"][f],
-                                                                   None if masks is None else masks[f]),
-                                    np.asarray(view["K"]), (view["width"], view["height"]), p.chunk_size,
-                                    p.chunk_overlap, snakemake.threads, p.max_features, p.cell_px)
+        chunks = reconstruct_chunks(
+            paths,
+            lambda f: person_region(shape, detections["boxes"][f], None if masks is None else masks[f]),
+            np.asarray(view["K"]),
+            (view["width"], view["height"]),
+            p.chunk_size,
+            p.chunk_overlap,
+            snakemake.threads,
+            p.max_features,
+            p.cell_px,
+        )
     except RuntimeError as err:
-        raise InputError(f"{snakemake.input.frames} (scene {w.scene!r}, sequence {w.sequence!r}), monocular "
-                         f"chunks: {err}") from None
+        raise InputError(
+            f"{snakemake.input.frames} (scene {w.scene!r}, sequence {w.sequence!r}), monocular chunks: {err}"
+        ) from None
     for k, chunk in enumerate(chunks):
         write_scene_chunk(out / f"chunk_{k:03d}.npz", chunk)
 

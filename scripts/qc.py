@@ -1,4 +1,5 @@
 """Rule qc: one sequence's QC figures, numbers with pass/warn checks, and its overview page."""
+
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 import shutil
@@ -23,11 +24,13 @@ def main():
         aligned_cameras={v: Cameras.load(path).as_dict() for v, path in zip(VIEWS, i.aligned_cameras)},
         keypoints3d=read_npz(i.keypoints3d, ("joints", "valid", "keypoints2d")),
         body=read_npz(i.body, ("joints", "keypoints", "feet", "stage_losses", "loss_terms")),
-        sync=read_json(i.sync), contact=contact,
+        sync=read_json(i.sync),
+        contact=contact,
         heightmap=HeightMap.load(i.heightmap).as_dict(),
         thresholds=snakemake.params.thresholds,
         figure_paths={name: o[name] for name in FIGURES},
-        stance=StanceSettings(**snakemake.params.stance))
+        stance=StanceSettings(**snakemake.params.stance),
+    )
     with atomic_path(o.sync) as tmp:
         shutil.copyfile(i.sync_plot, tmp)
     qc["figures"] = {name: o[name] for name in (*FIGURES, "sync")}
@@ -40,8 +43,9 @@ def main():
     with atomic_path(o.overview) as tmp:
         tmp.write_text(page)
     warned = [name for name, c in qc["checks"].items() if c["flag"] == "warn"]
-    logging.getLogger("capture4d").info("%s/%s: QC %s%s", w.scene, w.sequence, qc["status"],
-                                        f" ({', '.join(warned)})" if warned else "")
+    logging.getLogger("capture4d").info(
+        "%s/%s: QC %s%s", w.scene, w.sequence, qc["status"], f" ({', '.join(warned)})" if warned else ""
+    )
 
 
 run_stage(snakemake.log[0], main)

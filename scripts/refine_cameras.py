@@ -1,4 +1,5 @@
 """Rule refine_cameras: both phones' cameras in the scene world, refined together."""
+
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 
@@ -18,9 +19,13 @@ def _fit(path, sync: dict, view: str, fps: float) -> ViewFit:
     start, count = sync["start"][view], sync["frames"]
     inside = (data["point_frame"] >= start) & (data["point_frame"] < start + count)
     frame = data["point_frame"] - start
-    details = {int(f): {"points2D": data["points2D"][inside & (frame == f)],
-                        "points3D": data["points3D"][inside & (frame == f)]}
-               for f in np.unique(frame[inside])}
+    details = {
+        int(f): {
+            "points2D": data["points2D"][inside & (frame == f)],
+            "points3D": data["points3D"][inside & (frame == f)],
+        }
+        for f in np.unique(frame[inside])
+    }
     parameters = {k[4:]: data[k] for k in data if k.startswith("fit_")}
     parameters["scale"], parameters["yaw"] = float(parameters["scale"]), float(parameters["yaw"])
     parameters["knots"] = parameters["knots"] - start / fps
@@ -35,15 +40,25 @@ def main():
     sync = read_json(snakemake.input.sync)
     fps = read_json(snakemake.input.views[0])["fps"]
     fits = [_fit(path, sync, view, fps) for path, view in zip(snakemake.input.fits, VIEWS)]
-    keypoints = np.stack([read_synchronised(path, ("keypoints",), sync, view)["keypoints"]
-                          for path, view in zip(snakemake.input.keypoints, VIEWS)])
+    keypoints = np.stack(
+        [
+            read_synchronised(path, ("keypoints",), sync, view)["keypoints"]
+            for path, view in zip(snakemake.input.keypoints, VIEWS)
+        ]
+    )
     cameras, report = refine_cameras(fits, fps, p.smoothness, keypoints, p.human_weight, p.min_conf)
     logging.getLogger("capture4d").info("%s/%s cameras refined: %s", w.scene, w.sequence, report)
     for view, c2w, fit, path, meta in zip(VIEWS, cameras, fits, snakemake.output.cameras, snakemake.input.views):
         meta = read_json(meta)
-        Cameras(frame_ids=np.arange(len(c2w)), view_frame_ids=sync["start"][view] + np.arange(len(c2w)),
-                c2w=c2w, K=fit.K, width=meta["width"], height=meta["height"],
-                registered_frames=np.array(sorted(fit.details))).save(path)
+        Cameras(
+            frame_ids=np.arange(len(c2w)),
+            view_frame_ids=sync["start"][view] + np.arange(len(c2w)),
+            c2w=c2w,
+            K=fit.K,
+            width=meta["width"],
+            height=meta["height"],
+            registered_frames=np.array(sorted(fit.details)),
+        ).save(path)
     write_json(snakemake.output.report, report)
 
 

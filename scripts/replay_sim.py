@@ -1,4 +1,5 @@
 """Rule replay_sim: the exported clip replayed in MuJoCo, with the policy's rewards and observations."""
+
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 import time
@@ -41,12 +42,21 @@ def main():
     yaw, _ = imitation.heading_frame(reference["pos"][:, 0], imitation.quat_to_matrix(reference["quat"][:, 0]))
     proprio = imitation.proprioception(reference["pos"], reference["quat"], reference["vel"], reference["angvel"])
     local_map = imitation.egocentric_heightmap(heightmap, reference["pos"][:, 0], yaw)
-    targets = imitation.target_states(reference["pos"], reference["quat"], reference["vel"], reference["angvel"], 0,
-                                      reference["pos"][0, 0], imitation.quat_to_matrix(reference["quat"][0, 0]))
+    targets = imitation.target_states(
+        reference["pos"],
+        reference["quat"],
+        reference["vel"],
+        reference["angvel"],
+        0,
+        reference["pos"][0, 0],
+        imitation.quat_to_matrix(reference["quat"][0, 0]),
+    )
 
     skills = segment_rewards(reference, plan, fps)
     report = {
-        "frames": len(qpos), "fps": fps, "replay_fps": len(qpos) / seconds,
+        "frames": len(qpos),
+        "fps": fps,
+        "replay_fps": len(qpos) / seconds,
         "tracking_self": _stats(track_self) | {"min": float(track_self.min())},
         "tracking_perturbed": _stats(track_perturbed) | {"mean": float(track_perturbed.mean())},
         "perturbation": {"root_m": p.perturb_m, "hinge_rad": p.perturb_rad},
@@ -55,13 +65,21 @@ def main():
         "foot_contact_ratio": reference["foot_contact"].mean(0).tolist(),
         "foot_sliding_mm": 1000 * foot_sliding_m(reference, heightmap),
         "skills": [{k: v for k, v in s.items() if k != "reward"} for s in skills],
-        "observation_sizes": {"proprioception": proprio.shape[-1], "heightmap": list(local_map.shape[-2:]),
-                              "target_states": list(targets.shape)},
+        "observation_sizes": {
+            "proprioception": proprio.shape[-1],
+            "heightmap": list(local_map.shape[-2:]),
+            "target_states": list(targets.shape),
+        },
     }
     log.info("%s/%s: %s", w.scene, w.sequence, report)
-    write_npz(snakemake.output.frames, tracking_self=track_self, tracking_perturbed=track_perturbed,
-              penetration_m=reference["penetration_m"], foot_contact=reference["foot_contact"],
-              **{f"skill_{i}_{s['skill']}": s["reward"] for i, s in enumerate(skills)})
+    write_npz(
+        snakemake.output.frames,
+        tracking_self=track_self,
+        tracking_perturbed=track_perturbed,
+        penetration_m=reference["penetration_m"],
+        foot_contact=reference["foot_contact"],
+        **{f"skill_{i}_{s['skill']}": s["reward"] for i, s in enumerate(skills)},
+    )
     write_json(snakemake.output.report, report)
 
 

@@ -1,4 +1,5 @@
 """Rule scene_colmap: the sparse model in the scan's world, in COLMAP's binary format."""
+
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 import shutil

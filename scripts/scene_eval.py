@@ -1,4 +1,5 @@
 """Rule scene_eval: mesh accuracy against ground truth, and the sparse model's figures."""
+
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 
@@ -17,8 +18,11 @@ def marker_errors(detected_path, truth_path, scene) -> dict:
     truth = {m["id"]: np.array([m["x"], m["y"], m["z"]]) for m in read_markers(truth_path) if m["scene"] == scene}
     found = {m["id"]: np.array([m["x"], m["y"], m["z"]]) for m in read_markers(detected_path) if m["scene"] == scene}
     errors = {str(i): float(np.linalg.norm(found[i] - truth[i])) for i in sorted(truth) if i in found}
-    return {"marker_error_m": errors, "markers_missed": sorted(set(truth) - set(found)),
-            "markers_spurious": sorted(set(found) - set(truth))}
+    return {
+        "marker_error_m": errors,
+        "markers_missed": sorted(set(truth) - set(found)),
+        "markers_spurious": sorted(set(found) - set(truth)),
+    }
 
 
 def main():
@@ -35,8 +39,11 @@ def main():
         v, f = read_mesh(snakemake.input[key])
         pred = sample_surface(v, f, p.samples, rng)
         result[key] = mesh_accuracy(pred, (v, f), truth[seen], (truth_v, truth_f))
-    result.update(chamfer_m=result["mesh"]["chamfer_m"], fscore_2cm=result["mesh"]["fscore_2cm"],
-                  fscore_5cm=result["mesh"]["fscore_5cm"])
+    result.update(
+        chamfer_m=result["mesh"]["chamfer_m"],
+        fscore_2cm=result["mesh"]["fscore_2cm"],
+        fscore_5cm=result["mesh"]["fscore_5cm"],
+    )
     result.update(read_json(snakemake.input.colmap))
     if snakemake.input.get("truth_markers"):
         result.update(marker_errors(snakemake.input.markers, snakemake.input.truth_markers, scene))

@@ -1,4 +1,5 @@
 """Rule scene_mesh: cleaned, simplified mesh.ply and the height map."""
+
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 
@@ -17,8 +18,11 @@ def main():
     vertices, faces = read_mesh(snakemake.input[0])
     vertices, faces, stats = clean_and_simplify(vertices, faces, p.mesh["min_component_m"], p.mesh["target_faces"])
     grid = height_map(vertices, faces, p.heightmap["cell_m"], p.heightmap["max_above_floor_m"])
-    stats.update(floor_z=float(grid["floor_z"]), heightmap_shape=list(grid["height"].shape),
-                 heightmap_covered=float(np.isfinite(grid["height"]).mean()))
+    stats.update(
+        floor_z=float(grid["floor_z"]),
+        heightmap_shape=list(grid["height"].shape),
+        heightmap_covered=float(np.isfinite(grid["height"]).mean()),
+    )
     logging.getLogger("capture4d").info("scene %s: %s", snakemake.wildcards.scene, stats)
     mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(vertices), o3d.utility.Vector3iVector(faces))
     mesh.compute_vertex_normals()

@@ -1,4 +1,5 @@
 """Rule sync_views: the common interval of both views; two independent proposals for the start indices."""
+
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 import shutil
@@ -34,10 +35,13 @@ def _by_keypoints(w, p, frames: dict) -> dict:
         kp.append(read_npz(path, ("keypoints",))["keypoints"])
         cams.append(read_npz(fit, ("c2w", "K")))
         if len(kp[-1]) != frames[view] or len(cams[-1]["c2w"]) != frames[view]:
-            raise InputError(f"{path}, {fit} (scene {w.scene!r}, sequence {w.sequence!r}): {len(kp[-1])} keypoint "
-                             f"and {len(cams[-1]['c2w'])} camera frames, {view} has {frames[view]}")
-    return keypoint_offset(kp[0], kp[1], cams[0]["K"], cams[0]["c2w"], cams[1]["K"], cams[1]["c2w"],
-                           p.min_overlap, p.truncate_px)
+            raise InputError(
+                f"{path}, {fit} (scene {w.scene!r}, sequence {w.sequence!r}): {len(kp[-1])} keypoint "
+                f"and {len(cams[-1]['c2w'])} camera frames, {view} has {frames[view]}"
+            )
+    return keypoint_offset(
+        kp[0], kp[1], cams[0]["K"], cams[0]["c2w"], cams[1]["K"], cams[1]["c2w"], p.min_overlap, p.truncate_px
+    )
 
 
 def main():
@@ -56,39 +60,71 @@ def main():
     cue_offset = proposals["v2"]["start"] - proposals["v1"]["start"]
     agreement = cue_offset - by_keypoints["offset"]
     agree = abs(agreement) <= p.max_estimate_gap_frames
-    both = (f"the cue vanishes at v1 {proposals['v1']['start']}, v2 {proposals['v2']['start']} (v2 - v1 = "
-            f"{cue_offset:+d}); the keypoints agree best at v2 - v1 = {by_keypoints['offset']:+.2f}")
+    both = (
+        f"the cue vanishes at v1 {proposals['v1']['start']}, v2 {proposals['v2']['start']} (v2 - v1 = "
+        f"{cue_offset:+d}); the keypoints agree best at v2 - v1 = {by_keypoints['offset']:+.2f}"
+    )
     where = f"{p.sheet} (scene {w.scene!r}, sequence {w.sequence!r}"
     if not agree:
-        log.warning("%s): the two sync estimates disagree by %.1f frames: %s; check %s", where, agreement, both,
-                    evidence)
+        log.warning(
+            "%s): the two sync estimates disagree by %.1f frames: %s; check %s", where, agreement, both, evidence
+        )
     missing = [view for view in VIEWS if sheet[view] is None]
     if missing:
-        raise InputError(f"{where}, field {missing[0] + '_start'!r}): not annotated yet; {both} "
-                         f"(evidence: {evidence})")
+        raise InputError(f"{where}, field {missing[0] + '_start'!r}): not annotated yet; {both} (evidence: {evidence})")
     for view in VIEWS:
         if sheet[view] >= frames[view]:
-            raise InputError(f"{where}, field '{view}_start'): {sheet[view]} is past the end of {view}, "
-                             f"which has {frames[view]} frames")
+            raise InputError(
+                f"{where}, field '{view}_start'): {sheet[view]} is past the end of {view}, "
+                f"which has {frames[view]} frames"
+            )
         gap = abs(sheet[view] - proposals[view]["start"])
         if gap > p.max_disagreement_frames:
-            log.warning("%s, field '%s_start'): the sheet says %d but the cue vanishes at %d; check %s",
-                        where, view, sheet[view], proposals[view]["start"], evidence)
+            log.warning(
+                "%s, field '%s_start'): the sheet says %d but the cue vanishes at %d; check %s",
+                where,
+                view,
+                sheet[view],
+                proposals[view]["start"],
+                evidence,
+            )
     sheet_offset = sheet["v2"] - sheet["v1"]
     if abs(sheet_offset - by_keypoints["offset"]) > p.max_disagreement_frames:
-        log.warning("%s): the sheet's v2_start - v1_start is %+d but the keypoints agree best at %+.2f; check %s",
-                    where, sheet_offset, by_keypoints["offset"], evidence)
+        log.warning(
+            "%s): the sheet's v2_start - v1_start is %+d but the keypoints agree best at %+.2f; check %s",
+            where,
+            sheet_offset,
+            by_keypoints["offset"],
+            evidence,
+        )
     count = common_interval(sheet, frames)
-    log.info("%s/%s: %d synchronised frames from v1 %d and v2 %d; %s", w.scene, w.sequence, count, sheet["v1"],
-             sheet["v2"], both)
+    log.info(
+        "%s/%s: %d synchronised frames from v1 %d and v2 %d; %s",
+        w.scene,
+        w.sequence,
+        count,
+        sheet["v1"],
+        sheet["v2"],
+        both,
+    )
     confidence = min(by_keypoints["confidence"], *(proposals[v]["confidence"] for v in VIEWS)) if agree else 0.0
-    write_json(snakemake.output.sync, {
-        "frames": count, "start": sheet, "fps": read_json(snakemake.input.views[0])["fps"],
-        "proposal": proposals,  # the cue's, per view
-        "keypoints": {k: by_keypoints[k] for k in ("offset", "cost_px", "second_cost_px", "confidence")},
-        "cue_offset": cue_offset, "agreement_frames": agreement, "estimates_agree": agree, "confidence": confidence,
-        "disagreement_frames": {v: sheet[v] - proposals[v]["start"] for v in VIEWS},
-        "sheet_vs_keypoints_frames": sheet_offset - by_keypoints["offset"], "evidence": evidence})
+    write_json(
+        snakemake.output.sync,
+        {
+            "frames": count,
+            "start": sheet,
+            "fps": read_json(snakemake.input.views[0])["fps"],
+            "proposal": proposals,  # the cue's, per view
+            "keypoints": {k: by_keypoints[k] for k in ("offset", "cost_px", "second_cost_px", "confidence")},
+            "cue_offset": cue_offset,
+            "agreement_frames": agreement,
+            "estimates_agree": agree,
+            "confidence": confidence,
+            "disagreement_frames": {v: sheet[v] - proposals[v]["start"] for v in VIEWS},
+            "sheet_vs_keypoints_frames": sheet_offset - by_keypoints["offset"],
+            "evidence": evidence,
+        },
+    )
 
 
 run_stage(snakemake.log[0], main)

@@ -1,4 +1,5 @@
 """Rule triangulate: 3D keypoints per synchronised frame in the scene world."""
+
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 
@@ -15,8 +16,12 @@ from capture4d.views import VIEWS, read_synchronised
 def main():
     w = snakemake.wildcards
     sync = read_json(snakemake.input.sync)
-    keypoints = np.stack([read_synchronised(f, ("keypoints",), sync, view)["keypoints"]
-                          for f, view in zip(snakemake.input.keypoints, VIEWS)])
+    keypoints = np.stack(
+        [
+            read_synchronised(f, ("keypoints",), sync, view)["keypoints"]
+            for f, view in zip(snakemake.input.keypoints, VIEWS)
+        ]
+    )
     cameras = [Cameras.load(f).as_dict() for f in snakemake.input.cameras]
     P = np.stack([projection_matrices(c["K"], c["c2w"]) for c in cameras])
     result = triangulate(keypoints, P, sync["fps"], Settings.from_config(dict(snakemake.params.items())))
@@ -25,14 +30,37 @@ def main():
     dropped = {k: v for k, v in counts.items() if k not in KEPT}
     logging.getLogger("capture4d").info(
         "%s/%s: %d of %d joint-frames kept %s, dropped %s; %d view-frames had left/right swapped; "
-        "refinement %s after %d iterations; views' median residual %s px", w.scene, w.sequence,
-        sum(kept.values()), sum(counts.values()), kept, dropped, int(result["swapped"].sum()),
-        "converged" if result["converged"] else "stopped", result["iterations"],
-        np.round(result["view_offset_px"], 1).tolist())
-    write_npz(snakemake.output[0], frame_ids=np.arange(len(result["joints"])),
-              **{key: result[key] for key in ("joints", "valid", "confidence", "residual_px", "swapped", "joints_dlt",
-                                              "status", "status_names", "status_counts")},
-              keypoints2d=result["keypoints"])
+        "refinement %s after %d iterations; views' median residual %s px",
+        w.scene,
+        w.sequence,
+        sum(kept.values()),
+        sum(counts.values()),
+        kept,
+        dropped,
+        int(result["swapped"].sum()),
+        "converged" if result["converged"] else "stopped",
+        result["iterations"],
+        np.round(result["view_offset_px"], 1).tolist(),
+    )
+    write_npz(
+        snakemake.output[0],
+        frame_ids=np.arange(len(result["joints"])),
+        **{
+            key: result[key]
+            for key in (
+                "joints",
+                "valid",
+                "confidence",
+                "residual_px",
+                "swapped",
+                "joints_dlt",
+                "status",
+                "status_names",
+                "status_counts",
+            )
+        },
+        keypoints2d=result["keypoints"],
+    )
 
 
 run_stage(snakemake.log[0], main)

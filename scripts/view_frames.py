@@ -1,4 +1,5 @@
 """Rule view_frames: upright, scaled frames and the intrinsics of the stored image."""
+
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 from pathlib import Path
@@ -35,18 +36,45 @@ def main():
         holes = gaps(recorded, recorded[-1] + 1)
         longest = max((b - a + 1 for a, b in holes), default=0)
         if longest > p.max_gap_frames:
-            raise InputError(f"{describe(view_dir, w.scene, w.sequence)}: frames {describe_gaps(holes)} are missing "
-                             f"({len(filled)} of {recorded[-1] + 1}; the longest gap is {longest} frames, "
-                             f"views.max_gap_frames allows {p.max_gap_frames})")
+            raise InputError(
+                f"{describe(view_dir, w.scene, w.sequence)}: frames {describe_gaps(holes)} are missing "
+                f"({len(filled)} of {recorded[-1] + 1}; the longest gap is {longest} frames, "
+                f"views.max_gap_frames allows {p.max_gap_frames})"
+            )
     count = recorded[-1] + 1
     if filled:
-        log.warning("%s/%s %s: %d missing frames filled with their nearest recorded neighbour: %s", w.scene,
-                    w.sequence, w.view, len(filled), ", ".join(f"{f}<-{s}" for f, s in filled.items()))
-    log.info("%s/%s %s: %d frames (%d recorded, %d filled), upright %dx%d", w.scene, w.sequence, w.view, count,
-             len(recorded), len(filled), width, height)
-    write_json(snakemake.output.view, {"K": K, "width": width, "height": height, "fps": meta.fps,
-                                       "frames": count, "rotate_upright_cw": meta.rotation, "scale": p.scale,
-                                       "filled": {str(f): s for f, s in filled.items()}})
+        log.warning(
+            "%s/%s %s: %d missing frames filled with their nearest recorded neighbour: %s",
+            w.scene,
+            w.sequence,
+            w.view,
+            len(filled),
+            ", ".join(f"{f}<-{s}" for f, s in filled.items()),
+        )
+    log.info(
+        "%s/%s %s: %d frames (%d recorded, %d filled), upright %dx%d",
+        w.scene,
+        w.sequence,
+        w.view,
+        count,
+        len(recorded),
+        len(filled),
+        width,
+        height,
+    )
+    write_json(
+        snakemake.output.view,
+        {
+            "K": K,
+            "width": width,
+            "height": height,
+            "fps": meta.fps,
+            "frames": count,
+            "rotate_upright_cw": meta.rotation,
+            "scale": p.scale,
+            "filled": {str(f): s for f, s in filled.items()},
+        },
+    )
 
 
 run_stage(snakemake.log[0], main)

@@ -1,4 +1,5 @@
 """Rule view_ingest: a SpectacularAI recording as the view's canonical intrinsics, trajectory and video."""
+
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 import os
@@ -21,12 +22,27 @@ def main():
     result = ingest(Path(snakemake.input.log).parent, w.scene, w.sequence, snakemake.params.min_tracked_ratio)
     report = result["report"]
     log = logging.getLogger("capture4d")
-    log.info("%s/%s %s: %s tracked %d of %d frames in %.1f s; status %s; rotate_upright_cw %d", w.scene, w.sequence,
-             w.view, report["sdk"], report["tracked"], report["frames"], report["vio_seconds"], report["status"],
-             report["rotate_upright_cw"])
+    log.info(
+        "%s/%s %s: %s tracked %d of %d frames in %.1f s; status %s; rotate_upright_cw %d",
+        w.scene,
+        w.sequence,
+        w.view,
+        report["sdk"],
+        report["tracked"],
+        report["frames"],
+        report["vio_seconds"],
+        report["status"],
+        report["rotate_upright_cw"],
+    )
     if report["video_frames"] > report["frames"]:
-        log.warning("%s/%s %s: the video has %d frames, data.jsonl %d frame lines; the last frames have no "
-                    "timestamp", w.scene, w.sequence, w.view, report["video_frames"], report["frames"])
+        log.warning(
+            "%s/%s %s: the video has %d frames, data.jsonl %d frame lines; the last frames have no timestamp",
+            w.scene,
+            w.sequence,
+            w.view,
+            report["video_frames"],
+            report["frames"],
+        )
     if report["gaps"]:
         log.warning("%s/%s %s: frames without tracking (first, last): %s", w.scene, w.sequence, w.view, report["gaps"])
     # The video keeps its own container; FFmpeg (OpenCV's reader included) reads it from its content.

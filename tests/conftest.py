@@ -1,4 +1,5 @@
 """Fixtures shared by the workflow tests: the real ``snakemake`` command on a tiny generated capture."""
+
 import subprocess
 import sys
 import time
@@ -23,11 +24,26 @@ def tiny_config() -> dict:
     return config
 
 
-def snakemake(workdir: Path, *args: str, timeout: int = 1200, snakefile: Path = ROOT / "Snakefile"
-              ) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "snakemake", "--snakefile", str(snakefile),
-                           "--directory", str(workdir), "--cores", "2", *args],
-                          capture_output=True, text=True, timeout=timeout)
+def snakemake(
+    workdir: Path, *args: str, timeout: int = 1200, snakefile: Path = ROOT / "Snakefile"
+) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "snakemake",
+            "--snakefile",
+            str(snakefile),
+            "--directory",
+            str(workdir),
+            "--cores",
+            "2",
+            *args,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 def write_config(workdir: Path, config: dict) -> None:

@@ -19,8 +19,12 @@ def model():
 
 
 def _zeros(frames=2):
-    return (torch.zeros(frames, 3, dtype=torch.float64), torch.zeros(frames, 23, 3, dtype=torch.float64),
-            torch.zeros(10, dtype=torch.float64), torch.zeros(frames, 3, dtype=torch.float64))
+    return (
+        torch.zeros(frames, 3, dtype=torch.float64),
+        torch.zeros(frames, 23, 3, dtype=torch.float64),
+        torch.zeros(10, dtype=torch.float64),
+        torch.zeros(frames, 3, dtype=torch.float64),
+    )
 
 
 def test_standin_has_smpl_layout():
@@ -110,8 +114,7 @@ def test_axis_angle_matches_scipy_and_is_smooth_at_zero():
 
     aa = torch.tensor([[0.0, 0.0, 0.0], [1e-9, 0, 0], [0.5, -0.2, 2.5]], dtype=torch.float64, requires_grad=True)
     mats = axis_angle_to_matrix(aa)
-    np.testing.assert_allclose(mats.detach().numpy(), Rotation.from_rotvec(aa.detach().numpy()).as_matrix(),
-                               atol=1e-12)
+    np.testing.assert_allclose(mats.detach().numpy(), Rotation.from_rotvec(aa.detach().numpy()).as_matrix(), atol=1e-12)
     mats.sum().backward()
     assert torch.isfinite(aa.grad).all()
 
@@ -161,12 +164,18 @@ def test_loads_pickle_with_chumpy_objects_without_chumpy(tmp_path):
     chumpy.ch = _fake_chumpy()
     sys.modules["chumpy"], sys.modules["chumpy.ch"] = chumpy, chumpy.ch
     try:
-        data = {"v_template": chumpy.ch.Ch(arrays["v_template"]), "shapedirs": chumpy.ch.Ch(arrays["shapedirs"]),
-                "posedirs": chumpy.ch.Ch(arrays["posedirs"]), "weights": chumpy.ch.Ch(arrays["weights"]),
-                "J_regressor": scipy.sparse.csc_matrix(arrays["J_regressor"]), "f": arrays["f"],
-                "kintree_table": arrays["kintree_table"], "bs_style": "lbs",
-                "coco_face_vertices": arrays["coco_face_vertices"],
-                "foot_keypoint_vertices": arrays["foot_keypoint_vertices"]}
+        data = {
+            "v_template": chumpy.ch.Ch(arrays["v_template"]),
+            "shapedirs": chumpy.ch.Ch(arrays["shapedirs"]),
+            "posedirs": chumpy.ch.Ch(arrays["posedirs"]),
+            "weights": chumpy.ch.Ch(arrays["weights"]),
+            "J_regressor": scipy.sparse.csc_matrix(arrays["J_regressor"]),
+            "f": arrays["f"],
+            "kintree_table": arrays["kintree_table"],
+            "bs_style": "lbs",
+            "coco_face_vertices": arrays["coco_face_vertices"],
+            "foot_keypoint_vertices": arrays["foot_keypoint_vertices"],
+        }
         path = tmp_path / "SMPL_NEUTRAL.pkl"
         path.write_bytes(pickle.dumps(data, protocol=2))
     finally:

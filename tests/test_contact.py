@@ -101,18 +101,25 @@ def test_alignment_moves_body_and_cameras_without_changing_any_projection(perfor
     clip = {k: (v[frames] if v.ndim > 1 else v) for k, v in body.items()}
     posed = model.pose(clip)
     vertices, joints = posed["vertices"], posed["joints"]
-    cameras = np.array([look_at(joints[i, 0] + [2.5 * np.cos(i / 10), 2.5 * np.sin(i / 10), 0.4], joints[i, 0])
-                        for i in range(len(joints))])
+    cameras = np.array(
+        [
+            look_at(joints[i, 0] + [2.5 * np.cos(i / 10), 2.5 * np.sin(i / 10), 0.4], joints[i, 0])
+            for i in range(len(joints))
+        ]
+    )
     M = contact.yaw_transform(0.7, np.array([-0.3, 1.2, 0.04]))
     moved = dict(clip)
     rest_pelvis = model.rest_joints(torch.as_tensor(clip["betas"]))[0].numpy()
-    moved["global_orient"], moved["transl"] = contact.transform_body(M, clip["global_orient"], clip["transl"],
-                                                                     rest_pelvis)
+    moved["global_orient"], moved["transl"] = contact.transform_body(
+        M, clip["global_orient"], clip["transl"], rest_pelvis
+    )
     moved_vertices = model.pose(moved)["vertices"]
     np.testing.assert_allclose(moved_vertices, contact.transform_points(M, vertices), atol=1e-9)
     moved_cameras = contact.transform_cameras(M, cameras)
-    worst = max(np.abs(project(moved_vertices[i], K, moved_cameras[i])[0] - project(vertices[i], K, cameras[i])[0]).max()
-                for i in range(len(cameras)))
+    worst = max(
+        np.abs(project(moved_vertices[i], K, moved_cameras[i])[0] - project(vertices[i], K, cameras[i])[0]).max()
+        for i in range(len(cameras))
+    )
     assert worst < 1e-6
     # The paper's world-to-camera update, R_v' = R_v R_c^T and T_v' = T_v - R_v R_c^T T_c.
     w2c = np.linalg.inv(cameras[0])
@@ -128,8 +135,9 @@ def test_a_known_misplacement_is_undone_onto_the_markers(performance):
     error = contact.yaw_transform(np.radians(3), np.array([0.12, -0.08, 0.03]))
     rest_pelvis = model.rest_joints(torch.as_tensor(ends["betas"]))[0].numpy()
     shifted = dict(ends)
-    shifted["global_orient"], shifted["transl"] = contact.transform_body(error, ends["global_orient"],
-                                                                         ends["transl"], rest_pelvis)
+    shifted["global_orient"], shifted["transl"] = contact.transform_body(
+        error, ends["global_orient"], ends["transl"], rest_pelvis
+    )
     feet = model.feet(torch.as_tensor(model.pose(shifted)["vertices"])).numpy()
     contacts = contact.resolve_contacts([{"frame": 0, "marker": 0}, {"frame": 1, "marker": 1}], room.markers, 2, "s")
     M, decision = contact.decide_alignment(feet, contacts, "closed_form", tolerance_m=0.03, gate_m=0.03)
@@ -139,15 +147,15 @@ def test_a_known_misplacement_is_undone_onto_the_markers(performance):
     np.testing.assert_allclose(M @ error, np.eye(4), atol=0.01)
 
 
-
 def _scan_check(true_c2w: np.ndarray, registered_c2w: np.ndarray):
     """A view that matched 200 scan points per frame with the true cameras, registered as ``registered_c2w``."""
     rng = np.random.default_rng(3)
     points3D = rng.uniform([-2, 2, 0], [6, 6, 2.5], (len(true_c2w) * 200, 3))
     point_frame = np.repeat(np.arange(len(true_c2w)), 200)
     points2D = np.concatenate([project(points3D[point_frame == f], K, c2w)[0] for f, c2w in enumerate(true_c2w)])
-    return lambda M: scan_reprojection_px(contact.transform_cameras(M, registered_c2w), K, point_frame, points2D,
-                                          points3D)
+    return lambda M: scan_reprojection_px(
+        contact.transform_cameras(M, registered_c2w), K, point_frame, points2D, points3D
+    )
 
 
 def test_the_scan_decides_whether_the_feet_or_the_cameras_are_off():
@@ -163,10 +171,12 @@ def test_the_scan_decides_whether_the_feet_or_the_cameras_are_off():
     assert "the feet, not the cameras, are off" in said and "contact 0 0.050 m from its target" in said
     # The same 5 cm in the registration (body and cameras off together): moving them agrees with the scan.
     error = contact.yaw_transform(0.0, off)
-    M, decision = contact.decide_alignment(feet, contacts, "closed_form", 0.03, 0.03,
-                                           _scan_check(true_c2w, error @ true_c2w))
+    M, decision = contact.decide_alignment(
+        feet, contacts, "closed_form", 0.03, 0.03, _scan_check(true_c2w, error @ true_c2w)
+    )
     assert decision["status"] == "aligned" and decision["scan_px_after"] < 1e-6 < decision["scan_px_before"]
     np.testing.assert_allclose(M @ error, np.eye(4), atol=1e-9)
+
 
 MARKERS = {0: np.array([0.0, 0.0, 0.0]), 1: np.array([3.0, 1.0, 0.0]), 2: np.array([0.5, 3.0, 0.0])}
 
@@ -199,15 +209,19 @@ def test_a_refused_alignment_names_the_contact_and_the_foot_that_would_match():
 
 def test_contacts_resolve_markers_and_points_and_name_the_bad_field():
     found = {0: np.zeros(3), 1: np.ones(3)}
-    resolved = contact.resolve_contacts([{"frame": 0, "marker": 0}, {"frame": 9, "point": [1.0, 2.0, 0.0],
-                                                                      "foot": "right"}],
-                                        found, 10, "sheet (scene 'a', sequence 'b')")
+    resolved = contact.resolve_contacts(
+        [{"frame": 0, "marker": 0}, {"frame": 9, "point": [1.0, 2.0, 0.0], "foot": "right"}],
+        found,
+        10,
+        "sheet (scene 'a', sequence 'b')",
+    )
     assert resolved[0]["marker"] == 0 and resolved[1]["marker"] is None
     assert resolved[0]["foot"] == "both" and resolved[1]["foot"] == "right"
     np.testing.assert_allclose(resolved[1]["target"], [1, 2, 0])
     with pytest.raises(InputError, match=r"sequence 'b'\), field 'contacts\[1\]': marker 7 is neither"):
-        contact.resolve_contacts([{"frame": 0, "marker": 0}, {"frame": 5, "marker": 7}], found, 10,
-                                 "sheet (scene 'a', sequence 'b')")
+        contact.resolve_contacts(
+            [{"frame": 0, "marker": 0}, {"frame": 5, "marker": 7}], found, 10, "sheet (scene 'a', sequence 'b')"
+        )
     with pytest.raises(InputError, match=r"contacts\[0\]'.*outside"):
         contact.resolve_contacts([{"frame": 10, "marker": 0}], found, 10, "sheet")
 
@@ -215,8 +229,9 @@ def test_contacts_resolve_markers_and_points_and_name_the_bad_field():
 def test_contacts_are_proposed_where_the_performer_stands_on_a_marker(performance):
     model, body, room = performance
     feet = model.feet(torch.as_tensor(model.pose(body)["vertices"])).numpy()
-    proposed = contact.propose_contacts(feet, room.markers, 30.0, still_speed_mps=0.05, near_m=0.3,
-                                        min_still_s=0.3, window_s=2.0)
+    proposed = contact.propose_contacts(
+        feet, room.markers, 30.0, still_speed_mps=0.05, near_m=0.3, min_still_s=0.3, window_s=2.0
+    )
     last = len(feet) - 1
     assert [(p["where"], p["marker"], p["foot"]) for p in proposed] == [("start", 0, "both"), ("end", 1, "both")]
     assert proposed[0]["frame"] == 0 and proposed[1]["frame"] == last
@@ -230,8 +245,9 @@ def test_the_proposal_says_which_foot_is_on_the_marker():
     swing = np.array([_stance(MARKERS[1] + [0, 0.1, 0]) for _ in t])
     swing[:, :2] += np.stack([0.3 * np.sin(2 * np.pi * t), np.zeros_like(t), 0.05 * np.ones_like(t)], 1)[:, None]
     still = np.array([_stance(MARKERS[0]) for _ in t])
-    proposed = contact.propose_contacts(np.concatenate([swing, still]), MARKERS, 30.0, still_speed_mps=0.05,
-                                        near_m=0.3, min_still_s=0.3, window_s=1.0)
+    proposed = contact.propose_contacts(
+        np.concatenate([swing, still]), MARKERS, 30.0, still_speed_mps=0.05, near_m=0.3, min_still_s=0.3, window_s=1.0
+    )
     assert [(p["where"], p["marker"], p["foot"]) for p in proposed] == [("start", 1, "right"), ("end", 0, "both")]
     assert proposed[0]["distance_m"] < 1e-9
 

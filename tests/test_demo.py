@@ -18,8 +18,9 @@ def performance():
     model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
     betas = torch.zeros(10, dtype=torch.float64)
     plan, motion = demo_motion(model, betas, room, FPS)
-    out = model(*(torch.as_tensor(motion[k]) for k in ("global_orient", "body_pose")), betas,
-                torch.as_tensor(motion["transl"]))
+    out = model(
+        *(torch.as_tensor(motion[k]) for k in ("global_orient", "body_pose")), betas, torch.as_tensor(motion["transl"])
+    )
     return room, plan, motion, out["joints"].numpy(), model.feet(out["vertices"]).numpy()
 
 
@@ -58,8 +59,11 @@ def test_body_stays_out_of_the_furniture(performance):
     room, _, motion, _, _ = performance
     model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
     with torch.no_grad():
-        vertices = model(*(torch.as_tensor(motion[k]) for k in ("global_orient", "body_pose")),
-                         torch.zeros(10, dtype=torch.float64), torch.as_tensor(motion["transl"]))["vertices"].numpy()
+        vertices = model(
+            *(torch.as_tensor(motion[k]) for k in ("global_orient", "body_pose")),
+            torch.zeros(10, dtype=torch.float64),
+            torch.as_tensor(motion["transl"]),
+        )["vertices"].numpy()
     depth = np.zeros(len(vertices))
     for obj in room.objects:
         for lo, hi in obj.boxes:  # depth inside the box: distance to its nearest face
@@ -83,8 +87,9 @@ def test_phones_are_60_to_120_degrees_apart_and_trajectories_are_in_their_own_wo
         # Without drift the phone world is one rigid transform of the scene world; the drift
         # starts at nothing and does not grow while the operator stands still (the lead-in).
         np.testing.assert_allclose(np.linalg.inv(view.phone_from_scene @ view.drift) @ phone, view.c2w, atol=1e-9)
-        np.testing.assert_allclose(view.drift[:view.lead_in], np.broadcast_to(np.eye(4), (view.lead_in, 4, 4)),
-                                   atol=1e-12)
+        np.testing.assert_allclose(
+            view.drift[: view.lead_in], np.broadcast_to(np.eye(4), (view.lead_in, 4, 4)), atol=1e-12
+        )
         travelled = np.linalg.norm(np.diff(view.c2w[:, :3, 3], axis=0), axis=1).sum()
         drifted_centre = (view.drift[-1] @ view.c2w[-1])[:3, 3] - view.c2w[-1, :3, 3]
         assert 0.003 * travelled < np.linalg.norm(drifted_centre) < 0.03 * travelled
@@ -92,7 +97,6 @@ def test_phones_are_60_to_120_degrees_apart_and_trajectories_are_in_their_own_wo
         # Sensor axes are the upright camera turned by 90 degrees about the optical axis.
         upright = view.c2w[view.lead_in] @ np.linalg.inv(UPRIGHT_TO_SENSOR)
         assert upright[2, 1] < -0.9  # the upright image's y (down) points down in the world
-
 
 
 def test_vio_drift_turns_at_the_modelled_rates_per_metre():
@@ -112,13 +116,15 @@ def test_vio_drift_turns_at_the_modelled_rates_per_metre():
     step = np.linalg.norm(np.diff(c2w[:, :3, 3], axis=0), axis=1)[40:]
     turn = Rotation.from_matrix(drift[41:, :3, :3] @ np.swapaxes(drift[40:-1, :3, :3], 1, 2)).as_rotvec()
     rate = np.degrees(turn) / step[:, None]
-    rms = np.sqrt((rate ** 2).mean(0))
+    rms = np.sqrt((rate**2).mean(0))
     assert rms[2] == pytest.approx(model.heading_deg_per_m, rel=0.4)
     assert rms[:2] == pytest.approx([model.tilt_deg_per_m] * 2, rel=0.4)
     moved = (drift @ c2w)[:, :3, 3]
     intended = np.einsum("nij,nj->ni", drift[40:-1, :3, :3], np.diff(c2w[:, :3, 3], axis=0)[40:])
     off = np.linalg.norm(np.diff(moved, axis=0)[40:] - intended, axis=1) / step
     np.testing.assert_allclose(off, model.translation, rtol=1e-6)
+
+
 @pytest.mark.parametrize("variant", [1, 2])
 def test_other_sequences_of_a_demo_dataset_go_marker_to_marker_around_the_furniture(variant):
     from capture4d.demo.motion import VARIANTS
@@ -133,8 +139,11 @@ def test_other_sequences_of_a_demo_dataset_go_marker_to_marker_around_the_furnit
     labels = {label for _, _, label in plan.phases}
     assert ("sit" in labels) == ("sit" in activities) and ("climb" in labels) == ("climb" in activities)
     with torch.no_grad():
-        out = model(*(torch.as_tensor(motion[k]) for k in ("global_orient", "body_pose")), betas,
-                    torch.as_tensor(motion["transl"]))
+        out = model(
+            *(torch.as_tensor(motion[k]) for k in ("global_orient", "body_pose")),
+            betas,
+            torch.as_tensor(motion["transl"]),
+        )
     feet = model.feet(out["vertices"]).numpy()
     for frame, marker in ((0, first), (-1, last)):  # the feet's contact point stands on the marker
         assert np.linalg.norm(feet[frame].mean(0)[:2] - room.markers[marker][:2]) < 0.05

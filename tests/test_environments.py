@@ -1,4 +1,5 @@
 """envs/*.yaml and containers/*.Dockerfile pin exactly the versions of uv.lock."""
+
 import re
 import tomllib
 from pathlib import Path
@@ -36,8 +37,12 @@ def test_env_pins_match_lock(env):
     pins = _env_pins(env)
     assert pins, f"{env.name} pins nothing"
     for name, version in pins.items():
-        assert locked.get(name.lower()) == version, f"{env.name}: {name}=={version}, uv.lock has {locked.get(name.lower())}"
-    python = next(d for d in yaml.safe_load(env.read_text())["dependencies"] if isinstance(d, str) and d.startswith("python"))
+        assert locked.get(name.lower()) == version, (
+            f"{env.name}: {name}=={version}, uv.lock has {locked.get(name.lower())}"
+        )
+    python = next(
+        d for d in yaml.safe_load(env.read_text())["dependencies"] if isinstance(d, str) and d.startswith("python")
+    )
     assert python == "python=3.11"
 
 
@@ -67,8 +72,9 @@ def test_container_directives_resolve_to_the_images_build_sh_makes():
 
     dag = SimpleNamespace(workflow=SimpleNamespace(persistence=SimpleNamespace(container_img_path="/prefix")))
 
-    listed = subprocess.run([str(ROOT / "containers/build.sh"), "--list"], capture_output=True, text=True,
-                            check=True).stdout.split("\n")
+    listed = subprocess.run(
+        [str(ROOT / "containers/build.sh"), "--list"], capture_output=True, text=True, check=True
+    ).stdout.split("\n")
     images = {line.split()[2]: line.split() for line in listed if line}
     version = re.search(r'^VERSION = "(.+)"$', (ROOT / "rules/common.smk").read_text(), re.M).group(1)
     rules = "\n".join(p.read_text() for p in (ROOT / "rules").glob("*.smk"))
@@ -78,8 +84,9 @@ def test_container_directives_resolve_to_the_images_build_sh_makes():
         _, image, _, simg = images[url]
         assert image == f"localhost/capture4d/{family}:{version}"
         assert Path(Image(url, dag, is_containerized=False).path) == Path("/prefix", simg)
-    assert re.search(r'^CONTAINER = f"docker://capture4d/\{\{\}\}:\{VERSION\}"', (ROOT / "rules/common.smk").read_text(),
-                     re.M)
+    assert re.search(
+        r'^CONTAINER = f"docker://capture4d/\{\{\}\}:\{VERSION\}"', (ROOT / "rules/common.smk").read_text(), re.M
+    )
 
 
 def _rule_scripts() -> dict[str, tuple[str, str]]:

@@ -55,8 +55,9 @@ def test_keypoints_are_measured_against_the_dlt_floor_on_the_keypoints_found():
     truth = _motion(120)[:, :23] + np.array([0.0, 3.0, 1.0])
     K = np.array([[800.0, 0, 320], [0, 800.0, 240], [0, 0, 1]])
     eyes = (np.array([-2.0, 0.0, 1.5]), np.array([3.0, 0.0, 1.5]))
-    P = np.stack([projection_matrices(K, np.stack([look_at(eye, truth[t].mean(0)) for t in range(len(truth))]))
-                  for eye in eyes])
+    P = np.stack(
+        [projection_matrices(K, np.stack([look_at(eye, truth[t].mean(0)) for t in range(len(truth))])) for eye in eyes]
+    )
     rng = np.random.default_rng(1)
     pixels = project_points(P, truth[None]) + rng.normal(0, 4.0, (2, *truth.shape[:2], 2))
     keypoints2d = np.concatenate([pixels, np.ones((*pixels.shape[:-1], 1))], -1)

@@ -5,6 +5,7 @@ Cases about the workflow run the real ``snakemake`` on a two-sequence copy of th
 capture (sequence ``good`` is already complete, ``broken`` gets the fault), up to the rule
 concerned; cases about one reader are unit checks.
 """
+
 import json
 import os
 import pickle
@@ -34,12 +35,17 @@ HEADER = "scene\tsequence\tindoor\tv1_start\tv2_start\tfailed\tcontacts\tskills\
 
 def _truncate(path: Path, keep: float = 0.5) -> None:
     data = path.read_bytes()
-    path.write_bytes(data[:int(len(data) * keep)])
+    path.write_bytes(data[: int(len(data) * keep)])
 
 
 def _intrinsics(tmp_path, **changes):
-    data = {"K": [[500.0, 0, 319.5], [0, 500.0, 179.5], [0, 0, 1]], "width": 640, "height": 360, "fps": 30.0,
-            "rotate_upright_cw": 90}
+    data = {
+        "K": [[500.0, 0, 319.5], [0, 500.0, 179.5], [0, 0, 1]],
+        "width": 640,
+        "height": 360,
+        "fps": 30.0,
+        "rotate_upright_cw": 90,
+    }
     data.update(changes)
     (tmp_path / "intrinsics.json").write_text(json.dumps(data))
     return tmp_path
@@ -58,16 +64,26 @@ def _trajectory(path: Path, frames, rotation=None):
 
 # ---------------------------------------------------------------- readers (unit checks)
 
-@pytest.mark.parametrize("changes, message", [
-    ({"fps": 0}, r"field 'fps'\): must be positive, got 0"),
-    ({"K": [[0, 0, 0], [0, 0, 0], [0, 0, 0]]}, r"field 'K'\): focal lengths must be positive, got fx=0, fy=0"),
-    ({"K": [[500.0, 0, 319.5], [0, 500.0, 179.5], [0, 0, 0]]}, r"field 'K'\): expected \[\[fx, s, cx\]"),
-    ({"K": [[0, 0, 319.5], [0, 500.0, 179.5], [0, 0, 1]]}, r"field 'K'\): focal lengths must be positive, got fx=0"),
-    ({"K": [[500.0, 0, 900.0], [0, 500.0, 179.5], [0, 0, 1]]}, r"field 'K'\): principal point \(900, 179.5\) outside"),
-    ({"width": -640}, r"field 'width'\): must be positive"),
-    ({"fps": "fast"}, r"field 'fps'\): expected a number, got 'fast'"),
-    ({"K": None}, r"field 'K'\): not a numeric matrix|field 'K'\): expected a finite 3x3"),
-])
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"fps": 0}, r"field 'fps'\): must be positive, got 0"),
+        ({"K": [[0, 0, 0], [0, 0, 0], [0, 0, 0]]}, r"field 'K'\): focal lengths must be positive, got fx=0, fy=0"),
+        ({"K": [[500.0, 0, 319.5], [0, 500.0, 179.5], [0, 0, 0]]}, r"field 'K'\): expected \[\[fx, s, cx\]"),
+        (
+            {"K": [[0, 0, 319.5], [0, 500.0, 179.5], [0, 0, 1]]},
+            r"field 'K'\): focal lengths must be positive, got fx=0",
+        ),
+        (
+            {"K": [[500.0, 0, 900.0], [0, 500.0, 179.5], [0, 0, 1]]},
+            r"field 'K'\): principal point \(900, 179.5\) outside",
+        ),
+        ({"width": -640}, r"field 'width'\): must be positive"),
+        ({"fps": "fast"}, r"field 'fps'\): expected a number, got 'fast'"),
+        ({"K": None}, r"field 'K'\): not a numeric matrix|field 'K'\): expected a finite 3x3"),
+    ],
+)
 def test_intrinsics_values_are_validated(tmp_path, changes, message):
     with pytest.raises(InputError, match=r"intrinsics\.json \(scene 's', sequence 'q', " + message):
         read_meta(_intrinsics(tmp_path, **changes), "s", "q")
@@ -80,8 +96,11 @@ def test_intrinsics_size_must_match_the_frames(tmp_path):
     _trajectory(tmp_path / "trajectory.json", range(3))
     for f in range(3):
         write_image(tmp_path / "images" / f"{f:06d}.jpg", np.zeros((180, 320, 3), np.uint8))
-    with pytest.raises(InputError, match=r"000000\.jpg \(scene 's', sequence 'q'\): image is 320x180, "
-                                         r"intrinsics\.json says 640x360"):
+    with pytest.raises(
+        InputError,
+        match=r"000000\.jpg \(scene 's', sequence 'q'\): image is 320x180, "
+        r"intrinsics\.json says 640x360",
+    ):
         check_recording(tmp_path, "s", "q")
 
 
@@ -99,23 +118,33 @@ def test_missing_K_and_bad_json_name_file_and_field(tmp_path):
         read_json(tmp_path / "intrinsics.json")
 
 
-@pytest.mark.parametrize("rotation, message", [
-    (lambda f: np.diag([1.0, 1.0, -1.0]), r"not a rotation \(reflected: determinant -1\)"),
-    (lambda f: 1.01 * np.eye(3), r"not a rotation \(scaled or sheared: determinant 1\.03"),
-    (lambda f: np.arange(9.0).reshape(3, 3), r"not a rotation \(scaled or sheared"),
-])
+@pytest.mark.parametrize(
+    "rotation, message",
+    [
+        (lambda f: np.diag([1.0, 1.0, -1.0]), r"not a rotation \(reflected: determinant -1\)"),
+        (lambda f: 1.01 * np.eye(3), r"not a rotation \(scaled or sheared: determinant 1\.03"),
+        (lambda f: np.arange(9.0).reshape(3, 3), r"not a rotation \(scaled or sheared"),
+    ],
+)
 def test_rotations_that_are_not_rotations_are_refused(tmp_path, rotation, message):
-    path = _trajectory(tmp_path / "trajectory.json", range(10),
-                       rotation=lambda f: rotation(f) if f == 3 else np.eye(3))
-    with pytest.raises(InputError, match=r"trajectory\.json \(scene 's', sequence 'q', field 'frames\[3\]\.c2w'\) "
-                                         r"\(frame 3\): " + message):
+    path = _trajectory(tmp_path / "trajectory.json", range(10), rotation=lambda f: rotation(f) if f == 3 else np.eye(3))
+    with pytest.raises(
+        InputError,
+        match=r"trajectory\.json \(scene 's', sequence 'q', field 'frames\[3\]\.c2w'\) "
+        r"\(frame 3\): " + message,
+    ):
         read_samples(path, "s", "q")
 
 
-@pytest.mark.parametrize("frame, message", [
-    (-1, r"field 'frames\[2\]\.frame'\): expected a frame number \(a whole number from 0\), got -1"),
-    (2.5, r"got 2\.5"), (True, r"got True"), ("7", r"got '7'"),
-])
+@pytest.mark.parametrize(
+    "frame, message",
+    [
+        (-1, r"field 'frames\[2\]\.frame'\): expected a frame number \(a whole number from 0\), got -1"),
+        (2.5, r"got 2\.5"),
+        (True, r"got True"),
+        ("7", r"got '7'"),
+    ],
+)
 def test_frame_numbers_must_be_whole_and_not_negative(tmp_path, frame, message):
     path = _trajectory(tmp_path / "trajectory.json", range(5))
     data = json.loads(path.read_text())
@@ -140,8 +169,11 @@ def test_nan_pose_and_repeated_frame(tmp_path):
 
 def test_trajectory_coverage_says_how_much_is_missing_and_where():
     check_coverage(np.r_[0:40, 45:100], 100, 0.9, 30, "t.json")  # a 5-frame gap: fine
-    with pytest.raises(InputError, match=r"t\.json: the trajectory covers 50 of 491 frames \(10\.2 %; missing "
-                                         r"frames 50-490\); .*the longest gap here 441"):
+    with pytest.raises(
+        InputError,
+        match=r"t\.json: the trajectory covers 50 of 491 frames \(10\.2 %; missing "
+        r"frames 50-490\); .*the longest gap here 441",
+    ):
         check_coverage(np.arange(50), 491, 0.9, 30, "t.json")
     with pytest.raises(InputError, match=r"covers 60 of 100 frames \(60\.0 %; missing frames 0-19, 80-99\)"):
         check_coverage(np.arange(20, 80), 100, 0.5, 15, "t.json")  # held ends count as gaps
@@ -216,8 +248,11 @@ def test_corrupt_npz_ply_and_model_files_name_the_file(tmp_path):
     o3d.io.write_triangle_mesh(str(tmp_path / "mesh.ply"), o3d.geometry.TriangleMesh.create_sphere())
     assert len(read_mesh(tmp_path / "mesh.ply")[1]) == 1520
     _truncate(tmp_path / "mesh.ply", 0.75)
-    with pytest.raises(InputError, match=r"mesh\.ply: truncated or corrupt \(the header promises 762 vertices and "
-                                         r"1520 faces"):
+    with pytest.raises(
+        InputError,
+        match=r"mesh\.ply: truncated or corrupt \(the header promises 762 vertices and "
+        r"1520 faces",
+    ):
         read_mesh(tmp_path / "mesh.ply")
 
 
@@ -237,8 +272,13 @@ def test_hostile_pickle_runs_nothing(tmp_path):
 def test_viewer_names_a_truncated_body_file(tmp_path):
     from capture4d.viewer import load_sequence
 
-    write_npz(tmp_path / "body_aligned.npz", global_orient=np.zeros((5, 3)), body_pose=np.zeros((5, 23, 3)),
-              betas=np.zeros(10), transl=np.zeros((5, 3)))
+    write_npz(
+        tmp_path / "body_aligned.npz",
+        global_orient=np.zeros((5, 3)),
+        body_pose=np.zeros((5, 23, 3)),
+        betas=np.zeros(10),
+        transl=np.zeros((5, 3)),
+    )
     _truncate(tmp_path / "body_aligned.npz")
     with pytest.raises(InputError, match=r"body_aligned\.npz: not a readable \.npz archive"):
         load_sequence(tmp_path)
@@ -271,22 +311,29 @@ def test_markers_are_checked(tmp_path):
 
 def test_nested_config_overrides_are_typed_and_named():
     config = tiny_config()
-    overrides = typed_overrides({"scene": {"tsdf": {"voxel_m": "0.02"}}, "demo": {"duration_s": "null",
-                                                                                   "enabled": "false"},
-                                 "data_root": "1"})
-    assert overrides == {"scene": {"tsdf": {"voxel_m": 0.02}}, "demo": {"duration_s": None, "enabled": False},
-                         "data_root": "1"}  # a string field stays a string
+    overrides = typed_overrides(
+        {"scene": {"tsdf": {"voxel_m": "0.02"}}, "demo": {"duration_s": "null", "enabled": "false"}, "data_root": "1"}
+    )
+    assert overrides == {
+        "scene": {"tsdf": {"voxel_m": 0.02}},
+        "demo": {"duration_s": None, "enabled": False},
+        "data_root": "1",
+    }  # a string field stays a string
     config["scene"]["tsdf"].update(overrides["scene"]["tsdf"])
     check_config(config)
     config["views"]["scale"] = 2.0
     with pytest.raises(InputError) as err:
         check_config(config)
-    sources = [("config.yaml", {"views": {"scale": 1.0}}), ("my.yaml", {"views": {"scale": 2.0}}),
-               ("--config", {"scene": {"tsdf": {}}})]
+    sources = [
+        ("config.yaml", {"views": {"scale": 1.0}}),
+        ("my.yaml", {"views": {"scale": 2.0}}),
+        ("--config", {"scene": {"tsdf": {}}}),
+    ]
     assert value_source(err.value.field, sources) == "my.yaml"
 
 
 # ---------------------------------------------------------------- the workflow (real snakemake)
+
 
 @pytest.fixture(scope="module")
 def dataset(demo_run, tmp_path_factory):
@@ -340,8 +387,15 @@ def assert_no_partial_outputs(work):
 
 def assert_good_is_complete(work, dataset):
     """The other sequence's outputs are all there and the same as before the run."""
-    for name in ("recording.json", "v1/view.json", "v2/trajectory.npz", "sync.json", "body_aligned.npz",
-                 "qc/qc.json", "sim/replay.json"):
+    for name in (
+        "recording.json",
+        "v1/view.json",
+        "v2/trajectory.npz",
+        "sync.json",
+        "body_aligned.npz",
+        "qc/qc.json",
+        "sim/replay.json",
+    ):
         path = work / "results/room/good" / name
         if name == "recording.json" and not (dataset / "results/room/good" / name).exists():
             continue
@@ -372,8 +426,9 @@ def test_deleted_frame_keeps_its_number_and_a_long_gap_is_refused(work, dataset)
         (images / f"{frame:06d}.jpg").unlink()
     result, text = run(work, "--keep-going", *targets("v1/view.json"))
     assert result.returncode != 0
-    assert ("data/room/broken/v1 (scene 'room', sequence 'broken'): frames 10-13 are missing (4 of "
-            in log(work, "v1/view_frames.log"))
+    assert "data/room/broken/v1 (scene 'room', sequence 'broken'): frames 10-13 are missing (4 of " in log(
+        work, "v1/view_frames.log"
+    )
     assert "views.max_gap_frames allows 2" in log(work, "v1/view_frames.log")
     assert not (work / "results/room/broken/v1/frames").exists()
     assert_no_partial_outputs(work)
@@ -385,10 +440,15 @@ def test_truncated_jpeg_stops_its_sequence(work, dataset):
     _truncate(work / "data/room/broken/v2/images/000005.jpg")
     result, text = run(work, "--keep-going", *targets("v2/view.json"))
     assert result.returncode != 0
-    assert ("data/room/broken/v2/images/000005.jpg (scene 'room', sequence 'broken'): corrupt or truncated image "
-            "(image file is truncated") in log(work, "v2/view_frames.log")
+    assert (
+        "data/room/broken/v2/images/000005.jpg (scene 'room', sequence 'broken'): corrupt or truncated image "
+        "(image file is truncated"
+    ) in log(work, "v2/view_frames.log")
     assert "capture4d: data/room/broken/v2/images/000005.jpg" in text
-    assert not (work / "results/room/broken/v2/frames").exists() and not (work / "results/room/broken/v2/view.json").exists()
+    assert (
+        not (work / "results/room/broken/v2/frames").exists()
+        and not (work / "results/room/broken/v2/view.json").exists()
+    )
     assert_no_partial_outputs(work)
     assert_good_is_complete(work, dataset)
 
@@ -403,7 +463,10 @@ def test_short_trajectory_is_refused_with_what_is_missing(work, dataset):
     assert result.returncode != 0
     frames = json.loads((work / "results/room/broken/v1/view.json").read_text())["frames"]
     message = log(work, "v1/view_trajectory.log")
-    assert f"data/room/broken/v1/trajectory.json (scene 'room', sequence 'broken'): the trajectory covers 20 of {frames}" in message
+    assert (
+        f"data/room/broken/v1/trajectory.json (scene 'room', sequence 'broken'): the trajectory covers 20 of {frames}"
+        in message
+    )
     assert f"-{frames - 1})" in message and "views.min_trajectory_coverage is 0.8" in message
     assert not (work / "results/room/broken/v1/trajectory.npz").exists()
     assert_no_partial_outputs(work)
@@ -411,14 +474,23 @@ def test_short_trajectory_is_refused_with_what_is_missing(work, dataset):
 
 
 @pytest.mark.workflow
-@pytest.mark.parametrize("fault, file, message", [
-    ("reflected", "v2/trajectory.json",
-     "data/room/broken/v2/trajectory.json (scene 'room', sequence 'broken', field 'frames[3].c2w') (frame {frame}): "
-     "not a rotation (reflected: determinant -1)"),
-    ("fps", "v1/intrinsics.json",
-     "data/room/broken/v1/intrinsics.json (scene 'room', sequence 'broken', field 'fps'): must be positive, got 0"),
-    ("json", "v1/intrinsics.json", "data/room/broken/v1/intrinsics.json: not valid JSON"),
-])
+@pytest.mark.parametrize(
+    "fault, file, message",
+    [
+        (
+            "reflected",
+            "v2/trajectory.json",
+            "data/room/broken/v2/trajectory.json (scene 'room', sequence 'broken', field 'frames[3].c2w') (frame {frame}): "
+            "not a rotation (reflected: determinant -1)",
+        ),
+        (
+            "fps",
+            "v1/intrinsics.json",
+            "data/room/broken/v1/intrinsics.json (scene 'room', sequence 'broken', field 'fps'): must be positive, got 0",
+        ),
+        ("json", "v1/intrinsics.json", "data/room/broken/v1/intrinsics.json: not valid JSON"),
+    ],
+)
 def test_bad_recording_file_fails_its_sequence_in_check_recording(work, dataset, fault, file, message):
     path = work / "data/room/broken" / file
     data = json.loads(path.read_text())
@@ -450,8 +522,9 @@ def test_keep_going_with_a_missing_file_runs_the_rest_and_lists_the_failure(work
     assert "data/room/broken/v2/trajectory.json: file not found" in log(work, "check_recording.log")
     stats = json.loads((work / "results/dataset/stats.json").read_text())
     assert stats["sequences"] == 1 and [s["sequence"] for s in stats["per_sequence"]] == ["good"]
-    assert stats["failed"] == [{"scene": "room", "sequence": "broken",
-                                "reason": "missing data/room/broken/v2/trajectory.json"}]
+    assert stats["failed"] == [
+        {"scene": "room", "sequence": "broken", "reason": "missing data/room/broken/v2/trajectory.json"}
+    ]
     table = (work / "results/dataset/sequences.tsv").read_text()
     assert "broken\tfailed" in table and "failed: missing data/room/broken/v2/trajectory.json" in table
     assert_no_partial_outputs(work)
@@ -474,20 +547,25 @@ def test_a_sequence_failing_at_run_time_is_listed_by_the_next_run(work, dataset)
     assert second.returncode != 0
     failed = json.loads((work / "results/dataset/stats.json").read_text())["failed"]
     assert [(f["scene"], f["sequence"]) for f in failed] == [("room", "broken")]
-    assert failed[0]["reason"].startswith("room/broken/check_recording: data/room/broken/v1/trajectory.json "
-                                          "(scene 'room', sequence 'broken', field 'frames[2].c2w') "
-                                          f"(frame {data['frames'][2]['frame']}): not a rotation (scaled")
+    assert failed[0]["reason"].startswith(
+        "room/broken/check_recording: data/room/broken/v1/trajectory.json "
+        "(scene 'room', sequence 'broken', field 'frames[2].c2w') "
+        f"(frame {data['frames'][2]['frame']}): not a rotation (scaled"
+    )
     assert_no_partial_outputs(work)
     assert_good_is_complete(work, dataset)
 
 
 @pytest.mark.workflow
-@pytest.mark.parametrize("sheet, message", [
-    ("..\ttake1", "field 'scene': '..' does not match"),
-    ("room\t..", "field 'sequence': '..' does not match"),
-    ("room\ta/b", "field 'sequence': 'a/b' does not match"),
-    ("nowhere\ttake1", None),  # an unknown scene: its own failure, below
-])
+@pytest.mark.parametrize(
+    "sheet, message",
+    [
+        ("..\ttake1", "field 'scene': '..' does not match"),
+        ("room\t..", "field 'sequence': '..' does not match"),
+        ("room\ta/b", "field 'sequence': 'a/b' does not match"),
+        ("nowhere\ttake1", None),  # an unknown scene: its own failure, below
+    ],
+)
 def test_names_that_leave_results_and_unknown_scenes(work, sheet, message):
     shutil.rmtree(work / "results")
     (work / "data/sequences.tsv").write_text(HEADER + sheet + "\ttrue\t1\t1\tfalse\t[]\t[]\n")
@@ -496,24 +574,36 @@ def test_names_that_leave_results_and_unknown_scenes(work, sheet, message):
         assert result.returncode != 0 and "data/sequences.tsv, line 2 (scene" in text and message in text
         assert not (work / "results").exists()
         return
-    result, text = run(work, "--keep-going", "results/nowhere/scene/frames.json", "results/nowhere/take1/recording.json")
+    result, text = run(
+        work, "--keep-going", "results/nowhere/scene/frames.json", "results/nowhere/take1/recording.json"
+    )
     assert result.returncode != 0
     assert "MissingInputException" not in text
-    assert "data/nowhere/scene (scene 'nowhere'): no cameras.json or transforms.json" in \
-        (work / "logs/nowhere/scene_frames.log").read_text()
-    assert "data/nowhere/take1/v1/intrinsics.json: file not found" in \
-        (work / "logs/nowhere/take1/check_recording.log").read_text()
+    assert (
+        "data/nowhere/scene (scene 'nowhere'): no cameras.json or transforms.json"
+        in (work / "logs/nowhere/scene_frames.log").read_text()
+    )
+    assert (
+        "data/nowhere/take1/v1/intrinsics.json: file not found"
+        in (work / "logs/nowhere/take1/check_recording.log").read_text()
+    )
     assert not (work / "results/nowhere/scene/frames.json").exists()
 
 
 @pytest.mark.workflow
-@pytest.mark.parametrize("case, message", [
-    ("header only", "data/sequences.tsv: the sheet has a header but no sequences"),
-    ("bom", None),
-    ("bad markers", "data/markers.tsv, line 2 (scene 'room'), field 'x': expected a number, got 'left'"),
-    ("bad cell", "data/sequences.tsv, line 3 (scene 'room', sequence 'broken'), field 'v1_start': expected a whole"),
-    ("duplicate", "data/sequences.tsv, line 3 (scene 'room', sequence 'good'): the sequence appears twice"),
-])
+@pytest.mark.parametrize(
+    "case, message",
+    [
+        ("header only", "data/sequences.tsv: the sheet has a header but no sequences"),
+        ("bom", None),
+        ("bad markers", "data/markers.tsv, line 2 (scene 'room'), field 'x': expected a number, got 'left'"),
+        (
+            "bad cell",
+            "data/sequences.tsv, line 3 (scene 'room', sequence 'broken'), field 'v1_start': expected a whole",
+        ),
+        ("duplicate", "data/sequences.tsv, line 3 (scene 'room', sequence 'good'): the sequence appears twice"),
+    ],
+)
 def test_sheet_and_markers_are_checked_before_anything_runs(work, case, message):
     sheet = work / "data/sequences.tsv"
     lines = sheet.read_text().splitlines()
@@ -543,18 +633,35 @@ def test_config_overrides_and_errors_name_their_source(work):
     (work / "my.yaml").write_text("views:\n  scale: 2.0\n")
     result, text = run(work, "-n", "--configfile", str(work / "my.yaml"))
     assert result.returncode != 0
-    assert "my.yaml (config merged from config.yaml, my.yaml), field 'views.scale': 2.0 is greater than the " \
-           "maximum of 1" in text
+    assert (
+        "my.yaml (config merged from config.yaml, my.yaml), field 'views.scale': 2.0 is greater than the "
+        "maximum of 1" in text
+    )
     result, text = run(work, "-n", "--config", "scene={tsdf: {voxel_m: fine}}")
-    assert result.returncode != 0 and "--config (config merged from config.yaml, --config), field " \
-                                      "'scene.tsdf.voxel_m': 'fine' is not of type 'number'" in text
+    assert (
+        result.returncode != 0
+        and "--config (config merged from config.yaml, --config), field "
+        "'scene.tsdf.voxel_m': 'fine' is not of type 'number'"
+        in text
+    )
 
 
 @pytest.mark.workflow
 def test_kill_then_unlock_and_rerun_incomplete_gives_the_same_outputs(work, dataset):
     shutil.rmtree(work / "results/room/good/v1")  # rebuilt and compared below
-    command = [sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"), "--directory", str(work),
-               "--cores", "1", "--rerun-triggers=mtime", "results/room/good/v1/view.json"]
+    command = [
+        sys.executable,
+        "-m",
+        "snakemake",
+        "--snakefile",
+        str(ROOT / "Snakefile"),
+        "--directory",
+        str(work),
+        "--cores",
+        "1",
+        "--rerun-triggers=mtime",
+        "results/room/good/v1/view.json",
+    ]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     folder, deadline = work / "results/room/good/v1", time.time() + 300
     while time.time() < deadline and not any(folder.glob(".frames.*/000005.jpg")):

@@ -40,8 +40,13 @@ def truth():
 
 
 def _flat_floor():
-    return {"height": np.zeros((60, 60), np.float32), "x": np.arange(60) * 0.1 - 1, "y": np.arange(60) * 0.1 - 1,
-            "cell_m": 0.1, "floor_z": 0.0}
+    return {
+        "height": np.zeros((60, 60), np.float32),
+        "x": np.arange(60) * 0.1 - 1,
+        "y": np.arange(60) * 0.1 - 1,
+        "cell_m": 0.1,
+        "floor_z": 0.0,
+    }
 
 
 def test_initial_guess_faces_the_right_way(truth):
@@ -58,8 +63,16 @@ def test_initial_guess_faces_the_right_way(truth):
 
 def _fit_clean(truth, **weights):
     model, coco, _, _, _ = truth
-    return fit(model, coco, np.ones(coco.shape[:2]), np.zeros((0, len(coco), len(KEYPOINTS), 3)),
-               np.zeros((0, len(coco), 3, 4)), _flat_floor(), 30.0, FitWeights(reprojection=0.0, **weights))
+    return fit(
+        model,
+        coco,
+        np.ones(coco.shape[:2]),
+        np.zeros((0, len(coco), len(KEYPOINTS), 3)),
+        np.zeros((0, len(coco), 3, 4)),
+        _flat_floor(),
+        30.0,
+        FitWeights(reprojection=0.0, **weights),
+    )
 
 
 def test_fit_recovers_known_motion_from_clean_keypoints(truth):
@@ -85,8 +98,16 @@ def test_no_foot_vertex_sinks_into_a_raised_floor(truth):
     model, coco, _, _, _ = truth
     floor = _flat_floor()
     floor["height"] += 0.02
-    result = fit(model, coco, np.ones(coco.shape[:2]), np.zeros((0, len(coco), len(KEYPOINTS), 3)),
-                 np.zeros((0, len(coco), 3, 4)), floor, 30.0, FitWeights(reprojection=0.0, feet_still=0.0))
+    result = fit(
+        model,
+        coco,
+        np.ones(coco.shape[:2]),
+        np.zeros((0, len(coco), len(KEYPOINTS), 3)),
+        np.zeros((0, len(coco), 3, 4)),
+        floor,
+        30.0,
+        FitWeights(reprojection=0.0, feet_still=0.0),
+    )
     feet = model.pose(result)["vertices"][:, np.concatenate(foot_vertex_sets(model.weights.numpy()))]
     assert feet[..., 2].min() > 0.02 - 0.005
     assert metrics.mpjpe(result["keypoints"], coco) < 25.0  # mm: the body rose with its feet
@@ -122,8 +143,16 @@ def test_foot_keypoints_set_the_feet_orientation(truth):
     ankles_only = np.ones(keypoints.shape[:2])
     ankles_only[:, 17:] = 0.0
     for name, weights in (("with feet", np.ones(keypoints.shape[:2])), ("ankles only", ankles_only)):
-        result = fit(model, keypoints, weights, np.zeros((0, len(keypoints), len(KEYPOINTS), 3)),
-                     np.zeros((0, len(keypoints), 3, 4)), _flat_floor(), 30.0, FitWeights(reprojection=0.0))
+        result = fit(
+            model,
+            keypoints,
+            weights,
+            np.zeros((0, len(keypoints), len(KEYPOINTS), 3)),
+            np.zeros((0, len(keypoints), 3, 4)),
+            _flat_floor(),
+            30.0,
+            FitWeights(reprojection=0.0),
+        )
         errors[name] = np.linalg.norm(result["feet"] - feet, axis=-1).mean()
     assert errors["with feet"] < 0.005
     assert errors["with feet"] < 0.5 * errors["ankles only"]
@@ -144,7 +173,7 @@ def _walking_feet(fps=30.0, steps=6, rng=None):
         z = 0.1 * np.sin(np.pi * swing)
         for index, dx, dz in ((heel, 0.0, 0.01), (toe, 0.2, 0.01), (ankle, 0.05, 0.08)):
             keypoints[:, index] = np.stack([x + dx, 0.2 * side + 0 * x, z + dz], -1)
-        stance[:, 2 * side:2 * side + 2] = (u < 0.6)[:, None]
+        stance[:, 2 * side : 2 * side + 2] = (u < 0.6)[:, None]
     if rng is not None:
         keypoints += rng.normal(0, 0.01, keypoints.shape)  # 1 cm triangulation noise
     return keypoints, stance
@@ -187,9 +216,18 @@ def test_fit_stops_on_convergence_and_logs_progress(truth, caplog):
     model, coco, _, _, _ = truth
     short = coco[:20]
     caplog.set_level(logging.INFO, logger="capture4d")
-    result = fit(model, short, np.ones(short.shape[:2]), np.zeros((0, len(short), len(KEYPOINTS), 3)),
-                 np.zeros((0, len(short), 3, 4)), _flat_floor(), 30.0, FitWeights(reprojection=0.0),
-                 iterations=(20, 200), tolerance=1e-2)
+    result = fit(
+        model,
+        short,
+        np.ones(short.shape[:2]),
+        np.zeros((0, len(short), len(KEYPOINTS), 3)),
+        np.zeros((0, len(short), 3, 4)),
+        _flat_floor(),
+        30.0,
+        FitWeights(reprojection=0.0),
+        iterations=(20, 200),
+        tolerance=1e-2,
+    )
     assert result["iterations"]["stage_b"] < 200  # stopped on convergence, not the budget
     assert metrics.mpjpe(result["keypoints"], short) < 20.0
     lines = [r.getMessage() for r in caplog.records]
@@ -206,8 +244,14 @@ def test_hull_vertices_hold_each_foot_lowest_point(truth):
     body_pose = np.zeros((50, 23, 3))
     for side in ("left_ankle", "right_ankle", "left_foot", "right_foot"):
         body_pose[:, JOINT_INDEX[side] - 1] = rng.uniform(-0.35, 0.35, (50, 3))
-    posed = model.pose({"global_orient": rng.normal(0, 1, (50, 3)), "body_pose": body_pose, "betas": np.zeros(10),
-                        "transl": np.zeros((50, 3))})["vertices"]
+    posed = model.pose(
+        {
+            "global_orient": rng.normal(0, 1, (50, 3)),
+            "body_pose": body_pose,
+            "betas": np.zeros(10),
+            "transl": np.zeros((50, 3)),
+        }
+    )["vertices"]
     for side in foot_vertex_sets(model.weights.numpy()):
         lowest = side[posed[:, side, 2].argmin(1)]
         assert set(lowest.tolist()) <= hull
@@ -230,7 +274,8 @@ def test_limit_threads_sizes_torch_and_sleeps_idle_workers(tmp_path):
         "from capture4d.logs import run_stage\n"
         f"run_stage({str(tmp_path / 'job.log')!r}, lambda: None)\n"
         "print(torch.get_num_threads(), torch.get_num_interop_threads(), os.environ['OMP_WAIT_POLICY'],"
-        " os.environ['OPENBLAS_NUM_THREADS'])\n")
+        " os.environ['OPENBLAS_NUM_THREADS'])\n"
+    )
     env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
     out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, check=True)
     assert out.stdout.split() == ["1", "1", "PASSIVE", "1"]
@@ -250,9 +295,14 @@ def test_progress_lines_at_most_every_few_seconds(caplog):
 
 def _random_frames(model, frames, seed=0):
     g = torch.Generator().manual_seed(seed)
-    x = torch.cat([0.5 * torch.randn(frames, 3, generator=g, dtype=torch.float64),
-                   0.4 * torch.randn(frames, 69, generator=g, dtype=torch.float64),
-                   0.1 * torch.randn(frames, 3, generator=g, dtype=torch.float64) + torch.tensor([0, 0, 0.9])], 1)
+    x = torch.cat(
+        [
+            0.5 * torch.randn(frames, 3, generator=g, dtype=torch.float64),
+            0.4 * torch.randn(frames, 69, generator=g, dtype=torch.float64),
+            0.1 * torch.randn(frames, 3, generator=g, dtype=torch.float64) + torch.tensor([0, 0, 0.9]),
+        ],
+        1,
+    )
     return x, 0.3 * torch.randn(10, generator=g, dtype=torch.float64)
 
 
@@ -283,18 +333,25 @@ def test_block_banded_solve_matches_a_dense_solve():
     frames, params, shared, band = 7, 4, 3, 2
     jac = torch.randn(frames * params + shared + 5, frames * params + shared, generator=g, dtype=torch.float64)
     for i in range(frames):  # rows of frame i touch frames i..i+band and the shared parameters
-        jac[:, i * params:(i + 1) * params] *= (torch.arange(len(jac)) % frames >= i - band).to(torch.float64)[:, None]
+        jac[:, i * params : (i + 1) * params] *= (torch.arange(len(jac)) % frames >= i - band).to(torch.float64)[
+            :, None
+        ]
     dense = jac.T @ jac + torch.eye(len(jac.T), dtype=torch.float64)
     for i in range(frames):
         for j in range(frames):
             if abs(i - j) > band:
-                dense[i * params:(i + 1) * params, j * params:(j + 1) * params] = 0
+                dense[i * params : (i + 1) * params, j * params : (j + 1) * params] = 0
     grad = torch.randn(len(dense), generator=g, dtype=torch.float64)
-    blocks = [torch.stack([dense[t * params:(t + 1) * params, (t + d) * params:(t + d + 1) * params]
-                           for t in range(frames - d)]) for d in range(band + 1)]
+    blocks = [
+        torch.stack(
+            [dense[t * params : (t + 1) * params, (t + d) * params : (t + d + 1) * params] for t in range(frames - d)]
+        )
+        for d in range(band + 1)
+    ]
     n = frames * params
-    normal = NormalEquations(blocks, grad[:n].reshape(frames, params),
-                             dense[:n, n:].reshape(frames, params, shared), dense[n:, n:], grad[n:])
+    normal = NormalEquations(
+        blocks, grad[:n].reshape(frames, params), dense[:n, n:].reshape(frames, params, shared), dense[n:, n:], grad[n:]
+    )
     dx, d_shared, _ = solve(normal, 0.0)
     expected = -torch.linalg.solve(dense, grad)
     torch.testing.assert_close(torch.cat([dx.flatten(), d_shared]), expected, rtol=1e-9, atol=1e-9)
@@ -312,24 +369,55 @@ def test_normal_equations_hold_the_loss_gradient(with_gmm):
         keypoints = model.keypoints(out["vertices"], out["joints"])
     g = torch.Generator().manual_seed(1)
     K = torch.tensor([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]], dtype=torch.float64)
-    P = torch.stack([K @ torch.cat([torch.eye(3, dtype=torch.float64), torch.tensor([[0.2 * v], [-0.5], [4.0]],
-                                   dtype=torch.float64)], 1) for v in range(2)])[:, None].expand(2, frames, 3, 4)
+    P = torch.stack(
+        [
+            K
+            @ torch.cat(
+                [torch.eye(3, dtype=torch.float64), torch.tensor([[0.2 * v], [-0.5], [4.0]], dtype=torch.float64)], 1
+            )
+            for v in range(2)
+        ]
+    )[:, None].expand(2, frames, 3, 4)
     pix = (P[:, :, None, :, :3] @ keypoints[None, ..., None])[..., 0] + P[:, :, None, :, 3]
-    kp2 = torch.cat([pix[..., :2] / pix[..., 2:] + 3 * torch.randn(2, frames, 23, 2, generator=g, dtype=torch.float64),
-                     torch.rand(2, frames, 23, 1, generator=g, dtype=torch.float64)], -1)
-    floor = {"height": np.random.default_rng(0).uniform(0.85, 0.95, (40, 40)), "x": np.arange(40) * 0.1 - 2,
-             "y": np.arange(40) * 0.1 - 2, "cell_m": 0.1, "floor_z": 0.0}
-    data = {"X": keypoints + 0.02 * torch.randn(keypoints.shape, generator=g, dtype=torch.float64),
-            "w3": torch.rand(frames, 23, generator=g, dtype=torch.float64), "kp2": kp2, "P": P.contiguous(),
-            "contact": torch.rand(frames, 4, generator=g) > 0.3}
-    gmm = GMMPrior(np.random.default_rng(0).normal(0, 0.1, (3, 69)), np.stack([np.eye(69) * 0.5] * 3),
-                   np.array([0.2, 0.3, 0.5])) if with_gmm else None
+    kp2 = torch.cat(
+        [
+            pix[..., :2] / pix[..., 2:] + 3 * torch.randn(2, frames, 23, 2, generator=g, dtype=torch.float64),
+            torch.rand(2, frames, 23, 1, generator=g, dtype=torch.float64),
+        ],
+        -1,
+    )
+    floor = {
+        "height": np.random.default_rng(0).uniform(0.85, 0.95, (40, 40)),
+        "x": np.arange(40) * 0.1 - 2,
+        "y": np.arange(40) * 0.1 - 2,
+        "cell_m": 0.1,
+        "floor_z": 0.0,
+    }
+    data = {
+        "X": keypoints + 0.02 * torch.randn(keypoints.shape, generator=g, dtype=torch.float64),
+        "w3": torch.rand(frames, 23, generator=g, dtype=torch.float64),
+        "kp2": kp2,
+        "P": P.contiguous(),
+        "contact": torch.rand(frames, 4, generator=g) > 0.3,
+    }
+    gmm = (
+        GMMPrior(
+            np.random.default_rng(0).normal(0, 0.1, (3, 69)),
+            np.stack([np.eye(69) * 0.5] * 3),
+            np.array([0.2, 0.3, 0.5]),
+        )
+        if with_gmm
+        else None
+    )
     problem = fit_module._SequenceProblem(model, data, floor, FitWeights(velocity=1.0), gmm)
     for stage in fit_module._stages((5, 10), "cpu"):
         params, shape = x.clone().requires_grad_(True), betas.clone().requires_grad_(True)
         out = problem.outputs(params, shape)
-        loss = (problem.torso_loss(out["keypoints"]) if stage.name == "stage_a"
-                else sum(problem.terms(out, params, shape, stage).values()))
+        loss = (
+            problem.torso_loss(out["keypoints"])
+            if stage.name == "stage_a"
+            else sum(problem.terms(out, params, shape, stage).values())
+        )
         grad_x, grad_shape = torch.autograd.grad(loss, [params, shape])
         hinges = problem.evaluate(stage, x, betas)[1]
         if stage.scene:

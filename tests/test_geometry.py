@@ -24,8 +24,9 @@ def test_project_and_invert():
 def test_umeyama_recovers_similarity():
     rng = np.random.default_rng(0)
     src = rng.normal(size=(50, 3))
-    rot = rigid(rot_z(0.7), np.zeros(3))[:3, :3] @ np.array([[1, 0, 0], [0, np.cos(0.3), -np.sin(0.3)],
-                                                           [0, np.sin(0.3), np.cos(0.3)]])
+    rot = rigid(rot_z(0.7), np.zeros(3))[:3, :3] @ np.array(
+        [[1, 0, 0], [0, np.cos(0.3), -np.sin(0.3)], [0, np.sin(0.3), np.cos(0.3)]]
+    )
     dst = 1.7 * src @ rot.T + np.array([1.0, -2.0, 0.5])
     s, r, t = umeyama(src, dst)
     assert abs(s - 1.7) < 1e-10
@@ -43,7 +44,8 @@ def test_open3d_rays_with_pixel_corner_intrinsics_meet_projected_pixels():
     K = np.array([[300.0, 0.0, 159.5], [0.0, 310.0, 119.5], [0.0, 0.0, 1.0]])
     c2w = look_at(np.array([0.3, -2.0, 1.2]), np.array([0.0, 0.5, 0.8]))
     rays = o3d.t.geometry.RaycastingScene.create_rays_pinhole(
-        o3d.core.Tensor(pixel_corner_intrinsics(K)), o3d.core.Tensor(np.linalg.inv(c2w)), 320, 240).numpy()
+        o3d.core.Tensor(pixel_corner_intrinsics(K)), o3d.core.Tensor(np.linalg.inv(c2w)), 320, 240
+    ).numpy()
     for u, v in ((0, 0), (37, 201), (319, 239)):
         origin, direction = rays[v, u, :3], rays[v, u, 3:]
         pixel, _ = project((origin + 2.5 * direction)[None], K, c2w)

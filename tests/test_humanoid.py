@@ -23,11 +23,19 @@ def demo():
     shaped = (model.v_template + torch.einsum("vck,k->vc", model.shapedirs, betas)).numpy()
     _, motion = demo_motion(model, betas, build_room(0), 30.0)
     with torch.no_grad():
-        out = model(*(torch.as_tensor(motion[k]) for k in ("global_orient", "body_pose")), betas,
-                    torch.as_tensor(motion["transl"]))
+        out = model(
+            *(torch.as_tensor(motion[k]) for k in ("global_orient", "body_pose")),
+            betas,
+            torch.as_tensor(motion["transl"]),
+        )
     xml = humanoid_mjcf(model, betas.numpy())
-    return {"motion": motion, "betas": betas.numpy(), "xml": xml, "sole": (shaped @ C.T)[:, 2].min(),
-            **{k: v.numpy() for k, v in out.items()}}
+    return {
+        "motion": motion,
+        "betas": betas.numpy(),
+        "xml": xml,
+        "sole": (shaped @ C.T)[:, 2].min(),
+        **{k: v.numpy() for k, v in out.items()},
+    }
 
 
 def _lowest(mj, data, geoms):
@@ -65,8 +73,14 @@ def test_kinematics_match_smpl(demo):
     frames = slice(0, None, 5)
     m = demo["motion"]
     qpos = smpl_to_qpos(m["global_orient"][frames], m["body_pose"][frames], demo["joints"][frames, 0])
-    phc = phc_motion(m["global_orient"][frames], m["body_pose"][frames], demo["joints"][frames, 0], demo["betas"],
-                     demo["joint_rotations"][frames], 30.0)
+    phc = phc_motion(
+        m["global_orient"][frames],
+        m["body_pose"][frames],
+        demo["joints"][frames, 0],
+        demo["betas"],
+        demo["joint_rotations"][frames],
+        30.0,
+    )
     for t, q in enumerate(qpos):
         data.qpos[:] = q
         mujoco.mj_kinematics(mj, data)
@@ -100,7 +114,9 @@ def test_amass_and_phc_clips(demo):
     assert set(amass) == {"poses", "trans", "betas", "gender", "mocap_framerate"}
     assert amass["poses"].shape == (frames, 72) and amass["trans"].shape == (frames, 3)
     assert amass["betas"].shape == (10,) and amass["mocap_framerate"] == 30.0
-    phc = phc_motion(m["global_orient"], m["body_pose"], demo["joints"][:, 0], demo["betas"], demo["joint_rotations"], 30)
+    phc = phc_motion(
+        m["global_orient"], m["body_pose"], demo["joints"][:, 0], demo["betas"], demo["joint_rotations"], 30
+    )
     assert set(phc) == {"pose_aa", "root_trans_offset", "pose_quat_global", "beta", "gender", "fps"}
     assert phc["pose_quat_global"].shape == (frames, 24, 4)
     np.testing.assert_array_equal(phc["root_trans_offset"], demo["joints"][:, 0])  # the root body, as PHC

@@ -66,14 +66,34 @@ def test_simulated_detector_noise_dropouts_and_occlusion():
     points = np.tile(line, (frames, 1, 1))
     body = np.zeros((frames, 3, 3)) + np.array([[9.0, 9.0, 9.0]])  # far away, hides nothing
     scene_v, scene_f = _box_scene()
-    clean, _ = simulate(points, body, np.array([[0, 1, 2]]), scene_v, scene_f, K, c2w, (640, 480),
-                        NoiseModel(sigma_px=0.0, dropout=0.0, swap_frames=0.0, occluded_sigma_scale=1.0), rng)
+    clean, _ = simulate(
+        points,
+        body,
+        np.array([[0, 1, 2]]),
+        scene_v,
+        scene_f,
+        K,
+        c2w,
+        (640, 480),
+        NoiseModel(sigma_px=0.0, dropout=0.0, swap_frames=0.0, occluded_sigma_scale=1.0),
+        rng,
+    )
     pix, _ = project(points[0], K, c2w[0])
     np.testing.assert_allclose(clean[0, :, :2], pix)
     hidden = 1 + (points[0, :, 2] - 1) * 3.2 / 5 < 0.5  # the ray leaves the wall (x = 3.2) below its top
     assert clean[:, hidden, 2].max() <= 0.35 and clean[:, ~hidden, 2].min() >= 0.75
-    noisy, _ = simulate(points, body, np.array([[0, 1, 2]]), scene_v, scene_f, K, c2w, (640, 480),
-                        NoiseModel(sigma_px=3.0, dropout=0.05, swap_frames=0.0, occluded_sigma_scale=1.0), rng)
+    noisy, _ = simulate(
+        points,
+        body,
+        np.array([[0, 1, 2]]),
+        scene_v,
+        scene_f,
+        K,
+        c2w,
+        (640, 480),
+        NoiseModel(sigma_px=3.0, dropout=0.05, swap_frames=0.0, occluded_sigma_scale=1.0),
+        rng,
+    )
     present = noisy[..., 2] > 0
     assert 0.02 < 1 - present.mean() < 0.08
     error = np.linalg.norm(noisy[..., :2] - clean[..., :2], axis=-1)[present]
@@ -82,13 +102,31 @@ def test_simulated_detector_noise_dropouts_and_occlusion():
 
 def _person(rng, shift=(0.0, 0.0), conf=0.8):
     """A plausible 2D person (KEYPOINTS layout): shoulders above hips, the face above the shoulders."""
-    layout = {"nose": (0, -60), "left_eye": (5, -65), "right_eye": (-5, -65), "left_ear": (10, -62),
-              "right_ear": (-10, -62), "left_shoulder": (20, -40), "right_shoulder": (-20, -40),
-              "left_elbow": (25, -15), "right_elbow": (-25, -15), "left_wrist": (27, 8), "right_wrist": (-27, 8),
-              "left_hip": (12, 10), "right_hip": (-12, 10), "left_knee": (13, 50), "right_knee": (-13, 50),
-              "left_ankle": (14, 90), "right_ankle": (-14, 90), "left_big_toe": (18, 100),
-              "left_small_toe": (22, 99), "left_heel": (12, 96), "right_big_toe": (-18, 100),
-              "right_small_toe": (-22, 99), "right_heel": (-12, 96)}
+    layout = {
+        "nose": (0, -60),
+        "left_eye": (5, -65),
+        "right_eye": (-5, -65),
+        "left_ear": (10, -62),
+        "right_ear": (-10, -62),
+        "left_shoulder": (20, -40),
+        "right_shoulder": (-20, -40),
+        "left_elbow": (25, -15),
+        "right_elbow": (-25, -15),
+        "left_wrist": (27, 8),
+        "right_wrist": (-27, 8),
+        "left_hip": (12, 10),
+        "right_hip": (-12, 10),
+        "left_knee": (13, 50),
+        "right_knee": (-13, 50),
+        "left_ankle": (14, 90),
+        "right_ankle": (-14, 90),
+        "left_big_toe": (18, 100),
+        "left_small_toe": (22, 99),
+        "left_heel": (12, 96),
+        "right_big_toe": (-18, 100),
+        "right_small_toe": (-22, 99),
+        "right_heel": (-12, 96),
+    }
     points = np.array([layout[name] for name in KEYPOINTS], float) * 2 + [300 + shift[0], 400 + shift[1]]
     points += rng.normal(0, 1.0, points.shape)
     return np.concatenate([points, np.full((len(KEYPOINTS), 1), conf)], 1)
@@ -104,8 +142,12 @@ def _in_layout(person, layout):
         if i is not None:
             out[i] = person[k]
     shoulders, hips = person[[5, 6]].mean(0), person[[11, 12]].mean(0)
-    extra = {"body_25": {1: shoulders, 8: hips}, "body_25b": {17: shoulders, 18: person[0] + [0, -20, 0]},
-             "coco_18": {1: shoulders}, "halpe_26": {17: person[0] + [0, -20, 0], 18: shoulders, 19: hips}}
+    extra = {
+        "body_25": {1: shoulders, 8: hips},
+        "body_25b": {17: shoulders, 18: person[0] + [0, -20, 0]},
+        "coco_18": {1: shoulders},
+        "halpe_26": {17: person[0] + [0, -20, 0], 18: shoulders, 19: hips},
+    }
     for i, value in extra.get(layout, {}).items():
         out[i] = value
     if count == 133:
@@ -128,8 +170,11 @@ def test_import_openpose_style_layouts(tmp_path, layout):
 
     rng = np.random.default_rng(0)
     people = [_person(rng, (3.0 * f, 0)) for f in range(3)]
-    _write_frames(tmp_path / "keypoints", {f: [_in_layout(p, layout)] for f, p in enumerate(people)},
-                  "take_{:012d}_keypoints.json")
+    _write_frames(
+        tmp_path / "keypoints",
+        {f: [_in_layout(p, layout)] for f, p in enumerate(people)},
+        "take_{:012d}_keypoints.json",
+    )
     chosen = layout if LAYOUTS[layout][0] == 25 else "auto"  # auto only where the count tells
     keypoints = read_imported(tmp_path, "s", "q", layout=chosen)
     assert keypoints.shape == (3, 23, 3)
@@ -145,8 +190,11 @@ def test_import_refuses_25_points_of_unknown_or_wrong_layout(tmp_path):
     rng = np.random.default_rng(1)
     people = [_person(rng) for _ in range(4)]
     _write_frames(tmp_path / "pose", {f: [_in_layout(p, "body_25b")] for f, p in enumerate(people)})
-    with pytest.raises(InputError, match=r"25 keypoints per person could be body_25 or body_25b: set "
-                                         r"keypoints.import_layout.*known layouts: body_25 \(25\), body_25b"):
+    with pytest.raises(
+        InputError,
+        match=r"25 keypoints per person could be body_25 or body_25b: set "
+        r"keypoints.import_layout.*known layouts: body_25 \(25\), body_25b",
+    ):
         read_imported(tmp_path, "s", "q")
     with pytest.raises(InputError, match=r"import_layout is 'body_25', but the points read as 'body_25b'"):
         read_imported(tmp_path, "s", "q", layout="body_25")
@@ -190,9 +238,10 @@ def test_import_keeps_one_performer_among_several_people(tmp_path):
     keypoints = read_imported(tmp_path, "s", "q")
     np.testing.assert_allclose(keypoints[:, :17], np.stack(performer)[:, :17])
     # Pose2Sim's pose-associated files keep each person at one index: pick it from the config.
-    associated = {f: [{}, _in_layout(p, "coco_17")] if f == 2 else [_in_layout(_person(rng), "coco_17"),
-                                                                    _in_layout(p, "coco_17")]
-                  for f, p in enumerate(performer)}
+    associated = {
+        f: [{}, _in_layout(p, "coco_17")] if f == 2 else [_in_layout(_person(rng), "coco_17"), _in_layout(p, "coco_17")]
+        for f, p in enumerate(performer)
+    }
     _write_frames(tmp_path / "pose-associated" / "cam02_json", associated, "cam02.{:04d}.json")
     keypoints = read_imported(tmp_path, "s", "q", person=1)  # pose-associated/ wins over keypoints/
     np.testing.assert_allclose(keypoints[:, :17], np.stack(performer)[:, :17])
@@ -206,7 +255,9 @@ def test_import_pose2sim_folder_with_several_cameras_is_refused(tmp_path):
     rng = np.random.default_rng(4)
     for cam in ("cam01_json", "cam02_json"):
         _write_frames(tmp_path / "pose" / cam, {0: [_in_layout(_person(rng), "coco_17")]})
-    with pytest.raises(InputError, match=r"pose \(here\): 2 camera folders \(cam01_json, cam02_json\); keep this view's one"):
+    with pytest.raises(
+        InputError, match=r"pose \(here\): 2 camera folders \(cam01_json, cam02_json\); keep this view's one"
+    ):
         keypoint_files(tmp_path, "here")
     _write_frames(tmp_path / "pose" / "cam01_json", {0: [_in_layout(_person(rng), "coco_17")]}, "a.json")
     with pytest.raises(InputError, match="neither|no frame number"):
@@ -222,8 +273,10 @@ def test_import_coco_file_and_bad_files(tmp_path):
     from capture4d.keypoints.imported import read_imported
 
     values = np.tile([10.0, 20.0, 2.0], 17)
-    data = {"images": [{"id": 7, "file_name": "b.jpg"}, {"id": 3, "file_name": "a.jpg"}],
-            "annotations": [{"image_id": 7, "keypoints": values.tolist(), "score": 0.8}]}
+    data = {
+        "images": [{"id": 7, "file_name": "b.jpg"}, {"id": 3, "file_name": "a.jpg"}],
+        "annotations": [{"image_id": 7, "keypoints": values.tolist(), "score": 0.8}],
+    }
     (tmp_path / "keypoints.json").write_text(json.dumps(data))
     keypoints = read_imported(tmp_path, "s", "q")
     assert keypoints.shape == (2, 23, 3)
@@ -238,8 +291,11 @@ def test_import_coco_file_and_bad_files(tmp_path):
     np.testing.assert_allclose(read_imported(tmp_path, "s", "q")[1], np.tile([50.0, 60.0, 0.8], (23, 1)))
     data["annotations"][0]["keypoints"] = values[:30].tolist()
     (tmp_path / "keypoints.json").write_text(json.dumps(data))
-    with pytest.raises(InputError, match=r"field 'annotations\[0\].keypoints'\): 10 keypoints per person; known "
-                                         r"layouts: body_25 \(25\)"):
+    with pytest.raises(
+        InputError,
+        match=r"field 'annotations\[0\].keypoints'\): 10 keypoints per person; known "
+        r"layouts: body_25 \(25\)",
+    ):
         read_imported(tmp_path, "s", "q")
     with pytest.raises(InputError, match="no pose-associated/, pose/, keypoints/ folder"):
         read_imported(tmp_path / "empty", "s", "q")
@@ -273,8 +329,9 @@ def rendered_performer():
 
     model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
     standin = build_standin()
-    look = Look(standin["v_template"], standin["weights"], standin["f"],
-                standin["v_template"][standin["coco_face_vertices"]])
+    look = Look(
+        standin["v_template"], standin["weights"], standin["f"], standin["v_template"][standin["coco_face_vertices"]]
+    )
     pose = torch.zeros(1, 23, 3, dtype=torch.float64)
     for side, sign in (("left", -1), ("right", 1)):  # arms down from the rest pose's T
         pose[0, JOINT_INDEX[f"{side}_shoulder"] - 1, 2] = sign * 1.2

@@ -1,5 +1,6 @@
 """`snakemake --lint` is clean, a dry run plans the whole default DAG, and the package and
-scripts pass ruff (pyproject.toml's rules), mypy, and the length limit on functions."""
+scripts pass ruff (pyproject.toml's rules), the repository is as `ruff format` writes it, mypy, and the length limit on functions."""
+
 import ast
 import subprocess
 import sys
@@ -11,8 +12,9 @@ MAX_FUNCTION_LINES = 60
 
 
 def _snakemake(*args):
-    return subprocess.run([sys.executable, "-m", "snakemake", *args], cwd=ROOT, capture_output=True, text=True,
-                          timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "snakemake", *args], cwd=ROOT, capture_output=True, text=True, timeout=300
+    )
 
 
 def test_lint_is_clean():
@@ -29,8 +31,24 @@ def test_dry_run_plans_every_stage():
 
 
 def test_ruff_finds_nothing():
-    result = subprocess.run([sys.executable, "-m", "ruff", "check", "--no-cache", *CODE], cwd=ROOT,
-                            capture_output=True, text=True, timeout=300)
+    result = subprocess.run(
+        [sys.executable, "-m", "ruff", "check", "--no-cache", *CODE],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_ruff_format_changes_nothing():
+    result = subprocess.run(
+        [sys.executable, "-m", "ruff", "format", "--check", "--no-cache", "."],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert result.returncode == 0, result.stdout + result.stderr
 
 

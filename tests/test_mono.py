@@ -1,4 +1,5 @@
 """The monocular baseline's geometry (supplementary eq. 3-6), its file formats and its built-in human fit."""
+
 import numpy as np
 import pytest
 import torch
@@ -8,8 +9,15 @@ from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import STANDIN, load_body_model
 from capture4d.geometry import look_at, rigid
 from capture4d.io import InputError, write_npz
-from capture4d.mono.align import (ChunkScene, chain_chunks, grow_chunks, procrustes, robust_procrustes,
-                                  similarity_matrix, transform_cameras)
+from capture4d.mono.align import (
+    ChunkScene,
+    chain_chunks,
+    grow_chunks,
+    procrustes,
+    robust_procrustes,
+    similarity_matrix,
+    transform_cameras,
+)
 from capture4d.mono.evaluate import side_by_side
 from capture4d.mono.formats import read_human, read_scene_chunk, write_human, write_scene_chunk
 from capture4d.mono.human import camera_translation, fit_single_view, pelvis_rest, weak_perspective
@@ -48,9 +56,11 @@ def test_procrustes_recovers_a_similarity_exactly_and_with_outliers():
 def _ranges(frames, size, overlap, stationary=()):
     """grow_chunks' ranges where a chunk reconstructs unless it has fewer than 3 frames outside
     ``stationary`` (a phone panning on the spot: no parallax)."""
+
     def reconstruct(start, stop):
         moving = [f for f in range(start, stop) if f not in stationary]
         return None if len(moving) < 3 else ChunkScene(np.arange(start, stop), None, K, SIZE, None, None)
+
     return [r for r, _ in grow_chunks(frames, size, overlap, reconstruct)]
 
 
@@ -106,8 +116,16 @@ def test_chained_chunks_recover_a_known_trajectory():
         corrupt = (rng.random(d.shape) < 0.2) & (k % 2 == 1)
         factor = rng.uniform(1.5, 3.0, d.shape) ** rng.choice([-1, 1], d.shape)  # well off: not near the truth
         d = np.where(corrupt & (d > 0), d * factor, d)
-        chunks.append(ChunkScene(np.arange(start, stop), transform_cameras(similarities[-1], truth[start:stop]), K,
-                                 SIZE, d, (d > 0).astype(float)))
+        chunks.append(
+            ChunkScene(
+                np.arange(start, stop),
+                transform_cameras(similarities[-1], truth[start:stop]),
+                K,
+                SIZE,
+                d,
+                (d > 0).astype(float),
+            )
+        )
     transforms, boundaries = chain_chunks(chunks, rng=rng)
     result = chained(chunks, transforms, 40)
     expected = transform_cameras(similarities[0], truth)  # the first chunk's frame
@@ -135,8 +153,9 @@ def test_metric_scale_recovers_a_known_scale():
     assert result["points"] == frames * 300 and result["frames"] == frames
     found = metric_scale(depth, (depth > 0).astype(float), K, SIZE, points + [0.01, 0, 0], use, search_px=20)
     assert found["scale"] == pytest.approx(units_per_metre, rel=0.02)
-    row = metric_scale(depth, (depth > 0).astype(float), K, SIZE, points + [0.01, 0, 0], use, search_px=20,
-                       same_row=True)  # the points moved along the rows: found there too
+    row = metric_scale(
+        depth, (depth > 0).astype(float), K, SIZE, points + [0.01, 0, 0], use, search_px=20, same_row=True
+    )  # the points moved along the rows: found there too
     assert row["scale"] == pytest.approx(units_per_metre, rel=0.02) and row["points"] >= found["points"] * 0.5
     with pytest.raises(ValueError, match="metric scale"):
         metric_scale(np.zeros_like(depth), np.zeros_like(depth), K, SIZE, points, use)
@@ -144,8 +163,7 @@ def test_metric_scale_recovers_a_known_scale():
 
 def test_scene_chunk_round_trips_and_refuses_a_bad_file(tmp_path):
     rng = np.random.default_rng(4)
-    chunk = ChunkScene(np.arange(3, 9), _walk(6), K, SIZE, rng.uniform(0, 5, (6, *GRID)),
-                       rng.uniform(0, 1, (6, *GRID)))
+    chunk = ChunkScene(np.arange(3, 9), _walk(6), K, SIZE, rng.uniform(0, 5, (6, *GRID)), rng.uniform(0, 1, (6, *GRID)))
     write_scene_chunk(tmp_path / "chunk_000.npz", chunk)
     back = read_scene_chunk(tmp_path / "chunk_000.npz")
     np.testing.assert_array_equal(back.frame_ids, chunk.frame_ids)
@@ -153,14 +171,28 @@ def test_scene_chunk_round_trips_and_refuses_a_bad_file(tmp_path):
     np.testing.assert_allclose(back.depth, chunk.depth, rtol=1e-6)
     assert back.image_size == SIZE
     bad = tmp_path / "chunk_001.npz"
-    write_npz(bad, frame_ids=chunk.frame_ids, c2w=chunk.c2w[:, :3], K=K, image_size=SIZE, depth=chunk.depth,
-              confidence=chunk.confidence)
+    write_npz(
+        bad,
+        frame_ids=chunk.frame_ids,
+        c2w=chunk.c2w[:, :3],
+        K=K,
+        image_size=SIZE,
+        depth=chunk.depth,
+        confidence=chunk.confidence,
+    )
     with pytest.raises(InputError) as err:
         read_scene_chunk(bad, "demo", "seq0")
     message = str(err.value)
     assert "\n" not in message and str(bad) in message and "field 'c2w'" in message and "'seq0'" in message
-    write_npz(bad, frame_ids=chunk.frame_ids, c2w=chunk.c2w, K=K, image_size=SIZE, depth=chunk.depth,
-              confidence=chunk.confidence * 2)
+    write_npz(
+        bad,
+        frame_ids=chunk.frame_ids,
+        c2w=chunk.c2w,
+        K=K,
+        image_size=SIZE,
+        depth=chunk.depth,
+        confidence=chunk.confidence * 2,
+    )
     with pytest.raises(InputError, match="field 'confidence'"):
         read_scene_chunk(bad)
 
@@ -177,9 +209,15 @@ def test_human_round_trips_and_weak_perspective_inverts(tmp_path, model):
     pelvis = pelvis_rest(model, betas)
     cam = weak_perspective(transl, pelvis, K)
     np.testing.assert_allclose(camera_translation(cam, pelvis, K), transl, atol=1e-12)
-    human = {"frame_ids": np.arange(7), "global_orient": rng.normal(size=(7, 3)) * 0.3,
-             "body_pose": rng.normal(size=(7, 23, 3)) * 0.1, "betas": betas, "cam": cam, "K": K,
-             "valid": np.array([1, 1, 0, 1, 1, 1, 1], bool)}
+    human = {
+        "frame_ids": np.arange(7),
+        "global_orient": rng.normal(size=(7, 3)) * 0.3,
+        "body_pose": rng.normal(size=(7, 23, 3)) * 0.1,
+        "betas": betas,
+        "cam": cam,
+        "K": K,
+        "valid": np.array([1, 1, 0, 1, 1, 1, 1], bool),
+    }
     write_human(tmp_path / "human.npz", human)
     back = read_human(tmp_path / "human.npz")
     for key, value in human.items():
@@ -202,10 +240,14 @@ def test_single_view_fit_finds_the_depth_from_the_body_size(model):
     away = np.array([0, 1, 0, 1], bool)
     rot = np.where(away[:, None, None], np.diag([-1.0, -1.0, 1.0]), np.diag([1.0, -1.0, -1.0]))
     turn = Rotation.from_euler("y", rng.uniform(-0.5, 0.5, (frames, 1))).as_matrix()
-    body = {"global_orient": Rotation.from_matrix(turn @ rot).as_rotvec(),
-            "body_pose": rng.normal(size=(frames, 23, 3)) * 0.05, "betas": np.zeros(10),
-            "transl": np.stack([rng.uniform(-0.3, 0.3, frames), rng.uniform(-0.1, 0.1, frames),
-                                rng.uniform(2.5, 5.0, frames)], 1)}
+    body = {
+        "global_orient": Rotation.from_matrix(turn @ rot).as_rotvec(),
+        "body_pose": rng.normal(size=(frames, 23, 3)) * 0.05,
+        "betas": np.zeros(10),
+        "transl": np.stack(
+            [rng.uniform(-0.3, 0.3, frames), rng.uniform(-0.1, 0.1, frames), rng.uniform(2.5, 5.0, frames)], 1
+        ),
+    }
     posed = model.pose(body)
     with torch.no_grad():
         points = model.keypoints(torch.as_tensor(posed["vertices"]), torch.as_tensor(posed["joints"])).numpy()
@@ -222,8 +264,14 @@ def test_single_view_fit_finds_the_depth_from_the_body_size(model):
 
 
 def test_side_by_side_compares_the_cameras_of_the_monocular_view():
-    two_view = {"w_mpjpe_mm": 70.0, "cam_center_err_m": 0.05, "views": {"v1": {"centre_median_m": 0.05,
-                "rotation_median_deg": 0.8}, "v2": {"centre_median_m": 0.02, "rotation_median_deg": 0.9}}}
+    two_view = {
+        "w_mpjpe_mm": 70.0,
+        "cam_center_err_m": 0.05,
+        "views": {
+            "v1": {"centre_median_m": 0.05, "rotation_median_deg": 0.8},
+            "v2": {"centre_median_m": 0.02, "rotation_median_deg": 0.9},
+        },
+    }
     monocular = {"view": "v2", "w_mpjpe_mm": 210.0, "cam_center_err_m": 0.2, "cam_rot_err_deg": 3.6}
     rows = {row["key"]: row for row in side_by_side(two_view, monocular)}
     assert rows["w_mpjpe_mm"]["ratio"] == pytest.approx(3.0)
@@ -234,13 +282,18 @@ def test_side_by_side_compares_the_cameras_of_the_monocular_view():
 def test_bodies_move_with_their_cameras_and_cameras_register_to_the_scene(model):
     rng = np.random.default_rng(7)
     frames = 12
-    body = {"global_orient": rng.normal(size=(frames, 3)) * 0.5, "body_pose": rng.normal(size=(frames, 23, 3)) * 0.1,
-            "betas": np.zeros(10), "transl": rng.uniform([-0.5, -0.5, 2], [0.5, 0.5, 4], (frames, 3))}
+    body = {
+        "global_orient": rng.normal(size=(frames, 3)) * 0.5,
+        "body_pose": rng.normal(size=(frames, 23, 3)) * 0.1,
+        "betas": np.zeros(10),
+        "transl": rng.uniform([-0.5, -0.5, 2], [0.5, 0.5, 4], (frames, 3)),
+    }
     c2w = np.stack([rigid(Rotation.random(random_state=rng).as_matrix(), rng.normal(size=3)) for _ in range(frames)])
     moved = bodies_in_frame(model, body, c2w)  # the section 1.2 formula, per frame
     in_camera = model.pose(body)["joints"]
-    np.testing.assert_allclose(moved["joints"], np.einsum("tij,tkj->tki", c2w[:, :3, :3], in_camera)
-                               + c2w[:, None, :3, 3], atol=1e-9)
+    np.testing.assert_allclose(
+        moved["joints"], np.einsum("tij,tkj->tki", c2w[:, :3, :3], in_camera) + c2w[:, None, :3, 3], atol=1e-9
+    )
     scene = rigid(Rotation.random(random_state=rng).as_matrix(), [3.0, -1.0, 0.5])
     anchors = {t: scene @ c2w[t] for t in range(0, frames, 2)}
     anchors[4] = rigid(np.eye(3), [9.0, 9.0, 9.0]) @ anchors[4]  # a wrong registration

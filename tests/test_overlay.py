@@ -1,4 +1,5 @@
 """Overlay drawing lands where the camera projects, and the video is a browser-playable H.264 MP4."""
+
 import re
 import subprocess
 
@@ -10,8 +11,17 @@ import torch
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import load_body_model
 from capture4d.geometry import look_at, project
-from capture4d.qc.overlay import (draw_keypoints, draw_mesh, draw_overlay, draw_skeleton, output_size,
-                                  scale_intrinsics, scale_points, side_by_side, write_overlay_video)
+from capture4d.qc.overlay import (
+    draw_keypoints,
+    draw_mesh,
+    draw_overlay,
+    draw_skeleton,
+    output_size,
+    scale_intrinsics,
+    scale_points,
+    side_by_side,
+    write_overlay_video,
+)
 
 K = np.array([[200.0, 0.0, 79.5], [0.0, 200.0, 59.5], [0.0, 0.0, 1.0]])
 C2W = look_at(np.array([0.0, -3.0, 1.0]), np.array([0.0, 0.0, 1.0]))  # looks along +y at z = 1
@@ -67,8 +77,12 @@ def test_standin_body_lands_on_its_projection():
     model = BodyModel(load_body_model("standin"), dtype=torch.float64)
     orient = torch.tensor([[np.pi / 2, 0.0, 0.0]], dtype=torch.float64)  # canonical Y up -> world Z up
     with torch.no_grad():
-        out = model(orient, torch.zeros(1, 23, 3, dtype=torch.float64), torch.zeros(10, dtype=torch.float64),
-                    torch.tensor([[0.0, 0.0, 1.0]], dtype=torch.float64))
+        out = model(
+            orient,
+            torch.zeros(1, 23, 3, dtype=torch.float64),
+            torch.zeros(10, dtype=torch.float64),
+            torch.tensor([[0.0, 0.0, 1.0]], dtype=torch.float64),
+        )
     vertices, joints = out["vertices"][0].numpy(), out["joints"][0].numpy()
     image = np.full((120, 160, 3), 50, np.uint8)
     draw_overlay(image, K, C2W, vertices, model.faces.numpy(), joints, np.zeros((17, 3)), "v1 frame 0")
@@ -95,16 +109,18 @@ def test_side_by_side_matches_heights_and_pads_to_even():
 
 
 def _probe(path):
-    result = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(path)],
-                            capture_output=True, text=True)
+    result = subprocess.run(
+        [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(path)], capture_output=True, text=True
+    )
     return next(line for line in result.stderr.splitlines() if "Video:" in line)
 
 
 def test_video_is_h264_yuv420p_side_by_side(tmp_path):
     path = tmp_path / "overlay.mp4"
     rng = np.random.default_rng(0)
-    frames = [[rng.integers(0, 255, (41, 33, 3), np.uint8), rng.integers(0, 255, (41, 30, 3), np.uint8)]
-              for _ in range(7)]
+    frames = [
+        [rng.integers(0, 255, (41, 33, 3), np.uint8), rng.integers(0, 255, (41, 30, 3), np.uint8)] for _ in range(7)
+    ]
     assert write_overlay_video(path, iter(frames), fps=15) == 7
     stream = _probe(path)
     assert "h264" in stream and "yuv420p" in stream and re.search(r"\b64x42\b", stream) and "15 fps" in stream

@@ -1,4 +1,5 @@
 """capture4d.provenance: a script's import closure and the fingerprint of its package code."""
+
 import shutil
 from pathlib import Path
 
@@ -10,8 +11,14 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_closure_follows_the_package_imports_of_a_script():
     closure = import_closure(ROOT / "scripts/fit_body.py")
     names = {str(p.relative_to(ROOT)) for p in closure.modules}
-    assert {"scripts/fit_body.py", "scripts/_checkout.py", "capture4d/__init__.py", "capture4d/human/__init__.py",
-            "capture4d/human/fit.py", "capture4d/logs.py"} <= names
+    assert {
+        "scripts/fit_body.py",
+        "scripts/_checkout.py",
+        "capture4d/__init__.py",
+        "capture4d/human/__init__.py",
+        "capture4d/human/fit.py",
+        "capture4d/logs.py",
+    } <= names
     assert not any(name.startswith("capture4d/scene/") for name in names)
     assert {"numpy", "torch"} <= closure.third_party and "capture4d" not in closure.third_party
     assert not closure.third_party & {"os", "json", "__future__"}  # the standard library is not third-party

@@ -1,4 +1,5 @@
 """Quality control: metrics worked out by hand, figures as valid PNGs, sequence QC, dataset stats, pages."""
+
 import base64
 import html
 import re
@@ -19,9 +20,15 @@ from capture4d.qc.sequence import sequence_qc
 ROOT = Path(__file__).resolve().parents[1]
 K = np.array([[100.0, 0, 50], [0, 100.0, 50], [0, 0, 1]])
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-THRESHOLDS = {"min_registered_ratio": 0.5, "max_registration_px": 2.0, "min_keypoint_conf": 0.6,
-              "max_reprojection_px": 8.0, "max_foot_sliding_mm": 5.0, "max_sync_disagreement_frames": 3,
-              "max_contact_residual_m": 0.03}
+THRESHOLDS = {
+    "min_registered_ratio": 0.5,
+    "max_registration_px": 2.0,
+    "min_keypoint_conf": 0.6,
+    "max_reprojection_px": 8.0,
+    "max_foot_sliding_mm": 5.0,
+    "max_sync_disagreement_frames": 3,
+    "max_contact_residual_m": 0.03,
+}
 
 
 def _assert_png(path):
@@ -72,22 +79,51 @@ def test_check_flags():
 def test_figures_write_valid_pngs(tmp_path):
     rng = np.random.default_rng(0)
     views, fps, frames = ["v1", "v2"], 30.0, 20
-    figures.registration(tmp_path / "registration.png", views, np.array([1.0, 0.4]),
-                         {"registered": np.array([0.3, 0.5]), "trajectory": np.array([1.0, 2.5])}, 0.5, 2.0)
-    figures.keypoints(tmp_path / "keypoints.png", views, [f"j{i}" for i in range(17)], fps,
-                      rng.uniform(0, 1, (2, frames, 17)), rng.uniform(0, 10, (2, frames, 17)),
-                      rng.uniform(0, 10, (2, frames, 17)), 0.6, 8.0)
-    figures.fit_losses(tmp_path / "fit_losses.png", ["a", "b"], np.array([10.0, 5.0]), np.array([1.0, 0.5]),
-                       ["keypoints3d", "shape"], np.array([0.5, 0.0]))
+    figures.registration(
+        tmp_path / "registration.png",
+        views,
+        np.array([1.0, 0.4]),
+        {"registered": np.array([0.3, 0.5]), "trajectory": np.array([1.0, 2.5])},
+        0.5,
+        2.0,
+    )
+    figures.keypoints(
+        tmp_path / "keypoints.png",
+        views,
+        [f"j{i}" for i in range(17)],
+        fps,
+        rng.uniform(0, 1, (2, frames, 17)),
+        rng.uniform(0, 10, (2, frames, 17)),
+        rng.uniform(0, 10, (2, frames, 17)),
+        0.6,
+        8.0,
+    )
+    figures.fit_losses(
+        tmp_path / "fit_losses.png",
+        ["a", "b"],
+        np.array([10.0, 5.0]),
+        np.array([1.0, 0.5]),
+        ["keypoints3d", "shape"],
+        np.array([0.5, 0.0]),
+    )
     sliding = rng.uniform(0, 3, (frames - 1, 4))
-    figures.feet(tmp_path / "feet.png", ["lh", "lt", "rh", "rt"], fps, rng.uniform(size=(frames, 4)) > 0.5,
-                 sliding, 5.0)
+    figures.feet(
+        tmp_path / "feet.png", ["lh", "lt", "rh", "rt"], fps, rng.uniform(size=(frames, 4)) > 0.5, sliding, 5.0
+    )
     height = np.zeros((10, 12))
     height[:3, :3] = 0.45
     height[9, :] = np.nan
     xy = np.stack([np.linspace(0.1, 0.5, frames), np.linspace(0.1, 0.4, frames)], 1)
-    figures.top_view(tmp_path / "top_view.png", height, np.arange(12) * 0.05, np.arange(10) * 0.05, 0.05,
-                     {"v1": xy + 0.05, "v2": xy - 0.05}, xy, {"0": np.array([0.1, 0.1])})
+    figures.top_view(
+        tmp_path / "top_view.png",
+        height,
+        np.arange(12) * 0.05,
+        np.arange(10) * 0.05,
+        0.05,
+        {"v1": xy + 0.05, "v2": xy - 0.05},
+        xy,
+        {"0": np.array([0.1, 0.1])},
+    )
     figures.histograms(tmp_path / "hist.png", {"a (m)": np.array([1.0, 2.0, 2.5]), "b (s)": np.array([3.0])})
     for name in ("registration", "keypoints", "fit_losses", "feet", "top_view", "hist"):
         _assert_png(tmp_path / f"{name}.png")
@@ -101,29 +137,64 @@ def _synthetic_sequence(frames=12):
     joints = rng.uniform(-0.3, 0.3, (23, 3)) + np.array([0.0, 0.0, 1.0])
     joints = joints[None] + np.stack([t * 30 / (frames - 1), 0 * t, 0 * t], 1)[:, None]
     joints[:, 17:] = [0.1, 0.0, 0.02]  # the foot keypoints stand still on the floor: every frame is stance
-    cameras = {"v1": {"K": K, "c2w": np.array([look_at(np.array([0.5, -4.0, 1.5]), np.array([0.5, 0, 1]))] * frames)},
-               "v2": {"K": K, "c2w": np.array([look_at(np.array([5.0, 0.0, 1.5]), np.array([0.5, 0, 1]))] * frames)}}
+    cameras = {
+        "v1": {"K": K, "c2w": np.array([look_at(np.array([0.5, -4.0, 1.5]), np.array([0.5, 0, 1]))] * frames)},
+        "v2": {"K": K, "c2w": np.array([look_at(np.array([5.0, 0.0, 1.5]), np.array([0.5, 0, 1]))] * frames)},
+    }
     keypoints2d = []
     for view, offset in (("v1", (3.0, 4.0)), ("v2", (0.0, 0.0))):
         pix = np.stack([project(frame, K, c2w)[0] for frame, c2w in zip(joints, cameras[view]["c2w"])]) + offset
         keypoints2d.append(np.concatenate([pix, np.full((frames, 23, 1), 0.9)], -1))
     feet = np.zeros((frames, 4, 3))
     feet[:, :, 0] = np.arange(frames)[:, None] * 0.001  # the fitted feet slide 1 mm per frame
-    body = {"joints": np.repeat(joints[:, :1], 24, axis=1),
-            "keypoints": joints, "feet": feet, "contact": np.zeros((frames, 4), bool),  # the fit's: not used
-            "stage_losses": np.array([["stage_a", "2.0", "1.0"], ["stage_b", "1.0", "0.5"]]),
-            "loss_terms": np.array([["keypoints3d", "0.4"], ["shape", "0.1"]])}
-    registrations = {v: {"registered_ratio": ratio, "reprojection_px_registered_median": 0.3,
-                         "reprojection_px_trajectory_median": 1.0} for v, ratio in (("v1", 1.0), ("v2", 0.25))}
-    sync = {"frames": frames, "fps": 30.0, "start": {"v1": 10, "v2": 5},
-            "proposal": {"v1": {"start": 10}, "v2": {"start": 9}}, "disagreement_frames": {"v1": 0, "v2": -4}}
-    contact = {"status": "within_tolerance", "residual_before_m": 0.02, "residual_after_m": 0.004, "yaw_deg": 0.3,
-               "markers": {"0": {"position": [0.0, 0.0, 0.0], "source": "detected"}}}
-    heightmap = {"height": np.zeros((20, 30)), "x": np.arange(30) * 0.1 - 1, "y": np.arange(20) * 0.1 - 1,
-                 "cell_m": np.array(0.1), "floor_z": np.array(0.0)}
+    body = {
+        "joints": np.repeat(joints[:, :1], 24, axis=1),
+        "keypoints": joints,
+        "feet": feet,
+        "contact": np.zeros((frames, 4), bool),  # the fit's: not used
+        "stage_losses": np.array([["stage_a", "2.0", "1.0"], ["stage_b", "1.0", "0.5"]]),
+        "loss_terms": np.array([["keypoints3d", "0.4"], ["shape", "0.1"]]),
+    }
+    registrations = {
+        v: {
+            "registered_ratio": ratio,
+            "reprojection_px_registered_median": 0.3,
+            "reprojection_px_trajectory_median": 1.0,
+        }
+        for v, ratio in (("v1", 1.0), ("v2", 0.25))
+    }
+    sync = {
+        "frames": frames,
+        "fps": 30.0,
+        "start": {"v1": 10, "v2": 5},
+        "proposal": {"v1": {"start": 10}, "v2": {"start": 9}},
+        "disagreement_frames": {"v1": 0, "v2": -4},
+    }
+    contact = {
+        "status": "within_tolerance",
+        "residual_before_m": 0.02,
+        "residual_after_m": 0.004,
+        "yaw_deg": 0.3,
+        "markers": {"0": {"position": [0.0, 0.0, 0.0], "source": "detected"}},
+    }
+    heightmap = {
+        "height": np.zeros((20, 30)),
+        "x": np.arange(30) * 0.1 - 1,
+        "y": np.arange(20) * 0.1 - 1,
+        "cell_m": np.array(0.1),
+        "floor_z": np.array(0.0),
+    }
     kp3d = {"joints": joints, "valid": np.ones((frames, 23), bool), "keypoints2d": np.stack(keypoints2d)}
-    return dict(registrations=registrations, cameras=cameras, aligned_cameras=cameras, keypoints3d=kp3d, body=body,
-                sync=sync, contact=contact, heightmap=heightmap)
+    return dict(
+        registrations=registrations,
+        cameras=cameras,
+        aligned_cameras=cameras,
+        keypoints3d=kp3d,
+        body=body,
+        sync=sync,
+        contact=contact,
+        heightmap=heightmap,
+    )
 
 
 def _run_sequence_qc(tmp_path, **overrides):
@@ -143,10 +214,18 @@ def test_sequence_qc_numbers_and_checks(tmp_path):
     assert qc["duration_s"] == pytest.approx(0.4)
     assert qc["fit"]["stages"]["stage_a"] == {"start": 2.0, "end": 1.0}
     flags = {name: c["flag"] for name, c in qc["checks"].items()}
-    assert flags == {"registered_ratio_v1": "pass", "registered_ratio_v2": "warn", "registration_px_v1": "pass",
-                     "registration_px_v2": "pass", "reprojection_px_v1": "pass", "reprojection_px_v2": "pass",
-                     "foot_sliding_mm": "pass", "sync_disagreement_frames_v1": "pass",
-                     "sync_disagreement_frames_v2": "warn", "contact_residual_m": "pass"}
+    assert flags == {
+        "registered_ratio_v1": "pass",
+        "registered_ratio_v2": "warn",
+        "registration_px_v1": "pass",
+        "registration_px_v2": "pass",
+        "reprojection_px_v1": "pass",
+        "reprojection_px_v2": "pass",
+        "foot_sliding_mm": "pass",
+        "sync_disagreement_frames_v1": "pass",
+        "sync_disagreement_frames_v2": "warn",
+        "contact_residual_m": "pass",
+    }
     assert qc["status"] == "warn"
     assert qc["checks"]["contact_residual_m"]["value"] == 0.02  # the unaligned result was kept
 
@@ -160,13 +239,19 @@ def test_sequence_qc_pelvis_path(tmp_path):
 def _qc_report(duration_s, cameras, human, warn=()):
     checks = {"registered_ratio_v1": check(1.0, 0.5, at_most=False)}
     checks.update({name: check(9.0, 8.0, at_most=True) for name in warn})
-    return {"duration_s": duration_s, "trajectory_length_m": {"cameras": cameras, "human": human},
-            "checks": checks, "status": "warn" if warn else "pass"}
+    return {
+        "duration_s": duration_s,
+        "trajectory_length_m": {"cameras": cameras, "human": human},
+        "checks": checks,
+        "status": "warn" if warn else "pass",
+    }
 
 
 def test_dataset_stats_on_two_sequences(tmp_path):
-    qcs = {("a", "s1"): _qc_report(10.0, {"v1": 3.0, "v2": 4.0}, 6.0),
-           ("b", "s2"): _qc_report(20.0, {"v1": 5.0, "v2": 2.0}, 8.0, warn=("reprojection_px_v2",))}
+    qcs = {
+        ("a", "s1"): _qc_report(10.0, {"v1": 3.0, "v2": 4.0}, 6.0),
+        ("b", "s2"): _qc_report(20.0, {"v1": 5.0, "v2": 2.0}, 8.0, warn=("reprojection_px_v2",)),
+    }
     stats = dataset_stats(qcs, {"a": 12.5, "b": 30.0}, failed=[("b", "s3", FAILED_REASON)])
     quantities = stats["quantities"]
     assert quantities["camera trajectory length (m)"]["values"] == [3.0, 4.0, 5.0, 2.0]
@@ -189,21 +274,35 @@ def test_dataset_stats_on_two_sequences(tmp_path):
 
 def test_overview_embeds_figures_and_table(tmp_path):
     qc, paths = _run_sequence_qc(tmp_path)
-    replay = {"penetration_m": {"median": 0.02, "p95": 0.09, "max": 0.1}, "foot_contact_ratio": [0.9, 0.8],
-              "foot_sliding_mm": 12.0, "tracking_perturbed": {"median": 0.5},
-              "skills": [{"skill": "sit", "start": 1, "end": 5, "mean": 0.85}]}
+    replay = {
+        "penetration_m": {"median": 0.02, "p95": 0.09, "max": 0.1},
+        "foot_contact_ratio": [0.9, 0.8],
+        "foot_sliding_mm": 12.0,
+        "tracking_perturbed": {"median": 0.5},
+        "skills": [{"skill": "sit", "start": 1, "end": 5, "mean": 0.85}],
+    }
     contact = _synthetic_sequence()["contact"]
-    detector = {"backend": "mediapipe", "detection_rate": 0.99, "median_px": 4.5, "p90_px": 11.0,
-                "groups": {"face": {"median_px": 5.0, "p90_px": 9.0}, "feet": {"median_px": 6.0, "p90_px": 14.0}}}
+    detector = {
+        "backend": "mediapipe",
+        "detection_rate": 0.99,
+        "median_px": 4.5,
+        "p90_px": 11.0,
+        "groups": {"face": {"median_px": 5.0, "p90_px": 9.0}, "feet": {"median_px": 6.0, "p90_px": 14.0}},
+    }
     monocular = {"view": "v1", "table": [{"metric": "W-MPJPE (mm)", "two_view": 71.5, "monocular": 250.0}]}
-    rows = key_numbers(qc, contact, replay, evaluation={"mpjpe_mm": 22.5, "views": {"v1": {}},
-                                                        "keypoints_2d": {"v1": detector}, "monocular": monocular})
+    rows = key_numbers(
+        qc,
+        contact,
+        replay,
+        evaluation={"mpjpe_mm": 22.5, "views": {"v1": {}}, "keypoints_2d": {"v1": detector}, "monocular": monocular},
+    )
     page = overview_html("QC of a/s1", qc["status"], rows, paths)
     images = re.findall(r"src='data:image/png;base64,([^']+)'", page)
     assert [base64.b64decode(data) for data in images] == [Path(p).read_bytes() for p in paths.values()]
     assert "<td>mpjpe_mm</td><td>22.5</td>" in page
-    assert ("<td>2D keypoints vs truth (mediapipe)</td><td>v1 detection rate, median / p90 (px)</td>"
-            "<td>0.99, 4.5 / 11</td>") in page
+    assert (
+        "<td>2D keypoints vs truth (mediapipe)</td><td>v1 detection rate, median / p90 (px)</td><td>0.99, 4.5 / 11</td>"
+    ) in page
     assert "<td>face 5/9, feet 6/14</td>" in page
     assert "<td>two-view vs monocular (v1)</td><td>W-MPJPE (mm)</td><td>71.5 vs 250</td>" in page
     assert "<td>skill sit frames 1-5 (mean reward)</td><td>0.85</td>" in page

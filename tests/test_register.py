@@ -2,14 +2,25 @@ import numpy as np
 import pytest
 
 from capture4d.geometry import look_at, rigid, rot_z, rotation_angle_deg
-from capture4d.views.register import (align_trajectory, drift_correction, fit_yaw_translation, offsets_at,
-                                      ransac_yaw_translation, refine_cameras, ViewFit)
+from capture4d.views.register import (
+    align_trajectory,
+    drift_correction,
+    fit_yaw_translation,
+    offsets_at,
+    ransac_yaw_translation,
+    refine_cameras,
+    ViewFit,
+)
 
 
 def _path(n=120):
     t = np.linspace(0, 4, n)
-    return np.array([look_at(np.array([np.cos(a) * 2, np.sin(a) * 1.5, 1.4 + 0.05 * np.sin(3 * a)]),
-                             np.array([0.0, 0.0, 1.0])) for a in t])
+    return np.array(
+        [
+            look_at(np.array([np.cos(a) * 2, np.sin(a) * 1.5, 1.4 + 0.05 * np.sin(3 * a)]), np.array([0.0, 0.0, 1.0]))
+            for a in t
+        ]
+    )
 
 
 def _scene_matches(c2w, points, K, rng, sigma_px):
@@ -82,13 +93,21 @@ def test_reprojection_refinement_fixes_a_yaw_error():
         cam = points @ w2c[:3, :3].T + w2c[:3, 3]
         front = cam[:, 2] > 0.5
         pix = cam[front] @ K.T
-        details[f] = {"points2D": pix[:, :2] / pix[:, 2:3] + rng.normal(0, 0.3, (front.sum(), 2)),
-                      "points3D": points[front]}
+        details[f] = {
+            "points2D": pix[:, :2] / pix[:, 2:3] + rng.normal(0, 0.3, (front.sum(), 2)),
+            "points3D": points[front],
+        }
     times = np.arange(90) / 30.0
     knots = np.linspace(0, times[-1], 3)
-    parameters = {"scale": 1.0, "yaw": np.radians(0.5), "translation": np.zeros(3), "knots": knots,
-                  "knot_offsets": np.zeros((3, 3)), "knot_rotations": np.zeros((3, 3)),
-                  "inlier_frames": np.array(sorted(details))}
+    parameters = {
+        "scale": 1.0,
+        "yaw": np.radians(0.5),
+        "translation": np.zeros(3),
+        "knots": knots,
+        "knot_offsets": np.zeros((3, 3)),
+        "knot_rotations": np.zeros((3, 3)),
+        "inlier_frames": np.array(sorted(details)),
+    }
     (refined,), report = refine_cameras([ViewFit(scene, details, K, parameters)], 30.0, 1.0)
     assert report["scene_reprojection_px_after"] < 0.5 < report["scene_reprojection_px_before"]
     assert abs(report["yaw_deg"][0]) < 0.02
@@ -103,12 +122,18 @@ def test_two_view_human_consistency_pulls_a_view_without_scene_matches():
     frames = 90
     t = np.arange(frames) / 30.0
     body = rng.uniform(-0.3, 0.3, (1, 17, 3)) + np.stack([0.3 * t, 0.2 * np.sin(t), 1.0 + 0 * t], 1)[:, None]
-    cams = [np.array([look_at(np.array([0.1 * s, -3.0, 1.4]), np.array([0.1 * s, 0.0, 1.0])) for s in t]),
-            np.array([look_at(np.array([3.0, 0.1 * s, 1.4]), np.array([0.0, 0.1 * s, 1.0])) for s in t])]
+    cams = [
+        np.array([look_at(np.array([0.1 * s, -3.0, 1.4]), np.array([0.1 * s, 0.0, 1.0])) for s in t]),
+        np.array([look_at(np.array([3.0, 0.1 * s, 1.4]), np.array([0.0, 0.1 * s, 1.0])) for s in t]),
+    ]
     from capture4d.geometry import project_points, projection_matrices
 
-    keypoints = np.stack([np.concatenate([project_points(projection_matrices(K, c), body), np.full((frames, 17, 1), 0.9)], -1)
-                          for c in cams])
+    keypoints = np.stack(
+        [
+            np.concatenate([project_points(projection_matrices(K, c), body), np.full((frames, 17, 1), 0.9)], -1)
+            for c in cams
+        ]
+    )
     points = rng.uniform([-3, -3, 0], [3, 3, 2.5], (300, 3))
     details = {}
     for f in range(0, frames, 6):
@@ -119,17 +144,26 @@ def test_two_view_human_consistency_pulls_a_view_without_scene_matches():
         details[f] = {"points2D": pix[:, :2] / pix[:, 2:3], "points3D": points[front]}
 
     def parameters(yaw, translation, registered, duration_s):
-        return {"scale": 1.0, "yaw": yaw, "translation": np.asarray(translation, float),
-                "knots": np.linspace(0, duration_s, 3), "knot_offsets": np.zeros((3, 3)),
-                "knot_rotations": np.zeros((3, 3)), "inlier_frames": np.array(registered)}
+        return {
+            "scale": 1.0,
+            "yaw": yaw,
+            "translation": np.asarray(translation, float),
+            "knots": np.linspace(0, duration_s, 3),
+            "knot_offsets": np.zeros((3, 3)),
+            "knot_rotations": np.zeros((3, 3)),
+            "inlier_frames": np.array(registered),
+        }
 
     # View 2's recording starts 10 frames earlier (held still): its trajectory rows are
     # the keypoints' frames plus 10.
     lead = np.concatenate([np.repeat(cams[1][:1], 10, 0), cams[1]])
-    fits = [ViewFit(cams[0], details, K, parameters(0.0, [0, 0, 0], sorted(details), t[-1])),
-            ViewFit(lead, {}, K, parameters(np.radians(1.0), [0.05, -0.03, 0.0], [], (frames + 9) / 30.0))]
-    (c1, c2), report = refine_cameras(fits, 30.0, 1.0, keypoints, human_weight=1.0,
-                                      keypoint_rows=[np.arange(frames), np.arange(frames) + 10])
+    fits = [
+        ViewFit(cams[0], details, K, parameters(0.0, [0, 0, 0], sorted(details), t[-1])),
+        ViewFit(lead, {}, K, parameters(np.radians(1.0), [0.05, -0.03, 0.0], [], (frames + 9) / 30.0)),
+    ]
+    (c1, c2), report = refine_cameras(
+        fits, 30.0, 1.0, keypoints, human_weight=1.0, keypoint_rows=[np.arange(frames), np.arange(frames) + 10]
+    )
     assert len(c2) == frames + 10
     c2 = c2[10:]
     assert report["human_two_view_px_after"] < 0.1 < report["human_two_view_px_before"]
@@ -168,7 +202,9 @@ def _drifting_phone(scene: np.ndarray, heading_deg: np.ndarray, tilt_deg: np.nda
     return rigid(rot_z(0.7), np.array([-4.0, 1.0, 0.2])) @ drifted
 
 
-def _noisy(c2w: np.ndarray, rng: np.random.Generator, centre_m: float = 0.002, rotation_deg: float = 0.03) -> np.ndarray:
+def _noisy(
+    c2w: np.ndarray, rng: np.random.Generator, centre_m: float = 0.002, rotation_deg: float = 0.03
+) -> np.ndarray:
     from scipy.spatial.transform import Rotation
 
     out = c2w.copy()
@@ -263,9 +299,15 @@ def test_refinement_fixes_both_views_from_their_scene_points():
         knots = np.linspace(0, t[-1], 6)
         rotations = np.zeros((6, 3))
         rotations[:, 2] = np.radians([0.0, 0.2, -0.3, 0.1, 0.4, 0.0]) * (v + 1)
-        parameters = {"scale": 1.0, "yaw": np.radians(0.3 * (v + 1)), "translation": np.array([0.02, -0.01 * v, 0.0]),
-                      "knots": knots, "knot_offsets": np.zeros((6, 3)), "knot_rotations": rotations,
-                      "inlier_frames": np.array(sorted(details))}
+        parameters = {
+            "scale": 1.0,
+            "yaw": np.radians(0.3 * (v + 1)),
+            "translation": np.array([0.02, -0.01 * v, 0.0]),
+            "knots": knots,
+            "knot_offsets": np.zeros((6, 3)),
+            "knot_rotations": rotations,
+            "inlier_frames": np.array(sorted(details)),
+        }
         # The phone's poses are the truth with the start's yaw undone, so the truth is at yaw 0.
         phone = cams[v].copy()
         phone[:, :3, :3] = rot_z(-parameters["yaw"]) @ phone[:, :3, :3]

@@ -32,16 +32,20 @@ def replayed(tmp_path_factory):
         joints = model(clip["global_orient"], clip["body_pose"], betas, clip["transl"])["joints"].numpy()
     qpos = smpl_to_qpos(clip["global_orient"].numpy(), clip["body_pose"].numpy(), joints[:, 0])
     (folder / "humanoid.xml").write_text(humanoid_mjcf(model, betas.numpy()))
-    boxes = [np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-             for obj in room.objects for lo, hi in obj.boxes]
+    boxes = [
+        np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        for obj in room.objects
+        for lo, hi in obj.boxes
+    ]
     (folder / "scene.xml").write_text(scene_mjcf([(b, None) for b in boxes], name="room"))
     env = ReplayEnv(folder / "humanoid.xml", folder / "scene.xml")
     sit = [[int(a * FPS), int(b * FPS) - 1, "sit"] for a, b, label in plan.phases if label == "sit"]
     cells = np.arange(0.0, 6.0, 0.05)
     heightmap = {"height": np.zeros((100, 120)), "x": cells, "y": cells[:100], "cell_m": 0.05, "floor_z": 0.0}
     seat_lo, seat_hi = room.chair_seat
-    inside = np.ix_((cells[:100] >= seat_lo[1]) & (cells[:100] <= seat_hi[1]),
-                    (cells >= seat_lo[0]) & (cells <= seat_hi[0]))
+    inside = np.ix_(
+        (cells[:100] >= seat_lo[1]) & (cells[:100] <= seat_hi[1]), (cells >= seat_lo[0]) & (cells <= seat_hi[0])
+    )
     heightmap["height"][inside] = seat_hi[2]
     feet = joints[:, [10, 11]]
     return env, qpos, env.replay(qpos, FPS), skill_plan(sit, joints[:, 0], feet, heightmap, FPS), heightmap

@@ -1,5 +1,6 @@
 """What a change re-runs: `snakemake -n`'s planned jobs after editing the sheet, the config or the
 package, on a copy of the tiny capture's finished run (its .snakemake metadata included)."""
+
 import re
 import shutil
 
@@ -61,8 +62,14 @@ def test_a_rows_sync_index_reruns_that_sequence_from_sync_views_on(demo_run, tmp
     jobs = planned(workdir)
     assert _params_changed(jobs) == {"sync_views"}
     assert set(jobs) == set(planned(_finished_copy(demo_run, tmp_path / "forced"), "--forcerun", "sync_views"))
-    assert not {rule for rule, _ in jobs} & {"scene_tsdf", "scene_eval", "register_views", "keypoints_2d",
-                                             "view_frames", "demo_capture"}
+    assert not {rule for rule, _ in jobs} & {
+        "scene_tsdf",
+        "scene_eval",
+        "register_views",
+        "keypoints_2d",
+        "view_frames",
+        "demo_capture",
+    }
 
 
 def test_a_config_key_reruns_the_rules_that_read_it(demo_run, tmp_path):
@@ -82,8 +89,11 @@ def test_a_package_change_reruns_the_rules_whose_scripts_import_it(demo_run, tmp
     source.mkdir()
     for name in ("Snakefile", "rules", "scripts", "capture4d", "schemas", "envs", "report"):
         copy = shutil.copytree if (ROOT / name).is_dir() else shutil.copy2
-        copy(ROOT / name, source / name, **({"ignore": shutil.ignore_patterns("__pycache__")}
-                                            if (ROOT / name).is_dir() else {}))
+        copy(
+            ROOT / name,
+            source / name,
+            **({"ignore": shutil.ignore_patterns("__pycache__")} if (ROOT / name).is_dir() else {}),
+        )
     workdir = _finished_copy(demo_run, tmp_path / "run")
     fit = source / "capture4d/human/fit.py"
     fit.write_text(fit.read_text() + "\n# a comment is not code\n")
@@ -93,5 +103,11 @@ def test_a_package_change_reruns_the_rules_whose_scripts_import_it(demo_run, tmp
     jobs = planned(workdir, snakefile=source / "Snakefile")
     assert _params_changed(jobs) == {"fit_body"}
     assert set(jobs) == set(planned(_finished_copy(demo_run, tmp_path / "forced"), "--forcerun", "fit_body"))
-    assert not {rule for rule, _ in jobs} & {"scene_tsdf", "scene_mesh", "scene_colmap", "export_scene",
-                                             "scene_eval", "triangulate"}
+    assert not {rule for rule, _ in jobs} & {
+        "scene_tsdf",
+        "scene_mesh",
+        "scene_colmap",
+        "export_scene",
+        "scene_eval",
+        "triangulate",
+    }

@@ -35,13 +35,29 @@ def test_canonical_scan_round_trips(scan_dir):
 
 def test_nerfstudio_adapter_matches_canonical(scan_dir, tmp_path):
     scan = read_scan(scan_dir, "room")
-    frames = [{"file_path": str(scan_dir / f.image), "depth_file_path": str(scan_dir / f.depth),
-               "transform_matrix": (f.c2w @ OPENGL_TO_OPENCV).tolist()} for f in scan.frames]
+    frames = [
+        {
+            "file_path": str(scan_dir / f.image),
+            "depth_file_path": str(scan_dir / f.depth),
+            "transform_matrix": (f.c2w @ OPENGL_TO_OPENCV).tolist(),
+        }
+        for f in scan.frames
+    ]
     K = scan.frames[0].K
     # nerfstudio's pixel centres are at +0.5 (the first pixel's centre is (0.5, 0.5)), OpenCV's at integers
-    (tmp_path / "transforms.json").write_text(json.dumps({
-        "fl_x": K[0, 0], "fl_y": K[1, 1], "cx": K[0, 2] + 0.5, "cy": K[1, 2] + 0.5, "w": 640, "h": 480,
-        "frames": frames}))
+    (tmp_path / "transforms.json").write_text(
+        json.dumps(
+            {
+                "fl_x": K[0, 0],
+                "fl_y": K[1, 1],
+                "cx": K[0, 2] + 0.5,
+                "cy": K[1, 2] + 0.5,
+                "w": 640,
+                "h": 480,
+                "frames": frames,
+            }
+        )
+    )
     other = read_scan(tmp_path, "room")
     for a, b in zip(scan.frames, other.frames):
         np.testing.assert_allclose(a.c2w, b.c2w, atol=1e-12)

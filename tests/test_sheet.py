@@ -5,11 +5,26 @@ import yaml
 
 from capture4d.config import check_config
 from capture4d.io import InputError
-from capture4d.sheet import (SEQUENCE_COLUMNS, read_markers, read_sequences, scene_is_indoor, sequence_row,
-                             write_markers, write_sequences)
+from capture4d.sheet import (
+    SEQUENCE_COLUMNS,
+    read_markers,
+    read_sequences,
+    scene_is_indoor,
+    sequence_row,
+    write_markers,
+    write_sequences,
+)
 
-GOOD = {"scene": "room1", "sequence": "walk_a", "indoor": True, "v1_start": 12, "v2_start": 30, "failed": False,
-        "contacts": "[[0, 3], [200, [1.0, 2.0, 0.0]]]", "skills": '[[0, 100, "follow"], [120, 180, "sit"]]'}
+GOOD = {
+    "scene": "room1",
+    "sequence": "walk_a",
+    "indoor": True,
+    "v1_start": 12,
+    "v2_start": 30,
+    "failed": False,
+    "contacts": "[[0, 3], [200, [1.0, 2.0, 0.0]]]",
+    "skills": '[[0, 100, "follow"], [120, 180, "sit"]]',
+}
 
 
 def _sheet(tmp_path, **changes):
@@ -22,24 +37,41 @@ def _sheet(tmp_path, **changes):
 def test_reads_typed_rows(tmp_path):
     row = read_sequences(_sheet(tmp_path))[0]
     assert row["indoor"] is True and row["v1_start"] == 12
-    assert row["contacts"] == [{"frame": 0, "marker": 3, "point": None, "foot": "both"},
-                               {"frame": 200, "marker": None, "point": [1.0, 2.0, 0.0], "foot": "both"}]
+    assert row["contacts"] == [
+        {"frame": 0, "marker": 3, "point": None, "foot": "both"},
+        {"frame": 200, "marker": None, "point": [1.0, 2.0, 0.0], "foot": "both"},
+    ]
     assert row["skills"][1] == [120, 180, "sit"]
     assert sequence_row(tmp_path / "sequences.tsv", "room1", "walk_a")["v2_start"] == 30
     assert scene_is_indoor(tmp_path / "sequences.tsv", "room1")
 
 
 def test_contacts_say_which_foot_stands_on_the_marker(tmp_path):
-    cell = '[[0, 3, "left"], [10, [1.0, 2.0, 0.0], "right"], {"frame": 20, "marker": 4}, ' \
-           '{"frame": 30, "point": [0, 1, 0], "foot": "left"}]'
+    cell = (
+        '[[0, 3, "left"], [10, [1.0, 2.0, 0.0], "right"], {"frame": 20, "marker": 4}, '
+        '{"frame": 30, "point": [0, 1, 0], "foot": "left"}]'
+    )
     contacts = read_sequences(_sheet(tmp_path, contacts=cell))[0]["contacts"]
     assert [(c["frame"], c["marker"], c["point"], c["foot"]) for c in contacts] == [
-        (0, 3, None, "left"), (10, None, [1.0, 2.0, 0.0], "right"), (20, 4, None, "both"), (30, None, [0, 1, 0], "left")]
+        (0, 3, None, "left"),
+        (10, None, [1.0, 2.0, 0.0], "right"),
+        (20, 4, None, "both"),
+        (30, None, [0, 1, 0], "left"),
+    ]
 
 
-@pytest.mark.parametrize("cell", ['[[0, 3, "middle"]]', '[[0, 3, "left", 1]]', '[{"frame": 0, "foot": "left"}]',
-                                  '[{"frame": 0, "marker": 1, "point": [0, 0, 0]}]', '[{"frame": 0, "marker": 1, "feet": "left"}]',
-                                  '[[0]]', '[["x", 0]]'])
+@pytest.mark.parametrize(
+    "cell",
+    [
+        '[[0, 3, "middle"]]',
+        '[[0, 3, "left", 1]]',
+        '[{"frame": 0, "foot": "left"}]',
+        '[{"frame": 0, "marker": 1, "point": [0, 0, 0]}]',
+        '[{"frame": 0, "marker": 1, "feet": "left"}]',
+        "[[0]]",
+        '[["x", 0]]',
+    ],
+)
 def test_bad_contacts_name_the_contact(tmp_path, cell):
     with pytest.raises(InputError, match=r"\(scene 'room1', sequence 'walk_a'\), field 'contacts\[0\]"):
         read_sequences(_sheet(tmp_path, contacts=cell))
@@ -49,15 +81,18 @@ def test_empty_sync_index_means_not_annotated(tmp_path):
     assert read_sequences(_sheet(tmp_path, v1_start=None))[0]["v1_start"] is None
 
 
-@pytest.mark.parametrize("field, value, message", [
-    ("v1_start", "-3", r"field 'v1_start': -3 is less than the minimum of 0"),
-    ("v2_start", "ten", r"field 'v2_start': expected a whole frame index or empty, got 'ten'"),
-    ("indoor", "maybe", r"field 'indoor': expected true or false, got 'maybe'"),
-    ("skills", '[[0, 10, "dance"]]', r"field 'skills\[0\]\[2\]': 'dance' is not one of"),
-    ("skills", '[[50, 10, "sit"]]', r"field 'skills\[0\]': sit segment ends \(frame 10\) before it starts"),
-    ("contacts", "[[0, 3", r"field 'contacts': not valid JSON"),
-    ("scene", "my room", r"field 'scene': 'my room' does not match"),
-])
+@pytest.mark.parametrize(
+    "field, value, message",
+    [
+        ("v1_start", "-3", r"field 'v1_start': -3 is less than the minimum of 0"),
+        ("v2_start", "ten", r"field 'v2_start': expected a whole frame index or empty, got 'ten'"),
+        ("indoor", "maybe", r"field 'indoor': expected true or false, got 'maybe'"),
+        ("skills", '[[0, 10, "dance"]]', r"field 'skills\[0\]\[2\]': 'dance' is not one of"),
+        ("skills", '[[50, 10, "sit"]]', r"field 'skills\[0\]': sit segment ends \(frame 10\) before it starts"),
+        ("contacts", "[[0, 3", r"field 'contacts': not valid JSON"),
+        ("scene", "my room", r"field 'scene': 'my room' does not match"),
+    ],
+)
 def test_bad_cells_name_file_line_scene_sequence_and_field(tmp_path, field, value, message):
     path = _sheet(tmp_path, **{field: value})
     with pytest.raises(InputError, match=message) as err:
@@ -98,12 +133,15 @@ def test_default_config_is_valid(default_config):
     check_config(copy.deepcopy(default_config))
 
 
-@pytest.mark.parametrize("path, value, message", [
-    (("scene", "tsdf", "voxel_m"), "fine", r"field 'scene.tsdf.voxel_m': 'fine' is not of type 'number'"),
-    (("scene", "colmap", "matcher"), "vocab", r"field 'scene.colmap.matcher': 'vocab' is not one of"),
-    (("scene", "tsdf", "sdf_trunc_m"), 0.01, r"field 'scene.tsdf.sdf_trunc_m': must be at least twice voxel_m"),
-    (("demo", "scan_frames"), 2, r"field 'demo.scan_frames': 2 is less than the minimum of 4"),
-])
+@pytest.mark.parametrize(
+    "path, value, message",
+    [
+        (("scene", "tsdf", "voxel_m"), "fine", r"field 'scene.tsdf.voxel_m': 'fine' is not of type 'number'"),
+        (("scene", "colmap", "matcher"), "vocab", r"field 'scene.colmap.matcher': 'vocab' is not one of"),
+        (("scene", "tsdf", "sdf_trunc_m"), 0.01, r"field 'scene.tsdf.sdf_trunc_m': must be at least twice voxel_m"),
+        (("demo", "scan_frames"), 2, r"field 'demo.scan_frames': 2 is less than the minimum of 4"),
+    ],
+)
 def test_bad_config_names_the_field(default_config, path, value, message):
     config = copy.deepcopy(default_config)
     node = config

@@ -27,11 +27,20 @@ def room() -> tuple[np.ndarray, np.ndarray]:
     the x = 0 wall) with a 0.5 m cube on the floor at x, y 1.0-1.5 (faces out, no bottom),
     with 2 mm noise like a reconstruction."""
     X, Y, Z = np.eye(3)
-    rectangles = [((0, 0, 0), 3 * X, 3 * Y), ((0, 0, 0), 2.5 * Z, 3 * X), ((0, 3, 0), 3 * X, 2.5 * Z),
-                  ((0, 0, 0), 1.0 * Y, 2.5 * Z), ((0, 1.9, 0), 1.1 * Y, 2.5 * Z), ((0, 1.0, 2.0), 0.9 * Y, 0.5 * Z),
-                  ((3, 0, 0), 2.5 * Z, 3 * Y),
-                  ((1, 1, 0.5), 0.5 * X, 0.5 * Y), ((1, 1, 0), 0.5 * X, 0.5 * Z), ((1, 1.5, 0), 0.5 * Z, 0.5 * X),
-                  ((1, 1, 0), 0.5 * Z, 0.5 * Y), ((1.5, 1, 0), 0.5 * Y, 0.5 * Z)]
+    rectangles = [
+        ((0, 0, 0), 3 * X, 3 * Y),
+        ((0, 0, 0), 2.5 * Z, 3 * X),
+        ((0, 3, 0), 3 * X, 2.5 * Z),
+        ((0, 0, 0), 1.0 * Y, 2.5 * Z),
+        ((0, 1.9, 0), 1.1 * Y, 2.5 * Z),
+        ((0, 1.0, 2.0), 0.9 * Y, 0.5 * Z),
+        ((3, 0, 0), 2.5 * Z, 3 * Y),
+        ((1, 1, 0.5), 0.5 * X, 0.5 * Y),
+        ((1, 1, 0), 0.5 * X, 0.5 * Z),
+        ((1, 1.5, 0), 0.5 * Z, 0.5 * X),
+        ((1, 1, 0), 0.5 * Z, 0.5 * Y),
+        ((1.5, 1, 0), 0.5 * Y, 0.5 * Z),
+    ]
     vertices, faces = [], []
     for corner, e1, e2 in rectangles:
         v, f = _grid(corner, e1, e2, max(int(round(np.linalg.norm(e1) / 0.1)), 1))
@@ -115,15 +124,17 @@ def test_closed_shell_of_an_open_surface():
     mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(shell_v), o3d.utility.Vector3iVector(shell_f))
     assert mesh.is_orientable() and mesh.is_watertight()
     assert mesh.get_volume() == pytest.approx(0.05, rel=1e-6)  # 1 m^2 x 5 cm, the outside out
-    np.testing.assert_allclose(shell_v[len(vertices):, 2], -0.05)  # behind the surface, not in front
+    np.testing.assert_allclose(shell_v[len(vertices) :, 2], -0.05)  # behind the surface, not in front
 
 
 def test_spheres_rest_on_the_floor_and_the_cube(hulls, tmp_path):
     radius = 0.1
     spots = [(1.25, 1.25, 0.5), (1.1, 1.4, 0.5), (2.3, 2.3, 0.0), (0.4, 2.6, 0.0)]
-    bodies = "".join(f'<body pos="{x} {y} {z + radius + 0.2}"><freejoint/><geom type="sphere" size="{radius}" '
-                     f'contype="2" conaffinity="1" condim="6" friction="1 0.05 0.05"/></body>'  # no rolling away
-                     for x, y, z in spots)
+    bodies = "".join(
+        f'<body pos="{x} {y} {z + radius + 0.2}"><freejoint/><geom type="sphere" size="{radius}" '
+        f'contype="2" conaffinity="1" condim="6" friction="1 0.05 0.05"/></body>'  # no rolling away
+        for x, y, z in spots
+    )
     path = tmp_path / "scene.xml"
     path.write_text(scene_mjcf(hulls).replace("</worldbody>", bodies + "</worldbody>"))
     model = mujoco.MjModel.from_xml_path(str(path))
@@ -139,8 +150,14 @@ def test_spheres_rest_on_the_floor_and_the_cube(hulls, tmp_path):
 def test_mjcf_thickens_flat_hulls_and_drops_degenerate_ones(caplog):
     cube = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
     square = cube[cube[:, 2] == 0]
-    hulls = [(cube, None), (square, None), (square[:3], None), (np.array([[0, 0, 0], [1, 1, 1], [2, 2, 2.0]]), None),
-             (cube[:2], None), (np.zeros((0, 3)), None)]
+    hulls = [
+        (cube, None),
+        (square, None),
+        (square[:3], None),
+        (np.array([[0, 0, 0], [1, 1, 1], [2, 2, 2.0]]), None),
+        (cube[:2], None),
+        (np.zeros((0, 3)), None),
+    ]
     with caplog.at_level(logging.WARNING):
         model = mujoco.MjModel.from_xml_string(scene_mjcf(hulls, name="props"))
     assert model.ngeom == 3 and model.body("props").id == 1

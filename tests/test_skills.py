@@ -1,5 +1,6 @@
 """Skill rewards and observations, the imitation terms and the skill plan, against values
 worked out by hand from the supplementary material's equations."""
+
 import json
 
 import numpy as np
@@ -23,11 +24,11 @@ def _quat_z(angle):
 
 # ---- follow -------------------------------------------------------------------------
 
+
 def test_follow_reward_and_waypoint_interpolation():
     assert skills.follow_reward(np.array([0.5, 0, 0.9]), np.array([0.0, 0])) == pytest.approx(E(-0.5))
     wp, times = np.array([[0.0, 0], [1, 0], [1, 1]]), np.array([0.0, 1, 2])
-    np.testing.assert_allclose(skills.waypoint_at(wp, times, np.array([0.25, 1.5, 5.0])),
-                               [[0.25, 0], [1, 0.5], [1, 1]])
+    np.testing.assert_allclose(skills.waypoint_at(wp, times, np.array([0.25, 1.5, 5.0])), [[0.25, 0], [1, 0.5], [1, 1]])
 
 
 def test_follow_observation_samples_next_second_in_heading_frame():
@@ -40,17 +41,19 @@ def test_follow_observation_samples_next_second_in_heading_frame():
     # Facing +y from (1, 0): local x = world y, local y = -(world x - 1).
     obs = skills.follow_observation(np.array([1, 0, 0.9]), rot_z(np.pi / 2), 0.55, wp, times)
     np.testing.assert_allclose(obs.reshape(10, 2), np.stack([expected[:, 1], 1 - expected[:, 0]], -1), atol=1e-12)
-    batch = skills.follow_observation(np.zeros((4, 3)), np.broadcast_to(np.eye(3), (4, 3, 3)),
-                                      np.full(4, 0.55), wp, times)
+    batch = skills.follow_observation(
+        np.zeros((4, 3)), np.broadcast_to(np.eye(3), (4, 3, 3)), np.full(4, 0.55), wp, times
+    )
     assert batch.shape == (4, 20)
 
 
 # ---- sit / climb ----------------------------------------------------------------------
 
+
 def test_sit_reward_branches_and_maximum():
     target, obj = np.array([3.0, 0, 0.56]), np.array([3.0, 0])
     far = skills.sit_reward(np.array([0.0, 0, 0.9]), np.array([1.0, 0, 0]), target, obj)
-    assert far == pytest.approx(0.7 * E(-10 * (9 + 0.34 ** 2)) + 0.3 * E(-2 * 0.5 ** 2))
+    assert far == pytest.approx(0.7 * E(-10 * (9 + 0.34**2)) + 0.3 * E(-2 * 0.5**2))
     near = skills.sit_reward(np.array([3.0, 0.2, 0.56]), np.zeros(3), target, obj)
     assert near == pytest.approx(0.7 * E(-10 * 0.04) + 0.3)
     assert skills.sit_reward(target, np.zeros(3), target, obj) == pytest.approx(1.0)
@@ -60,27 +63,29 @@ def test_climb_reward_branches_and_maximum():
     target, obj = np.array([0.0, 0, 1.34]), np.array([0.0, 0])  # top surface at 0.40 m
     feet = np.array([[0.5, 0.1, 0.3], [0.5, -0.1, 0.3]])
     near = skills.climb_reward(np.array([0.5, 0, 1.34]), np.zeros(3), feet, target, obj)
-    assert near == pytest.approx(0.5 * E(-2.5) + 0.2 + 0.3 * E(-50 * 0.1 ** 2))
+    assert near == pytest.approx(0.5 * E(-2.5) + 0.2 + 0.3 * E(-50 * 0.1**2))
     far = skills.climb_reward(np.array([2.0, 0, 0.9]), np.array([-1.5, 0, 0]), feet, target, obj)
-    assert far == pytest.approx(0.5 * E(-10 * (4 + 0.44 ** 2)) + 0.2)
+    assert far == pytest.approx(0.5 * E(-10 * (4 + 0.44**2)) + 0.2)
     top_feet = np.array([[0, 0.1, 0.4], [0, -0.1, 0.4]])
     assert skills.climb_reward(target, np.zeros(3), top_feet, target, obj) == pytest.approx(1.0)
 
 
 # ---- lie / prone ----------------------------------------------------------------------
 
+
 def test_lie_reward_branches_and_maximum():
     target, stand, axis = np.array([0.0, 0, 0.6]), np.array([0.0, -1, 0]), np.array([1.0, 0])
     root, head = np.array([0.0, -3, 0.9]), np.array([0.0, -3, 1.5])
     far = skills.lie_reward(root, rot_z(np.pi / 2), np.array([0, 1.5, 0]), head, target, stand, axis)
-    near = 0.5 * E(-10 * (9 + 0.09)) + 0.3 * E(-10 * 0.9 ** 2) + 0.2 * 0  # upright: not along the bed
+    near = 0.5 * E(-10 * (9 + 0.09)) + 0.3 * E(-10 * 0.9**2) + 0.2 * 0  # upright: not along the bed
     assert far == pytest.approx(0.6 * near + 0.4 * 1.0)  # walk, velocity, facing, stand height all 1
     slow = skills.lie_reward(root, np.eye(3), np.zeros(3), head, target, stand, axis)
-    assert slow == pytest.approx(0.6 * near + 0.4 * (0.5 * E(-2 * 1.5 ** 2) + 0.1))
+    assert slow == pytest.approx(0.6 * near + 0.4 * (0.5 * E(-2 * 1.5**2) + 0.1))
     lying = skills.lie_reward(target, _rot_y(-np.pi / 2), np.zeros(3), np.array([-0.6, 0, 0.6]), target, stand, axis)
     assert lying == pytest.approx(1.0)
-    sideways = skills.lie_reward(np.array([0.3, 0, 0.6]), np.eye(3), np.zeros(3), np.array([0.3, 0.6, 0.8]),
-                                 target, stand, axis)
+    sideways = skills.lie_reward(
+        np.array([0.3, 0, 0.6]), np.eye(3), np.zeros(3), np.array([0.3, 0.6, 0.8]), target, stand, axis
+    )
     assert sideways == pytest.approx(0.5 * E(-0.9) + 0.3 * E(-0.4) + 0.2 * 0)
 
 
@@ -88,18 +93,20 @@ def test_prone_reward_branches_and_maximum():
     target, axis = np.array([0.0, 0, 0.6]), np.array([1.0, 0])
     root, head = np.array([-3.0, 0, 0.9]), np.array([-3.0, 0, 1.5])
     far = skills.prone_reward(root, np.eye(3), np.array([0.5, 0.5, 0]), head, target, 0.0, axis)
-    r_far = 0.5 * E(-2 * 1.0 ** 2) + 0.2 / np.sqrt(2) + 0.2 * 1 + 0.1 * 1
+    r_far = 0.5 * E(-2 * 1.0**2) + 0.2 / np.sqrt(2) + 0.2 * 1 + 0.1 * 1
     r_near = 0.6 * E(-10 * 9.09) + 0.2 * 0 + 0.2 * E(-2)
     assert far == pytest.approx(0.7 * r_near + 0.3 * r_far)
     face_down = _rot_y(np.pi / 2)  # front (+x) turned to -z
     assert face_down[:, 0] == pytest.approx([0, 0, -1])
-    assert skills.prone_reward(target, face_down, np.zeros(3), np.array([0.6, 0, 0.6]), target, 0.0,
-                               axis) == pytest.approx(1.0)
+    assert skills.prone_reward(
+        target, face_down, np.zeros(3), np.array([0.6, 0, 0.6]), target, 0.0, axis
+    ) == pytest.approx(1.0)
     level = skills.prone_reward(target, np.eye(3), np.zeros(3), np.array([0.6, 0, 0.6]), target, 0.0, axis)
     assert level == pytest.approx(0.6 + 0.2 + 0.2 * E(-2))
 
 
 # ---- support ----------------------------------------------------------------------------
+
 
 def test_support_reward_branches_and_maximum():
     top = np.array([0.0, 0, 0.75])
@@ -107,21 +114,37 @@ def test_support_reward_branches_and_maximum():
     feet = np.array([[3.0, 0.1, 0.05], [3.0, -0.1, 0.05]])
     far = skills.support_reward(np.array([3.0, 0, 0.9]), np.eye(3), np.array([-1.5, 0, 0]), hands, feet, top, 0.0)
     r_f = 0.5 * E(-0.5 * 9) + 0.5 * 1
-    r_s = (0.3 * (0.6 * E(-20 * 0.25 ** 2) + 0.4 * E(-5 * 9)) + 0.2 * E(-50 * 0.05 ** 2) + 0.15 * E(-10 * 0.2 ** 2)
-           + 0.2 * 1 + 0.15 * E(-10 * 0.15 ** 2))
+    r_s = (
+        0.3 * (0.6 * E(-20 * 0.25**2) + 0.4 * E(-5 * 9))
+        + 0.2 * E(-50 * 0.05**2)
+        + 0.15 * E(-10 * 0.2**2)
+        + 0.2 * 1
+        + 0.15 * E(-10 * 0.15**2)
+    )
     assert far == pytest.approx(0.4 * r_f + 0.6 * r_s)
     on = np.array([[0.0, 0.2, 0.75], [0.0, -0.2, 0.75]])
     together = np.array([[0.5, 0, 0], [0.5, 0, 0]])
-    assert skills.support_reward(np.array([0.5, 0, 0.75]), np.eye(3), np.zeros(3), on, together, top,
-                                 0.0) == pytest.approx(1.0)
+    assert skills.support_reward(
+        np.array([0.5, 0, 0.75]), np.eye(3), np.zeros(3), on, together, top, 0.0
+    ) == pytest.approx(1.0)
     tilted = skills.support_reward(np.array([0.5, 0, 0.75]), _rot_y(np.pi / 3), np.zeros(3), on, together, top, 0.0)
-    assert tilted == pytest.approx(0.8 + 0.2 * E(-2 * 0.5 ** 2))
+    assert tilted == pytest.approx(0.8 + 0.2 * E(-2 * 0.5**2))
 
 
 # ---- observations ----------------------------------------------------------------------
 
-BOX = np.array([[0.7, 0.25, 0], [1.3, 0.25, 0], [1.3, 0.75, 0], [0.7, 0.75, 0],
-                [0.7, 0.25, 0.46], [1.3, 0.25, 0.46], [1.3, 0.75, 0.46], [0.7, 0.75, 0.46]])
+BOX = np.array(
+    [
+        [0.7, 0.25, 0],
+        [1.3, 0.25, 0],
+        [1.3, 0.75, 0],
+        [0.7, 0.75, 0],
+        [0.7, 0.25, 0.46],
+        [1.3, 0.25, 0.46],
+        [1.3, 0.75, 0.46],
+        [0.7, 0.75, 0.46],
+    ]
+)
 
 
 def test_object_observations_are_in_the_heading_frame():
@@ -147,6 +170,7 @@ def test_object_observations_are_in_the_heading_frame():
 
 # ---- imitation ---------------------------------------------------------------------------
 
+
 def test_heading_frame():
     yaw, transform = imitation.heading_frame(np.array([1.0, 2.0, 0.9]), rot_z(np.pi / 2) @ _rot_y(0.3))
     assert yaw == pytest.approx(np.pi / 2)
@@ -156,8 +180,12 @@ def test_heading_frame():
 def _random_bodies(rng, frames=4, links=5):
     quat = rng.normal(size=(frames, links, 4))
     quat /= np.linalg.norm(quat, axis=-1, keepdims=True)
-    return (rng.normal(size=(frames, links, 3)), quat, rng.normal(size=(frames, links, 3)),
-            rng.normal(size=(frames, links, 3)))
+    return (
+        rng.normal(size=(frames, links, 3)),
+        quat,
+        rng.normal(size=(frames, links, 3)),
+        rng.normal(size=(frames, links, 3)),
+    )
 
 
 def test_proprioception_is_invariant_to_turning_and_moving_the_world():
@@ -168,8 +196,9 @@ def test_proprioception_is_invariant_to_turning_and_moving_the_world():
     np.testing.assert_allclose(feats.reshape(4, 5, 13)[:, 0, :3], 0, atol=1e-12)
     for angle in (0.7, 2.5, -3.0):
         rz = rot_z(angle)
-        moved = imitation.proprioception(pos @ rz.T + [3.0, -2.0, 0.5], imitation.quat_mul(_quat_z(angle), quat),
-                                         vel @ rz.T, angvel @ rz.T)
+        moved = imitation.proprioception(
+            pos @ rz.T + [3.0, -2.0, 0.5], imitation.quat_mul(_quat_z(angle), quat), vel @ rz.T, angvel @ rz.T
+        )
         np.testing.assert_allclose(moved, feats, atol=1e-9)
 
 
@@ -188,8 +217,13 @@ def test_egocentric_heightmap_turns_with_the_body():
     np.testing.assert_allclose(left, np.rot90(ahead), atol=1e-6)
     both = imitation.egocentric_heightmap(hm, np.stack([root, root]), np.array([0.0, np.pi / 2]))
     np.testing.assert_allclose(both, [ahead, left], atol=1e-6)
-    step = {"height": np.where(x[None, :] > 0.5, 0.3, np.nan) * np.ones((121, 1)), "x": x, "y": x,
-            "cell_m": 0.05, "floor_z": 0.0}
+    step = {
+        "height": np.where(x[None, :] > 0.5, 0.3, np.nan) * np.ones((121, 1)),
+        "x": x,
+        "y": x,
+        "cell_m": 0.05,
+        "floor_z": 0.0,
+    }
     far = imitation.egocentric_heightmap(step, np.array([2.5, 0, 1.0]), 0.0)
     np.testing.assert_allclose(far[:, :8], -0.7)  # up to x = 2.9: the step
     np.testing.assert_allclose(far[:, 8:], -1.0)  # beyond x = 3.0, off the map: the floor
@@ -203,8 +237,9 @@ def test_target_states_are_in_the_simulated_root_frame_and_clamped():
     assert states.shape == (3, 5 * 13)
     np.testing.assert_allclose(states[0], imitation.proprioception(pos, quat, vel, angvel)[4], atol=1e-12)
     np.testing.assert_allclose(states[1], states[2])  # frame 6 clamps to 5
-    shifted = imitation.target_states(pos, quat, vel, angvel, 4, pos[4, 0] - [1.0, 0, 0],
-                                      imitation.quat_to_matrix(quat[4, 0]))
+    shifted = imitation.target_states(
+        pos, quat, vel, angvel, 4, pos[4, 0] - [1.0, 0, 0], imitation.quat_to_matrix(quat[4, 0])
+    )
     assert not np.allclose(shifted[0, :3], 0)
 
 
@@ -217,8 +252,7 @@ def test_tracking_reward_and_jitter_penalty():
     turned = quat.copy()
     turned[:, 1] = imitation.quat_mul(_quat_z(0.2), quat[:, 1])
     sim = {"pos": pos + [0.1, 0, 0], "quat": turned, "vel": vel + [0, 1.0, 0], "angvel": angvel - [0, 0, 2.0]}
-    expected = (0.5 * E(-100 * 0.01 / 3) + 0.3 * E(-10 * 0.2 ** 2 / 2) + 0.1 * E(-0.1 * 1 / 3)
-                + 0.1 * E(-0.1 * 4 / 3))
+    expected = 0.5 * E(-100 * 0.01 / 3) + 0.3 * E(-10 * 0.2**2 / 2) + 0.1 * E(-0.1 * 1 / 3) + 0.1 * E(-0.1 * 4 / 3)
     np.testing.assert_allclose(imitation.tracking_reward(sim, ref), expected)
     actions = np.array([[0.0, 0], [1, 2], [1, 2]])
     np.testing.assert_allclose(imitation.jitter_penalty(actions), [0, 5, 0])
@@ -226,6 +260,7 @@ def test_tracking_reward_and_jitter_penalty():
 
 
 # ---- plan ------------------------------------------------------------------------------
+
 
 def _scene(*objects):
     """A 4 x 4 m height map (0.05 m cells centred on odd multiples of 0.025) with boxes
@@ -235,15 +270,24 @@ def _scene(*objects):
     height = np.zeros_like(gx, dtype=np.float32)
     for x0, x1, y0, y1, h in objects:
         height[(gx > x0) & (gx < x1) & (gy > y0) & (gy < y1)] = h
-    return {"height": height, "x": c.astype(np.float32), "y": c.astype(np.float32), "cell_m": np.float32(0.05),
-            "floor_z": np.float32(0.0)}
+    return {
+        "height": height,
+        "x": c.astype(np.float32),
+        "y": c.astype(np.float32),
+        "cell_m": np.float32(0.05),
+        "floor_z": np.float32(0.0),
+    }
 
 
 def _walk(start, stop, z0, z1, frames=60):
     """Root (T, 3) moving from start to stop (2D) then from height z0 to z1, and feet below it."""
     s = np.linspace(0, 1, frames)[:, None]
-    root = np.concatenate([np.hstack([start + s * (np.subtract(stop, start)), np.full((frames, 1), z0)]),
-                           np.hstack([np.tile(stop, (frames, 1)), z0 + s * (z1 - z0)])])
+    root = np.concatenate(
+        [
+            np.hstack([start + s * (np.subtract(stop, start)), np.full((frames, 1), z0)]),
+            np.hstack([np.tile(stop, (frames, 1)), z0 + s * (z1 - z0)]),
+        ]
+    )
     feet = np.stack([root + [0, 0.1, 0], root + [0, -0.1, 0]], 1)
     feet[..., 2] = 0.05
     return root, feet
@@ -313,9 +357,15 @@ def test_skill_reward_and_observation_dispatch():
     root, feet = _walk([-1.0, 0.5], [1.0, 0.5], 0.93, 0.56)
     segments = plan.skill_plan([[0, 59, "follow"], [60, 119, "sit"]], root, feet, hm, 30.0)
     n = len(root)
-    state = {"root": root, "root_rot": np.broadcast_to(np.eye(3), (n, 3, 3)),
-             "root_vel": np.gradient(root, 1 / 30, axis=0), "head": root + [0, 0, 0.6],
-             "hands": feet + [0, 0, 0.8], "feet": feet, "time": np.arange(n) / 30}
+    state = {
+        "root": root,
+        "root_rot": np.broadcast_to(np.eye(3), (n, 3, 3)),
+        "root_vel": np.gradient(root, 1 / 30, axis=0),
+        "head": root + [0, 0, 0.6],
+        "hands": feet + [0, 0, 0.8],
+        "feet": feet,
+        "time": np.arange(n) / 30,
+    }
     follow = skills.skill_reward("follow", state, segments[0])
     np.testing.assert_allclose(follow[:58], 1.0, atol=1e-6)  # on its own path up to the last waypoint (1.9 s)
     sit = skills.skill_reward("sit", state, segments[1])

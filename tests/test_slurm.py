@@ -1,5 +1,6 @@
 """The workflow submitted to a real one-node SLURM cluster (tests/slurm/cluster.sh) with the
 SLURM profile, against the local run of the same tiny capture."""
+
 import json
 import os
 import re
@@ -27,8 +28,10 @@ def slurm_cluster(state: Path):
     """Start the cluster, yield its daemons' pids, and stop it whatever happens inside."""
     missing = [tool for tool in ("munged", "slurmctld", "slurmd", "sbatch", "squeue") if not shutil.which(tool)]
     if missing or os.geteuid() != 0:
-        pytest.fail(f"the SLURM test needs root and Debian's slurm-wlm and munge (missing: {missing}); "
-                    "`./run pytest` installs them")
+        pytest.fail(
+            f"the SLURM test needs root and Debian's slurm-wlm and munge (missing: {missing}); "
+            "`./run pytest` installs them"
+        )
     subprocess.run([str(CLUSTER), "start", str(state)], check=True, capture_output=True, text=True, timeout=120)
     try:
         yield {name: int((state / name).read_text()) for name in PID_FILES}
@@ -55,8 +58,12 @@ def test_cluster_is_stopped_when_the_body_fails(tmp_path):
         with slurm_cluster(tmp_path / "slurm") as started:
             pids = started
             assert all(alive(pid) for pid in pids.values())
-            assert "idle" in subprocess.run(["sinfo", "--noheader", "--format=%t"], capture_output=True,
-                                            text=True, check=True).stdout
+            assert (
+                "idle"
+                in subprocess.run(
+                    ["sinfo", "--noheader", "--format=%t"], capture_output=True, text=True, check=True
+                ).stdout
+            )
             raise RuntimeError("job failed")
     assert set(pids) == set(PID_FILES)
     assert_stopped(pids)
@@ -72,23 +79,54 @@ def slurm_run(tmp_path_factory):
         cpus = int(re.search(r"CPUs=(\d+)", (state / "slurm.conf").read_text()).group(1))
         start = time.monotonic()
         result = subprocess.run(
-            [sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"), "--directory", str(workdir),
-             "--profile", str(ROOT / "profiles/slurm"),
-             # This cluster: its partition, no account, no slurmdbd (job states from squeue;
-             # slurm.conf keeps finished jobs 600 s), jobs (and group jobs) no wider than its
-             # node, and the per-job SLURM logs kept for the checks below.
-             "--default-resources", "slurm_partition=main", "--max-threads", str(cpus), "--cores", str(cpus),
-             "--slurm-status-command", "squeue", "--slurm-init-seconds-before-status-checks", "2",
-             "--slurm-keep-successful-logs", "--retries", "0", "--latency-wait", "10"],
-            capture_output=True, text=True, timeout=2400, env={**os.environ, "OMP_NUM_THREADS": "1"})
+            [
+                sys.executable,
+                "-m",
+                "snakemake",
+                "--snakefile",
+                str(ROOT / "Snakefile"),
+                "--directory",
+                str(workdir),
+                "--profile",
+                str(ROOT / "profiles/slurm"),
+                # This cluster: its partition, no account, no slurmdbd (job states from squeue;
+                # slurm.conf keeps finished jobs 600 s), jobs (and group jobs) no wider than its
+                # node, and the per-job SLURM logs kept for the checks below.
+                "--default-resources",
+                "slurm_partition=main",
+                "--max-threads",
+                str(cpus),
+                "--cores",
+                str(cpus),
+                "--slurm-status-command",
+                "squeue",
+                "--slurm-init-seconds-before-status-checks",
+                "2",
+                "--slurm-keep-successful-logs",
+                "--retries",
+                "0",
+                "--latency-wait",
+                "10",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=2400,
+            env={**os.environ, "OMP_NUM_THREADS": "1"},
+        )
         seconds = time.monotonic() - start
-        squeue = subprocess.run(["squeue", "--states=all", "--noheader", "--format=%i|%j|%T|%M|%C|%m"],
-                                capture_output=True, text=True).stdout
+        squeue = subprocess.run(
+            ["squeue", "--states=all", "--noheader", "--format=%i|%j|%T|%M|%C|%m"], capture_output=True, text=True
+        ).stdout
     assert_stopped(pids)
     assert result.returncode == 0, result.stderr[-6000:]
     print(f"\nSLURM run: {seconds:.0f} s\nsqueue (job id|name|state|time|cpus|memory):\n{squeue}")
-    return {"workdir": workdir, "state": state, "log": result.stdout + result.stderr, "seconds": seconds,
-            "squeue": squeue}
+    return {
+        "workdir": workdir,
+        "state": state,
+        "log": result.stdout + result.stderr,
+        "seconds": seconds,
+        "squeue": squeue,
+    }
 
 
 def jobs_in(text: str) -> set:
@@ -108,8 +146,10 @@ def test_every_job_went_through_sbatch(slurm_run):
     submitted = dict(re.findall(r"has been submitted with SLURM jobid (\d+) \(log: (\S+)\)", log))
     assert submitted, log[-3000:]
     # SLURM's own record: every submitted job completed, and only those ran on the cluster.
-    records = [dict(field.split("=", 1) for field in line.split() if "=" in field)
-               for line in (slurm_run["state"] / "jobcomp.log").read_text().splitlines()]
+    records = [
+        dict(field.split("=", 1) for field in line.split() if "=" in field)
+        for line in (slurm_run["state"] / "jobcomp.log").read_text().splitlines()
+    ]
     assert {r["JobId"] for r in records} == set(submitted)
     assert {r["JobState"] for r in records} == {"COMPLETED"}
     assert len({r["Name"] for r in records}) == 1  # one workflow run's name
@@ -120,8 +160,19 @@ def test_every_job_went_through_sbatch(slurm_run):
     planned = jobs_in(log) - {("all", "")}  # the target rule runs in the main process
     assert planned and in_slurm == planned
     rules = {rule for rule, _ in planned}
-    assert {"demo_capture", "scene_colmap", "scene_tsdf", "scene_mesh", "view_frames", "keypoints_2d",
-            "register_views", "fit_body", "align_contact", "qc", "dataset_stats"} <= rules
+    assert {
+        "demo_capture",
+        "scene_colmap",
+        "scene_tsdf",
+        "scene_mesh",
+        "view_frames",
+        "keypoints_2d",
+        "register_views",
+        "fit_body",
+        "align_contact",
+        "qc",
+        "dataset_stats",
+    } <= rules
     benchmarks = list((workdir / "benchmarks").rglob("*.tsv"))
     assert len(benchmarks) == len(planned)  # each job of the plan ran once, and ran in SLURM
     # Short rules of a sequence went as group jobs: fewer submissions than jobs.
@@ -148,8 +199,21 @@ def _same(a, b, where: str) -> None:
 # from run to run (the two runs' points3D.bin differ), so what is computed from the scene's
 # sparse model is compared within tolerances: about three times what two runs differed by here
 # (cameras 2.8 mm, body joints 1.2 cm).
-AFTER_COLMAP = ("scene/sparse", "scene/colmap.json", "scene/eval.json", "registration", "cameras", "sync",
-                "keypoints3d", "body", "contact", "eval", "sim/", "qc/", "dataset/")
+AFTER_COLMAP = (
+    "scene/sparse",
+    "scene/colmap.json",
+    "scene/eval.json",
+    "registration",
+    "cameras",
+    "sync",
+    "keypoints3d",
+    "body",
+    "contact",
+    "eval",
+    "sim/",
+    "qc/",
+    "dataset/",
+)
 
 
 def _close_cameras_and_body(local: Path, cluster: Path) -> None:
@@ -197,9 +261,23 @@ def test_profile_asks_a_gpu_for_a_cuda_fit_and_cpus_are_threads(tmp_path):
     config["fit"]["device"] = "cuda"
     write_config(tmp_path, config)
     result = subprocess.run(
-        [sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"), "--directory", str(tmp_path),
-         "--profile", str(ROOT / "profiles/slurm"), "-n", "--forceall"],
-        capture_output=True, text=True, timeout=300)
+        [
+            sys.executable,
+            "-m",
+            "snakemake",
+            "--snakefile",
+            str(ROOT / "Snakefile"),
+            "--directory",
+            str(tmp_path),
+            "--profile",
+            str(ROOT / "profiles/slurm"),
+            "-n",
+            "--forceall",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     text = result.stdout + result.stderr
     blocks = {m.group(1): m.group(0) for m in re.finditer(r"rule (\w+):\n(?:    .*\n)+", text)}

@@ -1,5 +1,6 @@
 """SpectacularAI recordings: the synthesised recorder output, its checks, and the view ingest
 through the real ``snakemake`` command with the real SDK's VIO."""
+
 import json
 import shutil
 import subprocess
@@ -33,8 +34,9 @@ def tiny_recording(folder: Path, n: int = 8, size=(64, 48)) -> None:
 
 def test_imu_at_rest_and_turning_reads_gravity_and_the_rate():
     times = np.arange(31) / 30.0
-    c2w = np.array([rigid(rot_z(0.5 * t) @ look_at(np.zeros(3), [1.0, 0.0, 0.0])[:3, :3], [1.0, 2.0, 1.5])
-                    for t in times])  # turning about the vertical at 0.5 rad/s, in place
+    c2w = np.array(
+        [rigid(rot_z(0.5 * t) @ look_at(np.zeros(3), [1.0, 0.0, 0.0])[:3, :3], [1.0, 2.0, 1.5]) for t in times]
+    )  # turning about the vertical at 0.5 rad/s, in place
     t, gyro, accel = imu_samples(times, c2w, np.eye(4), NO_NOISE, np.random.default_rng(0))
     assert t[0] == times[0] and t[-1] < times[-1] and np.allclose(np.diff(t), 1 / 200)
     inner = (t > 0.1) & (t < 0.9)
@@ -56,15 +58,17 @@ def test_an_iphone_recording_selects_the_sdks_ios_preset(tmp_path):
     preset = device_configuration(tmp_path)["parameterSets"]
     assert preset[0] == "wrapper-base" and preset[1].startswith("ios")
 
+
 def test_missing_or_malformed_calibration_names_the_file(tmp_path):
     tiny_recording(tmp_path)
     calibration = tmp_path / "calibration.json"
     good = json.loads(calibration.read_text())
-    for broken, field in (("{not json", "not valid JSON"), (json.dumps({"cams": []}), "cameras"),
-                          (json.dumps({"cameras": [{k: v for k, v in good["cameras"][0].items() if k != "model"}]}),
-                           "cameras[0].model"),
-                          (json.dumps({"cameras": [{**good["cameras"][0], "imuToCamera": [[1, 0], [0, 1]]}]}),
-                           "cameras[0].imuToCamera")):
+    for broken, field in (
+        ("{not json", "not valid JSON"),
+        (json.dumps({"cams": []}), "cameras"),
+        (json.dumps({"cameras": [{k: v for k, v in good["cameras"][0].items() if k != "model"}]}), "cameras[0].model"),
+        (json.dumps({"cameras": [{**good["cameras"][0], "imuToCamera": [[1, 0], [0, 1]]}]}), "cameras[0].imuToCamera"),
+    ):
         calibration.write_text(broken)
         with pytest.raises(InputError, match=r"calibration\.json.*" + field.replace("[", r"\[").replace(".", r"\.")):
             ingest(tmp_path, "s", "q", 0.5)
@@ -97,16 +101,42 @@ def test_recording_through_snakemake_is_tracked_and_accurate(tmp_path):
     shutil.copytree(phone, phone.parent / "v2")  # a sequence has two phones; check_recording reads both
     w, h = SENSOR_SIZE
     recorded = sorted((p.name, p.stat().st_mtime_ns) for p in phone.iterdir())
-    write_sequences(tmp_path / "data/sequences.tsv", [{
-        "scene": "room", "sequence": "take1", "indoor": True, "v1_start": 0, "v2_start": 0, "failed": False,
-        "contacts": "[]", "skills": "[]"}])
+    write_sequences(
+        tmp_path / "data/sequences.tsv",
+        [
+            {
+                "scene": "room",
+                "sequence": "take1",
+                "indoor": True,
+                "v1_start": 0,
+                "v2_start": 0,
+                "failed": False,
+                "contacts": "[]",
+                "skills": "[]",
+            }
+        ],
+    )
     config = yaml.safe_load((ROOT / "config.yaml").read_text())
     config["demo"]["enabled"] = False
     config.update(data_root="data", sequences="data/sequences.tsv", markers="data/markers.tsv", truth_root="")
     (tmp_path / "config.yaml").write_text(yaml.safe_dump(config))
-    result = subprocess.run([sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"),
-                             "--directory", str(tmp_path), "--cores", "2", "results/room/take1/v1/trajectory.npz"],
-                            capture_output=True, text=True, timeout=1200)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "snakemake",
+            "--snakefile",
+            str(ROOT / "Snakefile"),
+            "--directory",
+            str(tmp_path),
+            "--cores",
+            "2",
+            "results/room/take1/v1/trajectory.npz",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=1200,
+    )
     assert result.returncode == 0, result.stderr[-5000:]
     assert sorted((p.name, p.stat().st_mtime_ns) for p in phone.iterdir()) == recorded  # the input is untouched
 
@@ -118,8 +148,9 @@ def test_recording_through_snakemake_is_tracked_and_accurate(tmp_path):
     assert len(list((out / "frames").glob("*.jpg"))) == n
     view = json.loads((out / "view.json").read_text())
     assert view["frames"] == n and (view["width"], view["height"]) == (h, w)
-    frame_times = {entry["number"]: entry["time"] for entry in map(json.loads, (phone / "data.jsonl").open())
-                   if "frames" in entry}
+    frame_times = {
+        entry["number"]: entry["time"] for entry in map(json.loads, (phone / "data.jsonl").open()) if "frames" in entry
+    }
     samples = json.loads((out / "recording/trajectory.json").read_text())["frames"]
     assert len(samples) == report["tracked"]
     assert all(s["timestamp"] == frame_times[s["frame"]] and s["status"] == "TRACKING" for s in samples)
@@ -145,17 +176,44 @@ def test_imported_keypoints_of_a_recording_take_the_ingested_intrinsics(tmp_path
         tiny_recording(phone)
         (phone / "pose").mkdir()
         (phone / "pose/take1_000000000000_keypoints.json").write_text(json.dumps({"people": []}))
-    write_sequences(tmp_path / "data/sequences.tsv", [{
-        "scene": "room", "sequence": "take1", "indoor": True, "v1_start": 0, "v2_start": 0, "failed": False,
-        "contacts": "[]", "skills": "[]"}])
+    write_sequences(
+        tmp_path / "data/sequences.tsv",
+        [
+            {
+                "scene": "room",
+                "sequence": "take1",
+                "indoor": True,
+                "v1_start": 0,
+                "v2_start": 0,
+                "failed": False,
+                "contacts": "[]",
+                "skills": "[]",
+            }
+        ],
+    )
     config = yaml.safe_load((ROOT / "config.yaml").read_text())
     config["demo"]["enabled"] = False
     config["keypoints"]["backend"] = "import"
     config.update(data_root="data", sequences="data/sequences.tsv", markers="data/markers.tsv", truth_root="")
     (tmp_path / "config.yaml").write_text(yaml.safe_dump(config))
-    result = subprocess.run([sys.executable, "-m", "snakemake", "--snakefile", str(ROOT / "Snakefile"),
-                             "--directory", str(tmp_path), "--cores", "1", "-n",
-                             "results/room/take1/v1/keypoints.npz"], capture_output=True, text=True, timeout=600)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "snakemake",
+            "--snakefile",
+            str(ROOT / "Snakefile"),
+            "--directory",
+            str(tmp_path),
+            "--cores",
+            "1",
+            "-n",
+            "results/room/take1/v1/keypoints.npz",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert result.returncode == 0, result.stderr[-5000:]
     job = result.stdout.split("rule keypoints_2d:")[1].split("rule ")[0]
     inputs = job.split("input:")[1].split("\n")[0]

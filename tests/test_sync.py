@@ -7,7 +7,7 @@ from capture4d.demo.sequence import _draw_cue
 from capture4d.geometry import look_at, project
 from capture4d.io import InputError, write_npz
 from capture4d.views import read_synchronised
-from capture4d.views.sync import (common_interval, keypoint_offset, propose_start, speed_offset, spot_candidates)
+from capture4d.views.sync import common_interval, keypoint_offset, propose_start, speed_offset, spot_candidates
 
 K = np.array([[460.0, 0, 119.5], [0, 460.0, 159.5], [0, 0, 1]])
 SIZE = (240, 320)  # width, height
@@ -80,10 +80,13 @@ def _performer(times: np.ndarray, seed: int = 0) -> np.ndarray:
     phase = rng.uniform(0, 2 * np.pi, 17)
     bursts = rng.uniform(-2, 12, 12)  # seconds
     t = times[:, None] / 30.0
-    energy = 0.2 + np.exp(-(t - bursts) ** 2 / (2 * 0.4 ** 2)).sum(1, keepdims=True)
+    energy = 0.2 + np.exp(-((t - bursts) ** 2) / (2 * 0.4**2)).sum(1, keepdims=True)
     centre = np.stack([1.0 * np.sin(0.4 * t[:, 0]), 0.8 * np.cos(0.3 * t[:, 0]), np.zeros(len(t))], 1)
-    swing = 0.15 * energy[..., None] * np.stack([np.sin(3 * t + phase), np.cos(2.5 * t + phase),
-                                                 0.3 * np.sin(2 * t + phase)], -1)
+    swing = (
+        0.15
+        * energy[..., None]
+        * np.stack([np.sin(3 * t + phase), np.cos(2.5 * t + phase), 0.3 * np.sin(2 * t + phase)], -1)
+    )
     return centre[:, None] + offsets + swing
 
 
@@ -95,8 +98,9 @@ def _view(points: np.ndarray, c2w: np.ndarray, rng, sigma_px=2.0, dropout=0.1) -
 
 
 def _moving_cameras(n: int, eye: np.ndarray, sway: float) -> np.ndarray:
-    return np.array([look_at(eye + sway * np.array([np.sin(f / 40), np.cos(f / 55), 0]), np.array([0.0, 0, 1.0]))
-                     for f in range(n)])
+    return np.array(
+        [look_at(eye + sway * np.array([np.sin(f / 40), np.cos(f / 55), 0]), np.array([0.0, 0, 1.0])) for f in range(n)]
+    )
 
 
 @pytest.mark.parametrize("true_offset", [-23.0, 7.4, 31.6])

@@ -17,8 +17,10 @@ def _setup(frames=30, seed=0, conf=0.9):
     t = np.arange(frames) / FPS
     base = rng.uniform(-0.3, 0.3, (len(KEYPOINTS), 3)) + np.array([0.0, 0.0, 1.0])
     points = base[None] + np.stack([0.5 * t, 0.2 * np.sin(2 * t), 0 * t], 1)[:, None]
-    cams = [np.array([look_at(np.array([0.2 * s, -3.0, 1.4]), np.array([0.2 * s, 0.0, 1.0])) for s in t]),
-            np.array([look_at(np.array([3.0, 0.2 * s, 1.4]), np.array([0.0, 0.2 * s, 1.0])) for s in t])]
+    cams = [
+        np.array([look_at(np.array([0.2 * s, -3.0, 1.4]), np.array([0.2 * s, 0.0, 1.0])) for s in t]),
+        np.array([look_at(np.array([3.0, 0.2 * s, 1.4]), np.array([0.0, 0.2 * s, 1.0])) for s in t]),
+    ]
     P = np.stack([projection_matrices(K, c) for c in cams])
     pix = np.stack([project_points(P[v], points) for v in range(2)])
     keypoints = np.concatenate([pix, np.full(pix.shape[:-1] + (1,), conf)], -1)
@@ -110,7 +112,7 @@ def test_short_gaps_are_filled_long_ones_dropped_with_reasons():
     assert (status[20:24, knee] == STATUS.index("filled_in_time")).all()
     assert _error(result["joints"][20:24, knee], points[20:24, knee]).max() < 0.03
     gap = Settings().max_gap_s * FPS
-    near = np.r_[30:30 + int(gap), 80 - int(gap):80]  # within max_gap_s of frames 29 and 80
+    near = np.r_[30 : 30 + int(gap), 80 - int(gap) : 80]  # within max_gap_s of frames 29 and 80
     assert (status[near, ankle] == STATUS.index("one_view_in_time")).all()
     assert (status[45:65, ankle] == STATUS.index("one_view_only")).all()
     assert not result["valid"][45:65, ankle].any()

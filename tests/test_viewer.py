@@ -1,4 +1,5 @@
 """The viewer: camera conventions, clear errors, and a headless browser that draws the scene."""
+
 import base64
 import contextlib
 import io
@@ -26,10 +27,20 @@ from capture4d.viewer import BODY_COLOR, CAMERA_COLORS, SCENE_COLOR, camera_pose
 CHROMIUM = shutil.which("chromium")
 # Headless as root without a GPU: WebGL through SwiftShader; no background networking
 # (chromium stalls on refused connections), and any host but this one fails at once.
-CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
-                  "--enable-unsafe-swiftshader", "--disable-quic", "--no-first-run",
-                  "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                  "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1", "--remote-debugging-port=0"]
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1",
+    "--remote-debugging-port=0",
+]
 FRAMES = 10
 
 
@@ -40,14 +51,20 @@ def write_sequence(root):
     floor = o3d.geometry.TriangleMesh.create_box(4.0, 4.0, 0.02).translate((-2.0, -2.0, -0.02))
     box = o3d.geometry.TriangleMesh.create_box(0.6, 0.6, 0.5).translate((1.0, 0.6, 0.0))
     o3d.io.write_triangle_mesh(str(scene_dir / "mesh.ply"), floor + box)
-    write_markers(scene_dir / "markers.tsv", [{"scene": "room", "id": i, "x": x, "y": -1.0, "z": 0.0}
-                                              for i, x in enumerate((-1.0, 1.0))])
+    write_markers(
+        scene_dir / "markers.tsv",
+        [{"scene": "room", "id": i, "x": x, "y": -1.0, "z": 0.0} for i, x in enumerate((-1.0, 1.0))],
+    )
 
     sequence_dir = root / "room" / "take"
     standing = np.array([np.pi / 2, 0.0, 0.0])  # the canonical Y-up body stood up in the Z-up world
-    write_npz(sequence_dir / "body_aligned.npz", global_orient=np.tile(standing, (FRAMES, 1)),
-              body_pose=np.zeros((FRAMES, 23, 3)), betas=np.zeros(10),
-              transl=np.stack([np.linspace(-0.5, 0.5, FRAMES), np.zeros(FRAMES), np.full(FRAMES, 1.2)], 1))
+    write_npz(
+        sequence_dir / "body_aligned.npz",
+        global_orient=np.tile(standing, (FRAMES, 1)),
+        body_pose=np.zeros((FRAMES, 23, 3)),
+        betas=np.zeros(10),
+        transl=np.stack([np.linspace(-0.5, 0.5, FRAMES), np.zeros(FRAMES), np.full(FRAMES, 1.2)], 1),
+    )
     write_json(sequence_dir / "sync.json", {"frames": FRAMES, "fps": 30.0})
     K = np.array([[500.0, 0.0, 180.0], [0.0, 500.0, 320.0], [0.0, 0.0, 1.0]])
     for view, eye in (("v1", (-2.5, -2.5, 1.5)), ("v2", (2.5, -2.5, 1.5))):
@@ -85,8 +102,12 @@ class Page:
 def headless_page(profile, width=1280, height=800):
     """A tab of a headless chromium; the browser and its helpers are ended whatever happens."""
     assert CHROMIUM, "chromium is not installed: apt-get install chromium (./run pytest does)"
-    browser = subprocess.Popen([CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "about:blank"],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    browser = subprocess.Popen(
+        [CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "about:blank"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     try:
         port_file = profile / "DevToolsActivePort"  # the debugging port chromium chose, once it listens
         for _ in range(200):
@@ -97,8 +118,9 @@ def headless_page(profile, width=1280, height=800):
         tabs = json.load(urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=10))
         with connect(next(t for t in tabs if t["type"] == "page")["webSocketDebuggerUrl"], max_size=None) as ws:
             page = Page(ws)
-            page.call("Emulation.setDeviceMetricsOverride", width=width, height=height, deviceScaleFactor=1,
-                      mobile=False)
+            page.call(
+                "Emulation.setDeviceMetricsOverride", width=width, height=height, deviceScaleFactor=1, mobile=False
+            )
             yield page
     finally:
         with contextlib.suppress(ProcessLookupError):
@@ -113,8 +135,11 @@ def mask_of(image, color) -> np.ndarray:
     return (np.linalg.norm(chroma - target, axis=-1) < 30) & (image.min(-1) < 235)
 
 
-EXPECTED = {"scene": (SCENE_COLOR, 20000), "body": (BODY_COLOR, 400),
-            **{f"camera {view}": (color, 300) for view, color in CAMERA_COLORS.items()}}  # colour, least pixels
+EXPECTED = {
+    "scene": (SCENE_COLOR, 20000),
+    "body": (BODY_COLOR, 400),
+    **{f"camera {view}": (color, 300) for view, color in CAMERA_COLORS.items()},
+}  # colour, least pixels
 
 
 def wait_until_drawn(page, done=lambda masks: True, timeout_s=30):
@@ -148,8 +173,9 @@ def test_missing_input_is_named(tmp_path):
         serve(sequence_dir)
 
 
-@pytest.mark.skipif(CHROMIUM is None and not os.environ.get("CI"),
-                    reason="chromium is not installed (./run pytest installs it)")
+@pytest.mark.skipif(
+    CHROMIUM is None and not os.environ.get("CI"), reason="chromium is not installed (./run pytest installs it)"
+)
 def test_browser_draws_the_sequence_and_follows_the_slider(tmp_path):
     viewer = serve(write_sequence(tmp_path), port=free_port(), frame=FRAMES // 2)
     try:

@@ -16,12 +16,12 @@ def test_upright_frame_intrinsics_and_pose_agree(rotation):
     meta = ViewMeta(K, 640, 360, 30.0, rotation)
     c2w = look_at(np.array([0.0, 0.0, 1.5]), np.array([3.0, 0.5, 1.2]))
     point = np.array([[3.0, 0.8, 1.6]])
-    (u, v), = project(point, K, c2w)[0]
+    ((u, v),) = project(point, K, c2w)[0]
     image = np.zeros((360, 640), np.uint8)
     image[int(round(v)), int(round(u))] = 255
     K_up, w, h = upright_intrinsics(meta, 1.0)
     turned = upright(image, rotation, (w, h))
-    (u2, v2), = project(point, K_up, c2w @ sensor_to_upright(rotation))[0]
+    ((u2, v2),) = project(point, K_up, c2w @ sensor_to_upright(rotation))[0]
     row, col = np.unravel_index(np.argmax(turned), turned.shape)
     assert (col, row) == (int(round(u2)), int(round(v2)))
     if rotation in (90, 270):
@@ -37,8 +37,9 @@ def test_scaled_intrinsics_keep_pixel_centres():
 
 
 def test_bad_rotation_names_file_and_field(tmp_path):
-    (tmp_path / "intrinsics.json").write_text(json.dumps({"K": np.eye(3).tolist(), "width": 4, "height": 4,
-                                                          "fps": 30, "rotate_upright_cw": 45}))
+    (tmp_path / "intrinsics.json").write_text(
+        json.dumps({"K": np.eye(3).tolist(), "width": 4, "height": 4, "fps": 30, "rotate_upright_cw": 45})
+    )
     with pytest.raises(InputError, match=r"sequence 'q', field 'rotate_upright_cw'\): must be 0, 90, 180 or 270"):
         read_meta(tmp_path, "s", "q")
 
@@ -60,8 +61,15 @@ def test_trajectory_gaps_are_interpolated_and_reported(tmp_path):
     np.testing.assert_allclose(filled[4, :3, 3], [2.0, 0, 1])
     assert Rotation.from_matrix(filled[4, :3, :3]).as_rotvec()[2] == pytest.approx(0.4)
     np.testing.assert_allclose(filled[9], filled[7])  # held after the last sample
-    assert report == {"frames": 10, "samples": 5, "filled": 5, "held_at_ends": 2, "longest_gap": 3,
-                      "gaps": [[3, 5], [8, 9]], "samples_after_last_frame": 0}
+    assert report == {
+        "frames": 10,
+        "samples": 5,
+        "filled": 5,
+        "held_at_ends": 2,
+        "longest_gap": 3,
+        "gaps": [[3, 5], [8, 9]],
+        "samples_after_last_frame": 0,
+    }
 
 
 def test_frames_come_from_a_video_when_there_is_no_image_folder(tmp_path):

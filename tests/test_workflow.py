@@ -1,4 +1,5 @@
 """The real ``snakemake`` command on a tiny generated capture."""
+
 import json
 import re
 import shutil
@@ -13,8 +14,18 @@ pytestmark = pytest.mark.workflow
 
 def test_demo_and_scene_branch_outputs(demo_run):
     scene = demo_run / "results/demo/scene"
-    for name in ("frames.json", "mesh_raw.ply", "mesh.ply", "heightmap.npz", "colmap.json", "database.db",
-                 "eval.json", "sparse/cameras.bin", "sparse/images.bin", "sparse/points3D.bin"):
+    for name in (
+        "frames.json",
+        "mesh_raw.ply",
+        "mesh.ply",
+        "heightmap.npz",
+        "colmap.json",
+        "database.db",
+        "eval.json",
+        "sparse/cameras.bin",
+        "sparse/images.bin",
+        "sparse/points3D.bin",
+    ):
         assert (scene / name).is_file(), name
     evaluation = json.loads((scene / "eval.json").read_text())
     assert evaluation["fscore_5cm"] > 0.9
@@ -26,8 +37,10 @@ def test_demo_and_scene_branch_outputs(demo_run):
     for rule in ("demo_capture", "demo/scene_colmap", "demo/scene_tsdf", "demo/scene_mesh", "demo/scene_eval"):
         assert (demo_run / "benchmarks" / f"{rule}.tsv").is_file()
         assert (demo_run / "logs" / f"{rule}.log").is_file()
-    assert "COLMAP" in (demo_run / "logs/demo/scene_colmap.log").read_text() or \
-        (demo_run / "logs/demo/scene_colmap.log").stat().st_size > 0
+    assert (
+        "COLMAP" in (demo_run / "logs/demo/scene_colmap.log").read_text()
+        or (demo_run / "logs/demo/scene_colmap.log").stat().st_size > 0
+    )
 
 
 def test_human_branch_outputs_and_accuracy(demo_run):
@@ -35,8 +48,15 @@ def test_human_branch_outputs_and_accuracy(demo_run):
     for name in ("sync.json", "sync.png", "cameras.json", "keypoints3d.npz", "body.npz", "eval.json"):
         assert (sequence / name).is_file(), name
     for view in ("v1", "v2"):
-        for name in ("view.json", "trajectory.npz", "trajectory.json", "keypoints.npz", "registration.npz",
-                     "registration.json", "cameras.npz"):
+        for name in (
+            "view.json",
+            "trajectory.npz",
+            "trajectory.json",
+            "keypoints.npz",
+            "registration.npz",
+            "registration.json",
+            "cameras.npz",
+        ):
             assert (sequence / view / name).is_file(), f"{view}/{name}"
         keypoints = np.load(sequence / view / "keypoints.npz")
         assert str(keypoints["backend"]) == "simulated"
@@ -78,8 +98,9 @@ def test_markers_contact_alignment_and_simulator_export(demo_run):
     assert alignment["residual_after_m"] < 0.01 and alignment["projection_change_px"] < 1e-6
     assert alignment["scan_px_before"] < 1.0  # the registered cameras meet the scan
     for view in ("v1", "v2"):
-        moved = not np.array_equal(np.load(sequence / view / "cameras_aligned.npz")["c2w"],
-                                   np.load(sequence / view / "cameras.npz")["c2w"])
+        moved = not np.array_equal(
+            np.load(sequence / view / "cameras_aligned.npz")["c2w"], np.load(sequence / view / "cameras.npz")["c2w"]
+        )
         assert moved == (alignment["status"] == "aligned")
     sim = sequence / "sim"
     humanoid = mujoco.MjModel.from_xml_path(str(sim / "humanoid.xml"))
@@ -100,8 +121,17 @@ def test_markers_contact_alignment_and_simulator_export(demo_run):
 
 def test_qc_overlay_dataset_stats_and_the_report(demo_run):
     qc = demo_run / "results/demo/seq0/qc"
-    for name in ("qc.json", "overview.html", "registration.png", "keypoints.png", "fit_losses.png", "feet.png",
-                 "top_view.png", "sync.png", "overlay.mp4"):
+    for name in (
+        "qc.json",
+        "overview.html",
+        "registration.png",
+        "keypoints.png",
+        "fit_losses.png",
+        "feet.png",
+        "top_view.png",
+        "sync.png",
+        "overlay.mp4",
+    ):
         assert (qc / name).is_file(), name
     checks = json.loads((qc / "qc.json").read_text())
     assert checks and "status" in json.dumps(checks)
@@ -129,9 +159,11 @@ def test_unannotated_sync_stops_with_the_proposal(demo_run, tmp_path):
     result = snakemake(tmp_path, "--forcerun", "sync_views", "--until", "sync_views")
     assert result.returncode != 0
     log = (tmp_path / "logs/demo/seq0/sync_views.log").read_text()
-    assert re.search(r"field 'v2_start'\): not annotated yet; the cue vanishes at v1 37, v2 22 \(v2 - v1 = -15\); "
-                     r"the keypoints agree best at v2 - v1 = [-+]\d+\.\d\d \(evidence: logs/demo/seq0/sync_evidence.png\)",
-                     log)
+    assert re.search(
+        r"field 'v2_start'\): not annotated yet; the cue vanishes at v1 37, v2 22 \(v2 - v1 = -15\); "
+        r"the keypoints agree best at v2 - v1 = [-+]\d+\.\d\d \(evidence: logs/demo/seq0/sync_evidence.png\)",
+        log,
+    )
     assert (tmp_path / "logs/demo/seq0/sync_evidence.png").stat().st_size > 0  # kept by the failed job
     assert not (tmp_path / "results/demo/seq0/sync.json").exists()
 
@@ -193,11 +225,14 @@ def test_bad_sheet_row_stops_before_anything_runs(tmp_path):
     (tmp_path / "data").mkdir()
     (tmp_path / "data/sequences.tsv").write_text(
         "scene\tsequence\tindoor\tv1_start\tv2_start\tfailed\tcontacts\tskills\n"
-        "office\ttake1\ttrue\t10\tsoon\tfalse\t[]\t[]\n")
+        "office\ttake1\ttrue\t10\tsoon\tfalse\t[]\t[]\n"
+    )
     result = snakemake(tmp_path)
     assert result.returncode != 0
-    assert ("data/sequences.tsv, line 2 (scene 'office', sequence 'take1'), field 'v2_start': "
-            "expected a whole frame index or empty, got 'soon'") in result.stdout + result.stderr
+    assert (
+        "data/sequences.tsv, line 2 (scene 'office', sequence 'take1'), field 'v2_start': "
+        "expected a whole frame index or empty, got 'soon'"
+    ) in result.stdout + result.stderr
     assert not (tmp_path / "results").exists()
 
 
@@ -212,7 +247,8 @@ def test_one_broken_scene_does_not_stop_the_others(demo_run, tmp_path):
     (tmp_path / "data/broken/scene/images/000004.jpg").unlink()
     rows = "".join(f"{s}\ttake1\ttrue\t1\t1\tfalse\t[]\t[]\n" for s in ("good", "broken"))
     (tmp_path / "data/sequences.tsv").write_text(
-        "scene\tsequence\tindoor\tv1_start\tv2_start\tfailed\tcontacts\tskills\n" + rows)
+        "scene\tsequence\tindoor\tv1_start\tv2_start\tfailed\tcontacts\tskills\n" + rows
+    )
     result = snakemake(tmp_path, "--keep-going", *(f"results/{s}/scene/mesh.ply" for s in ("good", "broken")))
     assert result.returncode != 0
     assert (tmp_path / "results/good/scene/mesh.ply").is_file()
@@ -232,7 +268,8 @@ def test_imported_keypoint_files_are_inputs_of_keypoints_2d(demo_run, tmp_path):
         for frame in range(len(list((tmp_path / "data/demo/seq0" / view / "images").glob("*.jpg")))):
             person = np.column_stack([100 + 5 * np.arange(17), 200 + 3 * np.arange(17), np.full(17, 0.8)])
             (folder / f"{view}_{frame:012d}_keypoints.json").write_text(
-                json.dumps({"people": [{"pose_keypoints_2d": person.ravel().tolist()}]}))
+                json.dumps({"people": [{"pose_keypoints_2d": person.ravel().tolist()}]})
+            )
     result = snakemake(tmp_path, "--until", "keypoints_2d")
     assert result.returncode == 0, result.stderr[-3000:]
     assert str(np.load(tmp_path / "results/demo/seq0/v1/keypoints.npz")["backend"]) == "import"

@@ -8,6 +8,7 @@ position J_k: a skinned vertex by w x sum_{j below k} w_vj (q_vj - J_k), where q
 vertex as joint j alone would place it; a pose-corrective offset (``posedirs``) adds its own
 term. The axis-angle enters through SO(3)'s right Jacobian, exact at any angle.
 """
+
 from __future__ import annotations
 
 import torch
@@ -57,22 +58,29 @@ def frame_derivatives(state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]
     return {"axes": state["g_rot"] @ right, "d_rot": d_rot.flatten(-2)}
 
 
-def joint_jacobian(state: dict[str, torch.Tensor], derivatives: dict[str, torch.Tensor],
-                   carried: torch.Tensor) -> torch.Tensor:
+def joint_jacobian(
+    state: dict[str, torch.Tensor], derivatives: dict[str, torch.Tensor], carried: torch.Tensor
+) -> torch.Tensor:
     """d joints / d frame parameters, (T, 24, 3, 75)."""
     g_pos = state["g_pos"]
     arm = (g_pos[:, :, None] - g_pos[:, None]) * carried[None, :, :, None]  # (T, j, k, 3)
     turn = _skew(arm).transpose(-1, -2) @ derivatives["axes"][:, None]  # (T, j, k, c, i): axis_i x arm
     frames = len(g_pos)
     jac = torch.zeros(frames, NUM_JOINTS, 3, PARAMS, dtype=g_pos.dtype, device=g_pos.device)
-    jac[..., :TRANSL.start] = turn.permute(0, 1, 3, 2, 4).reshape(frames, NUM_JOINTS, 3, -1)
+    jac[..., : TRANSL.start] = turn.permute(0, 1, 3, 2, 4).reshape(frames, NUM_JOINTS, 3, -1)
     jac[..., TRANSL] = torch.eye(3, dtype=g_pos.dtype, device=g_pos.device)
     return jac
 
 
-def vertex_jacobian(model: BodyModel, state: dict[str, torch.Tensor], derivatives: dict[str, torch.Tensor],
-                    carried: torch.Tensor, frames: torch.Tensor, vertices: torch.Tensor,
-                    rows: torch.Tensor) -> torch.Tensor:
+def vertex_jacobian(
+    model: BodyModel,
+    state: dict[str, torch.Tensor],
+    derivatives: dict[str, torch.Tensor],
+    carried: torch.Tensor,
+    frames: torch.Tensor,
+    vertices: torch.Tensor,
+    rows: torch.Tensor,
+) -> torch.Tensor:
     """d vertex / d frame parameters, (P, 3, 75), for P (frame, vertex) pairs: ``frames`` (P,),
     ``vertices`` (P,) the model's vertex ids and ``rows`` (P,) their index in ``state["v_posed"]``."""
     # A vertex hangs on a few joints (SMPL: at most 4): only those are placed.
@@ -80,18 +88,19 @@ def vertex_jacobian(model: BodyModel, state: dict[str, torch.Tensor], derivative
     g_pos = state["g_pos"][frames]
     hung = (frames[:, None], joint)
     v_posed = state["v_posed"][frames, rows]  # (P, 3)
-    placed = (state["g_rot"][hung] @ (v_posed[:, None] - state["rest"][hung])[..., None])[..., 0] \
-        + state["g_pos"][hung]  # (P, n, 3): the vertex as joint n alone would place it
+    placed = (state["g_rot"][hung] @ (v_posed[:, None] - state["rest"][hung])[..., None])[..., 0] + state["g_pos"][
+        hung
+    ]  # (P, n, 3): the vertex as joint n alone would place it
     below = carried[joint] * weights[..., None]  # (P, n, k)
     arm = torch.einsum("pnk,pnc->pkc", below, placed) - below.sum(1)[..., None] * g_pos
     turn = _skew(arm).transpose(-1, -2) @ derivatives["axes"][frames]  # (P, k, c, i)
     jac = torch.zeros(len(frames), 3, PARAMS, dtype=g_pos.dtype, device=g_pos.device)
-    jac[..., :TRANSL.start] = turn.permute(0, 2, 1, 3).reshape(len(frames), 3, -1)
+    jac[..., : TRANSL.start] = turn.permute(0, 2, 1, 3).reshape(len(frames), 3, -1)
     jac[..., TRANSL] = torch.eye(3, dtype=g_pos.dtype, device=g_pos.device)
     # The pose correctives: v_posed moves with (R_k - I) of every joint but the root, and
     # the vertex's blended rotation carries it.
     posedirs = model.posedirs.reshape(NUM_JOINTS - 1, 9, -1, 3)[:, :, vertices]  # (23, 9, P, 3)
     d_posed = torch.einsum("kepc,pkie->pcki", posedirs, derivatives["d_rot"][frames])  # (P, 3, 23, i)
     blend = torch.einsum("pn,pnab->pab", weights, state["g_rot"][hung])
-    jac[..., 3:TRANSL.start] += (blend @ d_posed.flatten(-2)).reshape(len(frames), 3, -1)
+    jac[..., 3 : TRANSL.start] += (blend @ d_posed.flatten(-2)).reshape(len(frames), 3, -1)
     return jac

@@ -1,4 +1,5 @@
 """SMPL forward kinematics and linear blend skinning in PyTorch, batched over frames."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -61,8 +62,13 @@ class BodyModel(torch.nn.Module):
         v_shaped = self.v_template + torch.einsum("vck,...k->...vc", self.shapedirs, betas)
         return torch.einsum("jv,...vc->...jc", self.J_regressor, v_shaped)
 
-    def kinematics(self, global_orient: torch.Tensor, body_pose: torch.Tensor, betas: torch.Tensor,
-                   vertex_ids: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+    def kinematics(
+        self,
+        global_orient: torch.Tensor,
+        body_pose: torch.Tensor,
+        betas: torch.Tensor,
+        vertex_ids: torch.Tensor | None = None,
+    ) -> dict[str, torch.Tensor]:
         """What skinning needs, before ``transl``: per frame the joint rotations ``rot`` (T,24,3,3),
         their axis-angles ``pose``, world rotations ``g_rot`` and positions ``g_pos``, the shaped
         ``rest`` joints, and the selected vertices' shaped and pose-corrected rest positions
@@ -90,11 +96,23 @@ class BodyModel(torch.nn.Module):
         pose_feature = (rot[:, 1:] - eye).reshape(frames, -1)
         posedirs = self.posedirs.reshape(-1, self.v_template.shape[0], 3)[:, ids].reshape(pose_feature.shape[1], -1)
         v_posed = v_shaped[:, ids] + (pose_feature @ posedirs).reshape(frames, -1, 3)
-        return {"pose": pose, "rot": rot, "g_rot": torch.stack(global_rot, 1), "g_pos": torch.stack(global_pos, 1),
-                "rest": rest, "v_posed": v_posed}
+        return {
+            "pose": pose,
+            "rot": rot,
+            "g_rot": torch.stack(global_rot, 1),
+            "g_pos": torch.stack(global_pos, 1),
+            "rest": rest,
+            "v_posed": v_posed,
+        }
 
-    def forward(self, global_orient: torch.Tensor, body_pose: torch.Tensor, betas: torch.Tensor,
-                transl: torch.Tensor, vertex_ids: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+    def forward(
+        self,
+        global_orient: torch.Tensor,
+        body_pose: torch.Tensor,
+        betas: torch.Tensor,
+        transl: torch.Tensor,
+        vertex_ids: torch.Tensor | None = None,
+    ) -> dict[str, torch.Tensor]:
         """global_orient (T,3), body_pose (T,23,3), betas (10,) or (T,10), transl (T,3).
 
         ``vertex_ids`` skins only those vertices (fitting needs a handful, not all).
@@ -114,8 +132,12 @@ class BodyModel(torch.nn.Module):
         """The posed ``vertices``, ``joints`` and ``joint_rotations`` (arrays, no gradient) of
         SMPL parameters given as arrays: ``global_orient``, ``body_pose``, ``betas``, ``transl``."""
         with torch.no_grad():
-            out = self(*(torch.as_tensor(body[k], dtype=self.v_template.dtype, device=self.v_template.device)
-                         for k in ("global_orient", "body_pose", "betas", "transl")))
+            out = self(
+                *(
+                    torch.as_tensor(body[k], dtype=self.v_template.dtype, device=self.v_template.device)
+                    for k in ("global_orient", "body_pose", "betas", "transl")
+                )
+            )
         return {k: v.cpu().numpy() for k, v in out.items()}
 
     def keypoints(self, vertices: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:

@@ -5,6 +5,7 @@ by Python 2. They are read with an unpickler that admits only the classes such a
 needs; chumpy arrays are turned into numpy arrays without importing chumpy. Anything
 else (a pickle that would call ``os.system``, say) is refused before it runs.
 """
+
 from __future__ import annotations
 
 import codecs
@@ -90,8 +91,10 @@ class _ModelUnpickler(pickle.Unpickler):
             return _ChumpyArray
         if (module, name) in _ALLOWED:
             return _ALLOWED[(module, name)]()
-        raise pickle.UnpicklingError(f"refused to load {module}.{name}: a body-model file holds "
-                                     "only arrays, so this pickle is not one (or is unsafe)")
+        raise pickle.UnpicklingError(
+            f"refused to load {module}.{name}: a body-model file holds "
+            "only arrays, so this pickle is not one (or is unsafe)"
+        )
 
 
 def _as_array(value) -> np.ndarray:
@@ -121,8 +124,10 @@ def load_body_model(path: str | Path) -> BodyModelData:
     else:
         path = Path(path)
         if not path.is_file():
-            raise InputError(f"{path}: body-model file not found (SMPL cannot be shipped: "
-                             "download SMPL_NEUTRAL.pkl from the SMPL site and set body_model.path)")
+            raise InputError(
+                f"{path}: body-model file not found (SMPL cannot be shipped: "
+                "download SMPL_NEUTRAL.pkl from the SMPL site and set body_model.path)"
+            )
         if path.suffix == ".npz":
             arrays = read_npz(path)
         elif path.suffix == ".pkl":
@@ -157,13 +162,19 @@ def _validate(arrays: dict[str, np.ndarray], name: str) -> BodyModelData:
     face = arrays.get("coco_face_vertices", np.array(SMPL_COCO_FACE_VERTICES))
     feet = arrays.get("foot_keypoint_vertices", np.array(SMPL_FOOT_KEYPOINT_VERTICES))
     if max(face.max(), feet.max()) >= n:
-        raise InputError(f"{name}: model has {n} vertices; keypoint vertex map needs "
-                         f"{max(face.max(), feet.max()) + 1} (give coco_face_vertices and foot_keypoint_vertices)")
+        raise InputError(
+            f"{name}: model has {n} vertices; keypoint vertex map needs "
+            f"{max(face.max(), feet.max()) + 1} (give coco_face_vertices and foot_keypoint_vertices)"
+        )
     return BodyModelData(
-        v_template=v, shapedirs=shapedirs,
+        v_template=v,
+        shapedirs=shapedirs,
         posedirs=np.asarray(arrays["posedirs"], dtype=np.float64),
         J_regressor=np.asarray(arrays["J_regressor"], dtype=np.float64),
         weights=np.asarray(arrays["weights"], dtype=np.float64),
         faces=np.asarray(arrays["f"], dtype=np.int64),
-        parents=SMPL_PARENTS, coco_face_vertices=np.asarray(face, dtype=np.int64),
-        foot_keypoint_vertices=np.asarray(feet, dtype=np.int64), name=name)
+        parents=SMPL_PARENTS,
+        coco_face_vertices=np.asarray(face, dtype=np.int64),
+        foot_keypoint_vertices=np.asarray(feet, dtype=np.int64),
+        name=name,
+    )

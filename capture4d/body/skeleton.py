@@ -1,13 +1,34 @@
 """SMPL's kinematic tree and the keypoint layout: COCO-WholeBody's body and feet (COCO-17, then six foot keypoints)."""
+
 from __future__ import annotations
 
 import numpy as np
 
 SMPL_JOINTS = (
-    "pelvis", "left_hip", "right_hip", "spine1", "left_knee", "right_knee", "spine2",
-    "left_ankle", "right_ankle", "spine3", "left_foot", "right_foot", "neck",
-    "left_collar", "right_collar", "head", "left_shoulder", "right_shoulder",
-    "left_elbow", "right_elbow", "left_wrist", "right_wrist", "left_hand", "right_hand",
+    "pelvis",
+    "left_hip",
+    "right_hip",
+    "spine1",
+    "left_knee",
+    "right_knee",
+    "spine2",
+    "left_ankle",
+    "right_ankle",
+    "spine3",
+    "left_foot",
+    "right_foot",
+    "neck",
+    "left_collar",
+    "right_collar",
+    "head",
+    "left_shoulder",
+    "right_shoulder",
+    "left_elbow",
+    "right_elbow",
+    "left_wrist",
+    "right_wrist",
+    "left_hand",
+    "right_hand",
 )
 JOINT_INDEX = {name: i for i, name in enumerate(SMPL_JOINTS)}
 SMPL_PARENTS = (-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21)
@@ -15,9 +36,23 @@ NUM_JOINTS = len(SMPL_JOINTS)
 NUM_BETAS = 10
 
 COCO17 = (
-    "nose", "left_eye", "right_eye", "left_ear", "right_ear",
-    "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist",
-    "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle",
+    "nose",
+    "left_eye",
+    "right_eye",
+    "left_ear",
+    "right_ear",
+    "left_shoulder",
+    "right_shoulder",
+    "left_elbow",
+    "right_elbow",
+    "left_wrist",
+    "right_wrist",
+    "left_hip",
+    "right_hip",
+    "left_knee",
+    "right_knee",
+    "left_ankle",
+    "right_ankle",
 )
 # COCO-17 says nothing about a foot's orientation; COCO-WholeBody (and OpenPose BODY_25,
 # Halpe, BlazePose's heel and toe) add the toes and the heel, in this order, as 17..22.
@@ -28,8 +63,9 @@ COCO_FACE = COCO17[:5]
 # COCO-17 body keypoints 5..16 taken from SMPL joints of the same name.
 COCO_BODY_FROM_SMPL = tuple(SMPL_JOINTS.index(name) for name in COCO17[5:])
 # Left/right partner of each keypoint (for flip augmentation and swap detection).
-KEYPOINT_FLIP = tuple(KEYPOINT_INDEX[n.replace("left", "@").replace("right", "left").replace("@", "right")]
-                      for n in KEYPOINTS)
+KEYPOINT_FLIP = tuple(
+    KEYPOINT_INDEX[n.replace("left", "@").replace("right", "left").replace("@", "right")] for n in KEYPOINTS
+)
 # Each foot's contact points (heel, then big toe), as indices into FOOT_KEYPOINTS: left, right.
 FOOT_CONTACT_FROM_KEYPOINTS = (2, 0, 5, 3)
 

@@ -9,6 +9,7 @@ detector and annotation mean the same point) at the lower of the two heights: it
 point when it stands on heel or toes, the sole when flat. A marker meets the centre of both
 feet's points (the paper's protocol), or one foot's when the performer stood on it with one.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -22,8 +23,9 @@ _FOOT_JOINTS = {"left": ("left_ankle", "left_foot"), "right": ("right_ankle", "r
 def foot_vertex_sets(weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Vertex ids of the left and right foot: those skinned mostly to the ankle or foot joint."""
     dominant = np.asarray(weights).argmax(1)
-    left, right = (np.flatnonzero(np.isin(dominant, [JOINT_INDEX[j] for j in _FOOT_JOINTS[side]]))
-                   for side in ("left", "right"))
+    left, right = (
+        np.flatnonzero(np.isin(dominant, [JOINT_INDEX[j] for j in _FOOT_JOINTS[side]])) for side in ("left", "right")
+    )
     return left, right
 
 

@@ -8,6 +8,7 @@ The surface is a set of capsules and ellipsoids around the bones of a 1.72 m adu
 every array is built deterministically from the tables below, so code written for it
 runs unchanged on real SMPL.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -17,13 +18,20 @@ from .skeleton import JOINT_INDEX as J, NUM_BETAS, NUM_JOINTS, SMPL_JOINTS, SMPL
 
 # Rest joints (metres, Y up, facing +Z, +X to the body's left); soles at y = -1.17.
 _REST_JOINTS = {
-    "left_hip": (0.07, -0.31, 0.01), "spine1": (0.0, -0.11, -0.01),
-    "left_knee": (0.10, -0.70, 0.01), "spine2": (0.0, 0.02, 0.01),
-    "left_ankle": (0.09, -1.09, -0.03), "spine3": (0.0, 0.08, 0.03),
-    "left_foot": (0.11, -1.14, 0.09), "neck": (0.0, 0.29, -0.02),
-    "left_collar": (0.07, 0.20, -0.01), "head": (0.0, 0.37, 0.02),
-    "left_shoulder": (0.17, 0.23, -0.02), "left_elbow": (0.43, 0.22, -0.04),
-    "left_wrist": (0.68, 0.22, -0.04), "left_hand": (0.76, 0.21, -0.05),
+    "left_hip": (0.07, -0.31, 0.01),
+    "spine1": (0.0, -0.11, -0.01),
+    "left_knee": (0.10, -0.70, 0.01),
+    "spine2": (0.0, 0.02, 0.01),
+    "left_ankle": (0.09, -1.09, -0.03),
+    "spine3": (0.0, 0.08, 0.03),
+    "left_foot": (0.11, -1.14, 0.09),
+    "neck": (0.0, 0.29, -0.02),
+    "left_collar": (0.07, 0.20, -0.01),
+    "head": (0.0, 0.37, 0.02),
+    "left_shoulder": (0.17, 0.23, -0.02),
+    "left_elbow": (0.43, 0.22, -0.04),
+    "left_wrist": (0.68, 0.22, -0.04),
+    "left_hand": (0.76, 0.21, -0.05),
 }
 # The pelvis joint is regressed as this blend of the hip midpoint and spine1.
 _PELVIS_HIP_WEIGHT = 0.55
@@ -49,25 +57,29 @@ def _with_pelvis(joints: np.ndarray) -> np.ndarray:
 # The segment start -> end rotates with the start joint, as in SMPL.
 def _sided(spec):
     left = [s for s in spec if "left" in s[0]]
-    mirrored = [(s[0].replace("left", "right"), s[1] and s[1].replace("left", "right"),
-                 (-s[2][0], s[2][1], s[2][2]), *s[3:]) for s in left]
+    mirrored = [
+        (s[0].replace("left", "right"), s[1] and s[1].replace("left", "right"), (-s[2][0], s[2][1], s[2][2]), *s[3:])
+        for s in left
+    ]
     return spec + mirrored
 
 
-_CAPSULES = _sided([
-    ("spine1", "spine2", (0, 0, 0), 0.135, 0.14, (1.0, 1.0, 0.72)),
-    ("spine2", "spine3", (0, 0, 0), 0.14, 0.15, (1.0, 1.0, 0.72)),
-    ("neck", "head", (0, 0, 0), 0.05, 0.048, (1.0, 1.0, 1.0)),
-    ("left_hip", "left_knee", (0, 0, 0), 0.085, 0.058, (1.0, 1.0, 1.0)),
-    ("left_knee", "left_ankle", (0, 0, 0), 0.055, 0.038, (1.0, 1.0, 1.0)),
-    ("left_ankle", "left_foot", (0.0, -0.04, -0.13), 0.04, 0.04, (1.0, 0.8, 1.0)),
-    ("left_foot", None, (0.0, -0.005, 0.07), 0.036, 0.03, (1.15, 0.95, 1.0)),
-    ("left_collar", "left_shoulder", (0, 0, 0), 0.055, 0.055, (1.0, 1.0, 1.0)),
-    ("left_shoulder", "left_elbow", (0, 0, 0), 0.05, 0.04, (1.0, 1.0, 1.0)),
-    ("left_elbow", "left_wrist", (0, 0, 0), 0.04, 0.03, (1.0, 1.0, 1.0)),
-    ("left_wrist", "left_hand", (0, 0, 0), 0.03, 0.03, (1.0, 1.0, 0.55)),
-    ("left_hand", None, (0.08, -0.01, 0.0), 0.028, 0.02, (1.0, 1.0, 0.5)),
-])
+_CAPSULES = _sided(
+    [
+        ("spine1", "spine2", (0, 0, 0), 0.135, 0.14, (1.0, 1.0, 0.72)),
+        ("spine2", "spine3", (0, 0, 0), 0.14, 0.15, (1.0, 1.0, 0.72)),
+        ("neck", "head", (0, 0, 0), 0.05, 0.048, (1.0, 1.0, 1.0)),
+        ("left_hip", "left_knee", (0, 0, 0), 0.085, 0.058, (1.0, 1.0, 1.0)),
+        ("left_knee", "left_ankle", (0, 0, 0), 0.055, 0.038, (1.0, 1.0, 1.0)),
+        ("left_ankle", "left_foot", (0.0, -0.04, -0.13), 0.04, 0.04, (1.0, 0.8, 1.0)),
+        ("left_foot", None, (0.0, -0.005, 0.07), 0.036, 0.03, (1.15, 0.95, 1.0)),
+        ("left_collar", "left_shoulder", (0, 0, 0), 0.055, 0.055, (1.0, 1.0, 1.0)),
+        ("left_shoulder", "left_elbow", (0, 0, 0), 0.05, 0.04, (1.0, 1.0, 1.0)),
+        ("left_elbow", "left_wrist", (0, 0, 0), 0.04, 0.03, (1.0, 1.0, 1.0)),
+        ("left_wrist", "left_hand", (0, 0, 0), 0.03, 0.03, (1.0, 1.0, 0.55)),
+        ("left_hand", None, (0.08, -0.01, 0.0), 0.028, 0.02, (1.0, 1.0, 0.5)),
+    ]
+)
 # The foot capsule's start is the heel: ankle + offset (given above as the end offset
 # for the ankle part is from the ankle to the heel).
 _HEEL_OFFSET = {"left_ankle": (0.0, -0.04, -0.05), "right_ankle": (0.0, -0.04, -0.05)}
@@ -80,8 +92,13 @@ _ELLIPSOIDS = [
 ]
 
 # Designed positions (offsets from the head joint) of the face keypoints: nose, eyes, ears.
-_FACE_POINTS = [(0.0, 0.06, 0.12), (0.035, 0.10, 0.095), (-0.035, 0.10, 0.095),
-                (0.085, 0.08, 0.02), (-0.085, 0.08, 0.02)]
+_FACE_POINTS = [
+    (0.0, 0.06, 0.12),
+    (0.035, 0.10, 0.095),
+    (-0.035, 0.10, 0.095),
+    (0.085, 0.08, 0.02),
+    (-0.085, 0.08, 0.02),
+]
 
 _BLEND = 0.2  # fraction of a segment's length over which it blends with its neighbour
 _BULGE = 0.15  # outward pose-corrective at a fully bent joint, as a fraction of the radius
@@ -161,8 +178,10 @@ def _ellipsoid(centre: np.ndarray, radii, n_lat=10, n_lon=16):
         ring = _unit_circle(n_lon)
         y = -np.cos(theta)
         r = np.sin(theta)
-        verts += list(centre + np.stack([ring[:, 0] * r * radii[0], np.full(n_lon, y * radii[1]),
-                                         ring[:, 1] * r * radii[2]], axis=1))
+        verts += list(
+            centre
+            + np.stack([ring[:, 0] * r * radii[0], np.full(n_lon, y * radii[1]), ring[:, 1] * r * radii[2]], axis=1)
+        )
     verts.append(centre + np.array([0.0, radii[1], 0.0]))
     verts = np.array(verts)
     faces = []
@@ -191,8 +210,11 @@ def _shape_basis(joints: np.ndarray):
     radius = np.zeros((NUM_BETAS, 4))  # factor per region: torso, head, arms, legs
     legs = [J[n] for n in SMPL_JOINTS if any(k in n for k in ("knee", "ankle", "foot"))]
     arms = [J[n] for n in SMPL_JOINTS if any(k in n for k in ("elbow", "wrist", "hand"))]
-    upper = [J[n] for n in SMPL_JOINTS if any(k in n for k in ("spine3", "neck", "head", "collar",
-                                                                 "shoulder", "elbow", "wrist", "hand"))]
+    upper = [
+        J[n]
+        for n in SMPL_JOINTS
+        if any(k in n for k in ("spine3", "neck", "head", "collar", "shoulder", "elbow", "wrist", "hand"))
+    ]
     side = np.sign(joints[:, 0])
     # 0 stature: everything 5% larger about the pelvis.
     d_joints[0] = 0.05 * (joints - centre)
@@ -239,8 +261,16 @@ def _region(joint_name: str) -> int:
     return 0
 
 
-def _part_skinning(t: np.ndarray, offsets: np.ndarray, anchor_a: int, anchor_b: int | None, region: int,
-                   blend: bool, d_joints: np.ndarray, radius_basis: np.ndarray):
+def _part_skinning(
+    t: np.ndarray,
+    offsets: np.ndarray,
+    anchor_a: int,
+    anchor_b: int | None,
+    region: int,
+    blend: bool,
+    d_joints: np.ndarray,
+    radius_basis: np.ndarray,
+):
     """Skinning weights (V, 24), shape directions (V, 3, 10) and pose correctives of one part
     whose vertices lie at axis parameter ``t`` from joint a to b, ``offsets`` from the axis."""
     parent = SMPL_PARENTS[anchor_a]
@@ -285,8 +315,9 @@ def _landmarks(v_template: np.ndarray, weights: np.ndarray, joints: np.ndarray) 
     """The face's COCO vertices, and each foot's big toe, small toe and heel vertices."""
     head = J["head"]
     head_verts = np.where(weights[:, head] > 0.99)[0]
-    face = [head_verts[np.argmin(np.linalg.norm(v_template[head_verts] - (joints[head] + p), axis=1))]
-            for p in _FACE_POINTS]
+    face = [
+        head_verts[np.argmin(np.linalg.norm(v_template[head_verts] - (joints[head] + p), axis=1))] for p in _FACE_POINTS
+    ]
     feet = []
     for side, medial in (("left", -1.0), ("right", 1.0)):  # the midline is at -x of the left foot
         foot_verts = np.where(weights[:, [J[f"{side}_ankle"], J[f"{side}_foot"]]].sum(1) > 0.99)[0]
@@ -350,8 +381,9 @@ def build_standin() -> dict[str, np.ndarray]:
         "J_regressor": _regressor(regressor_rings, len(v_template)),
         "weights": np.concatenate(weights),
         "f": np.concatenate(faces).astype(np.uint32),
-        "kintree_table": np.array([[2**32 - 1 if p < 0 else p for p in SMPL_PARENTS],
-                                   list(range(NUM_JOINTS))], dtype=np.int64),
+        "kintree_table": np.array(
+            [[2**32 - 1 if p < 0 else p for p in SMPL_PARENTS], list(range(NUM_JOINTS))], dtype=np.int64
+        ),
         "coco_face_vertices": np.array(face, dtype=np.int64),
         "foot_keypoint_vertices": np.array(feet, dtype=np.int64),
     }

@@ -4,6 +4,7 @@ Inputs go under ``data_root`` in the canonical layout (DESIGN §4); the ground t
 goes under ``truth_root``, apart from the inputs, and no pipeline stage reads it
 except the evaluation rules.
 """
+
 from __future__ import annotations
 
 import json
@@ -75,7 +76,7 @@ def laser_dot(centre: np.ndarray, frames: int, fps: float, rng: np.random.Genera
     slow wander of a few centimetres plus a millimetre tremor."""
     wander = gaussian_filter1d(rng.normal(0, 1, (frames, 2)), 0.3 * fps, axis=0)
     tremor = gaussian_filter1d(rng.normal(0, 1, (frames, 2)), 1.0, axis=0)
-    path = (CUE_TREMOR_M[1] * wander / wander.std(0) + CUE_TREMOR_M[0] * tremor / tremor.std(0))
+    path = CUE_TREMOR_M[1] * wander / wander.std(0) + CUE_TREMOR_M[0] * tremor / tremor.std(0)
     return centre + np.concatenate([path, np.zeros((frames, 1))], 1)
 
 
@@ -100,8 +101,15 @@ def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettin
         for j, sequence in enumerate(sequences):
             seq_rng = rng if j == 0 else np.random.default_rng((settings.seed, i, j))
             row, summary[f"{scene}/{sequence}"] = write_sequence(
-                room, renderer, model, data_root / scene / sequence, truth_root / scene / sequence, settings,
-                seq_rng, variant=i + j)
+                room,
+                renderer,
+                model,
+                data_root / scene / sequence,
+                truth_root / scene / sequence,
+                settings,
+                seq_rng,
+                variant=i + j,
+            )
             rows.append({"scene": scene, "sequence": sequence, **row})
     write_sequences(data_root / "sequences.tsv", rows)
     return summary
@@ -113,16 +121,31 @@ def write_scene_truth(room, truth_scene: Path, scene: str, scan_poses: np.ndarra
     mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(room_v), o3d.utility.Vector3iVector(room_f))
     with atomic_path(truth_scene / "scene_mesh.ply") as tmp:
         o3d.io.write_triangle_mesh(str(tmp), mesh)
-    write_markers(truth_scene / "markers.tsv", [{"scene": scene, "id": i, "x": p[0], "y": p[1], "z": p[2]}
-                                                for i, p in room.markers.items()])
-    write_json(truth_scene / "scene.json", {
-        "size": room.size, "markers": {str(i): p for i, p in room.markers.items()},
-        "objects": {obj.name: [[lo, hi] for lo, hi in obj.boxes] for obj in room.objects},
-        "scan_c2w": scan_poses})
+    write_markers(
+        truth_scene / "markers.tsv",
+        [{"scene": scene, "id": i, "x": p[0], "y": p[1], "z": p[2]} for i, p in room.markers.items()],
+    )
+    write_json(
+        truth_scene / "scene.json",
+        {
+            "size": room.size,
+            "markers": {str(i): p for i, p in room.markers.items()},
+            "objects": {obj.name: [[lo, hi] for lo, hi in obj.boxes] for obj in room.objects},
+            "scan_c2w": scan_poses,
+        },
+    )
 
 
-def write_sequence(room, renderer: Renderer, model: BodyModel, seq_dir: Path, truth_seq: Path,
-                   settings: DemoSettings, rng: np.random.Generator, variant: int) -> tuple[dict, dict]:
+def write_sequence(
+    room,
+    renderer: Renderer,
+    model: BodyModel,
+    seq_dir: Path,
+    truth_seq: Path,
+    settings: DemoSettings,
+    rng: np.random.Generator,
+    variant: int,
+) -> tuple[dict, dict]:
     """One performance filmed by two phones: the recordings, their ground truth, the sheet's row."""
     # The performer: a plausible adult shape, the scripted motion solved by IK.
     betas = np.clip(rng.normal(0.0, 0.6, 10), -1.5, 1.5)
@@ -132,8 +155,11 @@ def write_sequence(room, renderer: Renderer, model: BodyModel, seq_dir: Path, tr
     n = whole if settings.duration_s is None else min(int(round(settings.duration_s * settings.fps)), whole)
     motion = {key: value[:n] for key, value in motion.items()}
     with torch.no_grad():
-        out = model(*(torch.as_tensor(motion[k]) for k in ("global_orient", "body_pose")), betas_t,
-                    torch.as_tensor(motion["transl"]))
+        out = model(
+            *(torch.as_tensor(motion[k]) for k in ("global_orient", "body_pose")),
+            betas_t,
+            torch.as_tensor(motion["transl"]),
+        )
     vertices, joints = out["vertices"].numpy(), out["joints"].numpy()
     keypoints = model.keypoints(out["vertices"], out["joints"]).numpy()
     feet = model.feet(out["vertices"]).numpy()
@@ -143,32 +169,64 @@ def write_sequence(room, renderer: Renderer, model: BodyModel, seq_dir: Path, tr
     first, last_marker = plan.contact_markers
     cue = laser_dot(room.markers[first] + CUE_FROM_MARKER, max(v.lead_in for v in views), settings.fps, rng)
     standin = build_standin()
-    look = Look(standin["v_template"], standin["weights"], standin["f"],
-                standin["v_template"][standin["coco_face_vertices"]])
+    look = Look(
+        standin["v_template"], standin["weights"], standin["f"], standin["v_template"][standin["coco_face_vertices"]]
+    )
     view_truth = {}
     for view in views:
-        view_truth[view.name] = write_view(view, renderer, vertices, model.data.faces, look, cue,
-                                           seq_dir / view.name, settings.fps, rng,
-                                           clock_offset_s=rng.uniform(100, 1000), phone_format=settings.phone_format)
+        view_truth[view.name] = write_view(
+            view,
+            renderer,
+            vertices,
+            model.data.faces,
+            look,
+            cue,
+            seq_dir / view.name,
+            settings.fps,
+            rng,
+            clock_offset_s=rng.uniform(100, 1000),
+            phone_format=settings.phone_format,
+        )
 
     # The sheet: the annotation a person would make (a performance cut short never reaches
     # the last marker). The markers themselves are found in the scan.
     last = n - 1
-    skills = [[int(round(a * settings.fps)), min(int(round(b * settings.fps)) - 1, last), SKILL_OF_PHASE[label]]
-              for a, b, label in plan.phases if label in SKILL_OF_PHASE and a * settings.fps < last]
-    row = {"indoor": True, "v1_start": view_truth["v1"]["start"], "v2_start": view_truth["v2"]["start"],
-           "failed": False, "skills": json.dumps(skills),
-           "contacts": json.dumps([[0, first], [last, last_marker]] if n == whole else [[0, first]])}
+    skills = [
+        [int(round(a * settings.fps)), min(int(round(b * settings.fps)) - 1, last), SKILL_OF_PHASE[label]]
+        for a, b, label in plan.phases
+        if label in SKILL_OF_PHASE and a * settings.fps < last
+    ]
+    row = {
+        "indoor": True,
+        "v1_start": view_truth["v1"]["start"],
+        "v2_start": view_truth["v2"]["start"],
+        "failed": False,
+        "skills": json.dumps(skills),
+        "contacts": json.dumps([[0, first], [last, last_marker]] if n == whole else [[0, first]]),
+    }
 
     # Ground truth, apart from the inputs.
-    write_npz(truth_seq / "body.npz", global_orient=motion["global_orient"], body_pose=motion["body_pose"],
-              betas=betas, transl=motion["transl"], joints=joints, keypoints=keypoints, feet=feet,
-              frame_ids=np.arange(n), fps=settings.fps)
+    write_npz(
+        truth_seq / "body.npz",
+        global_orient=motion["global_orient"],
+        body_pose=motion["body_pose"],
+        betas=betas,
+        transl=motion["transl"],
+        joints=joints,
+        keypoints=keypoints,
+        feet=feet,
+        frame_ids=np.arange(n),
+        fps=settings.fps,
+    )
     for name, truth in view_truth.items():
         write_npz(truth_seq / f"cameras_{name}.npz", **truth)
-    write_json(truth_seq / "sync.json", {"v1_start": view_truth["v1"]["start"],
-                                         "v2_start": view_truth["v2"]["start"], "frames": n})
-    return row, {"frames": n, "variant": variant % len(VARIANTS),
-                 "person_pixels_min": {k: int(v["person_pixels"][v["start"]:].min()) for k, v in view_truth.items()},
-                 "cue_hidden_frames": {k: int((v["cue_pixels"][:v["start"]] == 0).sum())
-                                       for k, v in view_truth.items()}}
+    write_json(
+        truth_seq / "sync.json",
+        {"v1_start": view_truth["v1"]["start"], "v2_start": view_truth["v2"]["start"], "frames": n},
+    )
+    return row, {
+        "frames": n,
+        "variant": variant % len(VARIANTS),
+        "person_pixels_min": {k: int(v["person_pixels"][v["start"] :].min()) for k, v in view_truth.items()},
+        "cue_hidden_frames": {k: int((v["cue_pixels"][: v["start"]] == 0).sum()) for k, v in view_truth.items()},
+    }

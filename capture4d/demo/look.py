@@ -6,6 +6,7 @@ The look is a procedural texture on the stand-in's rest surface (SMPL canonical 
 Y up, facing +Z, +X the body's left), evaluated per rendered pixel at the point the ray hit,
 so a 2 mm eyebrow is as sharp as the camera can see it; the geometry is the model's own.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -82,7 +83,7 @@ class Look:
         # Eyes, eyebrows and lips on the face.
         face = head & (z > 0.07)
         for eye in self.eyes:
-            d = (x - eye[0]) ** 2 / 0.014 ** 2 + (y - eye[1]) ** 2 / 0.008 ** 2
+            d = (x - eye[0]) ** 2 / 0.014**2 + (y - eye[1]) ** 2 / 0.008**2
             colour[face & (d < 1)] = EYE
             brow = (np.abs(x - eye[0]) < 0.02) & (np.abs(y - (eye[1] + 0.022)) < 0.005)
             colour[face & brow] = HAIR

@@ -5,6 +5,7 @@ sliding); the pelvis follows smoothed keys, its height limited so that both legs
 can reach their feet; the legs are solved in closed form (two-bone IK, knee
 forward), arms swing against the legs while walking, the spine leans while sitting.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -80,8 +81,9 @@ class Plan:
         self.t += duration
         self.key(STAND_PELVIS)
 
-    def hold(self, duration: float, label: str | None = None, height: float = STAND_PELVIS, lean: float = 0.0,
-             pelvis_xy=None):
+    def hold(
+        self, duration: float, label: str | None = None, height: float = STAND_PELVIS, lean: float = 0.0, pelvis_xy=None
+    ):
         start = self.t
         self.key(height, lean, pelvis_xy)
         self.t += duration
@@ -199,8 +201,11 @@ def _sit(plan: Plan, in_front, seat_centre, seat_hi) -> None:
 
 def _climb(plan: Plan, box_west, box_east, top: float) -> None:
     """Step onto the box from the nearer of its west and east sides, then off the other, along x."""
-    near = box_west if np.linalg.norm(plan.centre()[:2] - box_west) <= np.linalg.norm(plan.centre()[:2] - box_east) \
+    near = (
+        box_west
+        if np.linalg.norm(plan.centre()[:2] - box_west) <= np.linalg.norm(plan.centre()[:2] - box_east)
         else box_east
+    )
     plan.walk_to(tuple(near))
     t0 = plan.t
     heading = plan.yaw()
@@ -253,8 +258,11 @@ def _interp_keys(plan: Plan, times: np.ndarray, fps: float):
     lean = np.array([plan.keys[i][3] for i in order])
     sigma = 0.12 * fps
     out = [gaussian_filter1d(np.interp(times, t, pelvis[:, k]), sigma, mode="nearest") for k in range(3)]
-    return (np.stack(out, 1), gaussian_filter1d(np.interp(times, t, yaw), sigma, mode="nearest"),
-            gaussian_filter1d(np.interp(times, t, lean), sigma, mode="nearest"))
+    return (
+        np.stack(out, 1),
+        gaussian_filter1d(np.interp(times, t, yaw), sigma, mode="nearest"),
+        gaussian_filter1d(np.interp(times, t, lean), sigma, mode="nearest"),
+    )
 
 
 def _frame_rotation(bone: np.ndarray, forward: np.ndarray) -> np.ndarray:
@@ -305,8 +313,10 @@ def solve_motion(plan: Plan, rest_joints: np.ndarray, fps: float) -> dict[str, n
         phase = (swing[:2] @ np.array([np.cos(yaw[i]), np.sin(yaw[i])])) / 0.3
         for side, sign in (("left", 1), ("right", -1)):
             arm_swing = -sign * 0.35 * np.clip(phase, -1, 1) * walking[i]
-            rot[i, J[f"{side}_shoulder"]] = (Rotation.from_rotvec([-arm_swing, 0, 0]).as_matrix()
-                                             @ Rotation.from_rotvec([0, 0, -sign * 1.25]).as_matrix())
+            rot[i, J[f"{side}_shoulder"]] = (
+                Rotation.from_rotvec([-arm_swing, 0, 0]).as_matrix()
+                @ Rotation.from_rotvec([0, 0, -sign * 1.25]).as_matrix()
+            )
             rot[i, J[f"{side}_elbow"]] = Rotation.from_rotvec([0, -sign * 0.25, 0]).as_matrix()
         glob = _global_rotations(rot[i], parents)
         for side, leg in legs.items():
@@ -316,8 +326,15 @@ def solve_motion(plan: Plan, rest_joints: np.ndarray, fps: float) -> dict[str, n
     return {"global_orient": aa[:, 0], "body_pose": aa[:, 1:], "transl": transl, "times": times}
 
 
-def _leg_ik(local: np.ndarray, glob: np.ndarray, pelvis: np.ndarray, offsets: np.ndarray, leg: tuple,
-            target: np.ndarray, foot_yaw: float) -> np.ndarray:
+def _leg_ik(
+    local: np.ndarray,
+    glob: np.ndarray,
+    pelvis: np.ndarray,
+    offsets: np.ndarray,
+    leg: tuple,
+    target: np.ndarray,
+    foot_yaw: float,
+) -> np.ndarray:
     """Set one leg's local rotations in ``local`` (24, 3, 3; in place) so that its ankle reaches
     ``target`` with the knee forward and the foot along ``foot_yaw``; the new global rotations."""
     parents = SMPL_PARENTS
@@ -333,10 +350,8 @@ def _leg_ik(local: np.ndarray, glob: np.ndarray, pelvis: np.ndarray, offsets: np
     knee_world = hip_world + l1 * (cos_a * u + np.sqrt(1 - cos_a**2) * fwd)
     ankle_world = hip_world + d * u
     # Thigh and shin frames: rest bone direction and canonical forward (+Z) -> world.
-    thigh = (_frame_rotation(knee_world - hip_world, fwd)
-             @ _frame_rotation(offsets[knee], np.array([0, 0, 1.0])).T)
-    shin = (_frame_rotation(ankle_world - knee_world, forward)
-            @ _frame_rotation(offsets[ankle], np.array([0, 0, 1.0])).T)
+    thigh = _frame_rotation(knee_world - hip_world, fwd) @ _frame_rotation(offsets[knee], np.array([0, 0, 1.0])).T
+    shin = _frame_rotation(ankle_world - knee_world, forward) @ _frame_rotation(offsets[ankle], np.array([0, 0, 1.0])).T
     foot = canonical_to_world(foot_yaw)
     local[hip] = glob[parents[hip]].T @ thigh
     glob = _global_rotations(local, parents)

@@ -1,4 +1,5 @@
 """CPU rendering of the demo room (and a body) with Open3D ray casting."""
+
 from __future__ import annotations
 
 from collections.abc import Callable
@@ -10,8 +11,10 @@ import open3d as o3d
 from ..geometry import invert, pixel_corner_intrinsics
 from .room import TEXEL_M, Room
 
-_LIGHTS = (np.array([0.3, 0.2, 1.0]) / np.linalg.norm([0.3, 0.2, 1.0]),
-           np.array([-0.6, 0.5, 0.3]) / np.linalg.norm([-0.6, 0.5, 0.3]))
+_LIGHTS = (
+    np.array([0.3, 0.2, 1.0]) / np.linalg.norm([0.3, 0.2, 1.0]),
+    np.array([-0.6, 0.5, 0.3]) / np.linalg.norm([-0.6, 0.5, 0.3]),
+)
 
 
 @dataclass
@@ -27,12 +30,18 @@ class Renderer:
         self.meshes = []
         for obj in room.objects:
             v, f = obj.mesh()
-            self.meshes.append(o3d.t.geometry.TriangleMesh(
-                o3d.core.Tensor(v.astype(np.float32)), o3d.core.Tensor(f.astype(np.int32))))
+            self.meshes.append(
+                o3d.t.geometry.TriangleMesh(o3d.core.Tensor(v.astype(np.float32)), o3d.core.Tensor(f.astype(np.int32)))
+            )
 
-    def render(self, K: np.ndarray, c2w: np.ndarray, width: int, height: int,
-               body: tuple[np.ndarray, np.ndarray, Callable[[np.ndarray, np.ndarray], np.ndarray]] | None = None,
-               ) -> Frame:
+    def render(
+        self,
+        K: np.ndarray,
+        c2w: np.ndarray,
+        width: int,
+        height: int,
+        body: tuple[np.ndarray, np.ndarray, Callable[[np.ndarray, np.ndarray], np.ndarray]] | None = None,
+    ) -> Frame:
         """Render colour, depth and the person mask; ``body`` is (vertices, faces, look), where
         ``look(triangles, barycentric)`` colours the body's hit points (``capture4d.demo.look.Look``)."""
         scene = o3d.t.geometry.RaycastingScene()
@@ -41,10 +50,14 @@ class Renderer:
         body_id = None
         if body is not None:
             verts, faces, _ = body
-            body_id = scene.add_triangles(o3d.t.geometry.TriangleMesh(
-                o3d.core.Tensor(verts.astype(np.float32)), o3d.core.Tensor(faces.astype(np.int32))))
-        rays = scene.create_rays_pinhole(o3d.core.Tensor(pixel_corner_intrinsics(K)),
-                                         o3d.core.Tensor(invert(c2w).astype(np.float64)), width, height)
+            body_id = scene.add_triangles(
+                o3d.t.geometry.TriangleMesh(
+                    o3d.core.Tensor(verts.astype(np.float32)), o3d.core.Tensor(faces.astype(np.int32))
+                )
+            )
+        rays = scene.create_rays_pinhole(
+            o3d.core.Tensor(pixel_corner_intrinsics(K)), o3d.core.Tensor(invert(c2w).astype(np.float64)), width, height
+        )
         hit = scene.cast_rays(rays)
         rays = rays.numpy().reshape(-1, 6)
         t_hit = hit["t_hit"].numpy().reshape(-1)

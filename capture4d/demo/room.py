@@ -4,6 +4,7 @@ Every object is a union of axis-aligned boxes. Each object carries one texture p
 box-face orientation, generated from seeded multi-octave noise at 5 mm per texel and
 laid over the object's extent, so no two surfaces look alike.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -78,13 +79,18 @@ def _box(lo, hi) -> tuple[np.ndarray, np.ndarray]:
 
 def noise_texture(rng: np.random.Generator, height: int, width: int, colours) -> np.ndarray:
     """Multi-octave value noise in two colours, with a luminance modulation, in [0, 1]."""
+
     def octaves(weights):
         total = np.zeros((height, width), np.float32)
         for cells_m, weight in weights:
             step = max(int(round(cells_m / TEXEL_M)), 1)
             coarse = rng.standard_normal((height // step + 2, width // step + 2)).astype(np.float32)
-            total += weight * cv2.resize(coarse, (width + 2 * step, height + 2 * step),
-                                         interpolation=cv2.INTER_CUBIC)[step:step + height, step:step + width]
+            total += (
+                weight
+                * cv2.resize(coarse, (width + 2 * step, height + 2 * step), interpolation=cv2.INTER_CUBIC)[
+                    step : step + height, step : step + width
+                ]
+            )
         lo, hi = np.percentile(total, [2, 98])
         return np.clip((total - lo) / (hi - lo), 0, 1)
 
@@ -118,8 +124,9 @@ def _print_marker(floor: SceneObject, marker_id: int, centre_xy) -> None:
     texture = floor.textures[2]  # top face: columns along x, rows along y from the floor's origin
     col0 = int(round((centre_xy[0] - floor.origin[0]) / TEXEL_M)) - len(printed) // 2
     row0 = int(round((centre_xy[1] - floor.origin[1]) / TEXEL_M)) - len(printed) // 2
-    texture[row0:row0 + len(printed), col0:col0 + len(printed)] = (PRINT_BLACK
-                                                                   + (PRINT_WHITE - PRINT_BLACK) * printed[..., None])
+    texture[row0 : row0 + len(printed), col0 : col0 + len(printed)] = (
+        PRINT_BLACK + (PRINT_WHITE - PRINT_BLACK) * printed[..., None]
+    )
 
 
 def build_room(seed: int = 0, variant: int = 0) -> Room:
@@ -136,15 +143,19 @@ def build_room(seed: int = 0, variant: int = 0) -> Room:
         SceneObject("floor", [(A([0, 0, -t]), A([sx, sy, 0]))], ((0.55, 0.40, 0.25), (0.85, 0.70, 0.50))),
         SceneObject("ceiling", [(A([0, 0, sz]), A([sx, sy, sz + t]))], ((0.85, 0.85, 0.80), (0.55, 0.60, 0.65))),
         SceneObject("wall_south", [(A([-t, -t, 0]), A([sx + t, 0, sz]))], ((0.80, 0.75, 0.60), (0.35, 0.45, 0.55))),
-        SceneObject("wall_north", [(A([-t, sy, 0]), A([sx + t, sy + t, sz]))],
-                    ((0.70, 0.80, 0.70), (0.60, 0.30, 0.30))),
+        SceneObject(
+            "wall_north", [(A([-t, sy, 0]), A([sx + t, sy + t, sz]))], ((0.70, 0.80, 0.70), (0.60, 0.30, 0.30))
+        ),
         SceneObject("wall_west", [(A([-t, 0, 0]), A([0, sy, sz]))], ((0.85, 0.80, 0.55), (0.30, 0.50, 0.40))),
         SceneObject("wall_east", [(A([sx, 0, 0]), A([sx + t, sy, sz]))], ((0.60, 0.70, 0.85), (0.70, 0.55, 0.35))),
     ]
     # Chair facing -y (the performer sits looking into the room).
     cx, cy, half, top = 1.3, 4.1, 0.24, SEAT_TOP_M
-    legs = [(A([cx + dx - 0.025, cy + dy - 0.025, 0]), A([cx + dx + 0.025, cy + dy + 0.025, top - 0.04]))
-            for dx in (-half + 0.03, half - 0.03) for dy in (-half + 0.03, half - 0.03)]
+    legs = [
+        (A([cx + dx - 0.025, cy + dy - 0.025, 0]), A([cx + dx + 0.025, cy + dy + 0.025, top - 0.04]))
+        for dx in (-half + 0.03, half - 0.03)
+        for dy in (-half + 0.03, half - 0.03)
+    ]
     seat = (A([cx - half, cy - half, top - 0.04]), A([cx + half, cy + half, top]))
     back = (A([cx - half, cy + half - 0.05, top]), A([cx + half, cy + half, 0.95]))
     objects.append(SceneObject("chair", legs + [seat, back], ((0.45, 0.25, 0.15), (0.90, 0.75, 0.40))))

@@ -1,4 +1,5 @@
 """The scene scan of the demo room: RGB-D keyframes with poses, as a phone scan gives them."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -40,8 +41,7 @@ def scan_poses(room: Room, n_frames: int, rng: np.random.Generator) -> np.ndarra
     return np.array(poses)
 
 
-def write_scan(room: Room, renderer: Renderer, scene_dir: Path, n_frames: int,
-               rng: np.random.Generator) -> np.ndarray:
+def write_scan(room: Room, renderer: Renderer, scene_dir: Path, n_frames: int, rng: np.random.Generator) -> np.ndarray:
     """Render and write ``images/``, ``depth/`` and ``cameras.json``; return the poses."""
     poses = scan_poses(room, n_frames, rng)
     width, height = SCAN_SIZE
@@ -54,7 +54,15 @@ def write_scan(room: Room, renderer: Renderer, scene_dir: Path, n_frames: int,
         name = f"{i:06d}"
         write_image(scene_dir / "images" / f"{name}.jpg", rgb)
         write_image(scene_dir / "depth" / f"{name}.png", np.round(depth / DEPTH_SCALE).astype(np.uint16))
-        frames.append({"image": f"images/{name}.jpg", "depth": f"depth/{name}.png", "K": SCAN_K,
-                       "width": width, "height": height, "c2w": c2w})
+        frames.append(
+            {
+                "image": f"images/{name}.jpg",
+                "depth": f"depth/{name}.png",
+                "K": SCAN_K,
+                "width": width,
+                "height": height,
+                "c2w": c2w,
+            }
+        )
     write_json(scene_dir / "cameras.json", {"depth_scale": DEPTH_SCALE, "frames": frames})
     return poses

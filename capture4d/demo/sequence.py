@@ -11,6 +11,7 @@ The views start at different frames; a laser pointer's dot (a few pixels, white 
 red halo, wandering with the hand that holds it, hidden when something is in front of
 it) is on the floor in view of both until the sync instant, when it vanishes.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -81,8 +82,13 @@ def vio_drift(c2w: np.ndarray, model: DriftModel, rng: np.random.Generator, head
     length = np.linalg.norm(step, axis=1)
     travelled = np.concatenate([[0.0], np.cumsum(length)])
     middle = (travelled[1:] + travelled[:-1]) / 2
-    rates = np.stack([_wandering_rate(middle, model.correlation_m, rng) * np.radians(deg)
-                      for deg in (model.tilt_deg_per_m, model.tilt_deg_per_m, model.heading_deg_per_m)], 1)
+    rates = np.stack(
+        [
+            _wandering_rate(middle, model.correlation_m, rng) * np.radians(deg)
+            for deg in (model.tilt_deg_per_m, model.tilt_deg_per_m, model.heading_deg_per_m)
+        ],
+        1,
+    )
     heading = heading0 + np.linspace(0, 1.0, len(step))
     direction = np.stack([np.cos(heading), np.sin(heading), np.full(len(step), 0.2)], 1)
     direction /= np.linalg.norm(direction, axis=1, keepdims=True)
@@ -119,13 +125,22 @@ def camera_paths(pelvis: np.ndarray, fps: float, room_size, rng: np.random.Gener
     for eye in eyes:
         jitter = gaussian_filter1d(rng.normal(0, 1, (n, 4)), 0.25 * fps, axis=0) * 4.0
         eye = eye + np.concatenate([0.01 * jitter[:, :2], 0.01 * jitter[:, 2:3]], 1)
-        paths.append(np.array([look_at(e, a + 0.03 * np.array([*j[:2], 0.0]), roll=0.01 * j[3])
-                               for e, a, j in zip(eye, aim, jitter)]))
+        paths.append(
+            np.array(
+                [look_at(e, a + 0.03 * np.array([*j[:2], 0.0]), roll=0.01 * j[3]) for e, a, j in zip(eye, aim, jitter)]
+            )
+        )
     return paths
 
 
-def plan_views(paths: list[np.ndarray], rng: np.random.Generator, lead_ins=(37, 22), tails=(12, 19),
-               drift: DriftModel = DriftModel(), drift_seed: int = 0) -> list[ViewPlan]:
+def plan_views(
+    paths: list[np.ndarray],
+    rng: np.random.Generator,
+    lead_ins=(37, 22),
+    tails=(12, 19),
+    drift: DriftModel = DriftModel(),
+    drift_seed: int = 0,
+) -> list[ViewPlan]:
     """The raw recordings' camera paths and phone worlds. The drift's own random numbers
     come from ``drift_seed``, so the model can change without changing ``rng``'s draws
     (and so the rendered frames)."""
@@ -165,17 +180,27 @@ def _draw_cue(rgb: np.ndarray, depth: np.ndarray, cue: np.ndarray, K: np.ndarray
         return 0  # out of view
     d2 = (cols[None, :] - u) ** 2 + (rows[:, None] - v) ** 2
     visible = depth[np.ix_(rows, cols)] >= p[2] - 0.05
-    halo = np.exp(-d2 / (2 * CUE_RADIUS_PX ** 2)) * visible
+    halo = np.exp(-d2 / (2 * CUE_RADIUS_PX**2)) * visible
     core = np.exp(-d2 / (2 * (0.4 * CUE_RADIUS_PX) ** 2)) * visible
     patch = rgb[np.ix_(rows, cols)].astype(np.float64) + halo[..., None] * CUE_HALO_RGB
     patch += core[..., None] * (np.array([255.0, 250.0, 245.0]) - patch).clip(0)
     rgb[np.ix_(rows, cols)] = patch.clip(0, 255).astype(np.uint8)
-    return int((visible & (d2 <= CUE_RADIUS_PX ** 2)).sum())
+    return int((visible & (d2 <= CUE_RADIUS_PX**2)).sum())
 
 
-def write_view(view: ViewPlan, renderer: Renderer, body_vertices: np.ndarray, faces: np.ndarray,
-               look, cue: np.ndarray, out_dir: Path, fps: float, rng: np.random.Generator,
-               clock_offset_s: float, phone_format: str = "canonical") -> dict:
+def write_view(
+    view: ViewPlan,
+    renderer: Renderer,
+    body_vertices: np.ndarray,
+    faces: np.ndarray,
+    look,
+    cue: np.ndarray,
+    out_dir: Path,
+    fps: float,
+    rng: np.random.Generator,
+    clock_offset_s: float,
+    phone_format: str = "canonical",
+) -> dict:
     """Render and write one phone's recording; return its ground truth. ``cue`` is the laser
     dot's position per frame before the sync instant, its last row the last one before it vanishes.
 
@@ -213,11 +238,18 @@ def write_view(view: ViewPlan, renderer: Renderer, body_vertices: np.ndarray, fa
         keep = np.ones(n_raw, bool)
         keep[rng.choice(np.arange(1, n_raw - 1), size=max(n_raw // 50, 1), replace=False)] = False
         gap = rng.integers(n_raw // 3, 2 * n_raw // 3)
-        keep[gap:gap + 5] = False
+        keep[gap : gap + 5] = False
         samples = [{"frame": f, "timestamp": times[f], "c2w": poses[f]} for f in range(n_raw) if keep[f]]
-        write_json(out_dir / "intrinsics.json", {"K": K, "width": w, "height": h, "fps": fps,
-                                                 "rotate_upright_cw": 90})
-        write_json(out_dir / "trajectory.json", {"world": "phone SLAM (metric, Z up, own origin and yaw)",
-                                                 "frames": samples})
-    return {"frame_ids": np.arange(n_raw), "c2w": view.c2w, "K": K, "start": view.lead_in,
-            "phone_from_scene": view.phone_from_scene, "person_pixels": person_px, "cue_pixels": cue_px}
+        write_json(out_dir / "intrinsics.json", {"K": K, "width": w, "height": h, "fps": fps, "rotate_upright_cw": 90})
+        write_json(
+            out_dir / "trajectory.json", {"world": "phone SLAM (metric, Z up, own origin and yaw)", "frames": samples}
+        )
+    return {
+        "frame_ids": np.arange(n_raw),
+        "c2w": view.c2w,
+        "K": K,
+        "start": view.lead_in,
+        "phone_from_scene": view.phone_from_scene,
+        "person_pixels": person_px,
+        "cue_pixels": cue_px,
+    }

@@ -11,6 +11,7 @@ problem has an exact solution (translation from the centroids, yaw from the 2D
 cross-covariance), which is the default here; the gradient-descent form is kept for
 comparison.
 """
+
 from __future__ import annotations
 
 from collections.abc import Callable
@@ -35,11 +36,14 @@ def resolve_contacts(contacts: list[dict], markers: dict[int, np.ndarray], frame
         if not 0 <= frame < frames:
             raise InputError(f"{field}: frame {frame} is outside the sequence's {frames} frames")
         if marker is not None and marker not in markers:
-            raise InputError(f"{field}: marker {marker} is neither in markers.tsv nor detected in the scan "
-                             f"(known: {sorted(markers)})")
+            raise InputError(
+                f"{field}: marker {marker} is neither in markers.tsv nor detected in the scan "
+                f"(known: {sorted(markers)})"
+            )
         target = markers[marker] if marker is not None else item["point"]
-        resolved.append({"frame": frame, "marker": marker, "target": np.asarray(target, float),
-                         "foot": item.get("foot", "both")})
+        resolved.append(
+            {"frame": frame, "marker": marker, "target": np.asarray(target, float), "foot": item.get("foot", "both")}
+        )
     return resolved
 
 
@@ -57,8 +61,9 @@ def fit_yaw_translation(points: np.ndarray, targets: np.ndarray) -> tuple[float,
     return phi, centre_c - rot_z(phi) @ centre_p
 
 
-def fit_yaw_translation_gd(points: np.ndarray, targets: np.ndarray, iterations: int = 2000,
-                           learning_rate: float = 0.01) -> tuple[float, np.ndarray]:
+def fit_yaw_translation_gd(
+    points: np.ndarray, targets: np.ndarray, iterations: int = 2000, learning_rate: float = 0.01
+) -> tuple[float, np.ndarray]:
     """The paper's formulation: Adam on (phi, T) over the mean squared contact distance.
 
     The paper's printed loss keeps only the height term; the height alone fixes neither
@@ -93,8 +98,9 @@ def transform_points(M: np.ndarray, points: np.ndarray) -> np.ndarray:
     return points @ M[:3, :3].T + M[:3, 3]
 
 
-def transform_body(M: np.ndarray, global_orient: np.ndarray, transl: np.ndarray,
-                   pelvis_rest: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def transform_body(
+    M: np.ndarray, global_orient: np.ndarray, transl: np.ndarray, pelvis_rest: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """The paper's body update: theta_g' = R_c theta_g; P_w' = R_c P_w + T_c; gamma' = P_w' - P_l'.
 
     SMPL's global orientation turns the body about its root joint, so the pelvis offset
@@ -123,8 +129,15 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1))
 
 
-def propose_contacts(feet: np.ndarray, markers: dict[int, np.ndarray], fps: float, still_speed_mps: float,
-                     near_m: float, min_still_s: float, window_s: float) -> list[dict]:
+def propose_contacts(
+    feet: np.ndarray,
+    markers: dict[int, np.ndarray],
+    fps: float,
+    still_speed_mps: float,
+    near_m: float,
+    min_still_s: float,
+    window_s: float,
+) -> list[dict]:
     """Contact frames proposed from the motion: the performer still for ``min_still_s`` on a
     marker (within ``near_m`` in the ground plane), in the first and the last ``window_s``.
 
@@ -147,16 +160,27 @@ def propose_contacts(feet: np.ndarray, markers: dict[int, np.ndarray], fps: floa
     best = distance.reshape(len(feet), -1).argmin(1)
     foot, nearest = np.unravel_index(best, distance.shape[1:])
     closest = distance.reshape(len(feet), -1).min(1)
-    runs = [(a, b) for a, b in _runs(closest < near_m)
-            if b - a + 1 >= min_still_s * fps and (nearest[a:b + 1] == nearest[a]).all()]
+    runs = [
+        (a, b)
+        for a, b in _runs(closest < near_m)
+        if b - a + 1 >= min_still_s * fps and (nearest[a : b + 1] == nearest[a]).all()
+    ]
     last = len(feet) - 1
     proposals = []
     if runs and runs[0][0] <= window_s * fps:
         proposals.append((runs[0][0], "start"))
     if runs and runs[-1][1] >= last - window_s * fps and (not proposals or runs[-1] != runs[0]):
         proposals.append((runs[-1][1], "end"))
-    return [{"frame": int(frame), "marker": int(ids[nearest[frame]]), "foot": FEET[foot[frame]], "where": where,
-             "distance_m": float(closest[frame])} for frame, where in proposals]
+    return [
+        {
+            "frame": int(frame),
+            "marker": int(ids[nearest[frame]]),
+            "foot": FEET[foot[frame]],
+            "where": where,
+            "distance_m": float(closest[frame]),
+        }
+        for frame, where in proposals
+    ]
 
 
 def _fit(method: str):
@@ -187,19 +211,30 @@ def _advice(report: dict, gate_m: float) -> str:
     worst = report["off_contact"]
     off = report["contacts"][worst]
     target = f"marker {off['marker']}" if off["marker"] is not None else "its point"
-    text = (f"contact {worst} (frame {off['frame']}, {target}, on {_STANCE_WORDS[off['foot']]}) is "
-            f"{off['distance_after_m']:.3f} m off after the best fit (gate {gate_m:.3f} m); ")
-    residual, index, foot = min((r, i, f) for i, c in enumerate(report["contacts"])
-                                for f, r in c["other_stances_m"].items())
+    text = (
+        f"contact {worst} (frame {off['frame']}, {target}, on {_STANCE_WORDS[off['foot']]}) is "
+        f"{off['distance_after_m']:.3f} m off after the best fit (gate {gate_m:.3f} m); "
+    )
+    residual, index, foot = min(
+        (r, i, f) for i, c in enumerate(report["contacts"]) for f, r in c["other_stances_m"].items()
+    )
     if residual <= gate_m:
-        return text + (f"with contact {index} on {_STANCE_WORDS[foot]} it would match ({residual:.3f} m): "
-                       f"set that contact's foot to {foot!r} in the sheet")
+        return text + (
+            f"with contact {index} on {_STANCE_WORDS[foot]} it would match ({residual:.3f} m): "
+            f"set that contact's foot to {foot!r} in the sheet"
+        )
     return text + f"no contact on another stance would match either (best {residual:.3f} m)"
 
 
-def decide_alignment(feet: np.ndarray, contacts: list[dict], method: str, tolerance_m: float,
-                     gate_m: float, scan_px: Callable[[np.ndarray], float] | None = None,
-                     scan_gate_px: float = 2.0) -> tuple[np.ndarray, dict]:
+def decide_alignment(
+    feet: np.ndarray,
+    contacts: list[dict],
+    method: str,
+    tolerance_m: float,
+    gate_m: float,
+    scan_px: Callable[[np.ndarray], float] | None = None,
+    scan_gate_px: float = 2.0,
+) -> tuple[np.ndarray, dict]:
     """Fit M to the resolved ``contacts`` for the feet (T, 4, 3: heels and big toes) and decide
     whether to apply it.
 
@@ -237,12 +272,28 @@ def decide_alignment(feet: np.ndarray, contacts: list[dict], method: str, tolera
         status = "scan_disagrees"
     else:
         status = "aligned"
-    report = {"status": status, "residual_before_m": before, "residual_after_m": after, **scan,
-              "yaw_deg": float(np.degrees(phi)), "translation_m": shift, "transform": candidate,
-              "contacts": [{"frame": c["frame"], "marker": c["marker"], "foot": c["foot"], "target": c["target"],
-                            "feet_before": p, "feet_after": m, "distance_before_m": float(np.linalg.norm(p - t)),
-                            "distance_after_m": float(np.linalg.norm(m - t))}
-                           for c, p, m, t in zip(contacts, points, moved, targets)]}
+    report = {
+        "status": status,
+        "residual_before_m": before,
+        "residual_after_m": after,
+        **scan,
+        "yaw_deg": float(np.degrees(phi)),
+        "translation_m": shift,
+        "transform": candidate,
+        "contacts": [
+            {
+                "frame": c["frame"],
+                "marker": c["marker"],
+                "foot": c["foot"],
+                "target": c["target"],
+                "feet_before": p,
+                "feet_after": m,
+                "distance_before_m": float(np.linalg.norm(p - t)),
+                "distance_after_m": float(np.linalg.norm(m - t)),
+            }
+            for c, p, m, t in zip(contacts, points, moved, targets)
+        ],
+    }
     if status == "rejected":
         for i, entry in enumerate(report["contacts"]):
             entry["other_stances_m"] = _other_stances(feet, contacts, i, method)
@@ -254,23 +305,31 @@ def decide_alignment(feet: np.ndarray, contacts: list[dict], method: str, tolera
 def explain_kept(decision: dict, tolerance_m: float, gate_m: float, scan_gate_px: float) -> str:
     """Why ``decide_alignment`` kept the registration, in a sentence for the log."""
     if decision["status"] == "within_tolerance":
-        return (f"the feet already meet the markers within {tolerance_m:.3f} m "
-                f"({decision['residual_before_m']:.3f} m); moving the registered cameras would fit the performer's "
-                "stance, not a registration error: kept")
+        return (
+            f"the feet already meet the markers within {tolerance_m:.3f} m "
+            f"({decision['residual_before_m']:.3f} m); moving the registered cameras would fit the performer's "
+            "stance, not a registration error: kept"
+        )
     if decision["status"] == "rejected":
-        return (f"foot-to-marker residual {decision['residual_after_m']:.3f} m after alignment exceeds the gate "
-                f"{gate_m:.3f} m; keeping the unaligned body and cameras. {decision['advice']}")
-    offsets = ", ".join(f"contact {i} {c['distance_before_m']:.3f} m from its target"
-                        for i, c in enumerate(decision["contacts"]))
-    return (f"the contacts would move the cameras by {np.linalg.norm(decision['translation_m']):.3f} m and "
-            f"{decision['yaw_deg']:.2f} deg of yaw, which puts the scan's points "
-            f"{decision['scan_px_after']:.1f} px off in the registered frames ({decision['scan_px_before']:.1f} px "
-            f"as registered, gate {scan_gate_px:.1f} px): the feet, not the cameras, are off ({offsets}); "
-            "keeping the registration")
+        return (
+            f"foot-to-marker residual {decision['residual_after_m']:.3f} m after alignment exceeds the gate "
+            f"{gate_m:.3f} m; keeping the unaligned body and cameras. {decision['advice']}"
+        )
+    offsets = ", ".join(
+        f"contact {i} {c['distance_before_m']:.3f} m from its target" for i, c in enumerate(decision["contacts"])
+    )
+    return (
+        f"the contacts would move the cameras by {np.linalg.norm(decision['translation_m']):.3f} m and "
+        f"{decision['yaw_deg']:.2f} deg of yaw, which puts the scan's points "
+        f"{decision['scan_px_after']:.1f} px off in the registered frames ({decision['scan_px_before']:.1f} px "
+        f"as registered, gate {scan_gate_px:.1f} px): the feet, not the cameras, are off ({offsets}); "
+        "keeping the registration"
+    )
 
 
-def move_body(M: np.ndarray, body: dict, pelvis_rest: np.ndarray,
-              world_points: tuple[str, ...] = ("joints", "keypoints", "feet")) -> dict:
+def move_body(
+    M: np.ndarray, body: dict, pelvis_rest: np.ndarray, world_points: tuple[str, ...] = ("joints", "keypoints", "feet")
+) -> dict:
     """A copy of a fitted body (body.npz arrays) moved by M: parameters and world points."""
     moved = dict(body)
     moved["global_orient"], moved["transl"] = transform_body(M, body["global_orient"], body["transl"], pelvis_rest)

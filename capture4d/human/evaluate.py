@@ -17,6 +17,7 @@ evaluation code), camera errors, and synchronisation error.
   adds over plain triangulation), on the keypoints the detector finds at all (BlazePose has no
   small toes: a keypoint never seen is filled, not measured).
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -28,8 +29,13 @@ from ..geometry import dlt, project, rotation_angle_deg, umeyama
 
 CHUNK = 100
 # Joint groups of the KEYPOINTS layout for the detector's 2D error.
-KEYPOINT_GROUPS = {"face": KEYPOINTS[:5], "arms": KEYPOINTS[5:11], "hips": KEYPOINTS[11:13],
-                   "legs": KEYPOINTS[13:17], "feet": KEYPOINTS[17:]}
+KEYPOINT_GROUPS = {
+    "face": KEYPOINTS[:5],
+    "arms": KEYPOINTS[5:11],
+    "hips": KEYPOINTS[11:13],
+    "legs": KEYPOINTS[13:17],
+    "feet": KEYPOINTS[17:],
+}
 
 
 def _align(pred: np.ndarray, fit_pred: np.ndarray, fit_truth: np.ndarray, with_scale: bool = True) -> np.ndarray:
@@ -43,7 +49,7 @@ def _align(pred: np.ndarray, fit_pred: np.ndarray, fit_truth: np.ndarray, with_s
 def w_mpjpe(pred: np.ndarray, truth: np.ndarray) -> float:
     errors = []
     for start in range(0, len(pred), CHUNK):
-        p, g = pred[start:start + CHUNK], truth[start:start + CHUNK]
+        p, g = pred[start : start + CHUNK], truth[start : start + CHUNK]
         if len(p) < 2:
             continue
         errors.append(np.linalg.norm(_align(p, p[:2], g[:2]) - g, axis=-1).ravel())
@@ -53,7 +59,7 @@ def w_mpjpe(pred: np.ndarray, truth: np.ndarray) -> float:
 def wa_mpjpe(pred: np.ndarray, truth: np.ndarray) -> float:
     errors = []
     for start in range(0, len(pred), CHUNK):
-        p, g = pred[start:start + CHUNK], truth[start:start + CHUNK]
+        p, g = pred[start : start + CHUNK], truth[start : start + CHUNK]
         errors.append(np.linalg.norm(_align(p, p, g) - g, axis=-1).ravel())
     return float(np.nanmean(np.concatenate(errors)) * 1000)
 
@@ -76,8 +82,9 @@ def jitter_km_s3(joints: np.ndarray, fps: float) -> float:
     return float(np.linalg.norm(third, axis=-1).mean() * fps**3 / 1000)
 
 
-def truth_contact(feet: np.ndarray, fps: float, height_m: float = 0.02, speed_m_s: float = 0.1,
-                  ground: np.ndarray | None = None) -> np.ndarray:
+def truth_contact(
+    feet: np.ndarray, fps: float, height_m: float = 0.02, speed_m_s: float = 0.1, ground: np.ndarray | None = None
+) -> np.ndarray:
     """(T-1, P) contact of true foot points between consecutive frames."""
     base = 0.0 if ground is None else ground
     low = feet[..., 2] - base < height_m
@@ -93,12 +100,17 @@ def foot_sliding_mm(pred_feet: np.ndarray, contact: np.ndarray) -> float:
 def camera_errors(pred_c2w: np.ndarray, truth_c2w: np.ndarray) -> dict:
     centre = np.linalg.norm(pred_c2w[:, :3, 3] - truth_c2w[:, :3, 3], axis=1)
     rotation = rotation_angle_deg(pred_c2w[:, :3, :3], truth_c2w[:, :3, :3])
-    return {"centre_median_m": float(np.median(centre)), "centre_max_m": float(centre.max()),
-            "rotation_median_deg": float(np.median(rotation)), "rotation_max_deg": float(rotation.max())}
+    return {
+        "centre_median_m": float(np.median(centre)),
+        "centre_max_m": float(centre.max()),
+        "rotation_median_deg": float(np.median(rotation)),
+        "rotation_max_deg": float(rotation.max()),
+    }
 
 
-def project_truth(keypoints: np.ndarray, c2w: np.ndarray, K: np.ndarray, size: tuple[int, int],
-                  view_frame_ids: np.ndarray, start: int) -> tuple[np.ndarray, np.ndarray]:
+def project_truth(
+    keypoints: np.ndarray, c2w: np.ndarray, K: np.ndarray, size: tuple[int, int], view_frame_ids: np.ndarray, start: int
+) -> tuple[np.ndarray, np.ndarray]:
     """The true keypoints (T, J, 3, world, per frame of the performance) seen in a view's recorded
     frames ``view_frame_ids``: pixels (N, J, 2) and whether each lies in the image (N, J).
 
@@ -113,8 +125,13 @@ def project_truth(keypoints: np.ndarray, c2w: np.ndarray, K: np.ndarray, size: t
     width, height = size
     for n, (f, t) in enumerate(zip(frames, index)):
         pixels[n], depth = project(keypoints[t], K, c2w[f])
-        inside[n] = ((depth > 0.1) & (pixels[n, :, 0] >= 0) & (pixels[n, :, 0] < width)
-                     & (pixels[n, :, 1] >= 0) & (pixels[n, :, 1] < height))
+        inside[n] = (
+            (depth > 0.1)
+            & (pixels[n, :, 0] >= 0)
+            & (pixels[n, :, 0] < width)
+            & (pixels[n, :, 1] >= 0)
+            & (pixels[n, :, 1] < height)
+        )
     return pixels, inside
 
 
@@ -132,10 +149,14 @@ def detector_errors(detected: np.ndarray, truth_px: np.ndarray, inside: np.ndarr
     in_view = inside.mean(1) >= 0.5
     error = np.linalg.norm(detected[..., :2] - truth_px, axis=-1)
     counted = found & inside
-    result = {"frames": int(len(detected)), "frames_in_view": int(in_view.sum()),
-              "detection_rate": float(found[in_view].any(1).mean()) if in_view.any() else None,
-              "keypoints_found": float(found[inside].mean()) if inside.any() else None,
-              **_spread(error[counted]), "groups": {}}
+    result = {
+        "frames": int(len(detected)),
+        "frames_in_view": int(in_view.sum()),
+        "detection_rate": float(found[in_view].any(1).mean()) if in_view.any() else None,
+        "keypoints_found": float(found[inside].mean()) if inside.any() else None,
+        **_spread(error[counted]),
+        "groups": {},
+    }
     for group, names in KEYPOINT_GROUPS.items():
         columns = [KEYPOINTS.index(name) for name in names]
         result["groups"][group] = _spread(error[:, columns][counted[:, columns]])
@@ -147,20 +168,27 @@ def keypoint_errors(points: np.ndarray, truth: np.ndarray) -> dict:
     and the share of joint-frames with a point (NaN is a joint no two views saw)."""
     error = np.linalg.norm(points - truth, axis=-1) * 1000
     finite = np.isfinite(error)
-    return {"mpjpe_mm": float(error[finite].mean()), "median_mm": float(np.median(error[finite])),
-            "p90_mm": float(np.percentile(error[finite], 90)), "w_mpjpe_mm": w_mpjpe(points, truth),
-            "coverage": float(finite.mean())}
+    return {
+        "mpjpe_mm": float(error[finite].mean()),
+        "median_mm": float(np.median(error[finite])),
+        "p90_mm": float(np.percentile(error[finite], 90)),
+        "w_mpjpe_mm": w_mpjpe(points, truth),
+        "coverage": float(finite.mean()),
+    }
 
 
-def keypoints_against_floor(estimates: dict[str, np.ndarray], keypoints2d: np.ndarray, truth_P: np.ndarray,
-                            truth: np.ndarray, found: np.ndarray) -> dict:
+def keypoints_against_floor(
+    estimates: dict[str, np.ndarray], keypoints2d: np.ndarray, truth_P: np.ndarray, truth: np.ndarray, found: np.ndarray
+) -> dict:
     """Each of ``estimates`` (name -> (T, J, 3) keypoints) and the floor, a per-frame weighted DLT
     of the same 2D keypoints (V, T, J, 3: x, y, confidence) through the true projections
     ``truth_P`` (V, T, 3, 4), against the truth (T, J, 3) on the keypoints ``found`` (J,) by the
     detector; with each estimate's W-MPJPE and median as a ratio of the floor's."""
     floor = dlt(truth_P, keypoints2d[..., :2], keypoints2d[..., 2])[:, found]
-    report: dict[str, Any] = {"keypoints": [name for name, f in zip(KEYPOINTS, found) if f],
-                              "dlt_true_cameras": keypoint_errors(floor, truth[:, found])}
+    report: dict[str, Any] = {
+        "keypoints": [name for name, f in zip(KEYPOINTS, found) if f],
+        "dlt_true_cameras": keypoint_errors(floor, truth[:, found]),
+    }
     for name, points in estimates.items():
         errors = keypoint_errors(points[:, found], truth[:, found])
         errors["w_mpjpe_to_floor"] = errors["w_mpjpe_mm"] / report["dlt_true_cameras"]["w_mpjpe_mm"]

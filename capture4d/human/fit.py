@@ -20,6 +20,7 @@ of it (or at its step budget); 10-20 steps a stage on the demo. The body model s
 the vertices the terms read: the face keypoints, the foot keypoints and each foot's convex
 hull. Progress goes to the log (``capture4d.logs.Progress``).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -30,8 +31,13 @@ import torch
 
 from ..body.jacobian import PARAMS, TRANSL, ancestry, frame_derivatives, joint_jacobian, vertex_jacobian
 from ..body.lbs import BodyModel
-from ..body.skeleton import (COCO17, COCO_BODY_FROM_SMPL, FOOT_CONTACT_FROM_KEYPOINTS, JOINT_INDEX as J,
-                             canonical_to_world)
+from ..body.skeleton import (
+    COCO17,
+    COCO_BODY_FROM_SMPL,
+    FOOT_CONTACT_FROM_KEYPOINTS,
+    JOINT_INDEX as J,
+    canonical_to_world,
+)
 from ..body.soles import foot_vertex_sets
 from ..logs import Progress
 from .normal import NormalEquations, solve
@@ -71,8 +77,9 @@ class FitWeights:
 def matrix_to_axis_angle(rot: torch.Tensor) -> torch.Tensor:
     from scipy.spatial.transform import Rotation
 
-    return torch.as_tensor(Rotation.from_matrix(rot.detach().cpu().numpy()).as_rotvec(), dtype=rot.dtype,
-                           device=rot.device)
+    return torch.as_tensor(
+        Rotation.from_matrix(rot.detach().cpu().numpy()).as_rotvec(), dtype=rot.dtype, device=rot.device
+    )
 
 
 def initial_guess(model: BodyModel, keypoints3d: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -90,8 +97,12 @@ def initial_guess(model: BodyModel, keypoints3d: torch.Tensor) -> dict[str, torc
     body_pose = torch.zeros_like(keypoints3d[:, :1]).expand(frames, 23, 3).clone()
     for side, sign in (("left", 1), ("right", -1)):  # arms down at the sides, not SMPL's T-pose
         body_pose[:, J[f"{side}_shoulder"] - 1, 2] = -sign * 1.2
-    return {"global_orient": matrix_to_axis_angle(rot), "body_pose": body_pose, "betas": betas,
-            "transl": pelvis - rest[0]}
+    return {
+        "global_orient": matrix_to_axis_angle(rot),
+        "body_pose": body_pose,
+        "betas": betas,
+        "transl": pelvis - rest[0],
+    }
 
 
 def _robust(sq: torch.Tensor, scale: float) -> torch.Tensor:
@@ -101,8 +112,11 @@ def _robust(sq: torch.Tensor, scale: float) -> torch.Tensor:
 
 def height_lookup(heightmap: dict, xy: torch.Tensor) -> torch.Tensor:
     """Surface height under points (..., 2), bilinear. Cells with no surface read as the floor."""
-    height = torch.as_tensor(np.where(np.isfinite(heightmap["height"]), heightmap["height"], heightmap["floor_z"]),
-                             dtype=xy.dtype, device=xy.device)
+    height = torch.as_tensor(
+        np.where(np.isfinite(heightmap["height"]), heightmap["height"], heightmap["floor_z"]),
+        dtype=xy.dtype,
+        device=xy.device,
+    )
     x0, y0, cell = float(heightmap["x"][0]), float(heightmap["y"][0]), float(heightmap["cell_m"])
     gx = ((xy[..., 0] - x0) / cell).clamp(0, height.shape[1] - 1.001)
     gy = ((xy[..., 1] - y0) / cell).clamp(0, height.shape[0] - 1.001)
@@ -158,11 +172,18 @@ def foot_hull_vertices(model: BodyModel) -> np.ndarray:
     body_pose = np.zeros((len(TOE_FLEX), 23, 3))
     for side in ("left", "right"):
         body_pose[:, J[f"{side}_foot"] - 1, 0] = TOE_FLEX
-    rest = {"global_orient": np.zeros((len(TOE_FLEX), 3)), "body_pose": body_pose,
-            "betas": np.zeros(model.shapedirs.shape[-1]), "transl": np.zeros((len(TOE_FLEX), 3))}
+    rest = {
+        "global_orient": np.zeros((len(TOE_FLEX), 3)),
+        "body_pose": body_pose,
+        "betas": np.zeros(model.shapedirs.shape[-1]),
+        "transl": np.zeros((len(TOE_FLEX), 3)),
+    }
     vertices = model.pose(rest)["vertices"]
-    hulls = [ids[ConvexHull(posed[ids]).vertices] for ids in foot_vertex_sets(model.weights.cpu().numpy())
-             for posed in vertices]
+    hulls = [
+        ids[ConvexHull(posed[ids]).vertices]
+        for ids in foot_vertex_sets(model.weights.cpu().numpy())
+        for posed in vertices
+    ]
     return np.unique(np.concatenate(hulls))
 
 
@@ -190,9 +211,11 @@ def _stages(iterations: tuple[int, int], device: str) -> tuple[_Stage, ...]:
     at once (on the demo by 2 cm, the ankles 2 cm above their keypoints)."""
     every = torch.arange(PARAMS, device=device)
     root = torch.cat([torch.arange(3, device=device), every[TRANSL]])
-    return (_Stage("stage_a", iterations[0], 1.0, root, False),
-            _Stage("stage_b_wide", max(iterations[1] // 2, 1), 0.5, every, True),
-            _Stage("stage_b", iterations[1], 0.05, every, False))
+    return (
+        _Stage("stage_a", iterations[0], 1.0, root, False),
+        _Stage("stage_b_wide", max(iterations[1] // 2, 1), 0.5, every, True),
+        _Stage("stage_b", iterations[1], 0.05, every, False),
+    )
 
 
 def _robust_weight(sq: torch.Tensor, scale: float) -> torch.Tensor:
@@ -204,8 +227,14 @@ class _SequenceProblem:
     """The fit's loss over the sequence and its Gauss-Newton normal equations. Frame t's
     parameters are ``x[t]``: global orientation, body pose, translation (jacobian.PARAMS)."""
 
-    def __init__(self, model: BodyModel, data: dict[str, torch.Tensor], heightmap: dict, fit_weights: FitWeights,
-                 gmm: GMMPrior | None):
+    def __init__(
+        self,
+        model: BodyModel,
+        data: dict[str, torch.Tensor],
+        heightmap: dict,
+        fit_weights: FitWeights,
+        gmm: GMMPrior | None,
+    ):
         self.model, self.fw, self.gmm = model, fit_weights, gmm
         self.X, self.w3, self.kp2, self.P, self.contact = (data[k] for k in ("X", "w3", "kp2", "P", "contact"))
         self.ground = ground_for_feet(heightmap)
@@ -217,12 +246,16 @@ class _SequenceProblem:
 
     def outputs(self, x: torch.Tensor, betas: torch.Tensor) -> dict[str, torch.Tensor]:
         """Keypoints (T,23,3), the feet's contact points (T,4,3), the soles' hull vertices and the joints."""
-        out = self.model(x[:, :3], x[:, 3:TRANSL.start], betas, x[:, TRANSL], vertex_ids=self.vertex_ids)
+        out = self.model(x[:, :3], x[:, 3 : TRANSL.start], betas, x[:, TRANSL], vertex_ids=self.vertex_ids)
         vertices = out["vertices"]
-        face, toes_heels = vertices[:, :self.toes_at.start], vertices[:, self.toes_at]
+        face, toes_heels = vertices[:, : self.toes_at.start], vertices[:, self.toes_at]
         keypoints = torch.cat([face, out["joints"][:, list(COCO_BODY_FROM_SMPL)], toes_heels], 1)
-        return {"keypoints": keypoints, "feet": toes_heels[:, list(FOOT_CONTACT_FROM_KEYPOINTS)],
-                "soles": vertices[:, self.toes_at.stop:], "joints": out["joints"]}
+        return {
+            "keypoints": keypoints,
+            "feet": toes_heels[:, list(FOOT_CONTACT_FROM_KEYPOINTS)],
+            "soles": vertices[:, self.toes_at.stop :],
+            "joints": out["joints"],
+        }
 
     def evaluate(self, stage: _Stage, x: torch.Tensor, betas: torch.Tensor) -> tuple[float, dict[str, torch.Tensor]]:
         """The stage's loss at (x, betas), and where its hinges are active there: the sole vertices
@@ -239,7 +272,7 @@ class _SequenceProblem:
 
     def _beyond_limits(self, x: torch.Tensor) -> torch.Tensor:
         limits = torch.as_tensor(_LIMITS, dtype=x.dtype, device=x.device).reshape(-1, 2)
-        pose = x[:, 3:TRANSL.start]
+        pose = x[:, 3 : TRANSL.start]
         side = (pose > limits[:, 1]).to(torch.int8) - (pose < limits[:, 0]).to(torch.int8)
         return side if self.gmm is None else torch.zeros_like(side)
 
@@ -247,24 +280,32 @@ class _SequenceProblem:
         sq = ((keypoints[:, TORSO] - self.X[:, TORSO]) ** 2).sum(-1)
         return (self.w3[:, TORSO] * sq).sum() / self.w3[:, TORSO].sum().clamp(min=1e-6)
 
-    def terms(self, out: dict[str, torch.Tensor], x: torch.Tensor, betas: torch.Tensor,
-              stage: _Stage) -> dict[str, torch.Tensor]:
+    def terms(
+        self, out: dict[str, torch.Tensor], x: torch.Tensor, betas: torch.Tensor, stage: _Stage
+    ) -> dict[str, torch.Tensor]:
         """Every term of stage (b)'s loss."""
-        fw, joints, body_pose = self.fw, out["joints"], x[:, 3:TRANSL.start].reshape(len(x), 23, 3)
+        fw, joints, body_pose = self.fw, out["joints"], x[:, 3 : TRANSL.start].reshape(len(x), 23, 3)
         sq = ((out["keypoints"] - self.X) ** 2).sum(-1)
-        terms = {"keypoints3d": fw.keypoints3d * (self.w3 * _robust(sq, stage.scale_m)).sum()
-                 / self.w3.sum().clamp(min=1e-6) * 1e4}
+        terms = {
+            "keypoints3d": fw.keypoints3d
+            * (self.w3 * _robust(sq, stage.scale_m)).sum()
+            / self.w3.sum().clamp(min=1e-6)
+            * 1e4
+        }
         pix, _ = self._project(out["keypoints"])
         conf = self.kp2[..., 2]
         err2 = ((pix - self.kp2[..., :2]) ** 2).sum(-1)
-        terms["reprojection"] = fw.reprojection * (conf * _robust(err2, stage.scale_m * 200)).sum() / conf.sum().clamp(
-            min=1e-6)
+        terms["reprojection"] = (
+            fw.reprojection * (conf * _robust(err2, stage.scale_m * 200)).sum() / conf.sum().clamp(min=1e-6)
+        )
         if len(joints) > 2:
             terms["velocity"] = fw.velocity * ((joints[1:] - joints[:-1]) ** 2).sum(-1).mean() * 1e2
-            terms["acceleration"] = fw.acceleration * ((joints[2:] - 2 * joints[1:-1] + joints[:-2]) ** 2).sum(
-                -1).mean() * 1e2
-        terms["pose_prior"] = fw.pose_prior * (self.gmm(body_pose) if self.gmm is not None
-                                               else _limit_penalty(body_pose))
+            terms["acceleration"] = (
+                fw.acceleration * ((joints[2:] - 2 * joints[1:-1] + joints[:-2]) ** 2).sum(-1).mean() * 1e2
+            )
+        terms["pose_prior"] = fw.pose_prior * (
+            self.gmm(body_pose) if self.gmm is not None else _limit_penalty(body_pose)
+        )
         terms["pose_l2"] = fw.pose_l2 * (body_pose**2).sum(-1).sum(-1).mean()
         terms["shape"] = fw.shape * (betas**2).sum()
         if stage.scene:
@@ -298,7 +339,7 @@ class _SequenceProblem:
     def linearise(self, x: torch.Tensor, betas: torch.Tensor, shape: bool) -> dict:
         """The outputs, the kinematic state, and the derivatives of joints, keypoints and feet by
         each frame's parameters (T, n, 3, PARAMS); with ``shape``, of every output by the shape."""
-        state = self.model.kinematics(x[:, :3], x[:, 3:TRANSL.start], betas, self.vertex_ids)
+        state = self.model.kinematics(x[:, :3], x[:, 3 : TRANSL.start], betas, self.vertex_ids)
         derivatives = frame_derivatives(state)
         joints = joint_jacobian(state, derivatives, self.carried)
         frames, count = len(x), self.toes_at.stop
@@ -306,18 +347,25 @@ class _SequenceProblem:
         rows = torch.arange(count, device=x.device).repeat(frames)
         marked = vertex_jacobian(self.model, state, derivatives, self.carried, at, self.vertex_ids[rows], rows)
         marked = marked.reshape(frames, count, 3, PARAMS)
-        keypoints = torch.cat([marked[:, :self.toes_at.start], joints[:, list(COCO_BODY_FROM_SMPL)],
-                               marked[:, self.toes_at]], 1)
+        keypoints = torch.cat(
+            [marked[:, : self.toes_at.start], joints[:, list(COCO_BODY_FROM_SMPL)], marked[:, self.toes_at]], 1
+        )
         out = self.outputs(x, betas)
-        lin: dict[str, Any] = {"out": out, "state": state, "derivatives": derivatives, "joints": joints,
-                               "keypoints": keypoints,
-                               "feet": keypoints[:, len(COCO17):][:, list(FOOT_CONTACT_FROM_KEYPOINTS)]}
+        lin: dict[str, Any] = {
+            "out": out,
+            "state": state,
+            "derivatives": derivatives,
+            "joints": joints,
+            "keypoints": keypoints,
+            "feet": keypoints[:, len(COCO17) :][:, list(FOOT_CONTACT_FROM_KEYPOINTS)],
+        }
         if shape:
             lin["shape"] = self._shape_jacobian(x, betas, out)
         return lin
 
-    def _shape_jacobian(self, x: torch.Tensor, betas: torch.Tensor,
-                        out: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    def _shape_jacobian(
+        self, x: torch.Tensor, betas: torch.Tensor, out: dict[str, torch.Tensor]
+    ) -> dict[str, torch.Tensor]:
         """d outputs / d shape, (T, n, 3, s) each. With the pose held, every output is affine in
         the shape (shaped rest vertices and joints, then rigid transforms), so a unit step of each
         shape value gives its column exactly: one evaluation per shape value."""
@@ -325,8 +373,9 @@ class _SequenceProblem:
         moved = [self.outputs(x, betas + step) for step in steps]
         return {k: torch.stack([m[k] for m in moved], -1) - out[k][..., None] for k in out}
 
-    def normal_equations(self, stage: _Stage, x: torch.Tensor, betas: torch.Tensor,
-                         hinges: dict[str, torch.Tensor]) -> NormalEquations:
+    def normal_equations(
+        self, stage: _Stage, x: torch.Tensor, betas: torch.Tensor, hinges: dict[str, torch.Tensor]
+    ) -> NormalEquations:
         """Gauss-Newton's normal equations of the stage's loss at (x, betas), in all frame
         parameters (``restricted`` picks the stage's), with the hinge terms that ``hinges`` holds active."""
         self.lin = lin = self.linearise(x, betas, stage.shape)
@@ -342,8 +391,9 @@ class _SequenceProblem:
         self.add_hinges(normal, x, hinges)
         return normal
 
-    def add_hinges(self, normal: NormalEquations, x: torch.Tensor, hinges: dict[str, torch.Tensor],
-                   sign: float = 1.0) -> float:
+    def add_hinges(
+        self, normal: NormalEquations, x: torch.Tensor, hinges: dict[str, torch.Tensor], sign: float = 1.0
+    ) -> float:
         """Rows of the joint limits and the ground where ``hinges`` says (linearised at x, as by
         ``normal_equations``; ``sign`` -1 takes them out again). Returns their loss at x (signed)."""
         loss = 0.0
@@ -352,11 +402,11 @@ class _SequenceProblem:
         side = hinges["limits"]
         if side.any():
             limits = torch.as_tensor(_LIMITS, dtype=x.dtype, device=x.device).reshape(-1, 2)
-            pose = x[:, 3:TRANSL.start]
+            pose = x[:, 3 : TRANSL.start]
             excess = torch.where(side > 0, pose - limits[:, 1], pose - limits[:, 0]) * (side != 0)
             weight = sign * self.fw.pose_prior / len(x)
-            torch.diagonal(normal.blocks[0], dim1=-2, dim2=-1)[:, 3:TRANSL.start] += weight * (side != 0)
-            normal.grad[:, 3:TRANSL.start] += weight * excess
+            torch.diagonal(normal.blocks[0], dim1=-2, dim2=-1)[:, 3 : TRANSL.start] += weight * (side != 0)
+            normal.grad[:, 3 : TRANSL.start] += weight * excess
             loss += float(weight * (excess**2).sum())
         return loss
 
@@ -368,12 +418,22 @@ class _SequenceProblem:
         if scale_m is None:
             weight = w3 / w3.sum().clamp(min=1e-6)
         else:
-            weight = self.fw.keypoints3d * 1e4 / w3.sum().clamp(min=1e-6) * w3 * _robust_weight(
-                (residual**2).sum(-1), scale_m)
+            weight = (
+                self.fw.keypoints3d
+                * 1e4
+                / w3.sum().clamp(min=1e-6)
+                * w3
+                * _robust_weight((residual**2).sum(-1), scale_m)
+            )
         frames = len(residual)
         shape = lin["shape"]["keypoints"][:, joints].flatten(1, 2) if "shape" in lin else None
-        normal.add(torch.arange(frames, device=residual.device), lin["keypoints"][:, joints].flatten(1, 2)[None],
-                   residual.flatten(1), weight.repeat_interleave(3, -1), shape)
+        normal.add(
+            torch.arange(frames, device=residual.device),
+            lin["keypoints"][:, joints].flatten(1, 2)[None],
+            residual.flatten(1),
+            weight.repeat_interleave(3, -1),
+            shape,
+        )
 
     def _reprojection_rows(self, normal: NormalEquations, lin: dict, scale_m: float) -> None:
         if self.kp2.shape[0] == 0:
@@ -381,8 +441,12 @@ class _SequenceProblem:
         pix, d_pix = self._project(lin["out"]["keypoints"])
         conf = self.kp2[..., 2]
         residual = pix - self.kp2[..., :2]  # (V, T, J, 2)
-        weight = self.fw.reprojection / conf.sum().clamp(min=1e-6) * conf * _robust_weight(
-            (residual**2).sum(-1), scale_m * 200)
+        weight = (
+            self.fw.reprojection
+            / conf.sum().clamp(min=1e-6)
+            * conf
+            * _robust_weight((residual**2).sum(-1), scale_m * 200)
+        )
         frames = residual.shape[1]
 
         def by_frame(a: torch.Tensor) -> torch.Tensor:  # (V, T, J, 2, ...) -> (T, V * J * 2, ...)
@@ -390,8 +454,13 @@ class _SequenceProblem:
 
         jac = by_frame(d_pix @ lin["keypoints"][None])
         shape = by_frame(d_pix @ lin["shape"]["keypoints"][None]) if "shape" in lin else None
-        normal.add(torch.arange(frames, device=pix.device), jac[None], by_frame(residual),
-                   by_frame(weight[..., None].expand_as(residual)), shape)
+        normal.add(
+            torch.arange(frames, device=pix.device),
+            jac[None],
+            by_frame(residual),
+            by_frame(weight[..., None].expand_as(residual)),
+            shape,
+        )
 
     def _temporal_rows(self, normal: NormalEquations, lin: dict, scene: bool) -> None:
         """Velocity and acceleration of the joints; with the scene terms, the feet still in contact."""
@@ -402,34 +471,51 @@ class _SequenceProblem:
         for weight, coeffs in ((fw.velocity, (-1.0, 1.0)), (fw.acceleration, (1.0, -2.0, 1.0))):
             if weight:
                 rows = frames - len(coeffs) + 1
-                per_row = torch.full((rows, joints[1].shape[1]), weight * 1e2 / (rows * joints[1].shape[1]),
-                                     dtype=joints[1].dtype, device=joints[1].device)
+                per_row = torch.full(
+                    (rows, joints[1].shape[1]),
+                    weight * 1e2 / (rows * joints[1].shape[1]),
+                    dtype=joints[1].dtype,
+                    device=joints[1].device,
+                )
                 self._stencil_rows(normal, lin, joints, coeffs, per_row)
         if scene and fw.feet_still:
             both = (self.contact[1:] & self.contact[:-1]).to(normal.grad.dtype)
-            self._stencil_rows(normal, lin, ("feet", lin["out"]["feet"]), (-1.0, 1.0),
-                               fw.feet_still * 1e4 * both / both.sum().clamp(min=1))
+            self._stencil_rows(
+                normal,
+                lin,
+                ("feet", lin["out"]["feet"]),
+                (-1.0, 1.0),
+                fw.feet_still * 1e4 * both / both.sum().clamp(min=1),
+            )
 
     @staticmethod
-    def _stencil_rows(normal: NormalEquations, lin: dict, points: tuple[str, torch.Tensor], coeffs: tuple[float, ...],
-                      weight: torch.Tensor) -> None:
+    def _stencil_rows(
+        normal: NormalEquations,
+        lin: dict,
+        points: tuple[str, torch.Tensor],
+        coeffs: tuple[float, ...],
+        weight: torch.Tensor,
+    ) -> None:
         """Residuals sum_a coeffs[a] points[t + a] (T', n, 3), weighted per point (T', n)."""
         name, values = points
         rows = len(values) - len(coeffs) + 1
-        residual = torch.stack([c * values[a:a + rows] for a, c in enumerate(coeffs)]).sum(0)
-        jac = torch.stack([c * lin[name][a:a + rows].flatten(1, 2) for a, c in enumerate(coeffs)])
+        residual = torch.stack([c * values[a : a + rows] for a, c in enumerate(coeffs)]).sum(0)
+        jac = torch.stack([c * lin[name][a : a + rows].flatten(1, 2) for a, c in enumerate(coeffs)])
         shape = None
         if "shape" in lin:
-            shape = torch.stack([c * lin["shape"][name][a:a + rows] for a, c in enumerate(coeffs)]).sum(0).flatten(1, 2)
-        normal.add(torch.arange(rows, device=values.device), jac, residual.flatten(1), weight.repeat_interleave(3, -1),
-                   shape)
+            shape = (
+                torch.stack([c * lin["shape"][name][a : a + rows] for a, c in enumerate(coeffs)]).sum(0).flatten(1, 2)
+            )
+        normal.add(
+            torch.arange(rows, device=values.device), jac, residual.flatten(1), weight.repeat_interleave(3, -1), shape
+        )
 
     def _prior_rows(self, normal: NormalEquations, x: torch.Tensor, betas: torch.Tensor, shape: bool) -> None:
         """The GMM pose prior (its best component per frame), the pose's and the shape's L2 (the
         joint limits are hinges: ``add_hinges``)."""
         fw, frames = self.fw, len(x)
-        pose = x[:, 3:TRANSL.start]
-        hessian = normal.blocks[0][:, 3:TRANSL.start, 3:TRANSL.start]
+        pose = x[:, 3 : TRANSL.start]
+        hessian = normal.blocks[0][:, 3 : TRANSL.start, 3 : TRANSL.start]
         diagonal = torch.diagonal(hessian, dim1=-2, dim2=-1)
         if self.gmm is not None:
             diff = pose[:, None] - self.gmm.means[None]
@@ -437,9 +523,9 @@ class _SequenceProblem:
             best = energy.argmin(1)
             precision = self.gmm.precisions[best] * (0.5 * fw.pose_prior / frames)
             hessian += precision
-            normal.grad[:, 3:TRANSL.start] += (precision @ diff[torch.arange(frames), best][..., None])[..., 0]
+            normal.grad[:, 3 : TRANSL.start] += (precision @ diff[torch.arange(frames), best][..., None])[..., 0]
         diagonal += fw.pose_l2 / frames
-        normal.grad[:, 3:TRANSL.start] += fw.pose_l2 / frames * pose
+        normal.grad[:, 3 : TRANSL.start] += fw.pose_l2 / frames * pose
         if shape:
             normal.shared += fw.shape * torch.eye(len(betas), dtype=x.dtype, device=x.device)
             normal.grad_shared += fw.shape * betas
@@ -456,8 +542,9 @@ class _SequenceProblem:
         frame, vertex = torch.nonzero(inside, as_tuple=True)
         slot = torch.cumsum(inside.to(torch.long), 1)[frame, vertex] - 1  # its place among its frame's
         rows = vertex + self.toes_at.stop
-        jac = vertex_jacobian(self.model, lin["state"], lin["derivatives"], self.carried, frame,
-                              self.vertex_ids[rows], rows)
+        jac = vertex_jacobian(
+            self.model, lin["state"], lin["derivatives"], self.carried, frame, self.vertex_ids[rows], rows
+        )
 
         def packed(rows: torch.Tensor) -> torch.Tensor:  # (P, n) -> (T, k, n)
             out = torch.zeros(len(soles), int(slot.max()) + 1, rows.shape[-1], dtype=rows.dtype, device=rows.device)
@@ -470,7 +557,8 @@ class _SequenceProblem:
         shape = packed(down(lin["shape"]["soles"][frame, vertex])) if "shape" in lin else None
         residual = packed(depth[frame, vertex, None])[..., 0]
         weight = packed(torch.ones_like(depth[frame, vertex, None]))[..., 0] * (
-            sign * self.fw.feet_above_ground * 1e2 / len(soles))
+            sign * self.fw.feet_above_ground * 1e2 / len(soles)
+        )
         normal.add(torch.arange(len(soles), device=soles.device), packed(down(jac))[None], residual, weight, shape)
         return float((weight * residual**2).sum())
 
@@ -479,8 +567,13 @@ def _restricted(normal: NormalEquations, columns: torch.Tensor) -> NormalEquatio
     """The normal equations in the frame parameters ``columns`` only (the others held)."""
     if len(columns) == normal.grad.shape[1]:
         return normal
-    return NormalEquations([block[:, columns][:, :, columns] for block in normal.blocks], normal.grad[:, columns],
-                           normal.cross[:, columns], normal.shared, normal.grad_shared)
+    return NormalEquations(
+        [block[:, columns][:, :, columns] for block in normal.blocks],
+        normal.grad[:, columns],
+        normal.cross[:, columns],
+        normal.shared,
+        normal.grad_shared,
+    )
 
 
 def _changed(model: dict[str, torch.Tensor], trial: dict[str, torch.Tensor]) -> tuple[dict, dict]:
@@ -495,8 +588,9 @@ def _changed(model: dict[str, torch.Tensor], trial: dict[str, torch.Tensor]) -> 
     return out, into
 
 
-def _levenberg_marquardt(problem: _SequenceProblem, stage: _Stage, x: torch.Tensor, betas: torch.Tensor,
-                         tolerance: float, progress: Progress) -> tuple[torch.Tensor, torch.Tensor, list[float], int]:
+def _levenberg_marquardt(
+    problem: _SequenceProblem, stage: _Stage, x: torch.Tensor, betas: torch.Tensor, tolerance: float, progress: Progress
+) -> tuple[torch.Tensor, torch.Tensor, list[float], int]:
     """Levenberg-Marquardt on the stage's loss: each step solves the damped Gauss-Newton normal
     equations (robust terms reweighted at the current fit) and is kept only if it lowers the
     loss; the damping follows the ratio of actual to predicted gain (Nielsen). The hinges (joint
@@ -538,10 +632,22 @@ def _levenberg_marquardt(problem: _SequenceProblem, stage: _Stage, x: torch.Tens
     return x, betas, [first, cost], done
 
 
-def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoints2d: np.ndarray,
-        projections: np.ndarray, heightmap: dict, fps: float, fit_weights: FitWeights = FitWeights(),
-        gmm: GMMPrior | None = None, iterations: tuple[int, int] = (20, 60), device: str = "cpu",
-        tolerance: float = 1e-4, contact: np.ndarray | None = None, dtype: torch.dtype | None = None) -> dict:
+def fit(
+    model: BodyModel,
+    keypoints3d: np.ndarray,
+    weights3d: np.ndarray,
+    keypoints2d: np.ndarray,
+    projections: np.ndarray,
+    heightmap: dict,
+    fps: float,
+    fit_weights: FitWeights = FitWeights(),
+    gmm: GMMPrior | None = None,
+    iterations: tuple[int, int] = (20, 60),
+    device: str = "cpu",
+    tolerance: float = 1e-4,
+    contact: np.ndarray | None = None,
+    dtype: torch.dtype | None = None,
+) -> dict:
     """Fit the sequence. keypoints3d (T,23,3), weights3d (T,23), keypoints2d (V,T,23,3), projections (V,T,3,4),
     keypoints in the KEYPOINTS layout (a weight of 0 ignores a keypoint). ``contact`` (T,4) bool holds the
     feet still (left heel, left toe, right heel, right toe); by default found from the keypoints
@@ -563,13 +669,23 @@ def fit(model: BodyModel, keypoints3d: np.ndarray, weights3d: np.ndarray, keypoi
     stages = _stages(iterations, device)
     for stage in stages:
         progress = Progress(f"fit {stage.name}", stage.iterations)
-        x, betas, history[stage.name], used[stage.name] = _levenberg_marquardt(problem, stage, x, betas, tolerance,
-                                                                               progress)
+        x, betas, history[stage.name], used[stage.name] = _levenberg_marquardt(
+            problem, stage, x, betas, tolerance, progress
+        )
     with torch.no_grad():
         out = problem.outputs(x, betas)
         final_terms = {k: float(v) for k, v in problem.terms(out, x, betas, stages[-1]).items()}
-    params = {"global_orient": x[:, :3], "body_pose": x[:, 3:TRANSL.start].reshape(len(x), 23, 3), "betas": betas,
-              "transl": x[:, TRANSL]}
-    return {**{k: v.cpu().numpy() for k, v in params.items()},
-            **{k: out[k].cpu().numpy() for k in ("joints", "keypoints", "feet")},
-            "contact": data["contact"].cpu().numpy(), "history": history, "iterations": used, "terms": final_terms}
+    params = {
+        "global_orient": x[:, :3],
+        "body_pose": x[:, 3 : TRANSL.start].reshape(len(x), 23, 3),
+        "betas": betas,
+        "transl": x[:, TRANSL],
+    }
+    return {
+        **{k: v.cpu().numpy() for k, v in params.items()},
+        **{k: out[k].cpu().numpy() for k in ("joints", "keypoints", "feet")},
+        "contact": data["contact"].cpu().numpy(),
+        "history": history,
+        "iterations": used,
+        "terms": final_terms,
+    }

@@ -7,6 +7,7 @@ shared parameters: ``blocks[d][t]`` is the block of frames t and t + d. It is so
 block Cholesky factorisation along the band (linear in frames; torch, so on the fit's
 device) and the shared parameters by their Schur complement.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -29,11 +30,22 @@ class NormalEquations:
         def new(*shape: int) -> torch.Tensor:
             return torch.zeros(*shape, dtype=like.dtype, device=like.device)
 
-        return cls([new(max(frames - d, 0), params, params) for d in range(band + 1)], new(frames, params),
-                   new(frames, params, shared), new(shared, shared), new(shared))
+        return cls(
+            [new(max(frames - d, 0), params, params) for d in range(band + 1)],
+            new(frames, params),
+            new(frames, params, shared),
+            new(shared, shared),
+            new(shared),
+        )
 
-    def add(self, frames: torch.Tensor, jac: torch.Tensor, residual: torch.Tensor, weight: torch.Tensor,
-            jac_shared: torch.Tensor | None = None) -> None:
+    def add(
+        self,
+        frames: torch.Tensor,
+        jac: torch.Tensor,
+        residual: torch.Tensor,
+        weight: torch.Tensor,
+        jac_shared: torch.Tensor | None = None,
+    ) -> None:
         """Rows of residuals: group r (R of them, each m rows) starts at frame ``frames[r]``;
         ``jac`` (A, R, m, p) its derivatives by the parameters of frame ``frames[r] + a``,
         ``residual`` and ``weight`` (R, m), ``jac_shared`` (R, m, s) by the shared parameters."""
@@ -51,8 +63,13 @@ class NormalEquations:
             self.grad_shared += (shared_weighted * residual[..., None]).sum((0, 1))
 
     def copy(self) -> NormalEquations:
-        return NormalEquations([b.clone() for b in self.blocks], self.grad.clone(), self.cross.clone(),
-                               self.shared.clone(), self.grad_shared.clone())
+        return NormalEquations(
+            [b.clone() for b in self.blocks],
+            self.grad.clone(),
+            self.cross.clone(),
+            self.shared.clone(),
+            self.grad_shared.clone(),
+        )
 
 
 def _damping(matrix: torch.Tensor) -> torch.Tensor:
@@ -109,8 +126,11 @@ def solve(normal: NormalEquations, damping: float) -> tuple[torch.Tensor, torch.
     d_shared = normal.grad_shared
     if len(d_shared):
         # Schur complement of the frames' band: S = C - B^T H^-1 B, S ds = -(g_s - B^T H^-1 g).
-        schur = normal.shared + torch.diag(damping * scale_shared) - torch.einsum("tps,tpu->su", normal.cross,
-                                                                                 both[..., 1:])
+        schur = (
+            normal.shared
+            + torch.diag(damping * scale_shared)
+            - torch.einsum("tps,tpu->su", normal.cross, both[..., 1:])
+        )
         rhs = normal.grad_shared - torch.einsum("tps,tp->s", normal.cross, both[..., 0])
         d_shared = -torch.linalg.solve(schur, rhs)
     dx = -(both[..., 0] + (both[..., 1:] @ d_shared))

@@ -12,6 +12,7 @@ biased by as much. Speed is taken from positions smoothed over ``smooth_s``.
 The fit holds its feet still on these frames, and QC measures sliding on them: the fit's
 own feet cannot make its sliding figure look good.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -23,8 +24,9 @@ from ..body.skeleton import KEYPOINT_INDEX
 
 # The fit's foot contact points (FOOT_POINTS in QC, FOOT_CONTACT_FROM_KEYPOINTS in the
 # body model): left heel, left toe, right heel, right toe; each side's ankle stands in.
-CONTACT_KEYPOINTS = tuple(KEYPOINT_INDEX[f"{side}_{part}"] for side in ("left", "right")
-                          for part in ("heel", "big_toe"))
+CONTACT_KEYPOINTS = tuple(
+    KEYPOINT_INDEX[f"{side}_{part}"] for side in ("left", "right") for part in ("heel", "big_toe")
+)
 ANKLES = tuple(KEYPOINT_INDEX[f"{side}_ankle"] for side in ("left", "right") for _ in range(2))
 RESTING_PERCENTILE = 5.0
 
@@ -75,8 +77,13 @@ def _drop_short_runs(state: np.ndarray, min_frames: int) -> np.ndarray:
     return out
 
 
-def foot_contact(keypoints: np.ndarray, fps: float, heightmap: dict, valid: np.ndarray | None = None,
-                 settings: StanceSettings = StanceSettings()) -> np.ndarray:
+def foot_contact(
+    keypoints: np.ndarray,
+    fps: float,
+    heightmap: dict,
+    valid: np.ndarray | None = None,
+    settings: StanceSettings = StanceSettings(),
+) -> np.ndarray:
     """(T, 4) bool contact of left heel, left toe, right heel, right toe from keypoints (T, 23, 3)
     in the KEYPOINTS layout. ``valid`` (T, 23) marks triangulated keypoints; a foot keypoint
     never triangulated (a detector without feet) is replaced by its side's ankle."""
@@ -95,5 +102,6 @@ def foot_contact(keypoints: np.ndarray, fps: float, heightmap: dict, valid: np.n
     enter = (speed < settings.speed_on) & (height < settings.height_on)
     stay = (speed < settings.speed_off) & (height < settings.height_off)
     min_frames = max(1, int(round(settings.min_s * fps)))
-    return np.stack([_drop_short_runs(_hysteresis(enter[:, p], stay[:, p]), min_frames)
-                     for p in range(len(columns))], 1)
+    return np.stack(
+        [_drop_short_runs(_hysteresis(enter[:, p], stay[:, p]), min_frames) for p in range(len(columns))], 1
+    )

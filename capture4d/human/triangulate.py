@@ -16,6 +16,7 @@
    ``gate_px``), or when it is within ``max_gap_s`` of such a frame (one view, or none, and
    the time prior in between); otherwise dropped, with the reason counted.
 """
+
 from __future__ import annotations
 
 import warnings
@@ -30,9 +31,32 @@ from ..geometry import dlt, project_points
 
 # Bones whose length stays constant over a sequence (KEYPOINTS indices); each foot: ankle to
 # heel and big toe, heel to big toe, big to small toe.
-BONES = ((5, 7), (7, 9), (6, 8), (8, 10), (11, 13), (13, 15), (12, 14), (14, 16), (5, 6), (11, 12),
-         (5, 11), (6, 12), (1, 3), (2, 4), (0, 1), (0, 2),
-         (15, 19), (15, 17), (19, 17), (17, 18), (16, 22), (16, 20), (22, 20), (20, 21))
+BONES = (
+    (5, 7),
+    (7, 9),
+    (6, 8),
+    (8, 10),
+    (11, 13),
+    (13, 15),
+    (12, 14),
+    (14, 16),
+    (5, 6),
+    (11, 12),
+    (5, 11),
+    (6, 12),
+    (1, 3),
+    (2, 4),
+    (0, 1),
+    (0, 2),
+    (15, 19),
+    (15, 17),
+    (19, 17),
+    (17, 18),
+    (16, 22),
+    (16, 20),
+    (22, 20),
+    (20, 21),
+)
 FLIP = list(KEYPOINT_FLIP)
 SIDED = np.array([j != f for j, f in enumerate(KEYPOINT_FLIP)])
 # Why a joint-frame was kept or dropped (the ``status`` codes, in this order).
@@ -81,14 +105,25 @@ def triangulate(keypoints: np.ndarray, P: np.ndarray, fps: float, settings: Sett
     valid = status < len(KEPT)
     confidence = np.where(valid, np.sum(np.where(agree, conf, 0), 0) / np.maximum(agree.sum(0), 1), 0.0)
     counts = np.bincount(status.ravel(), minlength=len(STATUS))
-    return {"joints": joints, "valid": valid, "confidence": confidence, "residual_px": residual,
-            "swapped": swapped, "joints_dlt": plain, "keypoints": keypoints,
-            "status": status, "status_names": np.array(STATUS), "status_counts": counts, "view_offset_px": offset,
-            **info}
+    return {
+        "joints": joints,
+        "valid": valid,
+        "confidence": confidence,
+        "residual_px": residual,
+        "swapped": swapped,
+        "joints_dlt": plain,
+        "keypoints": keypoints,
+        "status": status,
+        "status_names": np.array(STATUS),
+        "status_counts": counts,
+        "view_offset_px": offset,
+        **info,
+    }
 
 
-def repair_swaps(keypoints: np.ndarray, P: np.ndarray, floor_conf: float,
-                 min_joints: int = 3, ratio: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+def repair_swaps(
+    keypoints: np.ndarray, P: np.ndarray, floor_conf: float, min_joints: int = 3, ratio: float = 0.5
+) -> tuple[np.ndarray, np.ndarray]:
     """Keypoints with left and right exchanged where a view (or every view) had them swapped, and
     (V, T) which view-frames were exchanged."""
     keypoints = keypoints.copy()
@@ -146,7 +181,7 @@ def _plausible(points, keypoints, weights, P, max_px):
     depth = np.einsum("vti,tji->vtj", P[:, :, 2, :3], np.nan_to_num(points)) + P[:, :, None, 2, 3]
     errors = _errors(P, keypoints, np.nan_to_num(points))
     seen = weights > 0
-    return (np.isfinite(points).all(-1) & np.all(~seen | (depth > 0), 0) & np.all(~seen | (errors < max_px), 0))
+    return np.isfinite(points).all(-1) & np.all(~seen | (depth > 0), 0) & np.all(~seen | (errors < max_px), 0)
 
 
 def _status(agree, residual, conf, max_gap):
@@ -155,9 +190,10 @@ def _status(agree, residual, conf, max_gap):
     two = agree.sum(0) >= 2
     near = _frames_to(two) <= max_gap
     status = np.select(
-        [two, near & (agree.sum(0) == 1), near,
-         (conf <= 0).all(0), ~detected.any(0), detected.sum(0) < 2],
-        range(len(STATUS) - 1), default=len(STATUS) - 1)
+        [two, near & (agree.sum(0) == 1), near, (conf <= 0).all(0), ~detected.any(0), detected.sum(0) < 2],
+        range(len(STATUS) - 1),
+        default=len(STATUS) - 1,
+    )
     return status
 
 
@@ -169,8 +205,15 @@ def _frames_to(mask: np.ndarray) -> np.ndarray:
     return np.minimum(t - before, after - t)
 
 
-def refine(start: np.ndarray, keypoints: np.ndarray, weights: np.ndarray, P: np.ndarray, fps: float,
-           settings: Settings = Settings(), offset_px: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
+def refine(
+    start: np.ndarray,
+    keypoints: np.ndarray,
+    weights: np.ndarray,
+    P: np.ndarray,
+    fps: float,
+    settings: Settings = Settings(),
+    offset_px: np.ndarray | None = None,
+) -> tuple[np.ndarray, dict]:
     """All keypoints (T, J, 3) refined together from ``start`` (NaN: no start, interpolated first);
     ``offset_px`` (V,): each view's typical residual, added to its kernel's scale and its gate.
 
@@ -180,8 +223,7 @@ def refine(start: np.ndarray, keypoints: np.ndarray, weights: np.ndarray, P: np.
     known = np.isfinite(start).all(-1)
     x = _fill_invalid(start, known)
     offset_px = np.zeros(len(P)) if offset_px is None else offset_px
-    problem = _Problem(keypoints[..., :2], weights, P, fps, settings, _bone_targets(start, known), x.copy(),
-                       offset_px)
+    problem = _Problem(keypoints[..., :2], weights, P, fps, settings, _bone_targets(start, known), x.copy(), offset_px)
     cost = problem.cost(x)
     iterations, converged = 0, False
     while iterations < settings.iterations and not converged:
@@ -235,8 +277,9 @@ class _Problem:
         # bone -> joint incidence of each bone's first and second end
         self.ends = [np.eye(joints)[:, self.bones[:, e]] for e in (0, 1)]
         # Temporal priors as differences over time (coefficients, scale): the acceleration.
-        self.temporal = [(c, scale) for c, scale in ((np.array([1.0, -2.0, 1.0]), fps**2 / s.accel_sigma_mps2),)
-                         if frames >= len(c)]
+        self.temporal = [
+            (c, scale) for c, scale in ((np.array([1.0, -2.0, 1.0]), fps**2 / s.accel_sigma_mps2),) if frames >= len(c)
+        ]
         # The temporal part of H in upper banded storage, joint-major (column = (joint, frame, coordinate)).
         self.time_band = np.zeros((self.band + 1, joints, frames, 3))
         for coeff, scale in self.temporal:
@@ -244,7 +287,7 @@ class _Problem:
             for p in range(span):
                 for q in range(p, span):
                     band = self.time_band[self.band - 3 * (q - p)]
-                    band[:, q:frames - span + 1 + q] += coeff[p] * coeff[q] * scale**2
+                    band[:, q : frames - span + 1 + q] += coeff[p] * coeff[q] * scale**2
         self.time_band = self.time_band.reshape(self.band + 1, -1)
         # Where each 3x3 block entry (i <= k) goes in the banded storage, joint-major.
         i, k = np.triu_indices(3)
@@ -255,7 +298,7 @@ class _Problem:
     @staticmethod
     def _difference(x, coeff, scale):
         span = len(coeff)
-        return scale * sum(c * x[p:len(x) - span + 1 + p] for p, c in enumerate(coeff))
+        return scale * sum(c * x[p : len(x) - span + 1 + p] for p, c in enumerate(coeff))
 
     def _reprojection(self, x):
         """Pixels (V, T, J, 2), depth (V, T, J) and normalised residuals of every detection."""
@@ -284,11 +327,12 @@ class _Problem:
         """(blocks (T, J, 3, 3), bones' u u^T (T, B, 3, 3), gradient (T, J, 3)) at x."""
         pix, depth, ok, r = self._reprojection(x)
         norm = np.sqrt((r**2).sum(-1))
-        w = np.where(ok & (norm <= self.gate), self.weights * np.minimum(1.0, self.huber / np.maximum(norm, 1e-12)),
-                     0.0)  # IRLS weights of the kernel
+        w = np.where(
+            ok & (norm <= self.gate), self.weights * np.minimum(1.0, self.huber / np.maximum(norm, 1e-12)), 0.0
+        )  # IRLS weights of the kernel
         with np.errstate(divide="ignore", invalid="ignore"):
             # d pixel / d X: (P_row - pixel * P_2) / depth, divided by sigma_px for normalised residuals
-            jac = (self.P[:, :, None, :2, :3] - pix[..., :, None] * self.P[:, :, None, None, 2, :3])
+            jac = self.P[:, :, None, :2, :3] - pix[..., :, None] * self.P[:, :, None, None, 2, :3]
             jac = np.where(ok[..., None, None], jac * (np.sqrt(w) / (depth * self.s.sigma_px))[..., None, None], 0.0)
         blocks = np.einsum("vtjai,vtjak->tjik", jac, jac) + np.eye(3) / self.s.start_sigma_m**2
         grad = np.einsum("vtjai,vtja->tji", jac, r * np.sqrt(w)[..., None])
@@ -306,7 +350,7 @@ class _Problem:
         for coeff, scale in self.temporal:
             res = self._difference(x, coeff, scale) * scale
             for p, c in enumerate(coeff):
-                grad[p:len(x) - len(coeff) + 1 + p] += c * res
+                grad[p : len(x) - len(coeff) + 1 + p] += c * res
         return blocks, uu, grad
 
     def _apply(self, blocks, uu, v):
@@ -319,7 +363,7 @@ class _Problem:
         for coeff, scale in self.temporal:
             res = self._difference(v, coeff, scale) * scale
             for p, c in enumerate(coeff):
-                out[p:len(v) - len(coeff) + 1 + p] += c * res
+                out[p : len(v) - len(coeff) + 1 + p] += c * res
         return out
 
     def solve(self, blocks, uu, grad, damping):
@@ -346,8 +390,9 @@ class _Problem:
             return (self._apply(blocks, uu, v) + extra * v).ravel()
 
         n = grad.size
-        step, _ = cg(LinearOperator((n, n), apply), -grad.ravel(), M=LinearOperator((n, n), precondition),
-                     rtol=1e-2, maxiter=100)  # an inexact step: the outer loop corrects it
+        step, _ = cg(
+            LinearOperator((n, n), apply), -grad.ravel(), M=LinearOperator((n, n), precondition), rtol=1e-2, maxiter=100
+        )  # an inexact step: the outer loop corrects it
         return step.reshape(grad.shape)
 
 

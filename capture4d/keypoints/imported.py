@@ -25,6 +25,7 @@ in every frame (Pose2Sim's ``pose-associated`` keeps each person's index), or ``
 follows everybody through the frames by 2D continuity and keeps the track seen the most
 (summed confidence).
 """
+
 from __future__ import annotations
 
 import json
@@ -59,16 +60,20 @@ def _known() -> str:
 def _layout_for(count: int, layout: str, where: str) -> str:
     if layout != "auto":
         if LAYOUTS[layout][0] != count:
-            raise InputError(f"{where}: {count} keypoints per person, but keypoints.import_layout is {layout!r} "
-                             f"({LAYOUTS[layout][0]}); known layouts: {_known()}")
+            raise InputError(
+                f"{where}: {count} keypoints per person, but keypoints.import_layout is {layout!r} "
+                f"({LAYOUTS[layout][0]}); known layouts: {_known()}"
+            )
         return layout
     matches = [name for name, (n, _) in LAYOUTS.items() if n == count]
     if len(matches) == 1:
         return matches[0]
     if not matches:
         raise InputError(f"{where}: {count} keypoints per person; known layouts: {_known()}")
-    raise InputError(f"{where}: {count} keypoints per person could be {' or '.join(matches)}: set "
-                     f"keypoints.import_layout to the detector's layout (known layouts: {_known()})")
+    raise InputError(
+        f"{where}: {count} keypoints per person could be {' or '.join(matches)}: set "
+        f"keypoints.import_layout to the detector's layout (known layouts: {_known()})"
+    )
 
 
 def _eye_spread(points: np.ndarray, layout: str) -> float:
@@ -88,9 +93,11 @@ def _check_25(points: np.ndarray, layout: str, where: str) -> None:
     other = "body_25b" if layout == "body_25" else "body_25"
     mine, theirs = _eye_spread(points, layout), _eye_spread(points, other)
     if mine > 0.1 and theirs < mine / 3:
-        raise InputError(f"{where}: keypoints.import_layout is {layout!r}, but the points read as {other!r} "
-                         f"(the eyes {mine:.2f} of the person's size from the nose as {layout}, "
-                         f"{theirs:.2f} as {other})")
+        raise InputError(
+            f"{where}: keypoints.import_layout is {layout!r}, but the points read as {other!r} "
+            f"(the eyes {mine:.2f} of the person's size from the nose as {layout}, "
+            f"{theirs:.2f} as {other})"
+        )
 
 
 def _convert(people: list[np.ndarray], layout: str, where: str) -> list[np.ndarray]:
@@ -121,16 +128,20 @@ def keypoint_files(view_dir: Path, where: str) -> list[Path]:
             continue
         cameras = sorted(p for p in folder.iterdir() if p.is_dir() and p.name.endswith("_json"))
         if len(cameras) > 1:
-            raise InputError(f"{folder} ({where}): {len(cameras)} camera folders "
-                             f"({', '.join(p.name for p in cameras)}); keep this view's one")
+            raise InputError(
+                f"{folder} ({where}): {len(cameras)} camera folders "
+                f"({', '.join(p.name for p in cameras)}); keep this view's one"
+            )
         files = sorted((cameras[0] if cameras else folder).glob("*.json"))
         if not files:
             raise InputError(f"{folder} ({where}): no OpenPose-style *.json keypoint files")
         return files
     if (view_dir / "keypoints.json").is_file():
         return [view_dir / "keypoints.json"]
-    raise InputError(f"{view_dir} ({where}): keypoints.backend is 'import' but there is no {'/, '.join(FOLDERS)}/ "
-                     "folder (OpenPose-style JSON) nor keypoints.json (COCO)")
+    raise InputError(
+        f"{view_dir} ({where}): keypoints.backend is 'import' but there is no {'/, '.join(FOLDERS)}/ "
+        "folder (OpenPose-style JSON) nor keypoints.json (COCO)"
+    )
 
 
 def read_openpose(files: list[Path], where: str, layout: str = "auto", person: str | int = "auto") -> np.ndarray:
@@ -144,16 +155,20 @@ def read_openpose(files: list[Path], where: str, layout: str = "auto", person: s
     for number, path in zip(numbers, files):
         try:
             people = json.loads(path.read_text())["people"]
-            found = [np.asarray(p.get("pose_keypoints_2d") or [], float).reshape(-1, 3) if p else np.zeros((0, 3))
-                     for p in people]
+            found = [
+                np.asarray(p.get("pose_keypoints_2d") or [], float).reshape(-1, 3) if p else np.zeros((0, 3))
+                for p in people
+            ]
         except (json.JSONDecodeError, KeyError, TypeError, AttributeError, ValueError) as err:
             raise InputError(f"{path} ({where}, field 'people'): not an OpenPose keypoint file ({err})") from None
         # An empty entry keeps its place: people[i] is person i in Pose2Sim's associated files.
         frames[number] = [p if len(p) and p[:, 2].any() else None for p in found]
         counts |= {len(p) for p in found if len(p)}
     if len(counts) > 1:
-        raise InputError(f"{files[0].parent} ({where}, field 'pose_keypoints_2d'): people with {sorted(counts)} "
-                         "keypoints in one view")
+        raise InputError(
+            f"{files[0].parent} ({where}, field 'pose_keypoints_2d'): people with {sorted(counts)} "
+            "keypoints in one view"
+        )
     if not counts:
         return np.zeros((len(frames), len(KEYPOINTS), 3))
     layout = _layout_for(counts.pop(), layout, f"{files[0].parent} ({where}, field 'pose_keypoints_2d')")
@@ -177,8 +192,9 @@ def read_coco(path: Path, where: str, layout: str = "auto", person: str | int = 
         if len(values) == 17 and annotation.get("foot_kpts"):
             feet = np.asarray(annotation["foot_kpts"], float).reshape(-1, 3)
             if len(feet) != 6:
-                raise InputError(f"{path} ({where}, field 'annotations[{i}].foot_kpts'): "
-                                 f"{len(feet)} keypoints; expected 6")
+                raise InputError(
+                    f"{path} ({where}, field 'annotations[{i}].foot_kpts'): {len(feet)} keypoints; expected 6"
+                )
             values = np.concatenate([values, feet])
         (values,) = _convert([values], _layout_for(len(values), layout, field), field)
         values[:, 2] = np.where(values[:, 2] > 0, annotation.get("score", 1.0), 0.0)  # COCO flags -> confidence
@@ -231,8 +247,9 @@ def _longest_track(frames: list[list[np.ndarray | None]], max_jump: float = 0.5)
     return [best["poses"].get(t) for t in range(len(frames))]
 
 
-def read_imported(view_dir: Path, scene: str, sequence: str, layout: str = "auto",
-                  person: str | int = "auto") -> np.ndarray:
+def read_imported(
+    view_dir: Path, scene: str, sequence: str, layout: str = "auto", person: str | int = "auto"
+) -> np.ndarray:
     """(N, 23, 3) keypoints (KEYPOINTS layout) for every recorded frame of a view."""
     where = f"scene {scene!r}, sequence {sequence!r}"
     files = keypoint_files(view_dir, where)

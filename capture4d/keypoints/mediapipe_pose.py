@@ -8,6 +8,7 @@ as the confidence,
 the person box is the landmarks' extent with a margin, and the person mask is
 BlazePose's segmentation.
 """
+
 from __future__ import annotations
 
 from collections.abc import Iterable
@@ -25,9 +26,13 @@ class BlazePose:
     def __init__(self, video: bool = True, model_complexity: int = 1, min_confidence: float = 0.5):
         import mediapipe as mp
 
-        self._pose = mp.solutions.pose.Pose(static_image_mode=not video, model_complexity=model_complexity,
-                                            enable_segmentation=True, min_detection_confidence=min_confidence,
-                                            min_tracking_confidence=min_confidence)
+        self._pose = mp.solutions.pose.Pose(
+            static_image_mode=not video,
+            model_complexity=model_complexity,
+            enable_segmentation=True,
+            min_detection_confidence=min_confidence,
+            min_tracking_confidence=min_confidence,
+        )
 
     def __call__(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Keypoints (23, 3) as (x, y, confidence) in pixels, a box (4,) and a mask (H, W);
@@ -68,9 +73,11 @@ def detect(frames: Iterable[np.ndarray], video: bool = True) -> tuple[np.ndarray
             progress(len(results), person_found=found)
     finally:
         detector.close()
-    return (np.array([r[0] for r in results]).reshape(-1, len(BLAZEPOSE_TO_KEYPOINTS), 3),
-            np.array([r[1] for r in results]).reshape(-1, 4),
-            np.array([r[2] for r in results]))
+    return (
+        np.array([r[0] for r in results]).reshape(-1, len(BLAZEPOSE_TO_KEYPOINTS), 3),
+        np.array([r[1] for r in results]).reshape(-1, 4),
+        np.array([r[2] for r in results]),
+    )
 
 
 def pck(predicted: np.ndarray, truth: np.ndarray, visible: np.ndarray, size: float, alpha: float = 0.05) -> float:

@@ -6,6 +6,7 @@ keypoint is hidden (by the scene or by the body itself), random dropouts, and wh
 frames with left and right swapped. It stands in for a learned detector so that the
 demo runs on a CPU in minutes; every output it writes says ``backend: simulated``.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -25,8 +26,15 @@ class NoiseModel:
     occluded_sigma_scale: float = 3.0
 
 
-def _occluded(scene_mesh, body_vertices, body_faces, eye: np.ndarray, points: np.ndarray,
-              tolerance_m: float = 0.04, limb_depth_m: float = 0.15) -> tuple[np.ndarray, np.ndarray]:
+def _occluded(
+    scene_mesh,
+    body_vertices,
+    body_faces,
+    eye: np.ndarray,
+    points: np.ndarray,
+    tolerance_m: float = 0.04,
+    limb_depth_m: float = 0.15,
+) -> tuple[np.ndarray, np.ndarray]:
     """(hidden by the scene, hidden by the body) for points seen from ``eye``.
 
     Keypoints lie inside the body, so the body hides one only when its surface is hit
@@ -34,8 +42,11 @@ def _occluded(scene_mesh, body_vertices, body_faces, eye: np.ndarray, points: np
     """
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(scene_mesh)
-    body_id = scene.add_triangles(o3d.t.geometry.TriangleMesh(
-        o3d.core.Tensor(body_vertices.astype(np.float32)), o3d.core.Tensor(body_faces.astype(np.int32))))
+    body_id = scene.add_triangles(
+        o3d.t.geometry.TriangleMesh(
+            o3d.core.Tensor(body_vertices.astype(np.float32)), o3d.core.Tensor(body_faces.astype(np.int32))
+        )
+    )
     direction = points - eye
     dist = np.linalg.norm(direction, axis=1)
     rays = np.concatenate([np.tile(eye, (len(points), 1)), direction / dist[:, None]], 1).astype(np.float32)
@@ -45,17 +56,27 @@ def _occluded(scene_mesh, body_vertices, body_faces, eye: np.ndarray, points: np
     return ~on_body & (t_hit < dist - tolerance_m), on_body & (t_hit < dist - limb_depth_m)
 
 
-def simulate(keypoints_world: np.ndarray, body_vertices: np.ndarray, body_faces: np.ndarray,
-             scene_vertices: np.ndarray, scene_faces: np.ndarray, K: np.ndarray, c2w: np.ndarray,
-             size: tuple[int, int], noise: NoiseModel, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def simulate(
+    keypoints_world: np.ndarray,
+    body_vertices: np.ndarray,
+    body_faces: np.ndarray,
+    scene_vertices: np.ndarray,
+    scene_faces: np.ndarray,
+    K: np.ndarray,
+    c2w: np.ndarray,
+    size: tuple[int, int],
+    noise: NoiseModel,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray]:
     """Keypoints (T, J, 3) and person boxes (T, 4: x0, y0, x1, y1) for one view.
 
     ``keypoints_world`` (T, J, 3) in the KEYPOINTS layout, ``body_vertices`` (T, V, 3) and ``c2w`` (T, 4, 4) are
     per synchronised frame; ``K`` and ``size`` are the upright image's.
     """
     width, height = size
-    scene_mesh = o3d.t.geometry.TriangleMesh(o3d.core.Tensor(scene_vertices.astype(np.float32)),
-                                             o3d.core.Tensor(scene_faces.astype(np.int32)))
+    scene_mesh = o3d.t.geometry.TriangleMesh(
+        o3d.core.Tensor(scene_vertices.astype(np.float32)), o3d.core.Tensor(scene_faces.astype(np.int32))
+    )
     frames, joints = keypoints_world.shape[:2]
     out = np.zeros((frames, joints, 3))
     boxes = np.zeros((frames, 4))

@@ -8,6 +8,7 @@ A RANSAC over minimal samples of three points, then refits on the inliers, keeps
 depths (moving people, sky, a bad triangulation) from bending it. Chaining composes the
 similarities: every chunk goes into the first chunk's frame.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -35,8 +36,9 @@ class ChunkScene:
     confidence: np.ndarray
 
 
-def grow_chunks(frames: int, size: int, overlap: int, reconstruct: Callable[[int, int], ChunkScene | None],
-                grow: float = 1.5) -> list[tuple[tuple[int, int], ChunkScene]]:
+def grow_chunks(
+    frames: int, size: int, overlap: int, reconstruct: Callable[[int, int], ChunkScene | None], grow: float = 1.5
+) -> list[tuple[tuple[int, int], ChunkScene]]:
     """Chunks of ``size`` of ``frames`` frames (a few more where a short tail would be left), adjacent
     ones sharing ``overlap``, the last one ending at the last frame. ``reconstruct(start, stop)``
     gives the chunk of frames [start, stop), or None where it cannot (structure from motion
@@ -90,9 +92,15 @@ def _residuals(source: np.ndarray, target: np.ndarray, fit: tuple) -> np.ndarray
     return np.linalg.norm(target - (s * source @ rotation.T + translation), axis=1)
 
 
-def robust_procrustes(source: np.ndarray, target: np.ndarray, threshold: float = 0.02, iterations: int = 300,
-                      rng: np.random.Generator | None = None, with_scale: bool = True,
-                      absolute: float | None = None) -> tuple[tuple[float, np.ndarray, np.ndarray], np.ndarray]:
+def robust_procrustes(
+    source: np.ndarray,
+    target: np.ndarray,
+    threshold: float = 0.02,
+    iterations: int = 300,
+    rng: np.random.Generator | None = None,
+    with_scale: bool = True,
+    absolute: float | None = None,
+) -> tuple[tuple[float, np.ndarray, np.ndarray], np.ndarray]:
     """Eq. 3-4 robust to outliers: RANSAC over three-point samples, inliers within
     ``threshold`` times the target's spread (median distance from its median: the units are
     arbitrary; ``absolute``: within that distance instead), then two refits on the inliers.
@@ -130,8 +138,9 @@ def pixel_grid(image_size: tuple[int, int], shape: tuple[int, int]) -> tuple[np.
     return np.meshgrid(u, v)
 
 
-def unproject(depth: np.ndarray, K: np.ndarray, image_size: tuple[int, int], c2w: np.ndarray,
-              cells: np.ndarray) -> np.ndarray:
+def unproject(
+    depth: np.ndarray, K: np.ndarray, image_size: tuple[int, int], c2w: np.ndarray, cells: np.ndarray
+) -> np.ndarray:
     """World points (M, 3) of the map cells ``cells`` (M flat indices) of one depth map (h, w)."""
     u, v = (grid.ravel()[cells] for grid in pixel_grid(image_size, depth.shape))
     z = depth.ravel()[cells]
@@ -139,8 +148,13 @@ def unproject(depth: np.ndarray, K: np.ndarray, image_size: tuple[int, int], c2w
     return camera @ c2w[:3, :3].T + c2w[:3, 3]
 
 
-def overlap_points(earlier: ChunkScene, later: ChunkScene, min_confidence: float = 0.0, max_points: int = 20000,
-                   rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
+def overlap_points(
+    earlier: ChunkScene,
+    later: ChunkScene,
+    min_confidence: float = 0.0,
+    max_points: int = 20000,
+    rng: np.random.Generator | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Corresponding points of the frames both chunks hold: (later's, earlier's), each (M, 3) in
     its own chunk's frame, from the cells where both depth maps have depth."""
     rng = rng or np.random.default_rng(0)
@@ -149,8 +163,12 @@ def overlap_points(earlier: ChunkScene, later: ChunkScene, min_confidence: float
     for a, b in zip(rows_a, rows_b):
         if earlier.depth[a].shape != later.depth[b].shape:
             raise ValueError(f"frame {earlier.frame_ids[a]}: the chunks' depth maps differ in size")
-        both = ((earlier.confidence[a] > min_confidence) & (later.confidence[b] > min_confidence)
-                & (earlier.depth[a] > 0) & (later.depth[b] > 0))
+        both = (
+            (earlier.confidence[a] > min_confidence)
+            & (later.confidence[b] > min_confidence)
+            & (earlier.depth[a] > 0)
+            & (later.depth[b] > 0)
+        )
         cells = np.flatnonzero(both)
         sources.append(unproject(later.depth[b], later.K, later.image_size, later.c2w[b], cells))
         targets.append(unproject(earlier.depth[a], earlier.K, earlier.image_size, earlier.c2w[a], cells))
@@ -171,8 +189,9 @@ def transform_cameras(matrix: np.ndarray, c2w: np.ndarray) -> np.ndarray:
     return out
 
 
-def _boundary(earlier: ChunkScene, later: ChunkScene, g_earlier: np.ndarray, g_later: np.ndarray,
-              inliers: np.ndarray) -> dict:
+def _boundary(
+    earlier: ChunkScene, later: ChunkScene, g_earlier: np.ndarray, g_later: np.ndarray, inliers: np.ndarray
+) -> dict:
     """The drift at one chunk boundary, in the first chunk's units: how far the two chunks'
     cameras of the shared frames still disagree once both are in the common frame."""
     _, rows_a, rows_b = np.intersect1d(earlier.frame_ids, later.frame_ids, return_indices=True)
@@ -180,17 +199,27 @@ def _boundary(earlier: ChunkScene, later: ChunkScene, g_earlier: np.ndarray, g_l
     cam_b = transform_cameras(g_later, later.c2w[rows_b])
     gap = np.linalg.norm(cam_a[:, :3, 3] - cam_b[:, :3, 3], axis=1)
     shared = earlier.frame_ids[rows_a]
-    return {"shared_frames": [int(shared.min()), int(shared.max())], "shared_count": int(len(shared)),
-            "points": int(len(inliers)), "inlier_ratio": float(inliers.mean()),
-            "link_scale": split_similarity(g_later)[0] / split_similarity(g_earlier)[0],
-            "scale": split_similarity(g_later)[0],
-            "centre_gap_median": float(np.median(gap)), "centre_gap_max": float(gap.max()),
-            "rotation_gap_median_deg": float(np.median(rotation_angle_deg(cam_a[:, :3, :3], cam_b[:, :3, :3])))}
+    return {
+        "shared_frames": [int(shared.min()), int(shared.max())],
+        "shared_count": int(len(shared)),
+        "points": int(len(inliers)),
+        "inlier_ratio": float(inliers.mean()),
+        "link_scale": split_similarity(g_later)[0] / split_similarity(g_earlier)[0],
+        "scale": split_similarity(g_later)[0],
+        "centre_gap_median": float(np.median(gap)),
+        "centre_gap_max": float(gap.max()),
+        "rotation_gap_median_deg": float(np.median(rotation_angle_deg(cam_a[:, :3, :3], cam_b[:, :3, :3]))),
+    }
 
 
-def chain_chunks(chunks: list[ChunkScene], threshold: float = 0.02, min_points: int = 30,
-                 min_confidence: float = 0.0, min_inliers: float = 0.0,
-                 rng: np.random.Generator | None = None) -> tuple[list[np.ndarray], list[dict]]:
+def chain_chunks(
+    chunks: list[ChunkScene],
+    threshold: float = 0.02,
+    min_points: int = 30,
+    min_confidence: float = 0.0,
+    min_inliers: float = 0.0,
+    rng: np.random.Generator | None = None,
+) -> tuple[list[np.ndarray], list[dict]]:
     """Similarities (4x4) taking each chunk into the first chunk's frame, and the drift report
     per boundary. A boundary with fewer than ``min_points`` corresponding points, or where fewer
     than ``min_inliers`` of them agree with the fit (two chunks whose shapes of the shared scene
@@ -200,19 +229,24 @@ def chain_chunks(chunks: list[ChunkScene], threshold: float = 0.02, min_points: 
     for k in range(1, len(chunks)):
         source, target = overlap_points(chunks[k - 1], chunks[k], min_confidence, rng=rng)
         if len(source) < min_points:
-            raise ValueError(f"chunks {k - 1} and {k} (frames {chunks[k].frame_ids[0]}-{chunks[k - 1].frame_ids[-1]}) "
-                             f"share {len(source)} points with depth in both (need {min_points}): the chunks "
-                             "cannot be aligned; use a larger chunk overlap")
+            raise ValueError(
+                f"chunks {k - 1} and {k} (frames {chunks[k].frame_ids[0]}-{chunks[k - 1].frame_ids[-1]}) "
+                f"share {len(source)} points with depth in both (need {min_points}): the chunks "
+                "cannot be aligned; use a larger chunk overlap"
+            )
         fit, inliers = robust_procrustes(source, target, threshold, rng=rng)
         if inliers.mean() < min_inliers:
             shared = np.intersect1d(chunks[k - 1].frame_ids, chunks[k].frame_ids)
-            raise ValueError(f"chunks {k - 1} and {k} (shared frames {shared.min()}-{shared.max()}): "
-                             f"{inliers.mean():.0%} of their {len(source)} shared points agree once aligned "
-                             f"(need {min_inliers:.0%}); "
-                             "one of them is reconstructed wrong (a phone that hardly moves?)")
+            raise ValueError(
+                f"chunks {k - 1} and {k} (shared frames {shared.min()}-{shared.max()}): "
+                f"{inliers.mean():.0%} of their {len(source)} shared points agree once aligned "
+                f"(need {min_inliers:.0%}); "
+                "one of them is reconstructed wrong (a phone that hardly moves?)"
+            )
         transforms.append(transforms[-1] @ similarity_matrix(*fit))
-        boundaries.append({"chunks": [k - 1, k], **_boundary(chunks[k - 1], chunks[k], transforms[-2], transforms[-1],
-                                                              inliers)})
+        boundaries.append(
+            {"chunks": [k - 1, k], **_boundary(chunks[k - 1], chunks[k], transforms[-2], transforms[-1], inliers)}
+        )
     return transforms, boundaries
 
 

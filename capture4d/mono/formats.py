@@ -23,6 +23,7 @@ Human, one ``human.npz`` per view (VIMO / GVHMR / 4D-Humans-style, per frame):
   pixel s (x, y) + (tx, ty), with s = fx / z for the pelvis depth z;
 - ``K`` (3, 3): the intrinsics the camera refers to.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -51,8 +52,9 @@ def _field(arrays: dict, key: str, shape: tuple, path, where: dict, dtype=float)
 def _frame_ids(arrays: dict, path, where: dict) -> np.ndarray:
     ids = _field(arrays, "frame_ids", (None,), path, where)
     if not len(ids) or np.any(ids != np.round(ids)) or np.any(ids < 0) or np.any(np.diff(ids) <= 0):
-        raise InputError(f"{describe(path, field='frame_ids', **where)}: expected increasing whole frame "
-                         "numbers from 0")
+        raise InputError(
+            f"{describe(path, field='frame_ids', **where)}: expected increasing whole frame numbers from 0"
+        )
     return ids.astype(int)
 
 
@@ -80,13 +82,21 @@ def read_scene_chunk(path: str | Path, scene: str | None = None, sequence: str |
     if np.any(confidence < 0) or np.any(confidence > 1) or not np.all(np.isfinite(confidence)):
         raise InputError(f"{describe(path, field='confidence', **where)}: expected values in [0, 1]")
     usable = np.isfinite(depth) & (depth > 0)
-    return ChunkScene(ids, c2w, K, (int(size[0]), int(size[1])), np.where(usable, depth, 0.0),
-                      np.where(usable, confidence, 0.0))
+    return ChunkScene(
+        ids, c2w, K, (int(size[0]), int(size[1])), np.where(usable, depth, 0.0), np.where(usable, confidence, 0.0)
+    )
 
 
 def write_scene_chunk(path: str | Path, chunk: ChunkScene) -> None:
-    write_npz(path, frame_ids=chunk.frame_ids, c2w=chunk.c2w, K=chunk.K, image_size=np.asarray(chunk.image_size),
-              depth=chunk.depth.astype(np.float32), confidence=chunk.confidence.astype(np.float32))
+    write_npz(
+        path,
+        frame_ids=chunk.frame_ids,
+        c2w=chunk.c2w,
+        K=chunk.K,
+        image_size=np.asarray(chunk.image_size),
+        depth=chunk.depth.astype(np.float32),
+        confidence=chunk.confidence.astype(np.float32),
+    )
 
 
 def read_human(path: str | Path, scene: str | None = None, sequence: str | None = None) -> dict[str, np.ndarray]:
@@ -98,12 +108,15 @@ def read_human(path: str | Path, scene: str | None = None, sequence: str | None 
     if pose.ndim == 2 and pose.shape[1:] == ((NUM_JOINTS - 1) * 3,):
         arrays["body_pose"] = pose.reshape(len(pose), NUM_JOINTS - 1, 3)
     betas = np.asarray(arrays["betas"])
-    out = {"frame_ids": ids,
-           "global_orient": _field(arrays, "global_orient", (n, 3), path, where),
-           "body_pose": _field(arrays, "body_pose", (n, NUM_JOINTS - 1, 3), path, where),
-           "betas": _field(arrays, "betas", (NUM_BETAS,) if betas.ndim == 1 else (n, NUM_BETAS), path, where),
-           "cam": _field(arrays, "cam", (n, 3), path, where), "K": _field(arrays, "K", (3, 3), path, where),
-           "valid": (_field(arrays, "valid", (n,), path, where, bool) if "valid" in arrays else np.ones(n, bool))}
+    out = {
+        "frame_ids": ids,
+        "global_orient": _field(arrays, "global_orient", (n, 3), path, where),
+        "body_pose": _field(arrays, "body_pose", (n, NUM_JOINTS - 1, 3), path, where),
+        "betas": _field(arrays, "betas", (NUM_BETAS,) if betas.ndim == 1 else (n, NUM_BETAS), path, where),
+        "cam": _field(arrays, "cam", (n, 3), path, where),
+        "K": _field(arrays, "K", (3, 3), path, where),
+        "valid": (_field(arrays, "valid", (n,), path, where, bool) if "valid" in arrays else np.ones(n, bool)),
+    }
     for key in ("global_orient", "body_pose", "betas", "cam", "K"):
         _finite(out[key][out["valid"]] if key in ("global_orient", "body_pose", "cam") else out[key], key, path, where)
     if np.any(out["cam"][out["valid"], 0] <= 0):

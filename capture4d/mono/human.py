@@ -6,6 +6,7 @@ and the mean shape. The body's metric size is the only depth cue, so the depth i
 the weak-perspective scale s = fx / z of eq. 5; both facings are tried (towards and away
 from the camera) and the one that fits better kept.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -48,8 +49,10 @@ def _initial(model: BodyModel, keypoints: np.ndarray, K: np.ndarray, facing: str
     """Upright, facing one way, arms down, at the depth where the rest torso spans the detected one."""
     dtype = model.v_template.dtype
     rest = model.rest_joints(torch.zeros(model.shapedirs.shape[-1], dtype=dtype)).numpy()
-    rest_torso = np.linalg.norm(0.5 * (rest[J["left_shoulder"]] + rest[J["right_shoulder"]])
-                                - 0.5 * (rest[J["left_hip"]] + rest[J["right_hip"]]))
+    rest_torso = np.linalg.norm(
+        0.5 * (rest[J["left_shoulder"]] + rest[J["right_shoulder"]])
+        - 0.5 * (rest[J["left_hip"]] + rest[J["right_hip"]])
+    )
     px = keypoints[..., :2]
     torso_px = np.linalg.norm(0.5 * (px[:, 5] + px[:, 6]) - 0.5 * (px[:, 11] + px[:, 12]), axis=1)
     depth = K[0, 0] * rest_torso / np.maximum(torso_px, 1.0)
@@ -70,8 +73,15 @@ def _keypoints(model: BodyModel, params: dict, vertex_ids: torch.Tensor, betas: 
     return torch.cat([face, out["joints"][:, list(COCO_BODY_FROM_SMPL)], feet], 1)
 
 
-def _frame_losses(model: BodyModel, params: dict, observed: torch.Tensor, K: torch.Tensor, scale_px: float,
-                  prior: float, joints: tuple | slice = slice(None)) -> torch.Tensor:
+def _frame_losses(
+    model: BodyModel,
+    params: dict,
+    observed: torch.Tensor,
+    K: torch.Tensor,
+    scale_px: float,
+    prior: float,
+    joints: tuple | slice = slice(None),
+) -> torch.Tensor:
     """(T,) per-frame loss: confidence-weighted robust reprojection (px^2) plus the pose prior."""
     ids = torch.cat([model.coco_face_vertices, model.foot_keypoint_vertices])
     betas = torch.zeros(model.shapedirs.shape[-1], dtype=observed.dtype)
@@ -89,8 +99,9 @@ def _frame_losses(model: BodyModel, params: dict, observed: torch.Tensor, K: tor
 
 def _minimise(names: list[str], params: dict, losses, iterations: int, what: str) -> None:
     variables = [params[n].requires_grad_(True) for n in names]
-    optimizer = torch.optim.LBFGS(variables, lr=1.0, max_iter=iterations, history_size=30,
-                                  line_search_fn="strong_wolfe", tolerance_change=1e-10)
+    optimizer = torch.optim.LBFGS(
+        variables, lr=1.0, max_iter=iterations, history_size=30, line_search_fn="strong_wolfe", tolerance_change=1e-10
+    )
 
     def closure():
         optimizer.zero_grad()
@@ -105,8 +116,14 @@ def _minimise(names: list[str], params: dict, losses, iterations: int, what: str
         v.requires_grad_(False)
 
 
-def fit_single_view(model: BodyModel, keypoints: np.ndarray, K: np.ndarray, min_conf: float = 0.1,
-                    iterations: tuple[int, int] = (40, 120), prior: float = 200.0) -> dict[str, np.ndarray]:
+def fit_single_view(
+    model: BodyModel,
+    keypoints: np.ndarray,
+    K: np.ndarray,
+    min_conf: float = 0.1,
+    iterations: tuple[int, int] = (40, 120),
+    prior: float = 200.0,
+) -> dict[str, np.ndarray]:
     """SMPL per frame (mean shape) in the camera's frame from keypoints (T, 23, 3) of one view,
     with eq. 5's weak-perspective camera. A frame whose torso was not detected is not valid
     and holds the nearest valid frame's body."""
@@ -120,16 +137,27 @@ def fit_single_view(model: BodyModel, keypoints: np.ndarray, K: np.ndarray, min_
     candidates = []
     for facing in FACING:  # stage 1: orientation and position on the torso, each facing
         params = _initial(model, obs[valid], K, facing)
-        _minimise(["global_orient", "transl"], params,
-                  lambda p=params: _frame_losses(model, p, observed, Kt, 50.0, 0.0, TORSO), iterations[0],
-                  f"single-view fit, facing {facing}")
+        _minimise(
+            ["global_orient", "transl"],
+            params,
+            lambda p=params: _frame_losses(model, p, observed, Kt, 50.0, 0.0, TORSO),
+            iterations[0],
+            f"single-view fit, facing {facing}",
+        )
         with torch.no_grad():
             candidates.append((params, _frame_losses(model, params, observed, Kt, 50.0, 0.0)))
     pick = (candidates[1][1] < candidates[0][1])[:, None]
-    params = {k: torch.where(pick.reshape(-1, *[1] * (v.dim() - 1)), candidates[1][0][k], v)
-              for k, v in candidates[0][0].items()}
-    _minimise(list(params), params, lambda: _frame_losses(model, params, observed, Kt, 10.0, prior),
-              iterations[1], "single-view fit, all")
+    params = {
+        k: torch.where(pick.reshape(-1, *[1] * (v.dim() - 1)), candidates[1][0][k], v)
+        for k, v in candidates[0][0].items()
+    }
+    _minimise(
+        list(params),
+        params,
+        lambda: _frame_losses(model, params, observed, Kt, 10.0, prior),
+        iterations[1],
+        "single-view fit, all",
+    )
     fitted = np.flatnonzero(valid)  # each frame's row: its own, else the nearest fitted frame's
     rows = np.round(np.interp(np.arange(len(obs)), fitted, np.arange(len(fitted)))).astype(int)
     out = {k: v.detach().numpy()[rows] for k, v in params.items()}
@@ -137,7 +165,14 @@ def fit_single_view(model: BodyModel, keypoints: np.ndarray, K: np.ndarray, min_
     residual = np.full(len(obs), np.nan)
     with torch.no_grad():  # a wide kernel: about the confidence-weighted RMS error
         residual[valid] = _frame_losses(model, params, observed, Kt, 1e6, 0.0).sqrt().numpy()
-    return {"global_orient": out["global_orient"], "body_pose": out["body_pose"], "betas": betas,
-            "cam": weak_perspective(out["transl"], pelvis_rest(model, betas), K), "K": np.asarray(K, float),
-            "valid": valid, "frame_ids": np.arange(len(obs)), "facing_away": pick[:, 0].numpy()[rows],
-            "reprojection_px": residual}
+    return {
+        "global_orient": out["global_orient"],
+        "body_pose": out["body_pose"],
+        "betas": betas,
+        "cam": weak_perspective(out["transl"], pelvis_rest(model, betas), K),
+        "K": np.asarray(K, float),
+        "valid": valid,
+        "frame_ids": np.arange(len(obs)),
+        "facing_away": pick[:, 0].numpy()[rows],
+        "reprojection_px": residual,
+    }

@@ -10,6 +10,7 @@ standing foot is at the sole's depth), looked up at the nearest map cell with de
 depth along a row, where the nearest cell below the foot is nearer the camera; on the demo
 that took eq. 6's error from -11 % to -5 %).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -38,9 +39,17 @@ def _nearest_cells(valid: np.ndarray, radius_cells: float, same_row: bool = Fals
     return (rows * valid.shape[1] + cols).ravel(), (distance <= radius_cells).ravel()
 
 
-def metric_scale(depth: np.ndarray, confidence: np.ndarray, K: np.ndarray, image_size: tuple[int, int],
-                 points: np.ndarray, use: np.ndarray, min_confidence: float = 0.0, search_px: float = 0.0,
-                 same_row: bool = False) -> dict:
+def metric_scale(
+    depth: np.ndarray,
+    confidence: np.ndarray,
+    K: np.ndarray,
+    image_size: tuple[int, int],
+    points: np.ndarray,
+    use: np.ndarray,
+    min_confidence: float = 0.0,
+    search_px: float = 0.0,
+    same_row: bool = False,
+) -> dict:
     """Eq. 6. ``depth``, ``confidence`` (T, h, w) per frame in the common units; ``points`` (T, P, 3)
     body points in each frame's camera (metres), ``use`` (T, P) the ones to sample; a point without
     depth at its cell takes the nearest cell's within ``search_px`` (in its row with ``same_row``:
@@ -60,8 +69,9 @@ def metric_scale(depth: np.ndarray, confidence: np.ndarray, K: np.ndarray, image
         inside = (u > -0.5) & (u < width - 0.5) & (v > -0.5) & (v < height - 0.5)
         col = np.clip(((u + 0.5) * cols / width).astype(int), 0, cols - 1)
         row = np.clip(((v + 0.5) * rows / height).astype(int), 0, rows - 1)
-        nearest, reach = _nearest_cells((depth[t] > 0) & (confidence[t] > min_confidence), search_px / cell + 0.5,
-                                        same_row)
+        nearest, reach = _nearest_cells(
+            (depth[t] > 0) & (confidence[t] > min_confidence), search_px / cell + 0.5, same_row
+        )
         flat = row * cols + col
         hit = inside & reach[flat]
         if hit.any():
@@ -72,14 +82,20 @@ def metric_scale(depth: np.ndarray, confidence: np.ndarray, K: np.ndarray, image
     ratio = np.concatenate(ratios)
     scale = float(np.median(ratio))
     p25, p75 = np.percentile(ratio, [25, 75])
-    return {"scale": scale, "points": int(len(ratio)), "frames": frames,
-            "p25": float(p25), "p75": float(p75), "relative_iqr": float((p75 - p25) / scale),
-            "relative_mad": float(np.median(np.abs(ratio - scale)) / scale)}
+    return {
+        "scale": scale,
+        "points": int(len(ratio)),
+        "frames": frames,
+        "p25": float(p25),
+        "p75": float(p75),
+        "relative_iqr": float((p75 - p25) / scale),
+        "relative_mad": float(np.median(np.abs(ratio - scale)) / scale),
+    }
 
 
-
-def sample_points(vertices: np.ndarray, faces: np.ndarray, foot_vertices: np.ndarray, valid: np.ndarray,
-                  mode: str, step: int = 10) -> tuple[np.ndarray, np.ndarray]:
+def sample_points(
+    vertices: np.ndarray, faces: np.ndarray, foot_vertices: np.ndarray, valid: np.ndarray, mode: str, step: int = 10
+) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 6's body points (T, P, 3) in each camera and which to use (T, P): every ``step``-th
     vertex facing the camera (``body``), or the feet's heel and toe points (``feet``); frames
     not ``valid`` are not used."""

@@ -7,6 +7,7 @@ offset). The scan's world then comes from the view's frames that were registered
 scene's sparse model (their 2D-3D matches, from ``register_views``): a rigid transform
 (optionally a similarity) fitted robustly to those cameras.
 """
+
 from __future__ import annotations
 
 import cv2
@@ -41,16 +42,26 @@ def chained(chunks: list[ChunkScene], transforms: list[np.ndarray], frames: int)
         depth[ids] = chunk.depth[rows] * split_similarity(transform)[0]
         confidence[ids] = chunk.confidence[rows]
     cameras, report = fill(have, c2w, frames)
-    return {"c2w": cameras, "depth": depth, "confidence": confidence, "has_map": owner >= 0, "owner": owner,
-            "interpolated": report["filled"] + report["held_at_ends"]}
+    return {
+        "c2w": cameras,
+        "depth": depth,
+        "confidence": confidence,
+        "has_map": owner >= 0,
+        "owner": owner,
+        "interpolated": report["filled"] + report["held_at_ends"],
+    }
 
 
 def camera_bodies(model: BodyModel, human: dict) -> dict[str, np.ndarray]:
     """The bodies in each frame's camera (metres): parameters, ``vertices``, ``joints``."""
     pelvis = pelvis_rest(model, human["betas"])
     transl = camera_translation(human["cam"], pelvis, human["K"])
-    body = {"global_orient": human["global_orient"], "body_pose": human["body_pose"],
-            "betas": human["betas"], "transl": transl}
+    body = {
+        "global_orient": human["global_orient"],
+        "body_pose": human["body_pose"],
+        "betas": human["betas"],
+        "transl": transl,
+    }
     return {**body, **model.pose(body)}
 
 
@@ -67,8 +78,9 @@ def bodies_in_frame(model: BodyModel, body: dict, c2w: np.ndarray) -> dict[str, 
     orient, transl = np.zeros_like(body["global_orient"]), np.zeros_like(body["transl"])
     for t in range(len(c2w)):
         rest = pelvis[t] if pelvis.ndim == 2 else pelvis
-        orient[t:t + 1], transl[t:t + 1] = transform_body(c2w[t], body["global_orient"][t:t + 1],
-                                                         body["transl"][t:t + 1], rest)
+        orient[t : t + 1], transl[t : t + 1] = transform_body(
+            c2w[t], body["global_orient"][t : t + 1], body["transl"][t : t + 1], rest
+        )
     moved = {"global_orient": orient, "body_pose": body["body_pose"], "betas": body["betas"], "transl": transl}
     posed = model.pose(moved)
     with torch.no_grad():
@@ -76,8 +88,9 @@ def bodies_in_frame(model: BodyModel, body: dict, c2w: np.ndarray) -> dict[str, 
     return {**moved, "joints": posed["joints"], "feet": feet}
 
 
-def anchor_cameras(registration: dict[str, np.ndarray], K: np.ndarray, start: int,
-                   frames: int) -> dict[int, np.ndarray]:
+def anchor_cameras(
+    registration: dict[str, np.ndarray], K: np.ndarray, start: int, frames: int
+) -> dict[int, np.ndarray]:
     """The view's frames registered into the scene's sparse model (``register_views``'s 2D-3D
     inlier matches, COLMAP's pixels), as scene-world cameras keyed by synchronised frame."""
     corner = pixel_corner_intrinsics(K)
@@ -87,9 +100,13 @@ def anchor_cameras(registration: dict[str, np.ndarray], K: np.ndarray, start: in
         if not 0 <= frame < frames:
             continue
         here = registration["point_frame"] == raw
-        ok, rvec, tvec = cv2.solvePnP(registration["points3D"][here].astype(float),
-                                      registration["points2D"][here].astype(float), corner, None,
-                                      flags=cv2.SOLVEPNP_ITERATIVE)
+        ok, rvec, tvec = cv2.solvePnP(
+            registration["points3D"][here].astype(float),
+            registration["points2D"][here].astype(float),
+            corner,
+            None,
+            flags=cv2.SOLVEPNP_ITERATIVE,
+        )
         if ok:
             anchors[frame] = invert(rigid(cv2.Rodrigues(rvec)[0], tvec.ravel()))
     return anchors
@@ -98,12 +115,14 @@ def anchor_cameras(registration: dict[str, np.ndarray], K: np.ndarray, start: in
 def _camera_points(c2w: np.ndarray) -> np.ndarray:
     """(N * 4, 3) each camera's centre and a point AXIS_M along each of its axes."""
     centres = c2w[:, None, :3, 3]
-    return (centres + np.concatenate([np.zeros((len(c2w), 1, 3)), AXIS_M * np.swapaxes(c2w[:, :3, :3], 1, 2)], 1)
-            ).reshape(-1, 3)
+    return (
+        centres + np.concatenate([np.zeros((len(c2w), 1, 3)), AXIS_M * np.swapaxes(c2w[:, :3, :3], 1, 2)], 1)
+    ).reshape(-1, 3)
 
 
-def register_to_scene(c2w: np.ndarray, anchors: dict[int, np.ndarray], threshold_m: float = 0.3,
-                      rng: np.random.Generator | None = None) -> tuple[np.ndarray, dict]:
+def register_to_scene(
+    c2w: np.ndarray, anchors: dict[int, np.ndarray], threshold_m: float = 0.3, rng: np.random.Generator | None = None
+) -> tuple[np.ndarray, dict]:
     """The rigid transform (4x4) taking metric cameras ``c2w`` onto the anchors, robust to wrong
     registrations (rigid: the metric scale stays eq. 6's); and a report with what a similarity's
     scale would have been (1: eq. 6 found the scene's scale)."""
@@ -117,9 +136,13 @@ def register_to_scene(c2w: np.ndarray, anchors: dict[int, np.ndarray], threshold
     matrix = similarity_matrix(*fit)
     moved = transform_cameras(matrix, c2w[frames])
     residual = np.linalg.norm(moved[:, :3, 3] - target[:, :3, 3], axis=1)
-    return matrix, {"anchors": len(frames), "inlier_anchors": int(inliers.reshape(-1, 4)[:, 0].sum()),
-                    "residual_median_m": float(np.median(residual)), "residual_max_m": float(residual.max()),
-                    "scale_to_scene": float(similarity[0])}
+    return matrix, {
+        "anchors": len(frames),
+        "inlier_anchors": int(inliers.reshape(-1, 4)[:, 0].sum()),
+        "residual_median_m": float(np.median(residual)),
+        "residual_max_m": float(residual.max()),
+        "scale_to_scene": float(similarity[0]),
+    }
 
 
 def bodies_in_world(model: BodyModel, body: dict, matrix: np.ndarray) -> dict[str, np.ndarray]:

@@ -2,6 +2,7 @@
 
 Figures are drawn with matplotlib's object interface (no pyplot state, no display needed).
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -22,8 +23,14 @@ def _save(fig: Figure, path: str | Path) -> None:
         fig.savefig(tmp, dpi=DPI)
 
 
-def registration(path, views: list[str], registered_ratio: np.ndarray, residuals_px: dict[str, np.ndarray],
-                 min_ratio: float, max_px: float) -> None:
+def registration(
+    path,
+    views: list[str],
+    registered_ratio: np.ndarray,
+    residuals_px: dict[str, np.ndarray],
+    min_ratio: float,
+    max_px: float,
+) -> None:
     """Registered fraction per view, and per view the median residual (px) of each kind in ``residuals_px``."""
     fig = Figure(figsize=(9, 3.2))
     ratio_ax, residual_ax = fig.subplots(1, 2)
@@ -41,8 +48,17 @@ def registration(path, views: list[str], registered_ratio: np.ndarray, residuals
     _save(fig, path)
 
 
-def keypoints(path, views: list[str], joint_names: list[str], fps: float, confidence: np.ndarray,
-              fitted_px: np.ndarray, triangulated_px: np.ndarray, min_conf: float, max_px: float) -> None:
+def keypoints(
+    path,
+    views: list[str],
+    joint_names: list[str],
+    fps: float,
+    confidence: np.ndarray,
+    fitted_px: np.ndarray,
+    triangulated_px: np.ndarray,
+    min_conf: float,
+    max_px: float,
+) -> None:
     """Per view (rows): confidence (T, J) and fitted-body error (T, J) as heat maps over time, and the
     per-frame median error of fitted and triangulated joints over keypoints at least ``min_conf`` confident."""
     fig = Figure(figsize=(14, 3.2 * len(views)))
@@ -52,12 +68,20 @@ def keypoints(path, views: list[str], joint_names: list[str], fps: float, confid
     seconds = np.arange(confidence.shape[1]) / fps
     for row, view in enumerate(views):
         conf_ax, error_ax, median_ax = axes[row]
-        image = conf_ax.imshow(confidence[row].T, aspect="auto", extent=extent, vmin=0, vmax=1, cmap="viridis",
-                               interpolation="nearest")
+        image = conf_ax.imshow(
+            confidence[row].T, aspect="auto", extent=extent, vmin=0, vmax=1, cmap="viridis", interpolation="nearest"
+        )
         fig.colorbar(image, ax=conf_ax, label="confidence")
         trusted = confidence[row] >= min_conf
-        image = error_ax.imshow(np.where(trusted, fitted_px[row], np.nan).T, aspect="auto", extent=extent, vmin=0,
-                                vmax=ERROR_CLIP_PX, cmap="magma", interpolation="nearest")
+        image = error_ax.imshow(
+            np.where(trusted, fitted_px[row], np.nan).T,
+            aspect="auto",
+            extent=extent,
+            vmin=0,
+            vmax=ERROR_CLIP_PX,
+            cmap="magma",
+            interpolation="nearest",
+        )
         fig.colorbar(image, ax=error_ax, label="px")
         for ax, title in ((conf_ax, "2D confidence"), (error_ax, "fitted body reprojection error")):
             ax.set_yticks(range(len(joint_names)), joint_names, fontsize=6)
@@ -70,8 +94,9 @@ def keypoints(path, views: list[str], joint_names: list[str], fps: float, confid
     _save(fig, path)
 
 
-def fit_losses(path, stages: list[str], start: np.ndarray, end: np.ndarray, terms: list[str],
-               term_values: np.ndarray) -> None:
+def fit_losses(
+    path, stages: list[str], start: np.ndarray, end: np.ndarray, terms: list[str], term_values: np.ndarray
+) -> None:
     """Total loss at the start and end of each fit stage (log scale), and the final weighted terms."""
     fig = Figure(figsize=(10, 3.4))
     stage_ax, term_ax = fig.subplots(1, 2)
@@ -88,34 +113,54 @@ def fit_losses(path, stages: list[str], start: np.ndarray, end: np.ndarray, term
     _save(fig, path)
 
 
-def feet(path, point_names: list[str], fps: float, contact: np.ndarray, sliding_mm: np.ndarray,
-         max_mm: float) -> None:
+def feet(path, point_names: list[str], fps: float, contact: np.ndarray, sliding_mm: np.ndarray, max_mm: float) -> None:
     """Contact (T, P) per foot point over time, and each point's sliding (T-1, P) in mm per frame."""
     fig = Figure(figsize=(11, 5))
     contact_ax, sliding_ax = fig.subplots(2, 1, sharex=True)
     duration = len(contact) / fps
-    contact_ax.imshow(contact.T, aspect="auto", cmap="Greys", vmin=0, vmax=1, interpolation="nearest",
-                      extent=(0, duration, len(point_names) - 0.5, -0.5))
+    contact_ax.imshow(
+        contact.T,
+        aspect="auto",
+        cmap="Greys",
+        vmin=0,
+        vmax=1,
+        interpolation="nearest",
+        extent=(0, duration, len(point_names) - 0.5, -0.5),
+    )
     contact_ax.set_yticks(range(len(point_names)), point_names)
     contact_ax.set_title("foot contact from the 3D keypoints (dark = in contact)")
     seconds = np.arange(1, len(contact)) / fps
     for i, name in enumerate(point_names):
         sliding_ax.plot(seconds, sliding_mm[:, i], ".", ms=2, label=name)
     sliding_ax.axhline(max_mm, color="tab:red", ls="--", label=f"maximum mean {max_mm:g} mm")
-    sliding_ax.set(title="sliding of the fitted feet while in contact", xlabel="time (s)", ylabel="mm per frame",
-                   ylim=(0, None))
+    sliding_ax.set(
+        title="sliding of the fitted feet while in contact", xlabel="time (s)", ylabel="mm per frame", ylim=(0, None)
+    )
     sliding_ax.legend(fontsize=8, ncol=5, loc="upper right")
     _save(fig, path)
 
 
-def top_view(path, height: np.ndarray, x: np.ndarray, y: np.ndarray, cell_m: float,
-             cameras: dict[str, np.ndarray], pelvis: np.ndarray, markers: dict[str, np.ndarray]) -> None:
+def top_view(
+    path,
+    height: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    cell_m: float,
+    cameras: dict[str, np.ndarray],
+    pelvis: np.ndarray,
+    markers: dict[str, np.ndarray],
+) -> None:
     """Height map (ny, nx) over cell centres x, y; camera paths and the pelvis path (T, 2); markers (x, y)."""
     fig = Figure(figsize=(8, 7))
     ax = fig.subplots()
     half = cell_m / 2
-    image = ax.imshow(height, origin="lower", cmap="Greys", interpolation="nearest",
-                      extent=(x[0] - half, x[-1] + half, y[0] - half, y[-1] + half))
+    image = ax.imshow(
+        height,
+        origin="lower",
+        cmap="Greys",
+        interpolation="nearest",
+        extent=(x[0] - half, x[-1] + half, y[0] - half, y[-1] + half),
+    )
     fig.colorbar(image, ax=ax, label="surface height (m)", shrink=0.8)
     for view, path_xy in cameras.items():
         ax.plot(*path_xy.T, lw=1.2, label=f"camera {view}")

@@ -1,4 +1,5 @@
 """The numbers behind the QC figures, and pass/warn checks against thresholds."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -31,7 +32,7 @@ def floor_area_m2(height: np.ndarray, cell_m: float, floor_z: float, tolerance_m
     """Area of the height map's cells whose top surface is the floor (NaN cells have no surface)."""
     with np.errstate(invalid="ignore"):
         floor = np.abs(height - floor_z) <= tolerance_m
-    return float(floor.sum() * cell_m ** 2)
+    return float(floor.sum() * cell_m**2)
 
 
 def foot_sliding_mm(feet: np.ndarray, contact: np.ndarray) -> np.ndarray:
@@ -43,5 +44,9 @@ def foot_sliding_mm(feet: np.ndarray, contact: np.ndarray) -> np.ndarray:
 def check(value: float | None, threshold: float, at_most: bool) -> dict:
     """A pass/warn flag: ``value`` must be at most (or at least) ``threshold``; no value (None) warns."""
     passed = value is not None and (value <= threshold if at_most else value >= threshold)
-    return {"value": value, "threshold": threshold, "rule": "at_most" if at_most else "at_least",
-            "flag": "pass" if passed else "warn"}
+    return {
+        "value": value,
+        "threshold": threshold,
+        "rule": "at_most" if at_most else "at_least",
+        "flag": "pass" if passed else "warn",
+    }

@@ -6,6 +6,7 @@ confidence (red low, green high) and a label. :func:`write_overlay_video` puts t
 side by side into an H.264 MP4 that browsers play. Images are RGB uint8 and drawn on in
 place; cameras are ``K`` and camera-to-world ``c2w`` with OpenCV axes.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -58,8 +59,15 @@ def _width(image: np.ndarray) -> int:
     return max(1, round(image.shape[0] / 320))
 
 
-def draw_mesh(image: np.ndarray, vertices: np.ndarray, faces: np.ndarray, K: np.ndarray, c2w: np.ndarray,
-              alpha: float = 0.5, rgb: tuple[int, int, int] = MESH_RGB) -> None:
+def draw_mesh(
+    image: np.ndarray,
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    K: np.ndarray,
+    c2w: np.ndarray,
+    alpha: float = 0.5,
+    rgb: tuple[int, int, int] = MESH_RGB,
+) -> None:
     """Blend the mesh into ``image``: faces towards the camera, shaded by a light at the camera,
     filled back to front (painter's order)."""
     w2c = invert(c2w)
@@ -88,8 +96,14 @@ def _side_rgb(name: str) -> tuple[int, int, int]:
     return RIGHT_RGB if name.startswith("right_") else CENTRE_RGB
 
 
-def draw_skeleton(image: np.ndarray, joints: np.ndarray, K: np.ndarray, c2w: np.ndarray,
-                  parents: Sequence[int] = SMPL_PARENTS, names: Sequence[str] = SMPL_JOINTS) -> None:
+def draw_skeleton(
+    image: np.ndarray,
+    joints: np.ndarray,
+    K: np.ndarray,
+    c2w: np.ndarray,
+    parents: Sequence[int] = SMPL_PARENTS,
+    names: Sequence[str] = SMPL_JOINTS,
+) -> None:
     """Bones from each joint (J, 3) to its parent, coloured by body side, with a dot per joint."""
     pixels, depth = project(joints, K, c2w)
     points = _fixed(pixels)
@@ -119,12 +133,20 @@ def draw_label(image: np.ndarray, text: str) -> None:
     (w, h), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, thickness)
     pad = max(2, h // 3)
     cv2.rectangle(image, (0, 0), (w + 2 * pad, h + base + 2 * pad), (0, 0, 0), -1)
-    cv2.putText(image, text, (pad, pad + h), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), thickness,
-                cv2.LINE_AA)
+    cv2.putText(image, text, (pad, pad + h), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), thickness, cv2.LINE_AA)
 
 
-def draw_overlay(image: np.ndarray, K: np.ndarray, c2w: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
-                 joints: np.ndarray, keypoints: np.ndarray, label: str, alpha: float = 0.5) -> None:
+def draw_overlay(
+    image: np.ndarray,
+    K: np.ndarray,
+    c2w: np.ndarray,
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    joints: np.ndarray,
+    keypoints: np.ndarray,
+    label: str,
+    alpha: float = 0.5,
+) -> None:
     """Mesh, skeleton, keypoints and label, in that order (the keypoints stay visible)."""
     draw_mesh(image, vertices, faces, K, c2w, alpha)
     draw_skeleton(image, joints, K, c2w)
@@ -135,10 +157,16 @@ def draw_overlay(image: np.ndarray, K: np.ndarray, c2w: np.ndarray, vertices: np
 def side_by_side(images: Sequence[np.ndarray]) -> np.ndarray:
     """Images next to each other at the smallest one's height, padded black to even sides (yuv420p)."""
     height = min(image.shape[0] for image in images)
-    row = np.hstack([image if image.shape[0] == height else
-                     cv2.resize(image, (max(1, round(image.shape[1] * height / image.shape[0])), height),
-                                interpolation=cv2.INTER_AREA)
-                     for image in images])
+    row = np.hstack(
+        [
+            image
+            if image.shape[0] == height
+            else cv2.resize(
+                image, (max(1, round(image.shape[1] * height / image.shape[0])), height), interpolation=cv2.INTER_AREA
+            )
+            for image in images
+        ]
+    )
     return np.pad(row, ((0, row.shape[0] % 2), (0, row.shape[1] % 2), (0, 0)))
 
 
@@ -153,12 +181,20 @@ def write_overlay_video(path: str | Path, frames: Iterable[Sequence[np.ndarray]]
                 if writer is None:
                     size = image.shape[1::-1]
                     writer = imageio_ffmpeg.write_frames(
-                        str(tmp), size, fps=fps, codec="libx264", pix_fmt_out="yuv420p", quality=None,
-                        macro_block_size=1, output_params=["-crf", str(crf), "-movflags", "+faststart"])
+                        str(tmp),
+                        size,
+                        fps=fps,
+                        codec="libx264",
+                        pix_fmt_out="yuv420p",
+                        quality=None,
+                        macro_block_size=1,
+                        output_params=["-crf", str(crf), "-movflags", "+faststart"],
+                    )
                     writer.send(None)
                 if image.shape[1::-1] != size:
-                    raise ValueError(f"frame {count} is {image.shape[1]}x{image.shape[0]}, "
-                                     f"the video {size[0]}x{size[1]}")
+                    raise ValueError(
+                        f"frame {count} is {image.shape[1]}x{image.shape[0]}, the video {size[0]}x{size[1]}"
+                    )
                 writer.send(np.ascontiguousarray(image, dtype=np.uint8).tobytes())
                 count += 1
         finally:

@@ -7,6 +7,7 @@ the triangulation kept (left/right swaps repaired). Foot sliding is measured on 
 frames found from the triangulated keypoints (``capture4d.human.stance``), not on the
 fit's own contact frames: a fit whose feet slide cannot grade itself.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -27,35 +28,68 @@ def _summary(values: np.ndarray) -> dict:
 
 def _registration(registrations: dict, thresholds: dict, path) -> tuple[dict, dict]:
     views = list(registrations)
-    numbers = {view: {key: report[key] for key in ("registered_ratio", "reprojection_px_registered_median",
-                                                   "reprojection_px_trajectory_median")}
-               for view, report in registrations.items()}
-    figures.registration(path, views, np.array([numbers[v]["registered_ratio"] for v in views]),
-                         {label: np.array([numbers[v][key] for v in views])
-                          for label, key in (("registered frames", "reprojection_px_registered_median"),
-                                             ("whole trajectory", "reprojection_px_trajectory_median"))},
-                         thresholds["min_registered_ratio"], thresholds["max_registration_px"])
+    numbers = {
+        view: {
+            key: report[key]
+            for key in ("registered_ratio", "reprojection_px_registered_median", "reprojection_px_trajectory_median")
+        }
+        for view, report in registrations.items()
+    }
+    figures.registration(
+        path,
+        views,
+        np.array([numbers[v]["registered_ratio"] for v in views]),
+        {
+            label: np.array([numbers[v][key] for v in views])
+            for label, key in (
+                ("registered frames", "reprojection_px_registered_median"),
+                ("whole trajectory", "reprojection_px_trajectory_median"),
+            )
+        },
+        thresholds["min_registered_ratio"],
+        thresholds["max_registration_px"],
+    )
     checks = {}
     for view in views:
-        checks[f"registered_ratio_{view}"] = check(numbers[view]["registered_ratio"],
-                                                   thresholds["min_registered_ratio"], at_most=False)
-        checks[f"registration_px_{view}"] = check(numbers[view]["reprojection_px_trajectory_median"],
-                                                  thresholds["max_registration_px"], at_most=True)
+        checks[f"registered_ratio_{view}"] = check(
+            numbers[view]["registered_ratio"], thresholds["min_registered_ratio"], at_most=False
+        )
+        checks[f"registration_px_{view}"] = check(
+            numbers[view]["reprojection_px_trajectory_median"], thresholds["max_registration_px"], at_most=True
+        )
     return numbers, checks
 
 
-def _keypoints(keypoints3d: dict, cameras: dict, aligned_cameras: dict, body: dict, fps: float, thresholds: dict,
-               path) -> tuple[dict, dict]:
+def _keypoints(
+    keypoints3d: dict, cameras: dict, aligned_cameras: dict, body: dict, fps: float, thresholds: dict, path
+) -> tuple[dict, dict]:
     views = list(cameras)
     observed = keypoints3d["keypoints2d"]  # (V, T, 23, 3)
-    fitted = np.stack([reprojection_px(body["keypoints"], aligned_cameras[v]["K"], aligned_cameras[v]["c2w"],
-                                       observed[i]) for i, v in enumerate(views)])
-    triangulated = np.stack([reprojection_px(keypoints3d["joints"], cameras[v]["K"], cameras[v]["c2w"],
-                                             observed[i]) for i, v in enumerate(views)])
+    fitted = np.stack(
+        [
+            reprojection_px(body["keypoints"], aligned_cameras[v]["K"], aligned_cameras[v]["c2w"], observed[i])
+            for i, v in enumerate(views)
+        ]
+    )
+    triangulated = np.stack(
+        [
+            reprojection_px(keypoints3d["joints"], cameras[v]["K"], cameras[v]["c2w"], observed[i])
+            for i, v in enumerate(views)
+        ]
+    )
     confidence = observed[..., 2]
     trusted = confidence >= thresholds["min_keypoint_conf"]
-    figures.keypoints(path, views, list(KEYPOINTS), fps, confidence, fitted, triangulated,
-                      thresholds["min_keypoint_conf"], thresholds["max_reprojection_px"])
+    figures.keypoints(
+        path,
+        views,
+        list(KEYPOINTS),
+        fps,
+        confidence,
+        fitted,
+        triangulated,
+        thresholds["min_keypoint_conf"],
+        thresholds["max_reprojection_px"],
+    )
     numbers: dict[str, dict] = {}
     checks: dict[str, dict] = {}
     for i, view in enumerate(views):
@@ -67,16 +101,23 @@ def _keypoints(keypoints3d: dict, cameras: dict, aligned_cameras: dict, body: di
             "triangulated_px": _summary(triangulated[i][trusted[i]]),
             "fitted_px_per_joint": dict(zip(KEYPOINTS, [_summary(column)["median"] for column in fitted_trusted.T])),
         }
-        checks[f"reprojection_px_{view}"] = check(numbers[view]["fitted_px"]["median"],
-                                                  thresholds["max_reprojection_px"], at_most=True)
+        checks[f"reprojection_px_{view}"] = check(
+            numbers[view]["fitted_px"]["median"], thresholds["max_reprojection_px"], at_most=True
+        )
     return numbers, checks
 
 
 def _fit(body: dict, path) -> dict:
     stages = {name: {"start": float(start), "end": float(end)} for name, start, end in body["stage_losses"]}
     terms = {name: float(value) for name, value in body["loss_terms"]}
-    figures.fit_losses(path, list(stages), np.array([s["start"] for s in stages.values()]),
-                       np.array([s["end"] for s in stages.values()]), list(terms), np.array(list(terms.values())))
+    figures.fit_losses(
+        path,
+        list(stages),
+        np.array([s["start"] for s in stages.values()]),
+        np.array([s["end"] for s in stages.values()]),
+        list(terms),
+        np.array(list(terms.values())),
+    )
     return {"stages": stages, "terms": terms}
 
 
@@ -84,27 +125,42 @@ def _feet(body: dict, stance: np.ndarray, fps: float, thresholds: dict, path) ->
     """The fitted feet's sliding on the ``stance`` frames (T, 4) found from the 3D keypoints."""
     sliding = foot_sliding_mm(body["feet"], stance)
     figures.feet(path, list(FOOT_POINTS), fps, stance, sliding, thresholds["max_foot_sliding_mm"])
-    numbers = {"contact_ratio": dict(zip(FOOT_POINTS, stance.mean(0).tolist())),
-               "sliding_mm_per_frame": _summary(sliding)}
-    checks = {"foot_sliding_mm": check(numbers["sliding_mm_per_frame"]["mean"], thresholds["max_foot_sliding_mm"],
-                                       at_most=True)}
+    numbers = {
+        "contact_ratio": dict(zip(FOOT_POINTS, stance.mean(0).tolist())),
+        "sliding_mm_per_frame": _summary(sliding),
+    }
+    checks = {
+        "foot_sliding_mm": check(
+            numbers["sliding_mm_per_frame"]["mean"], thresholds["max_foot_sliding_mm"], at_most=True
+        )
+    }
     return numbers, checks
 
 
 def _trajectories(aligned_cameras: dict, body: dict, heightmap: dict, markers: dict, fps: float, path) -> dict:
     camera_paths = {view: camera["c2w"][:, :3, 3] for view, camera in aligned_cameras.items()}
     pelvis = body["joints"][:, 0]
-    figures.top_view(path, heightmap["height"], heightmap["x"], heightmap["y"], float(heightmap["cell_m"]),
-                     {view: xyz[:, :2] for view, xyz in camera_paths.items()}, pelvis[:, :2],
-                     {name: np.asarray(xyz)[:2] for name, xyz in markers.items()})
-    return {"cameras": {view: path_length_m(xyz, fps) for view, xyz in camera_paths.items()},
-            "human": path_length_m(pelvis, fps)}
+    figures.top_view(
+        path,
+        heightmap["height"],
+        heightmap["x"],
+        heightmap["y"],
+        float(heightmap["cell_m"]),
+        {view: xyz[:, :2] for view, xyz in camera_paths.items()},
+        pelvis[:, :2],
+        {name: np.asarray(xyz)[:2] for name, xyz in markers.items()},
+    )
+    return {
+        "cameras": {view: path_length_m(xyz, fps) for view, xyz in camera_paths.items()},
+        "human": path_length_m(pelvis, fps),
+    }
 
 
 def _sync_checks(sync: dict, thresholds: dict) -> dict:
-    return {f"sync_disagreement_frames_{view}": check(abs(frames), thresholds["max_sync_disagreement_frames"],
-                                                      at_most=True)
-            for view, frames in sync["disagreement_frames"].items()}
+    return {
+        f"sync_disagreement_frames_{view}": check(abs(frames), thresholds["max_sync_disagreement_frames"], at_most=True)
+        for view, frames in sync["disagreement_frames"].items()
+    }
 
 
 def _contact_checks(contact: dict, thresholds: dict) -> dict:
@@ -115,29 +171,50 @@ def _contact_checks(contact: dict, thresholds: dict) -> dict:
     return {"contact_residual_m": check(kept, thresholds["max_contact_residual_m"], at_most=True)}
 
 
-def sequence_qc(registrations: dict, cameras: dict, aligned_cameras: dict, keypoints3d: dict, body: dict,
-                sync: dict, contact: dict, heightmap: dict, thresholds: dict, figure_paths: dict,
-                stance: StanceSettings = StanceSettings()) -> dict:
+def sequence_qc(
+    registrations: dict,
+    cameras: dict,
+    aligned_cameras: dict,
+    keypoints3d: dict,
+    body: dict,
+    sync: dict,
+    contact: dict,
+    heightmap: dict,
+    thresholds: dict,
+    figure_paths: dict,
+    stance: StanceSettings = StanceSettings(),
+) -> dict:
     """Draw the figures named in ``figure_paths`` (registration, keypoints, fit_losses, feet, top_view)
     and return the QC report. Per-view arguments are dicts keyed by view; npz contents as dicts of arrays."""
     fps = float(sync["fps"])
     stance_frames = foot_contact(keypoints3d["joints"], fps, heightmap, keypoints3d["valid"], stance)
     registration, registration_checks = _registration(registrations, thresholds, figure_paths["registration"])
-    keypoint_numbers, keypoint_checks = _keypoints(keypoints3d, cameras, aligned_cameras, body, fps, thresholds,
-                                                   figure_paths["keypoints"])
+    keypoint_numbers, keypoint_checks = _keypoints(
+        keypoints3d, cameras, aligned_cameras, body, fps, thresholds, figure_paths["keypoints"]
+    )
     feet_numbers, feet_checks = _feet(body, stance_frames, fps, thresholds, figure_paths["feet"])
     markers = {name: marker["position"] for name, marker in contact["markers"].items()}
-    checks = {**registration_checks, **keypoint_checks, **feet_checks, **_sync_checks(sync, thresholds),
-              **_contact_checks(contact, thresholds)}
+    checks = {
+        **registration_checks,
+        **keypoint_checks,
+        **feet_checks,
+        **_sync_checks(sync, thresholds),
+        **_contact_checks(contact, thresholds),
+    }
     return {
-        "frames": sync["frames"], "fps": fps, "duration_s": sync["frames"] / fps,
+        "frames": sync["frames"],
+        "fps": fps,
+        "duration_s": sync["frames"] / fps,
         "registration": registration,
         "keypoints": keypoint_numbers,
         "fit": _fit(body, figure_paths["fit_losses"]),
         "feet": feet_numbers,
         "trajectory_length_m": _trajectories(aligned_cameras, body, heightmap, markers, fps, figure_paths["top_view"]),
-        "sync": {"start": sync["start"], "proposal": sync["proposal"],
-                 "disagreement_frames": sync["disagreement_frames"]},
+        "sync": {
+            "start": sync["start"],
+            "proposal": sync["proposal"],
+            "disagreement_frames": sync["disagreement_frames"],
+        },
         "contact": {key: contact.get(key) for key in ("status", "residual_before_m", "residual_after_m")},
         "thresholds": thresholds,
         "checks": checks,

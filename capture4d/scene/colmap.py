@@ -5,6 +5,7 @@ poses held fixed (COLMAP's point triangulator, whose bundle adjustment refines t
 points only). The model therefore lives in the scan's metric, Z-up world, and later
 stages register phone frames into it.
 """
+
 from __future__ import annotations
 
 import logging
@@ -27,17 +28,24 @@ def _extraction_options(max_features: int, threads: int) -> pycolmap.FeatureExtr
     return options
 
 
-def extract_and_match(scan: Scan, database: Path, matcher: str, max_features: int,
-                      sequential_overlap: int, threads: int) -> None:
+def extract_and_match(
+    scan: Scan, database: Path, matcher: str, max_features: int, sequential_overlap: int, threads: int
+) -> None:
     """SIFT features for every scan image with its known pinhole intrinsics, then matching."""
     if database.exists():
         database.unlink()
     names = [frame.image for frame in scan.frames]
     reader = pycolmap.ImageReaderOptions()
     reader.camera_model = "PINHOLE"
-    pycolmap.extract_features(database, scan.root, image_names=names, camera_mode=pycolmap.CameraMode.PER_IMAGE,
-                              reader_options=reader, extraction_options=_extraction_options(max_features, threads),
-                              device=pycolmap.Device.cpu)
+    pycolmap.extract_features(
+        database,
+        scan.root,
+        image_names=names,
+        camera_mode=pycolmap.CameraMode.PER_IMAGE,
+        reader_options=reader,
+        extraction_options=_extraction_options(max_features, threads),
+        device=pycolmap.Device.cpu,
+    )
     by_name = {frame.image: frame for frame in scan.frames}
     db = pycolmap.Database.open(database)
     try:
@@ -57,8 +65,9 @@ def extract_and_match(scan: Scan, database: Path, matcher: str, max_features: in
     elif matcher == "sequential":
         pairing = pycolmap.SequentialPairingOptions()
         pairing.overlap = sequential_overlap
-        pycolmap.match_sequential(database, matching_options=matching, pairing_options=pairing,
-                                  device=pycolmap.Device.cpu)
+        pycolmap.match_sequential(
+            database, matching_options=matching, pairing_options=pairing, device=pycolmap.Device.cpu
+        )
     else:
         raise ValueError(f"unknown matcher {matcher!r} (exhaustive or sequential)")
 
@@ -72,8 +81,9 @@ def triangulate_known_poses(scan: Scan, database: Path, work_dir: Path, threads:
         for image in db.read_all_images():
             reconstruction.add_camera_with_trivial_rig(db.read_camera(image.camera_id))
             keypoints = db.read_keypoints(image.image_id)[:, :2].astype(np.float64)
-            posed = pycolmap.Image(name=image.name, keypoints=keypoints, camera_id=image.camera_id,
-                                   image_id=image.image_id)
+            posed = pycolmap.Image(
+                name=image.name, keypoints=keypoints, camera_id=image.camera_id, image_id=image.image_id
+            )
             w2c = invert(by_name[image.name].c2w)
             reconstruction.add_image_with_trivial_frame(posed, pycolmap.Rigid3d(w2c[:3, :4]))
     finally:
@@ -109,10 +119,16 @@ def model_statistics(model: pycolmap.Reconstruction, min_points: int = 20) -> di
     }
 
 
-def reconstruct_incremental(image_dir: Path, work_dir: Path, threads: int, max_features: int = 8192,
-                            camera_params: str = "", mask_dir: Path | None = None,
-                            sequential_overlap: int = 0,
-                            init_min_tri_angle: float | None = None) -> pycolmap.Reconstruction:
+def reconstruct_incremental(
+    image_dir: Path,
+    work_dir: Path,
+    threads: int,
+    max_features: int = 8192,
+    camera_params: str = "",
+    mask_dir: Path | None = None,
+    sequential_overlap: int = 0,
+    init_min_tri_angle: float | None = None,
+) -> pycolmap.Reconstruction:
     """Plain structure-from-motion (unknown poses) of an image folder: the largest model.
     ``mask_dir``: COLMAP masks (``<image name>.png``, features where a mask is black are dropped);
     ``sequential_overlap``: match each image with that many next ones (in name order), not all;
@@ -127,16 +143,23 @@ def reconstruct_incremental(image_dir: Path, work_dir: Path, threads: int, max_f
         reader.camera_params = camera_params
     if mask_dir is not None:
         reader.mask_path = str(mask_dir)
-    pycolmap.extract_features(database, image_dir, camera_mode=pycolmap.CameraMode.SINGLE, reader_options=reader,
-                              extraction_options=_extraction_options(max_features, threads), device=pycolmap.Device.cpu)
+    pycolmap.extract_features(
+        database,
+        image_dir,
+        camera_mode=pycolmap.CameraMode.SINGLE,
+        reader_options=reader,
+        extraction_options=_extraction_options(max_features, threads),
+        device=pycolmap.Device.cpu,
+    )
     matching = pycolmap.FeatureMatchingOptions()
     matching.num_threads = threads
     matching.use_gpu = False
     if sequential_overlap:
         pairing = pycolmap.SequentialPairingOptions()
         pairing.overlap = sequential_overlap
-        pycolmap.match_sequential(database, matching_options=matching, pairing_options=pairing,
-                                  device=pycolmap.Device.cpu)
+        pycolmap.match_sequential(
+            database, matching_options=matching, pairing_options=pairing, device=pycolmap.Device.cpu
+        )
     else:
         pycolmap.match_exhaustive(database, matching_options=matching, device=pycolmap.Device.cpu)
     options = pycolmap.IncrementalPipelineOptions()

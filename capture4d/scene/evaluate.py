@@ -4,6 +4,7 @@ The ground truth is cut to the surface the scan could see (in some camera's view
 unoccluded, within the depth range), so unscanned surfaces, such as a ceiling that
 no frame looked at, do not count as missing.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -24,8 +25,14 @@ def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, rng: np.
     return t[:, 0] + r1[:, None] * (t[:, 1] - t[:, 0]) + r2[:, None] * (t[:, 2] - t[:, 0])
 
 
-def visible_from(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, cameras, depth_trunc_m: float,
-                 tolerance_m: float = 0.01) -> np.ndarray:
+def visible_from(
+    points: np.ndarray,
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    cameras,
+    depth_trunc_m: float,
+    tolerance_m: float = 0.01,
+) -> np.ndarray:
     """Mask of points seen, unoccluded, by at least one camera ``(K, c2w, width, height)``."""
     scene = _raycasting_scene(vertices, faces)
     seen = np.zeros(len(points), bool)
@@ -51,8 +58,11 @@ def visible_from(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, ca
 
 def _raycasting_scene(vertices: np.ndarray, faces: np.ndarray) -> o3d.t.geometry.RaycastingScene:
     scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.t.geometry.TriangleMesh(o3d.core.Tensor(vertices.astype(np.float32)),
-                                                    o3d.core.Tensor(faces.astype(np.int32))))
+    scene.add_triangles(
+        o3d.t.geometry.TriangleMesh(
+            o3d.core.Tensor(vertices.astype(np.float32)), o3d.core.Tensor(faces.astype(np.int32))
+        )
+    )
     return scene
 
 
@@ -62,9 +72,13 @@ def distance_to_mesh(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray
     return scene.compute_distance(o3d.core.Tensor(points.astype(np.float32))).numpy().astype(np.float64)
 
 
-def mesh_accuracy(pred_points: np.ndarray, pred_mesh: tuple[np.ndarray, np.ndarray],
-                  truth_points: np.ndarray, truth_mesh: tuple[np.ndarray, np.ndarray],
-                  thresholds_m=(0.02, 0.05)) -> dict:
+def mesh_accuracy(
+    pred_points: np.ndarray,
+    pred_mesh: tuple[np.ndarray, np.ndarray],
+    truth_points: np.ndarray,
+    truth_mesh: tuple[np.ndarray, np.ndarray],
+    thresholds_m=(0.02, 0.05),
+) -> dict:
     """Chamfer (mean of accuracy and completeness), and precision/recall/F-score per threshold.
 
     Distances go from sampled points to the other mesh's triangles, so the figures do
@@ -73,8 +87,11 @@ def mesh_accuracy(pred_points: np.ndarray, pred_mesh: tuple[np.ndarray, np.ndarr
     """
     to_truth = distance_to_mesh(pred_points, *truth_mesh)
     to_pred = distance_to_mesh(truth_points, *pred_mesh)
-    out = {"accuracy_m": float(to_truth.mean()), "completeness_m": float(to_pred.mean()),
-           "chamfer_m": float(0.5 * (to_truth.mean() + to_pred.mean()))}
+    out = {
+        "accuracy_m": float(to_truth.mean()),
+        "completeness_m": float(to_pred.mean()),
+        "chamfer_m": float(0.5 * (to_truth.mean() + to_pred.mean())),
+    }
     for tau in thresholds_m:
         precision = float((to_truth < tau).mean())
         recall = float((to_pred < tau).mean())

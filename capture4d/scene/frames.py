@@ -4,6 +4,7 @@ Both adapters produce the same list of :class:`ScanFrame`, which the later scene
 stages read from the canonical index ``frames.json``. Intrinsics are OpenCV's: the first
 pixel's centre at (0, 0); nerfstudio's ``cx``, ``cy`` (centre at (0.5, 0.5)) are moved by half a pixel.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -35,9 +36,14 @@ class Scan:
     depth_scale: float  # metres per depth unit
 
     def to_json(self) -> dict:
-        return {"root": str(self.root), "depth_scale": self.depth_scale,
-                "frames": [{"image": f.image, "depth": f.depth, "K": f.K, "width": f.width,
-                            "height": f.height, "c2w": f.c2w} for f in self.frames]}
+        return {
+            "root": str(self.root),
+            "depth_scale": self.depth_scale,
+            "frames": [
+                {"image": f.image, "depth": f.depth, "K": f.K, "width": f.width, "height": f.height, "c2w": f.c2w}
+                for f in self.frames
+            ],
+        }
 
 
 def _matrix(value, shape, where: str) -> np.ndarray:
@@ -98,13 +104,16 @@ def _read_nerfstudio(path: Path, scene: str) -> Scan:
         K = np.array([[intr["fl_x"], 0, intr["cx"] - 0.5], [0, intr["fl_y"], intr["cy"] - 0.5], [0, 0, 1]], float)
         c2w = _matrix(entry["transform_matrix"], (4, 4), where + ".transform_matrix)") @ OPENGL_TO_OPENCV
         check_rigid(c2w, where + ".transform_matrix)")
-        frames.append(ScanFrame(entry["file_path"], entry.get("depth_file_path"), K,
-                                int(intr["w"]), int(intr["h"]), c2w))
+        frames.append(
+            ScanFrame(entry["file_path"], entry.get("depth_file_path"), K, int(intr["w"]), int(intr["h"]), c2w)
+        )
     return Scan(path.parent, frames, float(data.get("depth_unit_scale_factor", 0.001)))
 
 
 def scan_from_json(data: dict) -> Scan:
     """Read back the canonical index written by :meth:`Scan.to_json`."""
-    frames = [ScanFrame(f["image"], f["depth"], np.asarray(f["K"]), f["width"], f["height"], np.asarray(f["c2w"]))
-              for f in data["frames"]]
+    frames = [
+        ScanFrame(f["image"], f["depth"], np.asarray(f["K"]), f["width"], f["height"], np.asarray(f["c2w"]))
+        for f in data["frames"]
+    ]
     return Scan(Path(data["root"]), frames, data["depth_scale"])

@@ -5,6 +5,7 @@ Each detected corner is triangulated from every image that sees the marker (line
 least squares over the views, then the reprojection error checked), and the marker's
 position is the mean of its four corners: the centre of a flat square.
 """
+
 from __future__ import annotations
 
 import cv2
@@ -54,8 +55,9 @@ def _ray_distance(point: np.ndarray, K: np.ndarray, c2w: np.ndarray, uv: np.ndar
     return float(np.linalg.norm(offset - direction * (offset @ direction)))
 
 
-def triangulate_markers(views: list[tuple[np.ndarray, np.ndarray, dict[int, np.ndarray]]],
-                        min_views: int, max_error_px: float) -> list[dict]:
+def triangulate_markers(
+    views: list[tuple[np.ndarray, np.ndarray, dict[int, np.ndarray]]], min_views: int, max_error_px: float
+) -> list[dict]:
     """Markers seen in at least ``min_views`` images, from (K, c2w, detections) per image.
 
     Views whose reprojection error for the marker exceeds ``max_error_px`` (a wrong
@@ -72,16 +74,25 @@ def triangulate_markers(views: list[tuple[np.ndarray, np.ndarray, dict[int, np.n
             c2ws = np.array([views[i][1] for i in seen])
             pixels = np.array([views[i][2][marker_id] for i in seen])  # (views, 4, 2)
             corners = np.array([triangulate_point(Ks, c2ws, pixels[:, k]) for k in range(4)])
-            errors = np.array([np.linalg.norm(project(corners, K, c2w)[0] - uv, axis=1)
-                               for K, c2w, uv in zip(Ks, c2ws, pixels)])  # (views, 4)
+            errors = np.array(
+                [np.linalg.norm(project(corners, K, c2w)[0] - uv, axis=1) for K, c2w, uv in zip(Ks, c2ws, pixels)]
+            )  # (views, 4)
             worst = int(errors.mean(1).argmax())
             if errors[worst].mean() <= max_error_px:
-                rays = [_ray_distance(corners[k], K, c2w, uv[k])
-                        for K, c2w, uv in zip(Ks, c2ws, pixels) for k in range(4)]
-                markers.append({"id": marker_id, "position": corners.mean(0), "corners": corners,
-                                "images": seen, "residual_px": float(np.sqrt((errors ** 2).mean())),
-                                "residual_m": float(np.sqrt(np.mean(np.square(rays)))),
-                                "side_m": float(np.linalg.norm(np.roll(corners, 1, 0) - corners, axis=1).mean())})
+                rays = [
+                    _ray_distance(corners[k], K, c2w, uv[k]) for K, c2w, uv in zip(Ks, c2ws, pixels) for k in range(4)
+                ]
+                markers.append(
+                    {
+                        "id": marker_id,
+                        "position": corners.mean(0),
+                        "corners": corners,
+                        "images": seen,
+                        "residual_px": float(np.sqrt((errors**2).mean())),
+                        "residual_m": float(np.sqrt(np.mean(np.square(rays)))),
+                        "side_m": float(np.linalg.norm(np.roll(corners, 1, 0) - corners, axis=1).mean()),
+                    }
+                )
                 break
             seen.pop(worst)
     return markers

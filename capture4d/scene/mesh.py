@@ -1,4 +1,5 @@
 """Mesh clean-up and simplification with pymeshlab, and the scene's height map."""
+
 from __future__ import annotations
 
 import logging
@@ -10,12 +11,12 @@ import pymeshlab
 log = logging.getLogger("capture4d")
 
 
-def clean_and_simplify(vertices: np.ndarray, faces: np.ndarray, min_component_m: float,
-                       target_faces: int) -> tuple[np.ndarray, np.ndarray, dict]:
+def clean_and_simplify(
+    vertices: np.ndarray, faces: np.ndarray, min_component_m: float, target_faces: int
+) -> tuple[np.ndarray, np.ndarray, dict]:
     """Remove duplicates, small components and non-manifold parts, then quadric decimation."""
     ms = pymeshlab.MeshSet()
-    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=np.asarray(vertices, np.float64),
-                               face_matrix=np.asarray(faces, np.int32)))
+    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=np.asarray(vertices, np.float64), face_matrix=np.asarray(faces, np.int32)))
     before = ms.current_mesh().face_number()
     log.info("scene mesh: cleaning %d faces (duplicates, small pieces, non-manifold parts)", before)
     ms.meshing_remove_duplicate_vertices()
@@ -28,11 +29,16 @@ def clean_and_simplify(vertices: np.ndarray, faces: np.ndarray, min_component_m:
     cleaned = ms.current_mesh().face_number()
     if cleaned > target_faces:
         log.info("scene mesh: decimating %d faces to %d", cleaned, target_faces)
-        ms.meshing_decimation_quadric_edge_collapse(targetfacenum=target_faces, preservenormal=True,
-                                                    preserveboundary=True, planarquadric=True, autoclean=True)
+        ms.meshing_decimation_quadric_edge_collapse(
+            targetfacenum=target_faces, preservenormal=True, preserveboundary=True, planarquadric=True, autoclean=True
+        )
     mesh = ms.current_mesh()
-    stats = {"faces_raw": before, "faces_cleaned": cleaned, "faces": mesh.face_number(),
-             "vertices": mesh.vertex_number()}
+    stats = {
+        "faces_raw": before,
+        "faces_cleaned": cleaned,
+        "faces": mesh.face_number(),
+        "vertices": mesh.vertex_number(),
+    }
     return mesh.vertex_matrix().copy(), mesh.face_matrix().copy(), stats
 
 
@@ -69,9 +75,17 @@ def height_map(vertices: np.ndarray, faces: np.ndarray, cell_m: float, max_above
     start = floor + max_above_floor_m
     rays = np.stack([gx, gy, np.full_like(gx, start), np.zeros_like(gx), np.zeros_like(gx), -np.ones_like(gx)], -1)
     scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.t.geometry.TriangleMesh(o3d.core.Tensor(vertices.astype(np.float32)),
-                                                    o3d.core.Tensor(faces.astype(np.int32))))
+    scene.add_triangles(
+        o3d.t.geometry.TriangleMesh(
+            o3d.core.Tensor(vertices.astype(np.float32)), o3d.core.Tensor(faces.astype(np.int32))
+        )
+    )
     t_hit = scene.cast_rays(o3d.core.Tensor(rays.astype(np.float32)))["t_hit"].numpy()
     height = np.where(np.isfinite(t_hit), start - t_hit, np.nan).astype(np.float32)
-    return {"height": height, "x": xs.astype(np.float32), "y": ys.astype(np.float32),
-            "cell_m": np.float32(cell_m), "floor_z": np.float32(floor)}
+    return {
+        "height": height,
+        "x": xs.astype(np.float32),
+        "y": ys.astype(np.float32),
+        "cell_m": np.float32(cell_m),
+        "floor_z": np.float32(floor),
+    }

@@ -1,4 +1,5 @@
 """Reading triangle meshes (PLY) as numpy arrays."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -35,6 +36,8 @@ def read_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
         raise InputError(f"{path}: unreadable, or a mesh without triangles")
     got = {"vertex": len(mesh.vertices), "face": len(mesh.triangles)}
     if any(counts.get(key, n) > n for key, n in got.items()):
-        raise InputError(f"{path}: truncated or corrupt (the header promises {counts.get('vertex')} vertices and "
-                         f"{counts.get('face')} faces, the file holds {got['vertex']} and {got['face']})")
+        raise InputError(
+            f"{path}: truncated or corrupt (the header promises {counts.get('vertex')} vertices and "
+            f"{counts.get('face')} faces, the file holds {got['vertex']} and {got['face']})"
+        )
     return np.asarray(mesh.vertices, np.float64), np.asarray(mesh.triangles, np.int64)

@@ -13,6 +13,7 @@ pelvis and chest), a sphere for the head, boxes for the feet with their bottom a
 sole. Body pairs whose geoms already overlap in the zero pose (the thighs, say) do not
 collide with each other; every other pair does, and everything collides with the scene.
 """
+
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
@@ -124,12 +125,13 @@ def _overlapping_bodies(xml: str) -> list[tuple[str, str]]:
     mj = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(mj)
     mujoco.mj_forward(mj, data)
-    pairs = {tuple(sorted((mj.geom_bodyid[c.geom1], mj.geom_bodyid[c.geom2]))) for c in data.contact[:data.ncon]}
+    pairs = {tuple(sorted((mj.geom_bodyid[c.geom1], mj.geom_bodyid[c.geom2]))) for c in data.contact[: data.ncon]}
     return [(mj.body(a).name, mj.body(b).name) for a, b in sorted(pairs)]
 
 
-def humanoid_mjcf(model: BodyModel, betas: np.ndarray, kp: float = 1000.0, kd: float = 50.0,
-                  name: str = "humanoid") -> str:
+def humanoid_mjcf(
+    model: BodyModel, betas: np.ndarray, kp: float = 1000.0, kd: float = 50.0, name: str = "humanoid"
+) -> str:
     """MJCF text of the humanoid for shape ``betas`` (10,), with PD gains ``kp``
     (N m/rad) and ``kd`` (N m s/rad) on every hinge."""
     b = torch.as_tensor(betas, dtype=model.v_template.dtype)
@@ -142,12 +144,19 @@ def humanoid_mjcf(model: BodyModel, betas: np.ndarray, kp: float = 1000.0, kd: f
     ET.SubElement(root, "compiler", angle="radian", autolimits="true")
     ET.SubElement(root, "option", timestep=_fmt(TIMESTEP), integrator="implicitfast")
     default = ET.SubElement(root, "default")
-    ET.SubElement(default, "joint", type="hinge", armature=_fmt(ARMATURE), damping=_fmt(DAMPING),
-                  limited="true", range=_fmt([-np.pi, np.pi]))
-    ET.SubElement(default, "geom", contype="1", conaffinity="1", condim="3", friction=_fmt(FRICTION),
-                  density=_fmt(DENSITY))
-    ET.SubElement(default, "position", kp=_fmt(kp), kv=_fmt(kd), ctrllimited="true",
-                  ctrlrange=_fmt([-np.pi, np.pi]))
+    ET.SubElement(
+        default,
+        "joint",
+        type="hinge",
+        armature=_fmt(ARMATURE),
+        damping=_fmt(DAMPING),
+        limited="true",
+        range=_fmt([-np.pi, np.pi]),
+    )
+    ET.SubElement(
+        default, "geom", contype="1", conaffinity="1", condim="3", friction=_fmt(FRICTION), density=_fmt(DENSITY)
+    )
+    ET.SubElement(default, "position", kp=_fmt(kp), kv=_fmt(kd), ctrllimited="true", ctrlrange=_fmt([-np.pi, np.pi]))
 
     bodies = {-1: ET.SubElement(root, "worldbody")}
     for j in BODY_ORDER:
@@ -160,8 +169,11 @@ def humanoid_mjcf(model: BodyModel, betas: np.ndarray, kp: float = 1000.0, kd: f
             for axis in HINGE_ORDER[j]:
                 vector = np.eye(3)["xyz".index(axis)]
                 ET.SubElement(body, "joint", name=f"{SMPL_JOINTS[j]}_{axis}", axis=_fmt(vector))
-        ET.SubElement(body, "geom", {"name": SMPL_JOINTS[j], **{k: (str(v) if k == "type" else _fmt(v))
-                                                               for k, v in geoms[j].items()}})
+        ET.SubElement(
+            body,
+            "geom",
+            {"name": SMPL_JOINTS[j], **{k: (str(v) if k == "type" else _fmt(v)) for k, v in geoms[j].items()}},
+        )
         bodies[j] = body
 
     actuators = ET.SubElement(root, "actuator")

@@ -5,6 +5,7 @@ along the root's facing direction ``root_rot @ [1, 0, 0]`` projected on the grou
 Quaternions are (w, x, y, z). Body arrays carry links on the axis before the last, with
 the root at link 0.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -18,16 +19,28 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product of (..., 4) quaternions, w first."""
     aw, ax, ay, az = np.moveaxis(a, -1, 0)
     bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], -1)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        -1,
+    )
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrices (..., 3, 3) of unit quaternions (..., 4), w first."""
     w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-                     np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-                     np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], -2)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
 
 
 def heading_frame(root_pos: np.ndarray, root_rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -63,8 +76,9 @@ def _local_features(pos, quat, vel, angvel, root_pos, root_rot) -> np.ndarray:
     return np.concatenate([to_heading(pos, transform), q, vel @ rotate, angvel @ rotate], -1)
 
 
-def proprioception(body_pos: np.ndarray, body_quat: np.ndarray, body_vel: np.ndarray,
-                   body_angvel: np.ndarray) -> np.ndarray:
+def proprioception(
+    body_pos: np.ndarray, body_quat: np.ndarray, body_vel: np.ndarray, body_angvel: np.ndarray
+) -> np.ndarray:
     """Proprioception s (..., 13 L) from world body states (..., L, 3|4|3|3), root = link 0.
 
     Per link, in the root's heading frame: position relative to the root (3; zero for the
@@ -73,14 +87,20 @@ def proprioception(body_pos: np.ndarray, body_quat: np.ndarray, body_vel: np.nda
     egocentric height map, relative to the root's height, carries it.
     """
     body_quat = np.asarray(body_quat, float)
-    feats = _local_features(np.asarray(body_pos, float), body_quat, np.asarray(body_vel, float),
-                            np.asarray(body_angvel, float), np.asarray(body_pos, float)[..., 0, :],
-                            quat_to_matrix(body_quat[..., 0, :]))
+    feats = _local_features(
+        np.asarray(body_pos, float),
+        body_quat,
+        np.asarray(body_vel, float),
+        np.asarray(body_angvel, float),
+        np.asarray(body_pos, float)[..., 0, :],
+        quat_to_matrix(body_quat[..., 0, :]),
+    )
     return feats.reshape(feats.shape[:-2] + (-1,))
 
 
-def egocentric_heightmap(heightmap: dict, root_pos: np.ndarray, yaw: np.ndarray, size_m: float = 2.0,
-                         n: int = 11) -> np.ndarray:
+def egocentric_heightmap(
+    heightmap: dict, root_pos: np.ndarray, yaw: np.ndarray, size_m: float = 2.0, n: int = 11
+) -> np.ndarray:
     """The n x n egocentric height map (..., n, n) around roots (..., 3) with headings yaw (...,).
 
     The grid spans size_m x size_m centred on the root in its heading frame (0.2 m spacing
@@ -114,16 +134,28 @@ def surface_height(heightmap: dict, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.where(inside, height[np.clip(iy, 0, ny - 1), np.clip(ix, 0, nx - 1)], floor)
 
 
-def target_states(ref_pos: np.ndarray, ref_quat: np.ndarray, ref_vel: np.ndarray, ref_angvel: np.ndarray,
-                  t: int, root_pos: np.ndarray, root_rot: np.ndarray) -> np.ndarray:
+def target_states(
+    ref_pos: np.ndarray,
+    ref_quat: np.ndarray,
+    ref_vel: np.ndarray,
+    ref_angvel: np.ndarray,
+    t: int,
+    root_pos: np.ndarray,
+    root_rot: np.ndarray,
+) -> np.ndarray:
     """Target states (3, 13 L): reference frames t, t+1, t+2 (clamped at the clip's last
     frame) of world body arrays (N, L, ·), each laid out as ``proprioception`` but in the
     heading frame of the *simulated* root (root_pos (3,), root_rot (3, 3)). Pass t = the
     reference frame the coming simulation step should reach (the paper's T)."""
     frames = np.minimum(t + np.arange(3), len(ref_pos) - 1)
-    feats = _local_features(np.asarray(ref_pos, float)[frames], np.asarray(ref_quat, float)[frames],
-                            np.asarray(ref_vel, float)[frames], np.asarray(ref_angvel, float)[frames],
-                            np.broadcast_to(root_pos, (3, 3)), np.broadcast_to(root_rot, (3, 3, 3)))
+    feats = _local_features(
+        np.asarray(ref_pos, float)[frames],
+        np.asarray(ref_quat, float)[frames],
+        np.asarray(ref_vel, float)[frames],
+        np.asarray(ref_angvel, float)[frames],
+        np.broadcast_to(root_pos, (3, 3)),
+        np.broadcast_to(root_rot, (3, 3, 3)),
+    )
     return feats.reshape(3, -1)
 
 
@@ -143,8 +175,12 @@ def tracking_reward(sim: dict, ref: dict, weights: dict = TRACK_WEIGHTS) -> np.n
     e_p = ((np.asarray(ref["pos"]) - sim["pos"]) ** 2).mean((-1, -2))
     e_v = ((np.asarray(ref["vel"]) - sim["vel"]) ** 2).mean((-1, -2))
     e_w = ((np.asarray(ref["angvel"]) - sim["angvel"]) ** 2).mean((-1, -2))
-    return (weights["jp"] * np.exp(-100 * e_p) + weights["jr"] * np.exp(-10 * (angle ** 2).mean(-1))
-            + weights["jv"] * np.exp(-0.1 * e_v) + weights["jw"] * np.exp(-0.1 * e_w))
+    return (
+        weights["jp"] * np.exp(-100 * e_p)
+        + weights["jr"] * np.exp(-10 * (angle**2).mean(-1))
+        + weights["jv"] * np.exp(-0.1 * e_v)
+        + weights["jw"] * np.exp(-0.1 * e_w)
+    )
 
 
 def jitter_penalty(actions: np.ndarray) -> np.ndarray:

@@ -6,6 +6,7 @@ under the performer, grown over the connected cells raised above the floor and l
 the seed, boxed from the floor up to that top surface. Every value returned is plain
 Python (floats and lists) for ``plan.json``.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -34,7 +35,7 @@ def _seed_below(heightmap: dict, xy: np.ndarray, max_z: float) -> tuple[int, int
     height, gx, gy = _cells(heightmap)
     dist2 = (gx - xy[0]) ** 2 + (gy - xy[1]) ** 2
     with np.errstate(invalid="ignore"):
-        ok = (height > float(heightmap["floor_z"]) + RAISED_M) & (height < max_z) & (dist2 <= SEED_RADIUS_M ** 2)
+        ok = (height > float(heightmap["floor_z"]) + RAISED_M) & (height < max_z) & (dist2 <= SEED_RADIUS_M**2)
     if not ok.any():
         return None
     row, col = np.unravel_index(np.argmin(np.where(ok, dist2, np.inf)), ok.shape)
@@ -47,8 +48,12 @@ def _seed_support(heightmap: dict, root: np.ndarray, front: np.ndarray) -> tuple
     height, gx, gy = _cells(heightmap)
     dx, dy = gx - root[0], gy - root[1]
     with np.errstate(invalid="ignore"):
-        ok = ((height > float(heightmap["floor_z"]) + RAISED_M) & (height <= root[2] + SUPPORT_REACH_M)
-              & (dx ** 2 + dy ** 2 <= SUPPORT_RADIUS_M ** 2) & (dx * front[0] + dy * front[1] > 0))
+        ok = (
+            (height > float(heightmap["floor_z"]) + RAISED_M)
+            & (height <= root[2] + SUPPORT_REACH_M)
+            & (dx**2 + dy**2 <= SUPPORT_RADIUS_M**2)
+            & (dx * front[0] + dy * front[1] > 0)
+        )
     if not ok.any():
         return None
     row, col = np.unravel_index(np.argmax(np.where(ok, height, -np.inf)), ok.shape)
@@ -91,15 +96,19 @@ def _object(heightmap: dict, seed: tuple[int, int], came_from: np.ndarray) -> di
     box = [[float(c[0]), float(c[1]), z] for z in (floor, top_z) for c in corners]
     side = 1.0 if (np.asarray(came_from, float) - centre) @ v >= 0 else -1.0
     stand = centre + side * (half[1] + STAND_CLEARANCE_M) * v
-    return {"box": box, "top_centre": [float(centre[0]), float(centre[1]), top_z], "top_z": top_z,
-            "standing_point": [float(stand[0]), float(stand[1]), floor]}
+    return {
+        "box": box,
+        "top_centre": [float(centre[0]), float(centre[1]), top_z],
+        "top_z": top_z,
+        "standing_point": [float(stand[0]), float(stand[1]), floor],
+    }
 
 
 def _waypoints(root: np.ndarray, start: int, end: int, fps: float) -> dict:
     """The root's 2D path every 0.1 s over frames start..end, times from the segment start."""
     frame_t = (np.arange(start, end + 1) - start) / fps
     times = np.round(0.1 * np.arange(int(frame_t[-1] / 0.1 + 1e-6) + 1), 9)
-    path = np.stack([np.interp(times, frame_t, root[start:end + 1, k]) for k in range(2)], -1)
+    path = np.stack([np.interp(times, frame_t, root[start : end + 1, k]) for k in range(2)], -1)
     return {"waypoints": path.tolist(), "waypoint_times": times.tolist()}
 
 
@@ -113,8 +122,11 @@ def _seed(skill: str, frames: np.ndarray, root: np.ndarray, feet: np.ndarray, he
         return k, _seed_below(heightmap, feet[k, :, :2].mean(0), feet[k, :, 2].mean() + 0.1), "under the feet"
     k = frames[len(frames) // 2]
     lateral = (feet[frames, 1, :2] - feet[frames, 0, :2]).mean(0)
-    return (k, _seed_support(heightmap, root[k], np.array([-lateral[1], lateral[0]])),
-            "within 1 m in front of the root")
+    return (
+        k,
+        _seed_support(heightmap, root[k], np.array([-lateral[1], lateral[0]])),
+        "within 1 m in front of the root",
+    )
 
 
 def skill_plan(skills: list, root: np.ndarray, feet: np.ndarray, heightmap: dict, fps: float) -> list[dict]:
@@ -152,20 +164,32 @@ def skill_plan(skills: list, root: np.ndarray, feet: np.ndarray, heightmap: dict
         if start >= len(root):
             raise InputError(f"{where}: starts after the motion's last frame {len(root) - 1}")
         end = min(int(end), len(root) - 1)
-        entry = {"skill": skill, "start": int(start), "end": end, "start_s": float(start / fps),
-                 "end_s": float(end / fps)}
+        entry = {
+            "skill": skill,
+            "start": int(start),
+            "end": end,
+            "start_s": float(start / fps),
+            "end_s": float(end / fps),
+        }
         if skill == "follow":
             plan.append(entry | _waypoints(root, start, end, fps))
             continue
         k, seed, found = _seed(skill, np.arange(start, end + 1), root, feet, heightmap)
         if seed is None:
-            raise InputError(f"{where}: no object {found} at frame {int(k)} in the height map "
-                             f"(no surface more than {RAISED_M} m above the floor)")
+            raise InputError(
+                f"{where}: no object {found} at frame {int(k)} in the height map "
+                f"(no surface more than {RAISED_M} m above the floor)"
+            )
         obj = _object(heightmap, seed, root[start, :2])
-        offset = {"sit": SIT_OFFSET, "climb": CLIMB_OFFSET, "lie": LIE_OFFSET, "prone": LIE_OFFSET,
-                  "support": 0.0}[skill]
-        entry |= {"box": obj["box"], "top_centre": obj["top_centre"], "top_z": obj["top_z"],
-                  "target": obj["top_centre"][:2] + [obj["top_z"] + offset]}
+        offset = {"sit": SIT_OFFSET, "climb": CLIMB_OFFSET, "lie": LIE_OFFSET, "prone": LIE_OFFSET, "support": 0.0}[
+            skill
+        ]
+        entry |= {
+            "box": obj["box"],
+            "top_centre": obj["top_centre"],
+            "top_z": obj["top_z"],
+            "target": obj["top_centre"][:2] + [obj["top_z"] + offset],
+        }
         if skill in ("lie", "prone"):
             entry["standing_point"] = obj["standing_point"]
         plan.append(entry)

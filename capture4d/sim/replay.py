@@ -6,6 +6,7 @@ detection run, and the environment records every body's world state, how deep th
 sinks into the scene, and which feet touch it. The imitation and skill rewards of
 ``capture4d.sim`` are then computed on those states, as a policy's would be.
 """
+
 from __future__ import annotations
 
 import mujoco
@@ -42,16 +43,18 @@ class ReplayEnv:
         self.model = world.compile()
         self.data = mujoco.MjData(self.model)
         # Bodies in SMPL joint order, so states line up with the SMPL fit.
-        self.bodies = np.array([mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
-                                for name in SMPL_JOINTS])
+        self.bodies = np.array([mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name) for name in SMPL_JOINTS])
         geom_body = self.model.geom_bodyid
         self.human_geom = np.isin(geom_body, self.bodies)
         self.model.geom_margin[~self.human_geom] = contact_margin_m
-        self.foot_geoms = [np.flatnonzero(np.isin(geom_body, self.bodies[[JOINT_INDEX[j] for j in joints]]))
-                           for joints in FEET]
+        self.foot_geoms = [
+            np.flatnonzero(np.isin(geom_body, self.bodies[[JOINT_INDEX[j] for j in joints]])) for joints in FEET
+        ]
         if self.model.nq != 7 + 3 * (len(BODY_ORDER) - 1):
-            raise ValueError(f"{humanoid_xml}: expected a free root and {3 * (len(BODY_ORDER) - 1)} hinges, "
-                             f"the model has nq = {self.model.nq}")
+            raise ValueError(
+                f"{humanoid_xml}: expected a free root and {3 * (len(BODY_ORDER) - 1)} hinges, "
+                f"the model has nq = {self.model.nq}"
+            )
 
     def replay(self, qpos: np.ndarray, fps: float, touch_m: float = 0.01) -> dict[str, np.ndarray]:
         """Per frame: body ``pos`` (T, 24, 3), ``quat`` (T, 24, 4), ``vel``, ``angvel``
@@ -68,8 +71,8 @@ class ReplayEnv:
             pos[t], quat[t] = d.xpos[self.bodies], d.xquat[self.bodies]
             if d.ncon == 0:
                 continue
-            geoms = d.contact.geom[:d.ncon]
-            dist = d.contact.dist[:d.ncon]
+            geoms = d.contact.geom[: d.ncon]
+            dist = d.contact.dist[: d.ncon]
             against_scene = self.human_geom[geoms[:, 0]] != self.human_geom[geoms[:, 1]]
             if against_scene.any():
                 penetration[t] = max(0.0, -dist[against_scene].min())
@@ -77,8 +80,14 @@ class ReplayEnv:
                 foot = against_scene & np.isin(geoms, ids).any(1)
                 touching[t, side] = bool((dist[foot] < touch_m).any())
         vel = np.asarray(np.gradient(pos, 1.0 / fps, axis=0)) if frames > 1 else np.zeros_like(pos)
-        return {"pos": pos, "quat": quat, "vel": vel, "angvel": angular_velocity(quat, fps),
-                "penetration_m": penetration, "foot_contact": touching}
+        return {
+            "pos": pos,
+            "quat": quat,
+            "vel": vel,
+            "angvel": angular_velocity(quat, fps),
+            "penetration_m": penetration,
+            "foot_contact": touching,
+        }
 
 
 def skill_state(states: dict, fps: float) -> dict[str, np.ndarray]:
@@ -86,9 +95,15 @@ def skill_state(states: dict, fps: float) -> dict[str, np.ndarray]:
     pos = states["pos"]
     root_quat = states["quat"][:, JOINT_INDEX["pelvis"]]
     side = lambda a, b: np.stack([pos[:, JOINT_INDEX[a]], pos[:, JOINT_INDEX[b]]], 1)  # noqa: E731
-    return {"root": pos[:, 0], "root_rot": imitation.quat_to_matrix(root_quat), "root_vel": states["vel"][:, 0],
-            "head": pos[:, JOINT_INDEX["head"]], "hands": side("left_hand", "right_hand"),
-            "feet": side("left_foot", "right_foot"), "time": np.arange(len(pos)) / fps}
+    return {
+        "root": pos[:, 0],
+        "root_rot": imitation.quat_to_matrix(root_quat),
+        "root_vel": states["vel"][:, 0],
+        "head": pos[:, JOINT_INDEX["head"]],
+        "hands": side("left_hand", "right_hand"),
+        "feet": side("left_foot", "right_foot"),
+        "time": np.arange(len(pos)) / fps,
+    }
 
 
 def segment_rewards(states: dict, plan: list[dict], fps: float) -> list[dict]:
@@ -98,8 +113,16 @@ def segment_rewards(states: dict, plan: list[dict], fps: float) -> list[dict]:
     for segment in plan:
         frames = slice(segment["start"], segment["end"] + 1)
         reward = skill_reward(segment["skill"], {k: v[frames] for k, v in state.items()}, segment)
-        out.append({"skill": segment["skill"], "start": segment["start"], "end": segment["end"],
-                    "reward": reward, "mean": float(reward.mean()), "max": float(reward.max())})
+        out.append(
+            {
+                "skill": segment["skill"],
+                "start": segment["start"],
+                "end": segment["end"],
+                "reward": reward,
+                "mean": float(reward.mean()),
+                "max": float(reward.max()),
+            }
+        )
     return out
 
 

@@ -10,6 +10,7 @@ the surface, some fifteen times faster but standing on the highest vertex of eac
 (8 mm above the demo's floor, CoACD 0.7 mm). CoACD on the whole room at once fills free
 space: a hull over the floor and a wall fills the corner between them.
 """
+
 from __future__ import annotations
 
 import logging
@@ -70,10 +71,17 @@ def _triangles(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.
     return tri, cross / (2 * area[:, None]), area
 
 
-def slab_decomposition(vertices: np.ndarray, faces: np.ndarray, target_faces: int = 20000,
-                       tile_m: float = 1.5, flatness_m: float = 0.03, max_gap_m: float = 0.15,
-                       thickness_m: float = 0.05, min_part_m: float = 0.15,
-                       noise_m2: float = 0.005) -> list[tuple[np.ndarray, np.ndarray]]:
+def slab_decomposition(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    target_faces: int = 20000,
+    tile_m: float = 1.5,
+    flatness_m: float = 0.03,
+    max_gap_m: float = 0.15,
+    thickness_m: float = 0.05,
+    min_part_m: float = 0.15,
+    noise_m2: float = 0.005,
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """Convex parts (vertices, outward triangles) covering the oriented surface mesh.
 
     The mesh is simplified to ``target_faces`` (quadric decimation) and its triangles are
@@ -116,8 +124,10 @@ def slab_decomposition(vertices: np.ndarray, faces: np.ndarray, target_faces: in
         inlier = (np.abs(height - middle) <= flatness_m / 2).all(axis=1)
         member = np.zeros(len(tri), bool)
         member[ids] = True
-        if len(ids) == 1 or (area[ids][~inlier].sum() <= noise_m2
-                             and _gap(samples[member[owner]] @ basis, outline, max_gap_m / 3) <= max_gap_m):
+        if len(ids) == 1 or (
+            area[ids][~inlier].sum() <= noise_m2
+            and _gap(samples[member[owner]] @ basis, outline, max_gap_m / 3) <= max_gap_m
+        ):
             ring = points[outline.vertices] - np.outer(points[outline.vertices] @ normal, normal)
             band = height[inlier] if inlier.any() else height
             top, bottom = band.max(), band.min()
@@ -129,10 +139,19 @@ def slab_decomposition(vertices: np.ndarray, faces: np.ndarray, target_faces: in
     return parts
 
 
-def coacd_decomposition(vertices: np.ndarray, faces: np.ndarray, target_faces: int = 20000,
-                        tile_m: float = 1.5, thickness_m: float = 0.03, threshold: float = 0.03,
-                        resolution: int = 1000, mcts_iterations: int = 50, mcts_nodes: int = 10,
-                        mcts_max_depth: int = 2, seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
+def coacd_decomposition(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    target_faces: int = 20000,
+    tile_m: float = 1.5,
+    thickness_m: float = 0.03,
+    threshold: float = 0.03,
+    resolution: int = 1000,
+    mcts_iterations: int = 50,
+    mcts_nodes: int = 10,
+    mcts_max_depth: int = 2,
+    seed: int = 0,
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """CoACD's approximate convex decomposition, run tile by tile.
 
     CoACD's concavity threshold is relative to the input's bounding box, so on a whole
@@ -151,9 +170,16 @@ def coacd_decomposition(vertices: np.ndarray, faces: np.ndarray, target_faces: i
     for ids in _tiles(simple_v[simple_f].mean(axis=1), tile_m):
         used, local = np.unique(simple_f[ids], return_inverse=True)
         shell_v, shell_f = closed_shell(simple_v[used], local.reshape(-1, 3), thickness_m)
-        parts = coacd.run_coacd(coacd.Mesh(shell_v, shell_f), threshold=threshold, preprocess_mode="off",
-                                resolution=resolution, mcts_iterations=mcts_iterations, mcts_nodes=mcts_nodes,
-                                mcts_max_depth=mcts_max_depth, seed=seed)
+        parts = coacd.run_coacd(
+            coacd.Mesh(shell_v, shell_f),
+            threshold=threshold,
+            preprocess_mode="off",
+            resolution=resolution,
+            mcts_iterations=mcts_iterations,
+            mcts_nodes=mcts_nodes,
+            mcts_max_depth=mcts_max_depth,
+            seed=seed,
+        )
         hulls += [(np.asarray(v, float), np.asarray(f, np.int64)) for v, f in parts]
     return hulls
 
@@ -162,8 +188,9 @@ def closed_shell(vertices: np.ndarray, faces: np.ndarray, thickness_m: float) ->
     """An oriented open surface made a solid: the surface, a copy of it ``thickness_m``
     behind (along the vertex normals) with its triangles reversed, and a wall of two
     triangles on each boundary edge joining the two."""
-    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(np.asarray(vertices, float)),
-                                     o3d.utility.Vector3iVector(np.asarray(faces, np.int32)))
+    mesh = o3d.geometry.TriangleMesh(
+        o3d.utility.Vector3dVector(np.asarray(vertices, float)), o3d.utility.Vector3iVector(np.asarray(faces, np.int32))
+    )
     mesh.compute_vertex_normals()
     back = np.asarray(mesh.vertices) - thickness_m * np.asarray(mesh.vertex_normals)
     edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
@@ -176,8 +203,9 @@ def closed_shell(vertices: np.ndarray, faces: np.ndarray, thickness_m: float) ->
 
 def _simplified(vertices: np.ndarray, faces: np.ndarray, target_faces: int) -> tuple[np.ndarray, np.ndarray]:
     """The mesh decimated (quadric edge collapse) to at most ``target_faces``."""
-    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(np.asarray(vertices, float)),
-                                     o3d.utility.Vector3iVector(np.asarray(faces, np.int32)))
+    mesh = o3d.geometry.TriangleMesh(
+        o3d.utility.Vector3dVector(np.asarray(vertices, float)), o3d.utility.Vector3iVector(np.asarray(faces, np.int32))
+    )
     if len(mesh.triangles) > target_faces:
         mesh = mesh.simplify_quadric_decimation(target_faces)
     return np.asarray(mesh.vertices), np.asarray(mesh.triangles)
@@ -199,7 +227,7 @@ def _weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
 def _area_samples(tri: np.ndarray, area: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
     """Random points on the triangles, one per ``step`` squared of area and at least one
     each: (triangle index, point)."""
-    owner = np.repeat(np.arange(len(tri)), np.ceil(area / step ** 2).astype(int))
+    owner = np.repeat(np.arange(len(tri)), np.ceil(area / step**2).astype(int))
     r = np.random.default_rng(0).random((2, len(owner)))
     r[:, r.sum(axis=0) > 1] = 1 - r[:, r.sum(axis=0) > 1]
     t = tri[owner]
@@ -222,8 +250,9 @@ def _gap(flat: np.ndarray, outline: ConvexHull, step: float) -> float:
     return float(cKDTree(flat).query(grid)[0].max()) if len(grid) else 0.0
 
 
-def _split(ids: np.ndarray, unit: np.ndarray, area: np.ndarray, flat: np.ndarray, height: np.ndarray,
-           layer_m: float) -> list[np.ndarray]:
+def _split(
+    ids: np.ndarray, unit: np.ndarray, area: np.ndarray, flat: np.ndarray, height: np.ndarray, layer_m: float
+) -> list[np.ndarray]:
     """Two groups of triangles (normals, in-plane and normal coordinates of their centres):
     by normal (2-means) where the two means differ by more than 20 degrees and each holds
     5% of the area or more; else by height (area-weighted Otsu) where the two mean
@@ -247,9 +276,9 @@ def _split(ids: np.ndarray, unit: np.ndarray, area: np.ndarray, flat: np.ndarray
     above = area.sum() - below
     moment = np.cumsum(area[order] * height[order])
     separation = (moment[-1] - moment[:-1]) / above - moment[:-1] / below
-    k = np.argmax(below * above * separation ** 2)
+    k = np.argmax(below * above * separation**2)
     if separation[k] > layer_m:
-        return [ids[order[:k + 1]], ids[order[k + 1:]]]
+        return [ids[order[: k + 1]], ids[order[k + 1 :]]]
 
     offset = flat - flat.mean(axis=0)
     order = np.argsort(offset @ np.linalg.svd(offset, full_matrices=False)[2][0])
@@ -306,12 +335,25 @@ def scene_mjcf(hulls: list[tuple[np.ndarray, np.ndarray]], name: str = "scene") 
             continue
         V, F = solid
         mesh = f"{name}_{len(asset)}"
-        ET.SubElement(asset, "mesh", name=mesh, vertex=" ".join(f"{x:.6f}" for x in V.ravel()),
-                      face=" ".join(str(i) for i in F.ravel()))
-        ET.SubElement(body, "geom", name=mesh, type="mesh", mesh=mesh, contype="1", conaffinity="1",
-                      condim="3", friction=" ".join(f"{f:g}" for f in FRICTION))
+        ET.SubElement(
+            asset,
+            "mesh",
+            name=mesh,
+            vertex=" ".join(f"{x:.6f}" for x in V.ravel()),
+            face=" ".join(str(i) for i in F.ravel()),
+        )
+        ET.SubElement(
+            body,
+            "geom",
+            name=mesh,
+            type="mesh",
+            mesh=mesh,
+            contype="1",
+            conaffinity="1",
+            condim="3",
+            friction=" ".join(f"{f:g}" for f in FRICTION),
+        )
     if dropped:
-        log.warning("scene_mjcf: left out %d of %d hulls with collinear or too few vertices",
-                    dropped, len(hulls))
+        log.warning("scene_mjcf: left out %d of %d hulls with collinear or too few vertices", dropped, len(hulls))
     ET.indent(root)
     return ET.tostring(root, encoding="unicode") + "\n"

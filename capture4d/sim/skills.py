@@ -18,6 +18,7 @@ the *object's* root, as in InterScene (whose 3+3+6+2+24 = 38 layout this is): th
 character's own root would be constant in its heading frame. Rotations in 6D are the first
 two columns of the matrix, column by column.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -91,8 +92,9 @@ def _alignment(root_pos: np.ndarray, head: np.ndarray, long_axis: np.ndarray) ->
     return np.abs((_unit(np.asarray(head, float) - root_pos) * e).sum(-1))
 
 
-def follow_observation(root_pos: np.ndarray, root_rot: np.ndarray, t: np.ndarray, waypoints: np.ndarray,
-                       times: np.ndarray) -> np.ndarray:
+def follow_observation(
+    root_pos: np.ndarray, root_rot: np.ndarray, t: np.ndarray, waypoints: np.ndarray, times: np.ndarray
+) -> np.ndarray:
     """g^f (..., 20): the trajectory at t, t+0.1, ..., t+0.9 s (linear interpolation), as
     2D points in the heading frame, flattened point by point (x0, y0, x1, y1, ...)."""
     yaw, _ = heading_frame(root_pos, root_rot)
@@ -116,8 +118,15 @@ def sit_observation(root_pos: np.ndarray, root_rot: np.ndarray, target: np.ndarr
     obj_pos, obj_rot = object_pose(box)
     _, transform = heading_frame(root_pos, root_rot)
     local_rot = transform[..., :3, :3] @ obj_rot
-    return np.concatenate([_points(root_pos, root_rot, [target, obj_pos]), rot6d(local_rot),
-                           local_rot[..., :2, 0], _points(root_pos, root_rot, box)], -1)
+    return np.concatenate(
+        [
+            _points(root_pos, root_rot, [target, obj_pos]),
+            rot6d(local_rot),
+            local_rot[..., :2, 0],
+            _points(root_pos, root_rot, box),
+        ],
+        -1,
+    )
 
 
 def climb_observation(root_pos: np.ndarray, root_rot: np.ndarray, target: np.ndarray, box: np.ndarray) -> np.ndarray:
@@ -125,12 +134,14 @@ def climb_observation(root_pos: np.ndarray, root_rot: np.ndarray, target: np.nda
     return _points(root_pos, root_rot, np.vstack([target, box]))
 
 
-def lie_observation(root_pos: np.ndarray, root_rot: np.ndarray, target: np.ndarray, box: np.ndarray,
-                    standing_point: np.ndarray) -> np.ndarray:
+def lie_observation(
+    root_pos: np.ndarray, root_rot: np.ndarray, target: np.ndarray, box: np.ndarray, standing_point: np.ndarray
+) -> np.ndarray:
     """g^l (..., 41) in the heading frame: the sit layout (38) then the standing point (3).
     The paper counts 38 but also lists the standing point; both are kept here."""
-    return np.concatenate([sit_observation(root_pos, root_rot, target, box),
-                           _points(root_pos, root_rot, [standing_point])], -1)
+    return np.concatenate(
+        [sit_observation(root_pos, root_rot, target, box), _points(root_pos, root_rot, [standing_point])], -1
+    )
 
 
 def prone_observation(root_pos: np.ndarray, root_rot: np.ndarray, target: np.ndarray, box: np.ndarray) -> np.ndarray:
@@ -139,8 +150,9 @@ def prone_observation(root_pos: np.ndarray, root_rot: np.ndarray, target: np.nda
     return sit_observation(root_pos, root_rot, target, box)
 
 
-def support_observation(root_pos: np.ndarray, root_rot: np.ndarray, top_centre: np.ndarray,
-                        box: np.ndarray) -> np.ndarray:
+def support_observation(
+    root_pos: np.ndarray, root_rot: np.ndarray, top_centre: np.ndarray, box: np.ndarray
+) -> np.ndarray:
     """g (..., 27) in the heading frame: the top surface's centre (3), box corners (24)."""
     return climb_observation(root_pos, root_rot, top_centre, box)
 
@@ -157,12 +169,13 @@ def sit_reward(root_pos: np.ndarray, root_vel: np.ndarray, target: np.ndarray, o
     than 0.5 m away in 2D, else 0.7 r_near + 0.3 (maximum 1 at the target)."""
     far = _speed_toward(root_vel, _toward(root_pos, obj_xy))
     near = np.exp(-10.0 * _dist2(target, root_pos))
-    away = _dist2(np.asarray(root_pos, float)[..., :2], obj_xy) > 0.5 ** 2
+    away = _dist2(np.asarray(root_pos, float)[..., :2], obj_xy) > 0.5**2
     return 0.7 * near + 0.3 * np.where(away, far, 1.0)
 
 
-def climb_reward(root_pos: np.ndarray, root_vel: np.ndarray, feet: np.ndarray, target: np.ndarray,
-                 obj_xy: np.ndarray) -> np.ndarray:
+def climb_reward(
+    root_pos: np.ndarray, root_vel: np.ndarray, feet: np.ndarray, target: np.ndarray, obj_xy: np.ndarray
+) -> np.ndarray:
     """Eqs. 11-14. r_near = exp(-10 ||x_tar - x_root||^2), r_far = exp(-2 (1.5 - d* . v_2d)^2),
     r_foot = exp(-50 ((z_tar - 0.94) - z_feet)^2) with z_feet the feet's mean height;
     r = 0.5 r_near + 0.2 r_far beyond 0.7 m (2D) from the object, else
@@ -170,22 +183,34 @@ def climb_reward(root_pos: np.ndarray, root_vel: np.ndarray, feet: np.ndarray, t
     near = np.exp(-10.0 * _dist2(target, root_pos))
     far = _speed_toward(root_vel, _toward(root_pos, obj_xy))
     foot = np.exp(-50.0 * (target[2] - CLIMB_OFFSET - np.asarray(feet, float)[..., 2].mean(-1)) ** 2)
-    away = _dist2(np.asarray(root_pos, float)[..., :2], obj_xy) > 0.7 ** 2
+    away = _dist2(np.asarray(root_pos, float)[..., :2], obj_xy) > 0.7**2
     return 0.5 * near + np.where(away, 0.2 * far, 0.2 + 0.3 * foot)
 
 
-def _approach(root_pos: np.ndarray, root_rot: np.ndarray, root_vel: np.ndarray, goal: np.ndarray,
-              root_height: float) -> np.ndarray:
+def _approach(
+    root_pos: np.ndarray, root_rot: np.ndarray, root_vel: np.ndarray, goal: np.ndarray, root_height: float
+) -> np.ndarray:
     """The far reward of lie and prone (eqs. 16, 19): 0.5 r_walk + 0.2 r_vel + 0.2 r_facing
     towards ``goal`` + 0.1 exp(-10 (z_root - root_height)^2)."""
     d = _toward(root_pos, goal)
-    return (0.5 * _speed_toward(root_vel, d) + 0.2 * _velocity_alignment(root_vel, d) + 0.2 * _facing(root_rot, d)
-            + 0.1 * np.exp(-10.0 * (root_pos[..., 2] - root_height) ** 2))
+    return (
+        0.5 * _speed_toward(root_vel, d)
+        + 0.2 * _velocity_alignment(root_vel, d)
+        + 0.2 * _facing(root_rot, d)
+        + 0.1 * np.exp(-10.0 * (root_pos[..., 2] - root_height) ** 2)
+    )
 
 
-def lie_reward(root_pos: np.ndarray, root_rot: np.ndarray, root_vel: np.ndarray, head: np.ndarray,
-               target: np.ndarray, standing_point: np.ndarray, long_axis: np.ndarray,
-               stand_height: float = STAND_HEIGHT) -> np.ndarray:
+def lie_reward(
+    root_pos: np.ndarray,
+    root_rot: np.ndarray,
+    root_vel: np.ndarray,
+    head: np.ndarray,
+    target: np.ndarray,
+    standing_point: np.ndarray,
+    long_axis: np.ndarray,
+    stand_height: float = STAND_HEIGHT,
+) -> np.ndarray:
     """Eqs. 15-17 with the paper's open terms as follows (d* = unit 2D vector root ->
     standing point s, f_2d the root's horizontal facing, e the object's long axis):
     r_walk = exp(-2 (1.5 - d* . v_2d)^2); r_vel = clip(d* . v_2d / |v_2d|, 0, 1);
@@ -197,15 +222,24 @@ def lie_reward(root_pos: np.ndarray, root_rot: np.ndarray, root_vel: np.ndarray,
     r = 0.6 r_near + 0.4 r_far beyond 1.5 m (3D) from the target, else r_near (max 1)."""
     root_pos = np.asarray(root_pos, float)
     far = _approach(root_pos, root_rot, root_vel, standing_point, standing_point[2] + stand_height)
-    near = (0.5 * np.exp(-10.0 * _dist2(target, root_pos))
-            + 0.3 * np.exp(-10.0 * (np.asarray(head, float)[..., 2] - target[2]) ** 2)
-            + 0.2 * _alignment(root_pos, head, long_axis))
-    return np.where(_dist2(root_pos, target) > 1.5 ** 2, 0.6 * near + 0.4 * far, near)
+    near = (
+        0.5 * np.exp(-10.0 * _dist2(target, root_pos))
+        + 0.3 * np.exp(-10.0 * (np.asarray(head, float)[..., 2] - target[2]) ** 2)
+        + 0.2 * _alignment(root_pos, head, long_axis)
+    )
+    return np.where(_dist2(root_pos, target) > 1.5**2, 0.6 * near + 0.4 * far, near)
 
 
-def prone_reward(root_pos: np.ndarray, root_rot: np.ndarray, root_vel: np.ndarray, head: np.ndarray,
-                 target: np.ndarray, ground_z: float, long_axis: np.ndarray,
-                 stand_height: float = STAND_HEIGHT) -> np.ndarray:
+def prone_reward(
+    root_pos: np.ndarray,
+    root_rot: np.ndarray,
+    root_vel: np.ndarray,
+    head: np.ndarray,
+    target: np.ndarray,
+    ground_z: float,
+    long_axis: np.ndarray,
+    stand_height: float = STAND_HEIGHT,
+) -> np.ndarray:
     """Eqs. 18-20 with the paper's open terms as follows (d* = unit 2D vector root ->
     target, f the root's front root_rot @ [1, 0, 0], e the object's long axis):
     r_walk, r_vel, r_facing as for lie but towards the target;
@@ -217,13 +251,23 @@ def prone_reward(root_pos: np.ndarray, root_rot: np.ndarray, root_vel: np.ndarra
     root_pos = np.asarray(root_pos, float)
     far = _approach(root_pos, root_rot, root_vel, target, ground_z + stand_height)
     front_z = np.asarray(root_rot, float)[..., 2, 0]
-    near = (0.6 * np.exp(-10.0 * _dist2(target, root_pos)) + 0.2 * _alignment(root_pos, head, long_axis)
-            + 0.2 * np.exp(-2.0 * (1.0 + front_z) ** 2))
-    return np.where(_dist2(root_pos, target) > 1.5 ** 2, 0.7 * near + 0.3 * far, near)
+    near = (
+        0.6 * np.exp(-10.0 * _dist2(target, root_pos))
+        + 0.2 * _alignment(root_pos, head, long_axis)
+        + 0.2 * np.exp(-2.0 * (1.0 + front_z) ** 2)
+    )
+    return np.where(_dist2(root_pos, target) > 1.5**2, 0.7 * near + 0.3 * far, near)
 
 
-def support_reward(root_pos: np.ndarray, root_rot: np.ndarray, root_vel: np.ndarray, hands: np.ndarray,
-                   feet: np.ndarray, top_centre: np.ndarray, ground_z: float) -> np.ndarray:
+def support_reward(
+    root_pos: np.ndarray,
+    root_rot: np.ndarray,
+    root_vel: np.ndarray,
+    hands: np.ndarray,
+    feet: np.ndarray,
+    top_centre: np.ndarray,
+    ground_z: float,
+) -> np.ndarray:
     """Eqs. 21-30, x 2D and z heights, o the top surface's centre:
     r_f = 0.5 exp(-0.5 ||x_o - x_r||^2) + 0.5 exp(-2 (1.5 - d* . v_2d)^2);
     r_h = 0.6 exp(-20 (z_h - z_o)^2) + 0.4 exp(-5 ||x_h - x_o||^2), h the hands' mean;
@@ -243,7 +287,7 @@ def support_reward(root_pos: np.ndarray, root_rot: np.ndarray, root_vel: np.ndar
     r_o = np.exp(-2.0 * (1.0 - np.asarray(root_rot, float)[..., 2, 2]) ** 2)
     r_z = np.exp(-10.0 * (root_pos[..., 2] - z_o) ** 2)
     r_s = 0.3 * r_h + 0.2 * r_g + 0.15 * r_t + 0.2 * r_o + 0.15 * r_z
-    return np.where(dist2 > 1.5 ** 2, 0.4 * r_f + 0.6 * r_s, r_s)
+    return np.where(dist2 > 1.5**2, 0.4 * r_f + 0.6 * r_s, r_s)
 
 
 def _segment_object(segment: dict) -> tuple[np.ndarray, float, np.ndarray]:
@@ -272,8 +316,9 @@ def skill_reward(skill: str, state: dict, segment: dict) -> np.ndarray:
     if skill == "climb":
         return climb_reward(root, vel, state["feet"], target, obj_xy)
     if skill == "lie":
-        return lie_reward(root, rot, vel, state["head"], target, np.asarray(segment["standing_point"], float),
-                          long_axis)
+        return lie_reward(
+            root, rot, vel, state["head"], target, np.asarray(segment["standing_point"], float), long_axis
+        )
     if skill == "prone":
         return prone_reward(root, rot, vel, state["head"], target, ground_z, long_axis)
     return support_reward(root, rot, vel, state["hands"], state["feet"], target, ground_z)
@@ -291,6 +336,10 @@ def skill_observation(skill: str, state: dict, segment: dict) -> np.ndarray:
     box, target = np.asarray(segment["box"], float), np.asarray(segment["target"], float)
     if skill == "lie":
         return lie_observation(root, rot, target, box, np.asarray(segment["standing_point"], float))
-    builder = {"sit": sit_observation, "climb": climb_observation, "prone": prone_observation,
-               "support": support_observation}[skill]
+    builder = {
+        "sit": sit_observation,
+        "climb": climb_observation,
+        "prone": prone_observation,
+        "support": support_observation,
+    }[skill]
     return builder(root, rot, target, box)

@@ -1,4 +1,5 @@
 """Per-phone views: frames upright, the phone's trajectory, synchronisation."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -18,6 +19,8 @@ def read_synchronised(path: str | Path, keys: tuple[str, ...], sync: dict, view:
     start, count = int(sync["start"][view]), int(sync["frames"])
     for key in keys:
         if len(data[key]) < start + count:
-            raise InputError(f"{path}, field {key!r}: {len(data[key])} frames of {view}, the synchronised "
-                             f"interval needs frames {start} to {start + count - 1}")
-    return {key: data[key][start:start + count] for key in keys}
+            raise InputError(
+                f"{path}, field {key!r}: {len(data[key])} frames of {view}, the synchronised "
+                f"interval needs frames {start} to {start + count - 1}"
+            )
+    return {key: data[key][start : start + count] for key in keys}

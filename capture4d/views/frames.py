@@ -9,6 +9,7 @@ A frame keeps its identity: its number comes from its file name (``images/000250
 frame 250) or from its timestamp in the video, never from its position in a listing, so a
 deleted or dropped frame is a gap with known numbers rather than a shift of every later frame.
 """
+
 from __future__ import annotations
 
 import re
@@ -70,8 +71,9 @@ def read_meta(view_dir: Path, scene: str, sequence: str) -> ViewMeta:
         if key != "fps" and value != int(value):
             fail(key, f"expected a whole number, got {value!r}")
         values[key] = value
-    meta = ViewMeta(K, int(values["width"]), int(values["height"]), float(values["fps"]),
-                    int(values["rotate_upright_cw"]))
+    meta = ViewMeta(
+        K, int(values["width"]), int(values["height"]), float(values["fps"]), int(values["rotate_upright_cw"])
+    )
     for key in ("width", "height", "fps"):
         if values[key] <= 0:
             fail(key, f"must be positive, got {values[key]!r}")
@@ -130,16 +132,19 @@ def find_video(view_dir: Path, scene: str, sequence: str) -> Path:
     for name in VIDEO_NAMES:
         if (view_dir / name).is_file():
             return view_dir / name
-    raise InputError(f"{describe(view_dir, scene, sequence)}: no images/ folder and no video "
-                     f"({', '.join(VIDEO_NAMES)})")
+    raise InputError(
+        f"{describe(view_dir, scene, sequence)}: no images/ folder and no video ({', '.join(VIDEO_NAMES)})"
+    )
 
 
 def frame_number(path: Path, scene: str, sequence: str) -> int:
     """The frame number in an image's name: its last run of digits (``000250.jpg``, ``frame_250.png``)."""
     match = re.search(r"(\d+)$", path.stem)
     if not match:
-        raise InputError(f"{describe(path, scene, sequence)}: the file name holds no frame number "
-                         "(name images by frame, e.g. 000250.jpg)")
+        raise InputError(
+            f"{describe(path, scene, sequence)}: the file name holds no frame number "
+            "(name images by frame, e.g. 000250.jpg)"
+        )
     return int(match.group(1))
 
 
@@ -157,8 +162,9 @@ def numbered_images(view_dir: Path, scene: str, sequence: str) -> dict[int, Path
     return dict(sorted(numbered.items()))
 
 
-def iter_frames(view_dir: Path, scene: str, sequence: str,
-                size: tuple[int, int] | None = None) -> Iterator[tuple[int, np.ndarray]]:
+def iter_frames(
+    view_dir: Path, scene: str, sequence: str, size: tuple[int, int] | None = None
+) -> Iterator[tuple[int, np.ndarray]]:
     """(frame number, RGB frame) in frame order, from ``images/`` or the view's video; every
     image decoded completely and, given ``size`` (width, height), of that size."""
     images = numbered_images(view_dir, scene, sequence)
@@ -185,11 +191,15 @@ def _video_frames(video: Path, scene: str, sequence: str, size) -> Iterator[tupl
             first = ms if first is None else first
             number = int(round((ms - first) * fps / 1000.0)) if fps > 0 else last + 1
             if number <= last:
-                raise InputError(f"{describe(video, scene, sequence)}: two frames at timestamp {ms:.1f} ms "
-                                 f"(frame {number} at {fps:g} fps)")
+                raise InputError(
+                    f"{describe(video, scene, sequence)}: two frames at timestamp {ms:.1f} ms "
+                    f"(frame {number} at {fps:g} fps)"
+                )
             if size is not None and frame.shape[1::-1] != tuple(size):
-                raise InputError(f"{describe(video, scene, sequence)}: frame {number} is {frame.shape[1]}x"
-                                 f"{frame.shape[0]}, expected {size[0]}x{size[1]}")
+                raise InputError(
+                    f"{describe(video, scene, sequence)}: frame {number} is {frame.shape[1]}x"
+                    f"{frame.shape[0]}, expected {size[0]}x{size[1]}"
+                )
             last = number
             yield number, cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
     finally:

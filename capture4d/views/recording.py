@@ -1,4 +1,5 @@
 """A phone's recording folder checked before any stage reads it: every file there and readable."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -25,11 +26,19 @@ def check_recording(view_dir: str | Path, scene: str, sequence: str) -> dict:
         except OSError as err:
             raise InputError(f"{describe(first, scene, sequence)}: not a readable image ({err})") from None
         if size != (meta.width, meta.height):
-            raise InputError(f"{describe(first, scene, sequence)}: image is {size[0]}x{size[1]}, "
-                             f"intrinsics.json says {meta.width}x{meta.height}")
+            raise InputError(
+                f"{describe(first, scene, sequence)}: image is {size[0]}x{size[1]}, "
+                f"intrinsics.json says {meta.width}x{meta.height}"
+            )
         numbers = list(images)
         source = {"images": len(numbers), "first_frame": numbers[0], "last_frame": numbers[-1]}
     else:
         source = {"video": find_video(view_dir, scene, sequence).name}
-    return {**source, "width": meta.width, "height": meta.height, "fps": meta.fps,
-            "trajectory_samples": len(frames), "trajectory_frames": [int(frames[0]), int(frames[-1])]}
+    return {
+        **source,
+        "width": meta.width,
+        "height": meta.height,
+        "fps": meta.fps,
+        "trajectory_samples": len(frames),
+        "trajectory_frames": [int(frames[0]), int(frames[-1])],
+    }

@@ -12,6 +12,7 @@ rotation (knots every second or so, linear in between) is fitted to the register
 frames by robust, smoothness-penalised least squares that leaves out a frame whose
 registration disagrees with it, and the residuals are reported before and after.
 """
+
 from __future__ import annotations
 
 import itertools
@@ -92,20 +93,29 @@ def make_extractor(max_features: int, threads: int):
     return pycolmap.FeatureExtractor.create(options, pycolmap.Device.cpu)
 
 
-def person_region(shape: tuple[int, int], box: np.ndarray | None, mask: np.ndarray | None,
-                  pad_px: int = 15) -> np.ndarray:
+def person_region(
+    shape: tuple[int, int], box: np.ndarray | None, mask: np.ndarray | None, pad_px: int = 15
+) -> np.ndarray:
     """Pixels to keep scene features away from: the person's mask, or else its box, padded."""
     region = np.zeros(shape, bool)
     if mask is not None and mask.any():
         region = cv2.dilate(mask.astype(np.uint8), np.ones((2 * pad_px + 1, 2 * pad_px + 1), np.uint8)) > 0
     elif box is not None and np.any(box):
         x0, y0, x1, y1 = np.round(box).astype(int)
-        region[max(y0 - pad_px, 0):y1 + pad_px + 1, max(x0 - pad_px, 0):x1 + pad_px + 1] = True
+        region[max(y0 - pad_px, 0) : y1 + pad_px + 1, max(x0 - pad_px, 0) : x1 + pad_px + 1] = True
     return region
 
 
-def register_frame(image: np.ndarray, person: np.ndarray, K: np.ndarray, bank: SceneBank, extractor,
-                   ratio: float, max_error_px: float, min_inliers: int) -> dict | None:
+def register_frame(
+    image: np.ndarray,
+    person: np.ndarray,
+    K: np.ndarray,
+    bank: SceneBank,
+    extractor,
+    ratio: float,
+    max_error_px: float,
+    min_inliers: int,
+) -> dict | None:
     """Absolute pose of one frame in the scene world, or None when it does not register.
     ``person`` (H, W) marks the pixels whose features are left out."""
     gray = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY) if image.ndim == 3 else image
@@ -126,8 +136,7 @@ def register_frame(image: np.ndarray, person: np.ndarray, K: np.ndarray, bank: S
         return None
     height, width = gray.shape
     K = pixel_corner_intrinsics(K)  # COLMAP's pixel convention, as its SIFT keypoints use
-    camera = pycolmap.Camera(model="PINHOLE", width=width, height=height,
-                             params=[K[0, 0], K[1, 1], K[0, 2], K[1, 2]])
+    camera = pycolmap.Camera(model="PINHOLE", width=width, height=height, params=[K[0, 0], K[1, 1], K[0, 2], K[1, 2]])
     options = pycolmap.AbsolutePoseEstimationOptions()
     options.ransac.max_error = max_error_px
     options.ransac.random_seed = 0
@@ -136,13 +145,23 @@ def register_frame(image: np.ndarray, person: np.ndarray, K: np.ndarray, bank: S
         return None
     inliers = np.asarray(result["inlier_mask"], bool)
     w2c = np.vstack([result["cam_from_world"].matrix(), [0, 0, 0, 1]])
-    return {"c2w": invert(w2c), "inliers": int(result["num_inliers"]), "matches": len(query),
-            "points2D": xy[query][inliers], "points3D": bank.xyz[train][inliers]}
+    return {
+        "c2w": invert(w2c),
+        "inliers": int(result["num_inliers"]),
+        "matches": len(query),
+        "points2D": xy[query][inliers],
+        "points3D": bank.xyz[train][inliers],
+    }
 
 
-def fit_yaw_translation(source: np.ndarray, target: np.ndarray, source_rot: np.ndarray | None = None,
-                        target_rot: np.ndarray | None = None, with_scale: bool = False,
-                        rotation_weight_m2: float = 1.0) -> tuple[float, float, np.ndarray]:
+def fit_yaw_translation(
+    source: np.ndarray,
+    target: np.ndarray,
+    source_rot: np.ndarray | None = None,
+    target_rot: np.ndarray | None = None,
+    with_scale: bool = False,
+    rotation_weight_m2: float = 1.0,
+) -> tuple[float, float, np.ndarray]:
     """(scale, yaw, translation) with target ~ s Rz(yaw) source + t, in closed form.
 
     Positions give the yaw from their horizontal spread; camera rotations, when given,
@@ -162,9 +181,16 @@ def fit_yaw_translation(source: np.ndarray, target: np.ndarray, source_rot: np.n
     return scale, yaw, mu_t - scale * rz @ mu_s
 
 
-def ransac_yaw_translation(source: np.ndarray, target: np.ndarray, source_rot: np.ndarray,
-                           target_rot: np.ndarray, threshold_m: float, with_scale: bool,
-                           rng: np.random.Generator, trials: int = 200) -> tuple[float, float, np.ndarray, np.ndarray]:
+def ransac_yaw_translation(
+    source: np.ndarray,
+    target: np.ndarray,
+    source_rot: np.ndarray,
+    target_rot: np.ndarray,
+    threshold_m: float,
+    with_scale: bool,
+    rng: np.random.Generator,
+    trials: int = 200,
+) -> tuple[float, float, np.ndarray, np.ndarray]:
     """RANSAC over registered frames (minimal sample: two frames); refit on the inliers."""
     n = len(source)
     best = np.zeros(n, bool)
@@ -181,8 +207,14 @@ def ransac_yaw_translation(source: np.ndarray, target: np.ndarray, source_rot: n
     return s, yaw, t, best
 
 
-def drift_correction(times: np.ndarray, residual: np.ndarray, all_times: np.ndarray, knot_spacing_s: float,
-                     smoothness: float, weights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def drift_correction(
+    times: np.ndarray,
+    residual: np.ndarray,
+    all_times: np.ndarray,
+    knot_spacing_s: float,
+    smoothness: float,
+    weights: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Knot times and smooth corrections at them (K, D) that best explain ``residual``
     (N, D) at ``times``, each residual weighted by ``weights``; :func:`offsets_at`
     evaluates them at any time.
@@ -219,9 +251,17 @@ def _rotvec(rotations: np.ndarray) -> np.ndarray:
     return Rotation.from_matrix(rotations).as_rotvec()
 
 
-def drifted_cameras(phone_c2w: np.ndarray, times: np.ndarray, scale: float, yaw: float, translation: np.ndarray,
-                    knots: np.ndarray, knot_offsets: np.ndarray, knot_rotations: np.ndarray,
-                    rotation_yaw: float | None = None) -> np.ndarray:
+def drifted_cameras(
+    phone_c2w: np.ndarray,
+    times: np.ndarray,
+    scale: float,
+    yaw: float,
+    translation: np.ndarray,
+    knots: np.ndarray,
+    knot_offsets: np.ndarray,
+    knot_rotations: np.ndarray,
+    rotation_yaw: float | None = None,
+) -> np.ndarray:
     """Scene-world cameras from the phone's poses and its drift model.
 
     The phone world maps to the scene by ``scale``, ``yaw`` and ``translation``; the
@@ -238,9 +278,18 @@ def drifted_cameras(phone_c2w: np.ndarray, times: np.ndarray, scale: float, yaw:
     return c2w
 
 
-def align_trajectory(phone_c2w: np.ndarray, registered: dict[int, np.ndarray], fps: float, threshold_m: float,
-                     with_scale: bool, knot_spacing_s: float, smoothness: float, rng: np.random.Generator,
-                     outlier_m: float = 0.05, outlier_deg: float = 1.0) -> tuple[np.ndarray, dict, dict]:
+def align_trajectory(
+    phone_c2w: np.ndarray,
+    registered: dict[int, np.ndarray],
+    fps: float,
+    threshold_m: float,
+    with_scale: bool,
+    knot_spacing_s: float,
+    smoothness: float,
+    rng: np.random.Generator,
+    outlier_m: float = 0.05,
+    outlier_deg: float = 1.0,
+) -> tuple[np.ndarray, dict, dict]:
     """Scene-world camera-to-world for every frame of ``phone_c2w``, a report and the fit's parameters.
 
     ``registered`` maps rows of ``phone_c2w`` (frames ``1 / fps`` apart, whichever they
@@ -253,8 +302,9 @@ def align_trajectory(phone_c2w: np.ndarray, registered: dict[int, np.ndarray], f
     frames = np.array(sorted(registered))
     reg = np.array([registered[f] for f in frames])
     src, dst = phone_c2w[frames, :3, 3], reg[:, :3, 3]
-    scale, yaw, trans, inliers = ransac_yaw_translation(src, dst, phone_c2w[frames, :3, :3], reg[:, :3, :3],
-                                                        threshold_m, with_scale, rng)
+    scale, yaw, trans, inliers = ransac_yaw_translation(
+        src, dst, phone_c2w[frames, :3, :3], reg[:, :3, :3], threshold_m, with_scale, rng
+    )
     times = np.arange(len(phone_c2w)) / fps
     centre_res = dst - (scale * src @ rot_z(yaw).T + trans)
     rotation_res = _rotvec(reg[:, :3, :3] @ np.swapaxes(rot_z(yaw) @ phone_c2w[frames, :3, :3], 1, 2))
@@ -280,22 +330,36 @@ def align_trajectory(phone_c2w: np.ndarray, registered: dict[int, np.ndarray], f
     def spread(values):
         return {"median": float(np.median(values[keep])), "max": float(values[keep].max())}
 
-    report = {"yaw_deg": float(np.degrees(yaw)), "scale": scale, "translation": trans,
-              "ransac_inliers": int(inliers.sum()), "registered_frames": len(frames), "inliers": int(keep.sum()),
-              "outlier_frames": frames[~keep].tolist(),
-              "centre_residual_before_m": spread(before_c), "centre_residual_after_m": spread(after_c),
-              "rotation_residual_before_deg": spread(before_r), "rotation_residual_after_deg": spread(after_r),
-              "drift_correction_max_m": float(np.linalg.norm(offsets_at(knots, knot_offsets, times), axis=1).max()),
-              "heading_correction_deg": [float(heading[:, 2].min()), float(heading[:, 2].max())],
-              "tilt_correction_max_deg": float(np.linalg.norm(heading[:, :2], axis=1).max())}
-    parameters = {"scale": scale, "yaw": yaw, "translation": trans, "knots": knots, "knot_offsets": knot_offsets,
-                  "knot_rotations": knot_rotations, "inlier_frames": frames[keep]}
+    report = {
+        "yaw_deg": float(np.degrees(yaw)),
+        "scale": scale,
+        "translation": trans,
+        "ransac_inliers": int(inliers.sum()),
+        "registered_frames": len(frames),
+        "inliers": int(keep.sum()),
+        "outlier_frames": frames[~keep].tolist(),
+        "centre_residual_before_m": spread(before_c),
+        "centre_residual_after_m": spread(after_c),
+        "rotation_residual_before_deg": spread(before_r),
+        "rotation_residual_after_deg": spread(after_r),
+        "drift_correction_max_m": float(np.linalg.norm(offsets_at(knots, knot_offsets, times), axis=1).max()),
+        "heading_correction_deg": [float(heading[:, 2].min()), float(heading[:, 2].max())],
+        "tilt_correction_max_deg": float(np.linalg.norm(heading[:, :2], axis=1).max()),
+    }
+    parameters = {
+        "scale": scale,
+        "yaw": yaw,
+        "translation": trans,
+        "knots": knots,
+        "knot_offsets": knot_offsets,
+        "knot_rotations": knot_rotations,
+        "inlier_frames": frames[keep],
+    }
     return corrected, report, parameters
 
 
 def reprojection_px(c2w: np.ndarray, K: np.ndarray, points2D: np.ndarray, points3D: np.ndarray) -> np.ndarray:
     return np.linalg.norm(project(points3D, K, c2w)[0] - points2D, axis=1)
-
 
 
 @dataclass
@@ -314,10 +378,18 @@ def _view_cameras(fit: ViewFit, params: np.ndarray, times: np.ndarray, rows: np.
     so the two never trade off."""
     rows = np.arange(len(fit.phone_c2w)) if rows is None else rows
     n_knots = len(fit.parameters["knots"])
-    offsets, rotations = params[4:4 + 3 * n_knots].reshape(-1, 3), params[4 + 3 * n_knots:].reshape(-1, 3)
-    return drifted_cameras(fit.phone_c2w[rows], times[rows], fit.parameters["scale"], params[0], params[1:4],
-                           fit.parameters["knots"], offsets, rotations, rotation_yaw=fit.parameters["yaw"])
-
+    offsets, rotations = params[4 : 4 + 3 * n_knots].reshape(-1, 3), params[4 + 3 * n_knots :].reshape(-1, 3)
+    return drifted_cameras(
+        fit.phone_c2w[rows],
+        times[rows],
+        fit.parameters["scale"],
+        params[0],
+        params[1:4],
+        fit.parameters["knots"],
+        offsets,
+        rotations,
+        rotation_yaw=fit.parameters["yaw"],
+    )
 
 
 def _scene_matches(fits: list[ViewFit], points_per_frame: int):
@@ -327,8 +399,9 @@ def _scene_matches(fits: list[ViewFit], points_per_frame: int):
     for fit in fits:
         inliers = set(fit.parameters["inlier_frames"].tolist())
         kept = [f for f in sorted(fit.details) if f in inliers]
-        picks = [np.unique(np.linspace(0, len(fit.details[f]["points2D"]) - 1, points_per_frame).astype(int))
-                 for f in kept]
+        picks = [
+            np.unique(np.linspace(0, len(fit.details[f]["points2D"]) - 1, points_per_frame).astype(int)) for f in kept
+        ]
         frames.append(np.array(kept, dtype=int))
         point_row.append(np.concatenate([np.full(len(p), i) for i, p in enumerate(picks)] or [np.zeros(0, int)]))
         pts2d.append(np.concatenate([fit.details[f]["points2D"][p] for f, p in zip(kept, picks)] or [np.zeros((0, 2))]))
@@ -340,9 +413,18 @@ class _JointRefinement:
     """The least-squares problem of refine_cameras: all views' parameters in one vector (per view:
     yaw, translation, knot offsets, knot rotations), its residuals and their sparsity."""
 
-    def __init__(self, fits: list[ViewFit], fps: float, smoothness: float, keypoints: np.ndarray | None,
-                 human_weight: float, min_conf: float, every: int, keypoint_rows: list[np.ndarray] | None,
-                 points_per_frame: int):
+    def __init__(
+        self,
+        fits: list[ViewFit],
+        fps: float,
+        smoothness: float,
+        keypoints: np.ndarray | None,
+        human_weight: float,
+        min_conf: float,
+        every: int,
+        keypoint_rows: list[np.ndarray] | None,
+        points_per_frame: int,
+    ):
         self.fits, self.smoothness, self.human_weight, self.keypoints = fits, smoothness, human_weight, keypoints
         self.times = [np.arange(len(fit.phone_c2w)) / fps for fit in fits]
         self.frames, self.point_row, self.pts2d, self.pts3d = _scene_matches(fits, points_per_frame)
@@ -352,17 +434,29 @@ class _JointRefinement:
         self.human = False
         if keypoints is not None:
             self.human_frames = np.arange(0, keypoints.shape[1], every)
-            self.rows = [self.human_frames if keypoint_rows is None
-                         else np.asarray(keypoint_rows[v])[self.human_frames] for v in range(len(fits))]
+            self.rows = [
+                self.human_frames if keypoint_rows is None else np.asarray(keypoint_rows[v])[self.human_frames]
+                for v in range(len(fits))
+            ]
             conf = keypoints[:, self.human_frames][..., 2]
             self.weights = np.where(conf >= min_conf, conf, 0.0)
             self.both = (self.weights > 0).all(0)
             self.human = bool(self.both.any())
 
     def start(self) -> np.ndarray:
-        return np.concatenate([np.concatenate([[f.parameters["yaw"]], f.parameters["translation"],
-                                               f.parameters["knot_offsets"].ravel(),
-                                               f.parameters["knot_rotations"].ravel()]) for f in self.fits])
+        return np.concatenate(
+            [
+                np.concatenate(
+                    [
+                        [f.parameters["yaw"]],
+                        f.parameters["translation"],
+                        f.parameters["knot_offsets"].ravel(),
+                        f.parameters["knot_rotations"].ravel(),
+                    ]
+                )
+                for f in self.fits
+            ]
+        )
 
     def cameras(self, params):
         """Each view's cameras at its registered frames and, with the human term, at the keypoints' frames."""
@@ -370,12 +464,14 @@ class _JointRefinement:
         for v, (fit, x) in enumerate(zip(self.fits, np.split(params, self.splits))):
             at = np.concatenate([self.frames[v], self.rows[v]]) if self.human else self.frames[v]
             c2w = _view_cameras(fit, x, self.times[v], at)
-            out.append((c2w[:len(self.frames[v])], c2w[len(self.frames[v]):]))
+            out.append((c2w[: len(self.frames[v])], c2w[len(self.frames[v]) :]))
         return out
 
     def scene_errors(self, cams):
-        return [project_each(cams[v][0][self.point_row[v]], fit.K, self.pts3d[v]) - self.pts2d[v]
-                for v, fit in enumerate(self.fits)]
+        return [
+            project_each(cams[v][0][self.point_row[v]], fit.K, self.pts3d[v]) - self.pts2d[v]
+            for v, fit in enumerate(self.fits)
+        ]
 
     def human_errors(self, cams):
         from ..geometry import dlt, project_points, projection_matrices
@@ -384,8 +480,10 @@ class _JointRefinement:
         observed = self.keypoints[:, self.human_frames, :, :2]
         P = np.stack([projection_matrices(fit.K, cams[v][1]) for v, fit in enumerate(self.fits)])
         points = dlt(P, observed, self.weights)
-        errors = [np.linalg.norm(project_points(P[v], np.nan_to_num(points)) - observed[v], axis=-1)
-                  for v in range(len(self.fits))]
+        errors = [
+            np.linalg.norm(project_points(P[v], np.nan_to_num(points)) - observed[v], axis=-1)
+            for v in range(len(self.fits))
+        ]
         return np.stack(errors)[:, self.both]
 
     def residuals(self, params):
@@ -404,8 +502,9 @@ class _JointRefinement:
         translation and the two knots around it (offset and rotation)."""
         k = self.n_knots[v]
         j = np.clip(np.searchsorted(self.fits[v].parameters["knots"], t, side="right") - 1, 0, k - 2)
-        knot = np.concatenate([4 + block * 3 * k + 3 * (j[:, None] + i) + np.arange(3)
-                               for block in (0, 1) for i in (0, 1)], 1)
+        knot = np.concatenate(
+            [4 + block * 3 * k + 3 * (j[:, None] + i) + np.arange(3) for block in (0, 1) for i in (0, 1)], 1
+        )
         return self.first[v] + np.concatenate([np.broadcast_to(np.arange(4), (len(t), 4)), knot], 1)
 
     def sparsity(self, n_params: int):
@@ -419,17 +518,23 @@ class _JointRefinement:
             k = self.n_knots[v]
             if k > 2:
                 i = np.arange(k - 2)[None, :, None, None] + np.arange(3)[None, None, None, :]
-                smooth_cols = (self.first[v] + 4 + 3 * k * np.arange(2)[:, None, None, None] + 3 * i
-                               + np.arange(3)[None, None, :, None])
+                smooth_cols = (
+                    self.first[v]
+                    + 4
+                    + 3 * k * np.arange(2)[:, None, None, None]
+                    + 3 * i
+                    + np.arange(3)[None, None, :, None]
+                )
                 blocks.append(np.pad(smooth_cols.reshape(-1, 3), ((0, 0), (0, 13)), mode="edge"))
         if self.human:
-            at_frame = np.concatenate([self._columns(u, self.times[u][self.rows[u]])
-                                       for u in range(len(self.fits))], 1)
+            at_frame = np.concatenate([self._columns(u, self.times[u][self.rows[u]]) for u in range(len(self.fits))], 1)
             blocks.append(np.tile(at_frame[np.nonzero(self.both)[0]], (len(self.fits), 1)))
         width = max(c.shape[1] for c in blocks)
         cols = np.concatenate([np.pad(b, ((0, 0), (0, width - b.shape[1])), mode="edge") for b in blocks])
-        sparsity = coo_matrix((np.ones(cols.size), (np.repeat(np.arange(len(cols)), cols.shape[1]), cols.ravel())),
-                              shape=(len(cols), n_params)).tocsr()
+        sparsity = coo_matrix(
+            (np.ones(cols.size), (np.repeat(np.arange(len(cols)), cols.shape[1]), cols.ravel())),
+            shape=(len(cols), n_params),
+        ).tocsr()
         sparsity.data[:] = 1  # repeated columns (padding) summed above
         return sparsity
 
@@ -442,10 +547,18 @@ class _JointRefinement:
         return out
 
 
-def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints: np.ndarray | None = None,
-                   human_weight: float = 0.1, min_conf: float = 0.6, every: int = 5,
-                   robust_px: float = 2.0, keypoint_rows: list[np.ndarray] | None = None,
-                   points_per_frame: int = 150) -> tuple[list[np.ndarray], dict]:
+def refine_cameras(
+    fits: list[ViewFit],
+    fps: float,
+    smoothness: float,
+    keypoints: np.ndarray | None = None,
+    human_weight: float = 0.1,
+    min_conf: float = 0.6,
+    every: int = 5,
+    robust_px: float = 2.0,
+    keypoint_rows: list[np.ndarray] | None = None,
+    points_per_frame: int = 150,
+) -> tuple[list[np.ndarray], dict]:
     """Refine every view's yaw, translation and drift (centre offset and rotation knots) together on
 
     - the reprojection of the scene points matched in each registered frame (at most
@@ -461,8 +574,9 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
     """
     from scipy.optimize import least_squares
 
-    problem = _JointRefinement(fits, fps, smoothness, keypoints, human_weight, min_conf, every, keypoint_rows,
-                               points_per_frame)
+    problem = _JointRefinement(
+        fits, fps, smoothness, keypoints, human_weight, min_conf, every, keypoint_rows, points_per_frame
+    )
     start = problem.start()
     summary = problem.report(start, "before")
     progress, evaluations = Progress("refine_cameras: least squares", unit="residual evaluations"), itertools.count(1)
@@ -472,12 +586,23 @@ def refine_cameras(fits: list[ViewFit], fps: float, smoothness: float, keypoints
         progress(next(evaluations), squared_px=float(stacked @ stacked))
         return stacked
 
-    result = least_squares(residuals, start, loss="soft_l1", f_scale=robust_px, x_scale="jac", max_nfev=50,
-                           jac_sparsity=problem.sparsity(len(start)))
+    result = least_squares(
+        residuals,
+        start,
+        loss="soft_l1",
+        f_scale=robust_px,
+        x_scale="jac",
+        max_nfev=50,
+        jac_sparsity=problem.sparsity(len(start)),
+    )
     summary.update(problem.report(result.x, "after"))
     per_view = np.split(result.x, problem.splits)
     summary["yaw_deg"] = [float(np.degrees(x[0])) for x in per_view]
-    summary["heading_correction_deg"] = [[float(np.degrees(h.min())), float(np.degrees(h.max()))] for h in
-                                         (offsets_at(f.parameters["knots"], x[4 + 3 * k:].reshape(-1, 3), t)[:, 2]
-                                          for f, x, k, t in zip(fits, per_view, problem.n_knots, problem.times))]
+    summary["heading_correction_deg"] = [
+        [float(np.degrees(h.min())), float(np.degrees(h.max()))]
+        for h in (
+            offsets_at(f.parameters["knots"], x[4 + 3 * k :].reshape(-1, 3), t)[:, 2]
+            for f, x, k, t in zip(fits, per_view, problem.n_knots, problem.times)
+        )
+    ]
     return [_view_cameras(fit, x, t) for fit, x, t in zip(fits, per_view, problem.times)], summary

@@ -14,6 +14,7 @@ The SDK (``spectacularAI`` on PyPI) is free for non-commercial use only; it is a
 dependency, imported only here. It decodes the video with the system's ``ffmpeg`` and
 ``ffprobe`` (Debian's ``ffmpeg`` package).
 """
+
 from __future__ import annotations
 
 import json
@@ -47,8 +48,10 @@ def find_video(folder: str | Path, scene: str, sequence: str) -> Path:
     for name in VIDEOS:
         if (folder / name).is_file():
             return folder / name
-    raise InputError(f"{describe(folder, scene, sequence)}: a SpectacularAI recording ({LOG}) without its video "
-                     f"({', '.join(VIDEOS)})")
+    raise InputError(
+        f"{describe(folder, scene, sequence)}: a SpectacularAI recording ({LOG}) without its video "
+        f"({', '.join(VIDEOS)})"
+    )
 
 
 @dataclass
@@ -67,33 +70,48 @@ def read_calibration(path: str | Path, scene: str, sequence: str) -> Calibration
     if not isinstance(cameras, list) or not cameras or not isinstance(cameras[0], dict):
         raise InputError(f"{describe(path, scene, sequence, 'cameras')}: expected a list of camera objects")
     camera = cameras[0]
-    for key in ("focalLengthX", "focalLengthY", "principalPointX", "principalPointY", "imageWidth", "imageHeight",
-                "model", "imuToCamera"):
+    for key in (
+        "focalLengthX",
+        "focalLengthY",
+        "principalPointX",
+        "principalPointY",
+        "imageWidth",
+        "imageHeight",
+        "model",
+        "imuToCamera",
+    ):
         if key not in camera:
             raise InputError(f"{describe(path, scene, sequence, f'cameras[0].{key}')}: missing")
     try:
-        fx, fy, cx, cy = (float(camera[k]) for k in ("focalLengthX", "focalLengthY", "principalPointX",
-                                                     "principalPointY"))
+        fx, fy, cx, cy = (
+            float(camera[k]) for k in ("focalLengthX", "focalLengthY", "principalPointX", "principalPointY")
+        )
         width, height = int(camera["imageWidth"]), int(camera["imageHeight"])
         imu_to_camera = np.asarray(camera["imuToCamera"], float)
         distortion = np.asarray(camera.get("distortionCoefficients") or [], float)
     except (TypeError, ValueError) as err:
         raise InputError(f"{describe(path, scene, sequence, 'cameras[0]')}: not a number ({err})") from None
     if camera["model"] not in MODELS:
-        raise InputError(f"{describe(path, scene, sequence, 'cameras[0].model')}: expected one of {MODELS}, "
-                         f"got {camera['model']!r}")
+        raise InputError(
+            f"{describe(path, scene, sequence, 'cameras[0].model')}: expected one of {MODELS}, got {camera['model']!r}"
+        )
     if camera["model"] != "pinhole" and np.any(distortion != 0):
-        raise InputError(f"{describe(path, scene, sequence, 'cameras[0].distortionCoefficients')}: the "
-                         f"{camera['model']} frames are distorted; only undistorted (pinhole) recordings are read")
+        raise InputError(
+            f"{describe(path, scene, sequence, 'cameras[0].distortionCoefficients')}: the "
+            f"{camera['model']} frames are distorted; only undistorted (pinhole) recordings are read"
+        )
     rotation = imu_to_camera[:3, :3] if imu_to_camera.shape == (4, 4) else None
-    if rotation is None or not np.all(np.isfinite(imu_to_camera)) or \
-            not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-4) or \
-            not np.allclose(imu_to_camera[3], [0, 0, 0, 1]):
-        raise InputError(f"{describe(path, scene, sequence, 'cameras[0].imuToCamera')}: expected a rigid 4x4 "
-                         f"transform")
+    if (
+        rotation is None
+        or not np.all(np.isfinite(imu_to_camera))
+        or not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-4)
+        or not np.allclose(imu_to_camera[3], [0, 0, 0, 1])
+    ):
+        raise InputError(f"{describe(path, scene, sequence, 'cameras[0].imuToCamera')}: expected a rigid 4x4 transform")
     if min(fx, fy, width, height) <= 0:
-        raise InputError(f"{describe(path, scene, sequence, 'cameras[0]')}: focal lengths and image size must be "
-                         f"positive")
+        raise InputError(
+            f"{describe(path, scene, sequence, 'cameras[0]')}: focal lengths and image size must be positive"
+        )
     K = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
     return Calibration(K, width, height, camera["model"], imu_to_camera)
 
@@ -125,17 +143,23 @@ def read_log(path: str | Path, scene: str, sequence: str) -> tuple[np.ndarray, d
         raise InputError(f"{describe(path, scene, sequence)}: no frame lines")
     missing = [kind for kind, count in counts.items() if count == 0]
     if missing:
-        raise InputError(f"{describe(path, scene, sequence)}: no {' and no '.join(missing)} lines; the IMU is "
-                         f"required (without it the VIO tracks no frame)")
+        raise InputError(
+            f"{describe(path, scene, sequence)}: no {' and no '.join(missing)} lines; the IMU is "
+            f"required (without it the VIO tracks no frame)"
+        )
     numbers, times = np.array(numbers), np.array(times)
     if not np.array_equal(numbers, np.arange(len(numbers))):
         first = int(np.flatnonzero(numbers != np.arange(len(numbers)))[0])
-        raise InputError(f"{describe(path, scene, sequence, 'number')}: frame numbers must run 0, 1, 2, ...; "
-                         f"frame line {first} has number {numbers[first]}")
+        raise InputError(
+            f"{describe(path, scene, sequence, 'number')}: frame numbers must run 0, 1, 2, ...; "
+            f"frame line {first} has number {numbers[first]}"
+        )
     if np.any(np.diff(times) <= 0):
         first = int(np.flatnonzero(np.diff(times) <= 0)[0]) + 1
-        raise InputError(f"{describe(path, scene, sequence, 'time')}: frame times must increase; frame {first} "
-                         f"is not later than frame {first - 1}")
+        raise InputError(
+            f"{describe(path, scene, sequence, 'time')}: frame times must increase; frame {first} "
+            f"is not later than frame {first - 1}"
+        )
     return times, counts
 
 
@@ -143,16 +167,33 @@ def count_video_frames(video: Path, scene: str, sequence: str) -> int:
     """Frames in the video's first stream, by ffprobe (the tool the SDK itself runs)."""
     for tool in ("ffprobe", "ffmpeg"):
         if shutil.which(tool) is None:
-            raise InputError(f"{describe(video, scene, sequence)}: the SpectacularAI SDK decodes the video with "
-                             f"{tool}, which is not installed (Debian: apt-get install ffmpeg)")
-    result = subprocess.run(["ffprobe", "-v", "error", "-select_streams", "v:0", "-count_packets",
-                             "-show_entries", "stream=nb_read_packets", "-of", "csv=p=0", str(video)],
-                            capture_output=True, text=True)
+            raise InputError(
+                f"{describe(video, scene, sequence)}: the SpectacularAI SDK decodes the video with "
+                f"{tool}, which is not installed (Debian: apt-get install ffmpeg)"
+            )
+    result = subprocess.run(
+        [
+            "ffprobe",
+            "-v",
+            "error",
+            "-select_streams",
+            "v:0",
+            "-count_packets",
+            "-show_entries",
+            "stream=nb_read_packets",
+            "-of",
+            "csv=p=0",
+            str(video),
+        ],
+        capture_output=True,
+        text=True,
+    )
     try:
         return int(result.stdout.strip().splitlines()[0].strip(","))
     except (IndexError, ValueError):
-        raise InputError(f"{describe(video, scene, sequence)}: ffprobe cannot read the video "
-                         f"({result.stderr.strip()[-300:]})") from None
+        raise InputError(
+            f"{describe(video, scene, sequence)}: ffprobe cannot read the video ({result.stderr.strip()[-300:]})"
+        ) from None
 
 
 def device_configuration(folder: Path) -> dict:
@@ -169,9 +210,10 @@ def run_vio(folder: Path) -> list[tuple[float, int, np.ndarray]]:
     try:
         import spectacularAI
     except ImportError:
-        raise InputError(f"{folder}: reading a SpectacularAI recording needs the SpectacularAI SDK (non-commercial "
-                         f"terms), not installed: `./run --spectacularai ...` or `uv sync --group spectacularai`") \
-            from None
+        raise InputError(
+            f"{folder}: reading a SpectacularAI recording needs the SpectacularAI SDK (non-commercial "
+            f"terms), not installed: `./run --spectacularai ...` or `uv sync --group spectacularai`"
+        ) from None
     outputs = []
 
     def on_output(output):
@@ -222,8 +264,10 @@ def ingest(folder: str | Path, scene: str, sequence: str, min_tracked_ratio: flo
     video = find_video(folder, scene, sequence)
     video_frames = count_video_frames(video, scene, sequence)
     if video_frames < len(frame_times):
-        raise InputError(f"{describe(video, scene, sequence)}: {video_frames} frames, but {folder / LOG} has "
-                         f"{len(frame_times)} frame lines")
+        raise InputError(
+            f"{describe(video, scene, sequence)}: {video_frames} frames, but {folder / LOG} has "
+            f"{len(frame_times)} frame lines"
+        )
     start = time.perf_counter()
     outputs = run_vio(folder)
     seconds = time.perf_counter() - start
@@ -231,24 +275,45 @@ def ingest(folder: str | Path, scene: str, sequence: str, min_tracked_ratio: flo
     tracked = status == 1
     n = len(frame_times)
     if tracked.sum() < max(2, min_tracked_ratio * n):
-        raise InputError(f"{describe(folder, scene, sequence)}: the SpectacularAI VIO tracked {int(tracked.sum())} "
-                         f"of {n} frames, fewer than {min_tracked_ratio:.0%} (spectacularai.min_tracked_ratio)")
+        raise InputError(
+            f"{describe(folder, scene, sequence)}: the SpectacularAI VIO tracked {int(tracked.sum())} "
+            f"of {n} frames, fewer than {min_tracked_ratio:.0%} (spectacularai.min_tracked_ratio)"
+        )
     fps = 1.0 / float(np.median(np.diff(frame_times)))
     rotation = upright_rotation(c2w[tracked])
     gaps = _spans(~tracked)
     report = {
-        "sdk": f"spectacularAI {metadata.version('spectacularai')}", "vio_seconds": round(seconds, 2),
-        "video": str(video), "video_frames": video_frames, "frames": n, "imu_lines": imu_counts,
-        "tracked": int(tracked.sum()), "tracked_ratio": float(tracked.mean()),
+        "sdk": f"spectacularAI {metadata.version('spectacularai')}",
+        "vio_seconds": round(seconds, 2),
+        "video": str(video),
+        "video_frames": video_frames,
+        "frames": n,
+        "imu_lines": imu_counts,
+        "tracked": int(tracked.sum()),
+        "tracked_ratio": float(tracked.mean()),
         "status": {name: int((status == value).sum()) for value, name in {**STATUS, NO_OUTPUT: "NO_OUTPUT"}.items()},
-        "gaps": gaps, "longest_gap": max((b - a + 1 for a, b in gaps), default=0),
-        "rotate_upright_cw": rotation, "camera_model": calibration.model,
+        "gaps": gaps,
+        "longest_gap": max((b - a + 1 for a, b in gaps), default=0),
+        "rotate_upright_cw": rotation,
+        "camera_model": calibration.model,
     }
-    intrinsics = {"K": calibration.K, "width": calibration.width, "height": calibration.height, "fps": fps,
-                  "rotate_upright_cw": rotation, "source": f"SpectacularAI recording {folder}"}
-    trajectory = {"world": "SpectacularAI VIO (metric, gravity-aligned Z up, own origin and yaw)",
-                  "frames": [{"frame": i, "timestamp": float(frame_times[i]), "c2w": c2w[i],
-                              "status": STATUS[int(status[i])]} for i in np.flatnonzero(tracked)],
-                  "untracked": [{"frame": int(i), "timestamp": float(frame_times[i]),
-                                 "status": STATUS.get(int(status[i]), "NO_OUTPUT")} for i in np.flatnonzero(~tracked)]}
+    intrinsics = {
+        "K": calibration.K,
+        "width": calibration.width,
+        "height": calibration.height,
+        "fps": fps,
+        "rotate_upright_cw": rotation,
+        "source": f"SpectacularAI recording {folder}",
+    }
+    trajectory = {
+        "world": "SpectacularAI VIO (metric, gravity-aligned Z up, own origin and yaw)",
+        "frames": [
+            {"frame": i, "timestamp": float(frame_times[i]), "c2w": c2w[i], "status": STATUS[int(status[i])]}
+            for i in np.flatnonzero(tracked)
+        ],
+        "untracked": [
+            {"frame": int(i), "timestamp": float(frame_times[i]), "status": STATUS.get(int(status[i]), "NO_OUTPUT")}
+            for i in np.flatnonzero(~tracked)
+        ],
+    }
     return {"intrinsics": intrinsics, "trajectory": trajectory, "video": video, "report": report}

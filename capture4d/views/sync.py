@@ -12,6 +12,7 @@
 
 Pose2Sim's keypoint-speed correlation is here too, as the weaker baseline of bench/sync.py.
 """
+
 from __future__ import annotations
 
 import warnings
@@ -29,8 +30,13 @@ SIGHTED = 0.7  # a sighting of the cue scores at least this fraction of its trac
 
 def _shift(image: np.ndarray, dy: int, dx: int) -> np.ndarray:
     """``image`` moved so that out[y, x] = image[y + dy, x + dx] (edges repeated)."""
-    return cv2.warpAffine(image, np.array([[1, 0, -dx], [0, 1, -dy]], np.float32), image.shape[::-1],
-                          flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
+    return cv2.warpAffine(
+        image,
+        np.array([[1, 0, -dx], [0, 1, -dy]], np.float32),
+        image.shape[::-1],
+        flags=cv2.INTER_NEAREST,
+        borderMode=cv2.BORDER_REPLICATE,
+    )
 
 
 def spot_candidates(frame: np.ndarray, count: int = SPOTS_PER_FRAME) -> np.ndarray:
@@ -60,7 +66,7 @@ def spot_candidates(frame: np.ndarray, count: int = SPOTS_PER_FRAME) -> np.ndarr
     ys, xs = np.nonzero(peaks)
     order = np.argsort(score[ys, xs])[::-1][:count]
     out = np.zeros((count, 3))
-    out[:len(order)] = np.stack([xs[order], ys[order], score[ys[order], xs[order]]], 1)
+    out[: len(order)] = np.stack([xs[order], ys[order], score[ys[order], xs[order]]], 1)
     return out
 
 
@@ -79,8 +85,11 @@ def cue_track(candidates: np.ndarray, window: int = 5) -> dict:
         for x, y, s in candidates[f]:
             if s <= 0:
                 continue
-            near = [(np.hypot(x - t["x"], y - t["y"]), i) for i, t in enumerate(active)
-                    if i not in extended and np.hypot(x - t["x"], y - t["y"]) <= LINK_PX + 0.5 * (f - t["last"] - 1)]
+            near = [
+                (np.hypot(x - t["x"], y - t["y"]), i)
+                for i, t in enumerate(active)
+                if i not in extended and np.hypot(x - t["x"], y - t["y"]) <= LINK_PX + 0.5 * (f - t["last"] - 1)
+            ]
             if near:
                 i = min(near)[1]
                 track = active[i]
@@ -98,7 +107,7 @@ def cue_track(candidates: np.ndarray, window: int = 5) -> dict:
     if not lasting:
         return {"score": score, "frames": np.zeros(0, int), "level": 0.0}
     for t in lasting:
-        t["level"] = float(np.median(np.sort(t["scores"])[len(t["scores"]) // 2:]))
+        t["level"] = float(np.median(np.sort(t["scores"])[len(t["scores"]) // 2 :]))
     best = max(lasting, key=lambda t: t["level"])
     frames, scores = np.array(best["frames"]), np.array(best["scores"])
     score[frames] = scores
@@ -120,17 +129,26 @@ def propose_start(candidates: np.ndarray, brightness: np.ndarray, window: int = 
         sighted[track["frames"]] = True
         # The strongest spot of the frames after the cue vanished, anywhere: texture, highlights.
         background = float(np.percentile(candidates[start:, 0, 2], 95)) if start < n else 0.0
-        return {"start": start, "cue": "spot", "sighted_frames": int(sighted.sum()),
-                "hidden_frames": int(start - track["frames"].min() - sighted.sum()),
-                "level": track["level"], "background": background,
-                "confidence": float(np.clip(1 - background / track["level"], 0, 1))}, track["score"]
+        return {
+            "start": start,
+            "cue": "spot",
+            "sighted_frames": int(sighted.sum()),
+            "hidden_frames": int(start - track["frames"].min() - sighted.sum()),
+            "level": track["level"],
+            "background": background,
+            "confidence": float(np.clip(1 - background / track["level"], 0, 1)),
+        }, track["score"]
     signal = np.asarray(brightness, float)
     drops = np.full(n, -np.inf)
     for k in range(1, n):
-        drops[k] = np.min(signal[max(0, k - window):k]) - np.max(signal[k:k + window])
+        drops[k] = np.min(signal[max(0, k - window) : k]) - np.max(signal[k : k + window])
     k = int(np.argmax(drops))
-    return {"start": k, "cue": "flash", "drop": float(drops[k]),
-            "confidence": float(np.clip(drops[k] / (np.ptp(signal) or 1.0), 0, 1))}, signal
+    return {
+        "start": k,
+        "cue": "flash",
+        "drop": float(drops[k]),
+        "confidence": float(np.clip(drops[k] / (np.ptp(signal) or 1.0), 0, 1)),
+    }, signal
 
 
 def _fundamental(K1: np.ndarray, c2w1: np.ndarray, K2: np.ndarray, c2w2: np.ndarray) -> np.ndarray:
@@ -177,8 +195,16 @@ def _image_speed(keypoints: np.ndarray) -> np.ndarray:
     return speed
 
 
-def keypoint_offset(keypoints1: np.ndarray, keypoints2: np.ndarray, K1: np.ndarray, c2w1: np.ndarray,
-                    K2: np.ndarray, c2w2: np.ndarray, min_overlap: float = 0.3, truncate_px: float = 20.0) -> dict:
+def keypoint_offset(
+    keypoints1: np.ndarray,
+    keypoints2: np.ndarray,
+    K1: np.ndarray,
+    c2w1: np.ndarray,
+    K2: np.ndarray,
+    c2w2: np.ndarray,
+    min_overlap: float = 0.3,
+    truncate_px: float = 20.0,
+) -> dict:
     """The offset d (frames, below a frame) at which view 2's frame f + d and view 1's frame f
     show the same instant, from the performer's keypoints (T, J, 3) per raw frame of each view
     and each view's camera-to-world per raw frame: the mean epipolar (Sampson) distance,
@@ -203,24 +229,30 @@ def keypoint_offset(keypoints1: np.ndarray, keypoints2: np.ndarray, K1: np.ndarr
         raise ValueError("no frame where both views see a keypoint, at any offset")
     best = int(np.nanargmin(cost))
     offset = float(offsets[best])
-    if 0 < best < len(cost) - 1 and np.isfinite(cost[best - 1:best + 2]).all():
-        left, mid, right = cost[best - 1:best + 2]
+    if 0 < best < len(cost) - 1 and np.isfinite(cost[best - 1 : best + 2]).all():
+        left, mid, right = cost[best - 1 : best + 2]
         curvature = left - 2 * mid + right
         if curvature > 0:
             offset += float(np.clip(0.5 * (left - right) / curvature, -0.5, 0.5))
     # Ambiguity: the next best local minimum (lowest within 5 frames either side, a gait
     # cycle away for instance), or the worst offset when the minimum is the only one.
     filled = np.where(np.isnan(cost), np.inf, cost)
-    lowest_near = np.array([filled[max(0, k - 5):k + 6].min() for k in range(len(cost))])
+    lowest_near = np.array([filled[max(0, k - 5) : k + 6].min() for k in range(len(cost))])
     others = (filled == lowest_near) & (np.abs(offsets - offsets[best]) > 5) & np.isfinite(filled)
     second = float(filled[others].min()) if others.any() else float(np.nanmax(cost))
-    return {"offset": offset, "cost_px": float(cost[best]), "second_cost_px": second,
-            "confidence": float(np.clip(1 - cost[best] / second, 0, 1)) if second > 0 else 0.0,
-            "offsets": offsets, "cost": cost}
+    return {
+        "offset": offset,
+        "cost_px": float(cost[best]),
+        "second_cost_px": second,
+        "confidence": float(np.clip(1 - cost[best] / second, 0, 1)) if second > 0 else 0.0,
+        "offsets": offsets,
+        "cost": cost,
+    }
 
 
-def speed_offset(keypoints1: np.ndarray, keypoints2: np.ndarray, min_overlap: float = 0.3,
-                 smooth_frames: float = 2.0) -> dict:
+def speed_offset(
+    keypoints1: np.ndarray, keypoints2: np.ndarray, min_overlap: float = 0.3, smooth_frames: float = 2.0
+) -> dict:
     """Pose2Sim's baseline: the offset d that best correlates the two views' keypoint speeds
     (per frame, the median image speed of the joints seen in consecutive frames, low-passed
     by a Gaussian of ``smooth_frames``). It assumes still cameras and ignores geometry."""
@@ -288,8 +320,9 @@ def plot_evidence(path, cue: dict[str, dict], keypoints: dict | None, sheet: dic
             ax.axvline(second - first, color="tab:red", ls="-.", lw=0.8, label=f"sheet: {second - first:+d}")
         ax.set_xlabel(f"offset: {views[1]} start - {views[0]} start (frames)")
         ax.set_ylabel("px")
-        ax.set_title("two-view agreement of the performer's keypoints over the offset: lowest at the true one",
-                     fontsize=9)
+        ax.set_title(
+            "two-view agreement of the performer's keypoints over the offset: lowest at the true one", fontsize=9
+        )
         ax.legend(fontsize=8, loc="upper right")
     fig.tight_layout()
     with atomic_path(path) as tmp:

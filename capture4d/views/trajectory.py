@@ -5,6 +5,7 @@ nearest samples on both sides; before the first or after the last sample the pos
 held. What was filled is reported, and :func:`check_coverage` refuses a trajectory whose
 samples cover too few of the frames or leave too long a gap (ends included).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -28,8 +29,10 @@ def read_samples(path, scene: str, sequence: str) -> tuple[np.ndarray, np.ndarra
         except (KeyError, TypeError, ValueError) as err:
             raise InputError(f"{where}: needs 'frame' and a 4x4 'c2w' ({err})") from None
         if isinstance(frame, bool) or not isinstance(frame, (int, float)) or frame != int(frame) or frame < 0:
-            raise InputError(f"{describe(path, scene, sequence, f'frames[{i}].frame')}: expected a frame "
-                             f"number (a whole number from 0), got {frame!r}")
+            raise InputError(
+                f"{describe(path, scene, sequence, f'frames[{i}].frame')}: expected a frame "
+                f"number (a whole number from 0), got {frame!r}"
+            )
         if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
             raise InputError(f"{describe(path, scene, sequence, f'frames[{i}].c2w')}: expected a finite 4x4 matrix")
         check_rigid(pose, f"{describe(path, scene, sequence, f'frames[{i}].c2w')} (frame {int(frame)})")
@@ -53,10 +56,12 @@ def check_coverage(frames: np.ndarray, n_frames: int, min_coverage: float, max_g
     missing = sum(b - a + 1 for a, b in holes)
     coverage = 1 - missing / n_frames
     if coverage < min_coverage or longest > max_gap:
-        raise InputError(f"{where}: the trajectory covers {n_frames - missing} of {n_frames} frames "
-                         f"({100 * coverage:.1f} %; missing frames {describe_gaps(holes)}); "
-                         f"views.min_trajectory_coverage is {min_coverage}, views.max_trajectory_gap_frames "
-                         f"{max_gap}, the longest gap here {longest}")
+        raise InputError(
+            f"{where}: the trajectory covers {n_frames - missing} of {n_frames} frames "
+            f"({100 * coverage:.1f} %; missing frames {describe_gaps(holes)}); "
+            f"views.min_trajectory_coverage is {min_coverage}, views.max_trajectory_gap_frames "
+            f"{max_gap}, the longest gap here {longest}"
+        )
 
 
 def fill(frames: np.ndarray, poses: np.ndarray, n_frames: int) -> tuple[np.ndarray, dict]:
@@ -71,8 +76,13 @@ def fill(frames: np.ndarray, poses: np.ndarray, n_frames: int) -> tuple[np.ndarr
     out[targets < frames[0], :3, :3] = poses[0, :3, :3]
     out[targets > frames[-1], :3, :3] = poses[-1, :3, :3]
     holes = gaps(frames, n_frames)
-    report = {"frames": n_frames, "samples": int(np.isin(frames, targets).sum()),
-              "filled": sum(b - a + 1 for a, b in holes), "held_at_ends": int((~inside).sum()),
-              "longest_gap": max((b - a + 1 for a, b in holes), default=0),
-              "gaps": [list(h) for h in holes], "samples_after_last_frame": int((frames >= n_frames).sum())}
+    report = {
+        "frames": n_frames,
+        "samples": int(np.isin(frames, targets).sum()),
+        "filled": sum(b - a + 1 for a, b in holes),
+        "held_at_ends": int((~inside).sum()),
+        "longest_gap": max((b - a + 1 for a, b in holes), default=0),
+        "gaps": [list(h) for h in holes],
+        "samples_after_last_frame": int((frames >= n_frames).sum()),
+    }
     return out, report
