@@ -5,8 +5,9 @@ calibrated static phones, a real detector's BODY_25B keypoints, 100 frames at 60
 
 For each of the 6 camera pairs and each person: a plain confidence-weighted DLT per frame
 (every detection, weight = confidence), the project's triangulation (config.yaml's
-``triangulate:``), and, with ``--before``, the triangulation of an earlier commit, each
-against Pose2Sim's own 4-camera triangulation (the reference, itself a per-frame DLT from
+``triangulate:``), the fitted body's keypoints (the fit_body rule's fit of config.yaml's body
+model on that triangulation; unless ``--no-fit``), and, with ``--before``, the triangulation
+of an earlier commit, each against Pose2Sim's own 4-camera triangulation (the reference, itself a per-frame DLT from
 all cameras) on the 19 keypoints both layouts have. Errors are taken on the same
 joint-frames: those the plain DLT triangulates. Coverage: the share of the reference's
 joint-frames a method keeps (the plain DLT: those both views detect).
@@ -16,6 +17,9 @@ process (imports timed apart), beside Pose2Sim's ``triangulate_all`` on the same
 and person (its own reading of the JSON files included), when ``--pose2sim`` names a Python
 that has pose2sim installed (a separate environment: ``uv venv /tmp/p2s && uv pip install
 --python /tmp/p2s pose2sim``).
+
+The trial has no scan: the fit stands each person on a flat floor at the 5th percentile of
+their own triangulated heels' and big toes' height (P1 stands about 0.9 m above P2's floor).
 
 The keypoints are undistorted with the calibration's distortion (OpenCV's model; the
 correction is printed) for every method here; Pose2Sim runs with its default
@@ -37,11 +41,16 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import torch
 import yaml
 
 from _common import ROOT, SHARED_DATA, print_table
+from capture4d.body.lbs import BodyModel
+from capture4d.body.model_file import load_body_model
 from capture4d.body.skeleton import KEYPOINT_INDEX
 from capture4d.geometry import dlt
+from capture4d.human.fit import FitWeights, fit, keypoint_weights
+from capture4d.human.stance import StanceSettings, foot_contact
 from capture4d.human.triangulate import Settings, triangulate
 from capture4d.keypoints.imported import read_openpose
 
@@ -140,6 +149,38 @@ def varying_errors_mm(joints: np.ndarray, reference: np.ndarray, mask: np.ndarra
             offsets = joints[mask[:, j], j] - reference[mask[:, j], j]
             parts.append(np.linalg.norm(offsets - offsets.mean(0), axis=-1))
     return 1000 * np.concatenate(parts)
+
+
+def flat_floor(joints: np.ndarray, valid: np.ndarray, cell_m: float = 0.1) -> dict:
+    """A height map (capture4d.contracts.HeightMap's fields) of a flat floor under the person, at
+    the 5th percentile of their triangulated heels' and big toes' height."""
+    feet = [KEYPOINT_INDEX[f"{side}_{part}"] for side in ("left", "right") for part in ("heel", "big_toe")]
+    z = joints[:, feet, 2][valid[:, feet]]
+    lo, hi = np.nanmin(joints[..., :2][valid], 0) - 1.0, np.nanmax(joints[..., :2][valid], 0) + 1.0
+    x, y = np.arange(lo[0], hi[0], cell_m), np.arange(lo[1], hi[1], cell_m)
+    floor = float(np.percentile(z, 5))
+    return {"height": np.full((len(y), len(x)), floor), "x": x, "y": y, "cell_m": np.float64(cell_m), "floor_z": floor}
+
+
+def fitted_keypoints(result: dict, P: np.ndarray, config: dict) -> np.ndarray:
+    """(T, 23, 3) the keypoints of the body fit_body would fit to this triangulation."""
+    section = config["fit"]
+    floor = flat_floor(result["joints"], result["valid"])
+    contact = foot_contact(result["joints"], FPS, floor, result["valid"], StanceSettings(**section["stance"]))
+    out = fit(
+        BodyModel(load_body_model(config["body_model"]["path"]), dtype=torch.float64),
+        result["joints"],
+        keypoint_weights(result["valid"]),
+        result["keypoints"],
+        P,
+        floor,
+        FPS,
+        fit_weights=FitWeights(**section["weights"]),
+        iterations=(section["iterations_stage_a"], section["iterations_stage_b"]),
+        tolerance=section["tolerance"],
+        contact=contact,
+    )
+    return out["keypoints"]
 
 
 def median(values: np.ndarray) -> float:
@@ -276,11 +317,12 @@ def main() -> None:
     parser.add_argument("--data", type=Path, default=DATA / "pose2sim-s00-t02")
     parser.add_argument("--pose2sim", default="", help="a Python with pose2sim installed (e.g. /tmp/p2s/bin/python)")
     parser.add_argument("--before", default="", help="a commit whose triangulation is measured beside (e.g. cd4ae9e)")
+    parser.add_argument("--no-fit", action="store_true", help="leave out the fitted body (12 fits, minutes)")
     args = parser.parse_args()
     config = yaml.safe_load((ROOT / "config.yaml").read_text())
     cams = read_calibration(args.data / "calibration.toml")
     before = load_before(args.before) if args.before else None
-    rows, speed, varying = [], [], []
+    rows, speed, varying, fitted = [], [], [], []
     for person in (0, 1):
         keypoints, shift = read_detections(args.data, cams, person)
         reference = read_reference(args.data / "reference" / f"P{person + 1}.trc")
@@ -339,6 +381,24 @@ def main() -> None:
                 )
             )
             speed.append((f"{pair[0] + 1}-{pair[1] + 1}", f"P{person + 1}", frames / min(timings)))
+            if not args.no_fit:
+                body = fitted_keypoints(result, P, config)
+                e_fit, v_fit = errors_mm(body, reference, same), varying_errors_mm(body, reference, same)
+                fitted.append(
+                    (
+                        f"{pair[0] + 1}-{pair[1] + 1}",
+                        f"P{person + 1}",
+                        np.median(e_fit),
+                        np.percentile(e_fit, 90),
+                        np.median(e_fit) / np.median(e_dlt),
+                        np.percentile(e_fit, 90) / np.percentile(e_dlt, 90),
+                        constant_part_mm(body, reference, same),
+                        np.median(v_fit),
+                        np.percentile(v_fit, 90),
+                        np.median(v_fit) / np.median(v_dlt),
+                        np.percentile(v_fit, 90) / np.percentile(v_dlt, 90),
+                    )
+                )
             if person == 0 and pair == (0, 1):
                 counts = dict(zip(result["status_names"], result["status_counts"].tolist()))
                 print(f"cameras 1-2, P1: joint-frames by status {counts}")
@@ -386,6 +446,26 @@ def main() -> None:
         ),
         varying,
     )
+    if fitted:
+        print_table(
+            "The fitted body's keypoints against the reference (same joint-frames; ratios to the plain DLT): "
+            "the whole error, its constant part (the body model's keypoints are not the detector's) and "
+            "the varying part",
+            (
+                "pair",
+                "person",
+                "fit_med_mm",
+                "fit_p90_mm",
+                "med_ratio",
+                "p90_ratio",
+                "fit_constant_mm",
+                "fit_var_med_mm",
+                "fit_var_p90_mm",
+                "var_med_ratio",
+                "var_p90_ratio",
+            ),
+            fitted,
+        )
     print_table("Throughput, warm (best of 5), 2 cameras, 100 frames", ("pair", "person", "frames_per_s"), speed)
     pair, tri = (0, 1), config["triangulate"]
     fresh = [(f"new, P{person + 1}", time_fresh(args.data, pair, person, tri, NEW)) for person in (0, 1)]

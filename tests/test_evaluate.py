@@ -72,3 +72,22 @@ def test_keypoints_are_measured_against_the_dlt_floor_on_the_keypoints_found():
     assert report["dlt_true_cameras"]["median_mm"] > 1.0
     assert report["perfect"]["median_mm"] == pytest.approx(0, abs=1e-9)
     assert report["halfway"]["median_to_floor"] == pytest.approx(0.5, abs=1e-6)
+
+
+def test_an_offset_that_turns_with_the_body_is_its_constant_part():
+    truth = _motion(120)[:, :23]
+    yaw = np.linspace(0, 2 * np.pi, len(truth))
+    # the true hips turn about z: left hip at -x, right at +x in the body's frame
+    across = np.stack([np.cos(yaw), np.sin(yaw), np.zeros_like(yaw)], -1)
+    truth[:, m.KEYPOINTS.index("left_hip")] = truth[:, 0] - 0.1 * across
+    truth[:, m.KEYPOINTS.index("right_hip")] = truth[:, 0] + 0.1 * across
+    frames = m._body_frames(truth)
+    offset = np.zeros((23, 3))
+    offset[m.KEYPOINTS.index("left_hip")] = [0.03, 0.0, 0.04]  # a detector's hip 5 cm up and in
+    moved = truth + np.einsum("tki,jk->tji", frames, offset)  # the offset in each frame's body axes
+    constant, varying = m.constant_and_varying_mm(moved, truth, frames)
+    assert constant == pytest.approx(50.0 / 23, rel=1e-6) and varying == pytest.approx(0.0, abs=1e-9)
+    rng = np.random.default_rng(0)
+    noisy = truth + rng.normal(0, 0.01, truth.shape)
+    constant, varying = m.constant_and_varying_mm(noisy, truth, frames)
+    assert constant < 2.0 and 12.0 < varying < 20.0  # 10 mm per axis: about 16 mm per joint

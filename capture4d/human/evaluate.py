@@ -15,7 +15,10 @@ evaluation code), camera errors, and synchronisation error.
 - 3D keypoints against their floor: the triangulated keypoints, the fitted body's keypoints and
   a per-frame weighted DLT of the same 2D keypoints through the true cameras (what a method
   adds over plain triangulation), on the keypoints the detector finds at all (BlazePose has no
-  small toes: a keypoint never seen is filled, not measured).
+  small toes: a keypoint never seen is filled, not measured). Each error is also split into its
+  part that is the same in every frame in the body's own frame (the detector placing a
+  landmark elsewhere than the truth's definition, e.g. BlazePose's hips: no triangulation
+  removes it) and the rest, which a method can remove.
 """
 
 from __future__ import annotations
@@ -177,21 +180,50 @@ def keypoint_errors(points: np.ndarray, truth: np.ndarray) -> dict:
     }
 
 
+def _body_frames(truth: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) world-to-body rotations from the true hips: x from the left to the right hip
+    (horizontal), z up, y forward."""
+    across = truth[:, KEYPOINTS.index("right_hip")] - truth[:, KEYPOINTS.index("left_hip")]
+    across = across * [1.0, 1.0, 0.0]
+    across /= np.linalg.norm(across, axis=-1, keepdims=True)
+    up = np.broadcast_to([0.0, 0.0, 1.0], across.shape)
+    return np.stack([across, np.cross(up, across), up], 1)
+
+
+def constant_and_varying_mm(points: np.ndarray, truth: np.ndarray, frames: np.ndarray) -> tuple[float, float]:
+    """Errors (T, J, 3) in the body ``frames`` (T, 3, 3): the mean over joints of each joint's
+    mean error vector (the part that is the same in every frame), and the mean remaining error."""
+    errors = np.einsum("tik,tjk->tji", frames, points - truth)
+    constant = np.nanmean(errors, axis=0)
+    return (
+        float(np.nanmean(np.linalg.norm(constant, axis=-1)) * 1000),
+        float(np.nanmean(np.linalg.norm(errors - constant, axis=-1)) * 1000),
+    )
+
+
 def keypoints_against_floor(
     estimates: dict[str, np.ndarray], keypoints2d: np.ndarray, truth_P: np.ndarray, truth: np.ndarray, found: np.ndarray
 ) -> dict:
     """Each of ``estimates`` (name -> (T, J, 3) keypoints) and the floor, a per-frame weighted DLT
     of the same 2D keypoints (V, T, J, 3: x, y, confidence) through the true projections
     ``truth_P`` (V, T, 3, 4), against the truth (T, J, 3) on the keypoints ``found`` (J,) by the
-    detector; with each estimate's W-MPJPE and median as a ratio of the floor's."""
-    floor = dlt(truth_P, keypoints2d[..., :2], keypoints2d[..., 2])[:, found]
+    detector; with each estimate's W-MPJPE, median and varying part as a ratio of the floor's."""
+    floor = dlt(truth_P, keypoints2d[..., :2], keypoints2d[..., 2])
+    frames = _body_frames(truth)
+
+    def errors_of(points):
+        errors = keypoint_errors(points[:, found], truth[:, found])
+        errors["constant_mm"], errors["varying_mm"] = constant_and_varying_mm(points[:, found], truth[:, found], frames)
+        return errors
+
     report: dict[str, Any] = {
         "keypoints": [name for name, f in zip(KEYPOINTS, found) if f],
-        "dlt_true_cameras": keypoint_errors(floor, truth[:, found]),
+        "dlt_true_cameras": errors_of(floor),
     }
     for name, points in estimates.items():
-        errors = keypoint_errors(points[:, found], truth[:, found])
+        errors = errors_of(points)
         errors["w_mpjpe_to_floor"] = errors["w_mpjpe_mm"] / report["dlt_true_cameras"]["w_mpjpe_mm"]
         errors["median_to_floor"] = errors["median_mm"] / report["dlt_true_cameras"]["median_mm"]
+        errors["varying_to_floor"] = errors["varying_mm"] / report["dlt_true_cameras"]["varying_mm"]
         report[name] = errors
     return report
