@@ -153,7 +153,8 @@ rule fit_body:
         heightmap="results/{scene}/scene/heightmap.npz",
         sync="results/{scene}/{sequence}/sync.json",
     output:
-        "results/{scene}/{sequence}/body.npz",
+        body="results/{scene}/{sequence}/body.npz",
+        report="results/{scene}/{sequence}/fit.json",  # the losses per stage, the final terms
     params:
         device=config["fit"]["device"],
         dtype=config["fit"]["dtype"],

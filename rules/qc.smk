@@ -30,6 +30,7 @@ rule qc:
         aligned_cameras=expand("results/{{scene}}/{{sequence}}/{view}/cameras_aligned.npz", view=VIEWS),
         keypoints3d="results/{scene}/{sequence}/keypoints3d.npz",
         body="results/{scene}/{sequence}/body_aligned.npz",
+        fit="results/{scene}/{sequence}/fit.json",
         sync="results/{scene}/{sequence}/sync.json",
         sync_plot="results/{scene}/{sequence}/sync.png",
         contact="results/{scene}/{sequence}/contact.json",

@@ -5,8 +5,8 @@ import logging
 import shutil
 
 from capture4d.human.stance import StanceSettings
-from capture4d.contracts import Cameras, HeightMap
-from capture4d.io import atomic_path, read_json, read_npz, write_json
+from capture4d.contracts import Body, Cameras, HeightMap, Keypoints3D
+from capture4d.io import atomic_path, read_json, write_json
 from capture4d.logs import run_stage
 from capture4d.qc.overview import key_numbers, overview_html
 from capture4d.qc.sequence import sequence_qc
@@ -22,8 +22,9 @@ def main():
         registrations={v: read_json(path) for v, path in zip(VIEWS, i.registrations)},
         cameras={v: Cameras.load(path).as_dict() for v, path in zip(VIEWS, i.cameras)},
         aligned_cameras={v: Cameras.load(path).as_dict() for v, path in zip(VIEWS, i.aligned_cameras)},
-        keypoints3d=read_npz(i.keypoints3d, ("joints", "valid", "keypoints2d")),
-        body=read_npz(i.body, ("joints", "keypoints", "feet", "stage_losses", "loss_terms")),
+        keypoints3d=Keypoints3D.load(i.keypoints3d).as_dict(),
+        body=Body.load(i.body).as_dict(),
+        fit_report=read_json(i.fit),
         sync=read_json(i.sync),
         contact=contact,
         heightmap=HeightMap.load(i.heightmap).as_dict(),

@@ -152,8 +152,10 @@ def _synthetic_sequence(frames=12):
         "keypoints": joints,
         "feet": feet,
         "contact": np.zeros((frames, 4), bool),  # the fit's: not used
-        "stage_losses": np.array([["stage_a", "2.0", "1.0"], ["stage_b", "1.0", "0.5"]]),
-        "loss_terms": np.array([["keypoints3d", "0.4"], ["shape", "0.1"]]),
+    }
+    fit_report = {
+        "stages": {"stage_a": {"start": 2.0, "end": 1.0}, "stage_b": {"start": 1.0, "end": 0.5}},
+        "terms": {"keypoints3d": 0.4, "shape": 0.1},
     }
     registrations = {
         v: {
@@ -191,6 +193,7 @@ def _synthetic_sequence(frames=12):
         aligned_cameras=cameras,
         keypoints3d=kp3d,
         body=body,
+        fit_report=fit_report,
         sync=sync,
         contact=contact,
         heightmap=heightmap,

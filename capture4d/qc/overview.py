@@ -46,7 +46,11 @@ def key_numbers(qc: dict, contact: dict, replay: dict, evaluation: dict | None =
         for key in ("status", "residual_before_m", "residual_after_m", "yaw_deg")
         if key in contact
     ]
-    rows += [
+    return rows + _replay_rows(replay) + (_evaluation_rows(evaluation) if evaluation else [])
+
+
+def _replay_rows(replay: dict) -> list[tuple[str, str, str]]:
+    rows = [
         ("simulation replay", f"penetration {stat} (m)", _format(replay["penetration_m"][stat]))
         for stat in ("median", "p95", "max")
     ]
@@ -55,36 +59,38 @@ def key_numbers(qc: dict, contact: dict, replay: dict, evaluation: dict | None =
         ("simulation replay", "foot sliding (mm)", _format(replay["foot_sliding_mm"])),
         ("simulation replay", "tracking reward, perturbed (median)", _format(replay["tracking_perturbed"]["median"])),
     ]
-    rows += [
+    return rows + [
         ("simulation replay", f"skill {s['skill']} frames {s['start']}-{s['end']} (mean reward)", _format(s["mean"]))
         for s in replay["skills"]
     ]
-    if evaluation:
+
+
+def _evaluation_rows(evaluation: dict) -> list[tuple[str, str, str]]:
+    rows = [
+        ("evaluation", key, _format(value))
+        for key, value in evaluation.items()
+        if isinstance(value, (int, float)) and not isinstance(value, bool)
+    ]
+    monocular = evaluation.get("monocular")
+    if monocular:  # the paper's comparison: two phones against the monocular baseline on one
         rows += [
-            ("evaluation", key, _format(value))
-            for key, value in evaluation.items()
-            if isinstance(value, (int, float)) and not isinstance(value, bool)
+            (
+                f"two-view vs monocular ({monocular['view']})",
+                row["metric"],
+                f"{_format(row['two_view'])} vs {_format(row['monocular'])}",
+            )
+            for row in monocular["table"]
         ]
-        monocular = evaluation.get("monocular")
-        if monocular:  # the paper's comparison: two phones against the monocular baseline on one
-            rows += [
-                (
-                    f"two-view vs monocular ({monocular['view']})",
-                    row["metric"],
-                    f"{_format(row['two_view'])} vs {_format(row['monocular'])}",
-                )
-                for row in monocular["table"]
-            ]
-        for view, d in evaluation.get("keypoints_2d", {}).items():
-            groups = ", ".join(f"{g} {_format(e['median_px'])}/{_format(e['p90_px'])}" for g, e in d["groups"].items())
-            rows += [
-                (
-                    f"2D keypoints vs truth ({d['backend']})",
-                    f"{view} detection rate, median / p90 (px)",
-                    f"{_format(d['detection_rate'])}, {_format(d['median_px'])} / {_format(d['p90_px'])}",
-                ),
-                (f"2D keypoints vs truth ({d['backend']})", f"{view} per joint group, median/p90 (px)", groups),
-            ]
+    for view, d in evaluation.get("keypoints_2d", {}).items():
+        groups = ", ".join(f"{g} {_format(e['median_px'])}/{_format(e['p90_px'])}" for g, e in d["groups"].items())
+        rows += [
+            (
+                f"2D keypoints vs truth ({d['backend']})",
+                f"{view} detection rate, median / p90 (px)",
+                f"{_format(d['detection_rate'])}, {_format(d['median_px'])} / {_format(d['p90_px'])}",
+            ),
+            (f"2D keypoints vs truth ({d['backend']})", f"{view} per joint group, median/p90 (px)", groups),
+        ]
     return rows
 
 

@@ -107,9 +107,9 @@ def _keypoints(
     return numbers, checks
 
 
-def _fit(body: dict, path) -> dict:
-    stages = {name: {"start": float(start), "end": float(end)} for name, start, end in body["stage_losses"]}
-    terms = {name: float(value) for name, value in body["loss_terms"]}
+def _fit(report: dict, path) -> dict:
+    """The fit's losses per stage and its final terms, from its report (capture4d.human.fit_body)."""
+    stages, terms = report["stages"], report["terms"]
     figures.fit_losses(
         path,
         list(stages),
@@ -177,6 +177,7 @@ def sequence_qc(
     aligned_cameras: dict,
     keypoints3d: dict,
     body: dict,
+    fit_report: dict,
     sync: dict,
     contact: dict,
     heightmap: dict,
@@ -185,7 +186,8 @@ def sequence_qc(
     stance: StanceSettings = StanceSettings(),
 ) -> dict:
     """Draw the figures named in ``figure_paths`` (registration, keypoints, fit_losses, feet, top_view)
-    and return the QC report. Per-view arguments are dicts keyed by view; npz contents as dicts of arrays."""
+    and return the QC report. Per-view arguments are dicts keyed by view; npz contents as dicts of arrays
+    (``Body.as_dict()`` and the like); ``fit_report`` the fit's report (fit.json)."""
     fps = float(sync["fps"])
     stance_frames = foot_contact(keypoints3d["joints"], fps, heightmap, keypoints3d["valid"], stance)
     registration, registration_checks = _registration(registrations, thresholds, figure_paths["registration"])
@@ -207,7 +209,7 @@ def sequence_qc(
         "duration_s": sync["frames"] / fps,
         "registration": registration,
         "keypoints": keypoint_numbers,
-        "fit": _fit(body, figure_paths["fit_losses"]),
+        "fit": _fit(fit_report, figure_paths["fit_losses"]),
         "feet": feet_numbers,
         "trajectory_length_m": _trajectories(aligned_cameras, body, heightmap, markers, fps, figure_paths["top_view"]),
         "sync": {
