@@ -19,7 +19,8 @@ import viser.transforms as vtf
 
 from .body.lbs import BodyModel
 from .body.model_file import load_body_model
-from .io import InputError, read_json, read_npz
+from .contracts import Body, Cameras
+from .io import InputError, read_json
 from .scene.ply import read_mesh
 from .sheet import read_markers
 from .views import VIEWS
@@ -71,7 +72,7 @@ def camera_pose(c2w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def load_camera(path: Path, frames: int) -> Camera:
-    data = read_npz(_require(path), ("c2w", "K", "width", "height"))
+    data = Cameras.load(_require(path)).as_dict()
     if len(data["c2w"]) != frames:
         raise InputError(f"{path}, field 'c2w': {len(data['c2w'])} frames, but the body has {frames}")
     wxyz, position = camera_pose(data["c2w"])
@@ -82,7 +83,7 @@ def load_camera(path: Path, frames: int) -> Camera:
 
 def load_sequence(sequence_dir: Path, body_model: str = "standin") -> Sequence:
     """The aligned body's vertices per frame, both cameras and the frame rate."""
-    body = read_npz(_require(sequence_dir / "body_aligned.npz"), ("global_orient", "body_pose", "betas", "transl"))
+    body = Body.load(_require(sequence_dir / "body_aligned.npz")).smpl()
     fps = read_json(_require(sequence_dir / "sync.json")).get("fps")
     if not fps or fps <= 0:
         raise InputError(f"{sequence_dir / 'sync.json'}, field 'fps': missing or not positive")

@@ -10,20 +10,18 @@ import torch
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import load_body_model
 from capture4d.body.skeleton import JOINT_INDEX
-from capture4d.contracts import HeightMap
-from capture4d.io import InputError, atomic_path, read_json, read_npz, write_json, write_npz
+from capture4d.contracts import Body, HeightMap
+from capture4d.io import InputError, atomic_path, read_json, write_json, write_npz
 from capture4d.logs import run_stage
 from capture4d.sim.humanoid import HINGES, humanoid_mjcf
 from capture4d.sim.motion import amass_motion, phc_motion, smpl_to_qpos
 from capture4d.sim.plan import skill_plan
 
-BODY_KEYS = ("global_orient", "body_pose", "betas", "transl", "joints")
-
 
 def main():
     w, p, out = snakemake.wildcards, snakemake.params, snakemake.output
     log = logging.getLogger("capture4d")
-    body = read_npz(snakemake.input.body, BODY_KEYS)
+    body = Body.load(snakemake.input.body).smpl()
     fps = read_json(snakemake.input.sync)["fps"]
     model = BodyModel(load_body_model(p.body_model), dtype=torch.float64)
     posed = model.pose(body)

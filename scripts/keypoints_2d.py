@@ -10,7 +10,8 @@ import torch
 
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import load_body_model
-from capture4d.io import InputError, read_image, read_json, read_npz, write_npz
+from capture4d.contracts import Body, Keypoints2D
+from capture4d.io import InputError, read_image, read_json, read_npz
 from capture4d.keypoints.imported import boxes_from_keypoints, read_imported
 from capture4d.keypoints.mediapipe_pose import detect
 from capture4d.keypoints.simulated import NoiseModel, simulate
@@ -47,16 +48,15 @@ def main():
         100 * found,
         100 * missing,
     )
-    write_npz(
-        snakemake.output[0],
+    Keypoints2D(
         frame_ids=np.arange(frames),
         view_frame_ids=np.arange(frames),
         keypoints=keypoints,
         boxes=boxes,
-        backend=p.backend,
-        note=note,
+        backend=np.array(p.backend),
+        note=np.array(note),
         **masks,
-    )
+    ).save(snakemake.output[0])
 
 
 def detected(w, frame_ids):
@@ -89,7 +89,7 @@ def imported(w, p, view, frames):
 
 def simulated(w, p, view, frames):
     """The true keypoints projected with noise: synthetic captures only."""
-    truth = read_npz(snakemake.input.truth_body, ("global_orient", "body_pose", "betas", "transl"))
+    truth = Body.load(snakemake.input.truth_body).smpl()
     cameras = read_npz(snakemake.input.truth_cameras, ("c2w",))
     start = read_json(snakemake.input.truth_sync)[f"{w.view}_start"]
     # The truth covers the performance: before the sync instant the performer holds the

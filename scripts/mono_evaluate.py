@@ -3,6 +3,7 @@
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 
+from capture4d.contracts import Body
 from capture4d.io import read_json, read_npz, write_json
 from capture4d.logs import run_stage
 from capture4d.mono.evaluate import camera_metrics, motion_metrics
@@ -13,7 +14,7 @@ from capture4d.views.frames import sensor_to_upright
 def main():
     w = snakemake.wildcards
     sync, view = read_json(snakemake.input.sync), read_json(snakemake.input.view)
-    truth = read_npz(snakemake.input.truth_body, ("joints", "feet"))
+    truth = Body.load(snakemake.input.truth_body).as_dict()
     body = read_npz(snakemake.input.body, ("joints", "feet"))
     cameras = read_npz(snakemake.input.cameras, ("c2w",))["c2w"]
     truth_c2w = read_synchronised(snakemake.input.truth_cameras, ("c2w",), sync, w.view)["c2w"] @ sensor_to_upright(

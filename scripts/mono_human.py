@@ -10,11 +10,11 @@ import torch
 
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import load_body_model
+from capture4d.contracts import Keypoints2D
 from capture4d.io import InputError, read_json
 from capture4d.logs import run_stage
 from capture4d.mono.formats import read_human, write_human
 from capture4d.mono.human import fit_single_view
-from capture4d.views import read_synchronised
 
 
 def imported(start: int, frames: int) -> dict:
@@ -43,7 +43,7 @@ def main():
         human = imported(start, frames)
     else:
         view = read_json(snakemake.input.view)
-        keypoints = read_synchronised(snakemake.input.keypoints, ("keypoints",), sync, w.view)["keypoints"]
+        keypoints = Keypoints2D.load(snakemake.input.keypoints).synchronised(snakemake.input.keypoints, sync, w.view)
         model = BodyModel(load_body_model(p.body_model), dtype=torch.float64)
         human = fit_single_view(model, keypoints, np.asarray(view["K"]), p.min_conf, tuple(p.iterations), p.prior)
         human["frame_ids"] = start + np.arange(frames)

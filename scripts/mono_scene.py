@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from capture4d.io import InputError, atomic_dir, read_json, read_npz
+from capture4d.contracts import Keypoints2D
+from capture4d.io import InputError, atomic_dir, read_json
 from capture4d.logs import run_stage
 from capture4d.mono.formats import read_scene_chunk, write_scene_chunk
 from capture4d.mono.sfm import reconstruct_chunks
@@ -17,14 +18,14 @@ def built_in(out: Path, view: dict, start: int, frames: int) -> None:
     """pycolmap on every ``stride``-th synchronised frame, in chunks of ``chunk_size`` of them."""
     p, w = snakemake.params, snakemake.wildcards
     keyframes = start + np.arange(0, frames, p.stride)
-    detections = read_npz(snakemake.input.keypoints, ("boxes",))
-    masks = detections.get("masks")
+    detections = Keypoints2D.load(snakemake.input.keypoints)
+    masks = detections.masks
     shape = (view["height"], view["width"])
     paths = {int(f): Path(snakemake.input.frames) / f"{f:06d}.jpg" for f in keyframes}
     try:
         chunks = reconstruct_chunks(
             paths,
-            lambda f: person_region(shape, detections["boxes"][f], None if masks is None else masks[f]),
+            lambda f: person_region(shape, detections.boxes[f], None if masks is None else masks[f]),
             np.asarray(view["K"]),
             (view["width"], view["height"]),
             p.chunk_size,

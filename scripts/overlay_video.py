@@ -12,11 +12,11 @@ from tqdm import tqdm
 
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import load_body_model
-from capture4d.contracts import Cameras
-from capture4d.io import read_image, read_json, read_npz
+from capture4d.contracts import Body, Cameras, Keypoints2D
+from capture4d.io import read_image, read_json
 from capture4d.logs import run_stage
 from capture4d.qc.overlay import draw_overlay, output_size, scale_intrinsics, scale_points, write_overlay_video
-from capture4d.views import VIEWS, read_synchronised
+from capture4d.views import VIEWS
 
 
 def main():
@@ -24,14 +24,11 @@ def main():
     torch.set_num_threads(snakemake.threads)
     cv2.setNumThreads(snakemake.threads)
     sync = read_json(snakemake.input.sync)
-    body = read_npz(snakemake.input.body, ("global_orient", "body_pose", "betas", "transl"))
+    body = Body.load(snakemake.input.body).smpl()
     model = BodyModel(load_body_model(p.body_model), dtype=torch.float64)
     faces = model.faces.numpy()
     cameras = [Cameras.load(f).as_dict() for f in snakemake.input.cameras]
-    keypoints = [
-        read_synchronised(f, ("keypoints",), sync, view)["keypoints"]
-        for f, view in zip(snakemake.input.keypoints, VIEWS)
-    ]
+    keypoints = [Keypoints2D.load(f).synchronised(f, sync, view) for f, view in zip(snakemake.input.keypoints, VIEWS)]
     height = min(p.max_height, *(int(c["height"]) for c in cameras))
     sizes = [(int(c["width"]), int(c["height"])) for c in cameras]
     new_sizes = [output_size(*size, height) for size in sizes]

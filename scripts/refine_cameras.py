@@ -5,7 +5,7 @@ import logging
 
 import numpy as np
 
-from capture4d.contracts import Cameras
+from capture4d.contracts import Cameras, Keypoints2D
 from capture4d.io import read_json, read_npz, write_json
 from capture4d.logs import run_stage
 from capture4d.views import VIEWS, read_synchronised
@@ -41,10 +41,7 @@ def main():
     fps = read_json(snakemake.input.views[0])["fps"]
     fits = [_fit(path, sync, view, fps) for path, view in zip(snakemake.input.fits, VIEWS)]
     keypoints = np.stack(
-        [
-            read_synchronised(path, ("keypoints",), sync, view)["keypoints"]
-            for path, view in zip(snakemake.input.keypoints, VIEWS)
-        ]
+        [Keypoints2D.load(path).synchronised(path, sync, view) for path, view in zip(snakemake.input.keypoints, VIEWS)]
     )
     cameras, report = refine_cameras(fits, fps, p.smoothness, keypoints, p.human_weight, p.min_conf)
     logging.getLogger("capture4d").info("%s/%s cameras refined: %s", w.scene, w.sequence, report)

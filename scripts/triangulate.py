@@ -5,22 +5,19 @@ import logging
 
 import numpy as np
 
-from capture4d.contracts import Cameras
+from capture4d.contracts import Cameras, Keypoints2D, Keypoints3D
 from capture4d.geometry import projection_matrices
 from capture4d.human.triangulate import KEPT, Settings, triangulate
-from capture4d.io import read_json, write_npz
+from capture4d.io import read_json
 from capture4d.logs import run_stage
-from capture4d.views import VIEWS, read_synchronised
+from capture4d.views import VIEWS
 
 
 def main():
     w = snakemake.wildcards
     sync = read_json(snakemake.input.sync)
     keypoints = np.stack(
-        [
-            read_synchronised(f, ("keypoints",), sync, view)["keypoints"]
-            for f, view in zip(snakemake.input.keypoints, VIEWS)
-        ]
+        [Keypoints2D.load(f).synchronised(f, sync, view) for f, view in zip(snakemake.input.keypoints, VIEWS)]
     )
     cameras = [Cameras.load(f).as_dict() for f in snakemake.input.cameras]
     P = np.stack([projection_matrices(c["K"], c["c2w"]) for c in cameras])
@@ -42,25 +39,12 @@ def main():
         result["iterations"],
         np.round(result["view_offset_px"], 1).tolist(),
     )
-    write_npz(
-        snakemake.output[0],
+    stored = set(Keypoints3D.KEYS) - {"frame_ids", "keypoints2d"}
+    Keypoints3D(
         frame_ids=np.arange(len(result["joints"])),
-        **{
-            key: result[key]
-            for key in (
-                "joints",
-                "valid",
-                "confidence",
-                "residual_px",
-                "swapped",
-                "joints_dlt",
-                "status",
-                "status_names",
-                "status_counts",
-            )
-        },
         keypoints2d=result["keypoints"],
-    )
+        **{key: result[key] for key in stored},
+    ).save(snakemake.output[0])
 
 
 run_stage(snakemake.log[0], main)

@@ -226,6 +226,34 @@ def _advice(report: dict, gate_m: float) -> str:
     return text + f"no contact on another stance would match either (best {residual:.3f} m)"
 
 
+def _status(before: float, after: float, scan: dict, tolerance_m: float, gate_m: float, scan_gate_px: float) -> str:
+    """decide_alignment's verdict on a fitted M from the residuals before and after it and the scan's check."""
+    if before <= tolerance_m:
+        return "within_tolerance"
+    if after > gate_m:
+        return "rejected"
+    if scan and scan["scan_px_after"] > max(scan_gate_px, scan["scan_px_before"]):
+        return "scan_disagrees"
+    return "aligned"
+
+
+def _contact_entries(contacts: list[dict], points: np.ndarray, moved: np.ndarray, targets: np.ndarray) -> list[dict]:
+    """Each contact with its feet point before and after M and its distances to its marker."""
+    return [
+        {
+            "frame": c["frame"],
+            "marker": c["marker"],
+            "foot": c["foot"],
+            "target": c["target"],
+            "feet_before": p,
+            "feet_after": m,
+            "distance_before_m": float(np.linalg.norm(p - t)),
+            "distance_after_m": float(np.linalg.norm(m - t)),
+        }
+        for c, p, m, t in zip(contacts, points, moved, targets)
+    ]
+
+
 def decide_alignment(
     feet: np.ndarray,
     contacts: list[dict],
@@ -264,14 +292,7 @@ def decide_alignment(
     before = rms_distance(points, targets)
     after = rms_distance(moved, targets)
     scan = {} if scan_px is None else {"scan_px_before": scan_px(np.eye(4)), "scan_px_after": scan_px(candidate)}
-    if before <= tolerance_m:
-        status = "within_tolerance"
-    elif after > gate_m:
-        status = "rejected"
-    elif scan and scan["scan_px_after"] > max(scan_gate_px, scan["scan_px_before"]):
-        status = "scan_disagrees"
-    else:
-        status = "aligned"
+    status = _status(before, after, scan, tolerance_m, gate_m, scan_gate_px)
     report = {
         "status": status,
         "residual_before_m": before,
@@ -280,19 +301,7 @@ def decide_alignment(
         "yaw_deg": float(np.degrees(phi)),
         "translation_m": shift,
         "transform": candidate,
-        "contacts": [
-            {
-                "frame": c["frame"],
-                "marker": c["marker"],
-                "foot": c["foot"],
-                "target": c["target"],
-                "feet_before": p,
-                "feet_after": m,
-                "distance_before_m": float(np.linalg.norm(p - t)),
-                "distance_after_m": float(np.linalg.norm(m - t)),
-            }
-            for c, p, m, t in zip(contacts, points, moved, targets)
-        ],
+        "contacts": _contact_entries(contacts, points, moved, targets),
     }
     if status == "rejected":
         for i, entry in enumerate(report["contacts"]):

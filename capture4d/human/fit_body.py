@@ -103,7 +103,9 @@ def fit_report(result: dict, device: str) -> dict:
     """The fit's report: each stage's loss at its start and end, the final stage's loss terms, the
     iterations each stage took, and the device it ran on."""
     return {
-        "stages": {name: {"start": float(start), "end": float(end)} for name, (start, end) in result["history"].items()},
+        "stages": {
+            name: {"start": float(start), "end": float(end)} for name, (start, end) in result["history"].items()
+        },
         "terms": {name: float(value) for name, value in result["terms"].items()},
         "iterations": {name: int(n) for name, n in result["iterations"].items()},
         "device": device,
