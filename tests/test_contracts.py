@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from capture4d.contracts import Cameras, HeightMap
+from capture4d.contracts import Body, Cameras, HeightMap, Keypoints2D, Keypoints3D
 from capture4d.io import InputError, read_npz, write_npz
 
 
@@ -110,3 +110,122 @@ def test_bad_cameras_are_one_line_naming_the_field(tmp_path, change, message):
     with pytest.raises(ValueError, match="Cameras for .*never.npz, field"):
         Cameras(**_cameras(**change)).save(tmp_path / "never.npz")
     assert not (tmp_path / "never.npz").exists()
+
+
+def _body(frames=4, **change):
+    rng = np.random.default_rng(0)
+    joints = rng.uniform(-0.8, 0.8, (frames, 24, 3))
+    arrays = {
+        "global_orient": rng.normal(0, 0.3, (frames, 3)),
+        "body_pose": rng.normal(0, 0.1, (frames, 23, 3)),
+        "betas": np.zeros(10),
+        "transl": rng.normal(0, 1, (frames, 3)),
+        "joints": joints,
+        "keypoints": joints[:, :23],
+        "feet": joints[:, :4],
+        "frame_ids": np.arange(frames),
+        "contact": np.zeros((frames, 4), bool),
+    }
+    return arrays | change
+
+
+def _keypoints2d(frames=4, **change):
+    keypoints = np.full((frames, 23, 3), 0.8)
+    keypoints[..., :2] = 100.0
+    keypoints[0, 3] = 0  # not found
+    arrays = {
+        "frame_ids": np.arange(frames),
+        "view_frame_ids": np.arange(frames),
+        "keypoints": keypoints,
+        "boxes": np.tile([10.0, 20.0, 300.0, 400.0], (frames, 1)),
+        "backend": np.array("simulated"),
+        "note": np.array("true keypoints projected with noise"),
+    }
+    return arrays | change
+
+
+def _keypoints3d(frames=4, **change):
+    rng = np.random.default_rng(1)
+    joints = rng.uniform(-0.8, 0.8, (frames, 23, 3))
+    valid = np.ones((frames, 23), bool)
+    joints[0, 20], valid[0, 20] = np.nan, False
+    arrays = {
+        "frame_ids": np.arange(frames),
+        "joints": joints,
+        "valid": valid,
+        "confidence": np.where(valid, 0.7, 0.0),
+        "residual_px": np.full((2, frames, 23), 1.5),
+        "swapped": np.zeros((2, frames), bool),
+        "joints_dlt": joints,
+        "status": np.where(valid, 0, 3),
+        "status_names": np.array(["two_views", "one_view_in_time", "filled_in_time", "not_detected"]),
+        "status_counts": np.array([frames * 23 - 1, 0, 0, 1]),
+        "keypoints2d": np.full((2, frames, 23, 3), 0.5),
+    }
+    return arrays | change
+
+
+@pytest.mark.parametrize(
+    "contract, arrays",
+    [(Body, _body), (Body, lambda: {k: v for k, v in _body().items() if k != "contact"}), (Keypoints2D, _keypoints2d)]
+    + [(Keypoints2D, lambda: _keypoints2d(masks=np.zeros((4, 6, 5), bool))), (Keypoints3D, _keypoints3d)],
+)
+def test_bodies_and_keypoints_read_back_as_written(tmp_path, contract, arrays):
+    contract(**arrays()).save(tmp_path / "file.npz")
+    loaded = contract.load(tmp_path / "file.npz")
+    stored = read_npz(tmp_path / "file.npz")
+    assert loaded.as_dict().keys() == stored.keys() == arrays().keys()
+    for key, value in arrays().items():
+        np.testing.assert_array_equal(getattr(loaded, key), value)
+        assert stored[key].dtype == np.asarray(value).dtype
+
+
+@pytest.mark.parametrize(
+    "contract, arrays, message",
+    [
+        (Body, _body(body_pose=np.zeros((4, 69))), "field 'body_pose': expected finite axis-angles (rad) (4, 23, 3), "),
+        (Body, _body(betas=np.zeros(16)), "field 'betas': expected finite shape coefficients (10,), got float64"),
+        (Body, _body(transl=np.full((4, 3), np.inf)), "field 'transl': expected finite translations (m) (4, 3), "),
+        (Body, _body(contact=np.zeros((4, 4))), "field 'contact': expected booleans (4, 4), got float64 of shape"),
+        (Body, _body(joints=1000 * _body()["joints"]), "field 'joints': the median frame's points spread over "),
+        (Body, _body(frame_ids=np.arange(4.0)), "field 'frame_ids': expected frame numbers (n,), got float64"),
+        (Keypoints2D, _keypoints2d(keypoints=np.zeros((4, 17, 3))), "field 'keypoints': expected finite x, y (px), "),
+        (Keypoints2D, _keypoints2d(boxes=np.zeros((3, 4))), "field 'boxes': expected finite person boxes (px) (4, 4)"),
+        (Keypoints2D, _keypoints2d(backend=np.array(3)), "field 'backend': expected a name (), got int64 of shape ()"),
+        (
+            Keypoints2D,
+            _keypoints2d(keypoints=np.full((4, 23, 3), 80.0)),
+            "field 'keypoints': confidences (the third value) must lie in [0, 1]",
+        ),
+        (Keypoints2D, _keypoints2d(masks=np.zeros((4, 6, 5))), "field 'masks': expected person masks (4, n, n), "),
+        (Keypoints3D, _keypoints3d(valid=np.ones((4, 23), bool)), "field 'joints': a valid joint is not finite"),
+        (Keypoints3D, _keypoints3d(swapped=np.zeros((3, 4), bool)), "field 'swapped': expected booleans (2, 4), "),
+        (Keypoints3D, _keypoints3d(status_counts=np.zeros(3, int)), "field 'status_counts': expected counts (4,), "),
+        (
+            Keypoints3D,
+            _keypoints3d(joints=10 * np.nan_to_num(_keypoints3d()["joints"])),
+            "field 'joints': the median frame's points spread over ",
+        ),
+    ],
+)
+def test_a_bad_body_or_keypoints_file_is_one_line_naming_the_field(tmp_path, contract, arrays, message):
+    path = tmp_path / "file.npz"
+    write_npz(path, **arrays)
+    with pytest.raises(InputError) as err:
+        contract.load(path)
+    assert str(err.value).startswith(f"{path}, {message}")
+    assert "\n" not in str(err.value)
+    with pytest.raises(ValueError, match=f"{contract.__name__} for .*never.npz, field"):
+        contract(**arrays).save(tmp_path / "never.npz")
+    assert not (tmp_path / "never.npz").exists()
+
+
+def test_keypoints_cut_to_the_synchronised_interval(tmp_path):
+    keypoints = Keypoints2D(**_keypoints2d(frames=6))
+    keypoints.keypoints[:, :, 0] = np.arange(6)[:, None]
+    cut = keypoints.synchronised("kp.npz", {"start": {"v1": 2}, "frames": 3}, "v1")
+    np.testing.assert_array_equal(cut[:, 0, 0], [2, 3, 4])
+    with pytest.raises(
+        InputError, match=r"kp.npz, field 'keypoints': 6 frames of v1, the synchronised interval needs frames 2 to 6"
+    ):
+        keypoints.synchronised("kp.npz", {"start": {"v1": 2}, "frames": 5}, "v1")

@@ -156,41 +156,42 @@ def skill_plan(skills: list, root: np.ndarray, feet: np.ndarray, heightmap: dict
     start. Raises InputError naming the segment and skill when no object is found.
     """
     root, feet = np.asarray(root, float), np.asarray(feet, float)
-    plan = []
-    for i, (start, end, skill) in enumerate(skills):
-        where = f"skill segment {i} [{start}, {end}, {skill}]"
-        if skill not in SKILLS:
-            raise InputError(f"{where}: unknown skill {skill!r}; expected one of {SKILLS}")
-        if start >= len(root):
-            raise InputError(f"{where}: starts after the motion's last frame {len(root) - 1}")
-        end = min(int(end), len(root) - 1)
-        entry = {
-            "skill": skill,
-            "start": int(start),
-            "end": end,
-            "start_s": float(start / fps),
-            "end_s": float(end / fps),
-        }
-        if skill == "follow":
-            plan.append(entry | _waypoints(root, start, end, fps))
-            continue
-        k, seed, found = _seed(skill, np.arange(start, end + 1), root, feet, heightmap)
-        if seed is None:
-            raise InputError(
-                f"{where}: no object {found} at frame {int(k)} in the height map "
-                f"(no surface more than {RAISED_M} m above the floor)"
-            )
-        obj = _object(heightmap, seed, root[start, :2])
-        offset = {"sit": SIT_OFFSET, "climb": CLIMB_OFFSET, "lie": LIE_OFFSET, "prone": LIE_OFFSET, "support": 0.0}[
-            skill
-        ]
-        entry |= {
-            "box": obj["box"],
-            "top_centre": obj["top_centre"],
-            "top_z": obj["top_z"],
-            "target": obj["top_centre"][:2] + [obj["top_z"] + offset],
-        }
-        if skill in ("lie", "prone"):
-            entry["standing_point"] = obj["standing_point"]
-        plan.append(entry)
-    return plan
+    return [_segment(i, start, end, skill, root, feet, heightmap, fps) for i, (start, end, skill) in enumerate(skills)]
+
+
+def _segment(
+    i: int, start: int, end: int, skill: str, root: np.ndarray, feet: np.ndarray, heightmap: dict, fps: float
+) -> dict:
+    """skill_plan's entry for the sheet's segment ``i``."""
+    where = f"skill segment {i} [{start}, {end}, {skill}]"
+    if skill not in SKILLS:
+        raise InputError(f"{where}: unknown skill {skill!r}; expected one of {SKILLS}")
+    if start >= len(root):
+        raise InputError(f"{where}: starts after the motion's last frame {len(root) - 1}")
+    end = min(int(end), len(root) - 1)
+    entry = {
+        "skill": skill,
+        "start": int(start),
+        "end": end,
+        "start_s": float(start / fps),
+        "end_s": float(end / fps),
+    }
+    if skill == "follow":
+        return entry | _waypoints(root, start, end, fps)
+    k, seed, found = _seed(skill, np.arange(start, end + 1), root, feet, heightmap)
+    if seed is None:
+        raise InputError(
+            f"{where}: no object {found} at frame {int(k)} in the height map "
+            f"(no surface more than {RAISED_M} m above the floor)"
+        )
+    obj = _object(heightmap, seed, root[start, :2])
+    offset = {"sit": SIT_OFFSET, "climb": CLIMB_OFFSET, "lie": LIE_OFFSET, "prone": LIE_OFFSET, "support": 0.0}[skill]
+    entry |= {
+        "box": obj["box"],
+        "top_centre": obj["top_centre"],
+        "top_z": obj["top_z"],
+        "target": obj["top_centre"][:2] + [obj["top_z"] + offset],
+    }
+    if skill in ("lie", "prone"):
+        entry["standing_point"] = obj["standing_point"]
+    return entry
