@@ -54,7 +54,9 @@ def _view_figures(
 def _keypoint_figures(triangulated: Keypoints3D, body: Body, truth: Body, truth_P: np.ndarray, n: int) -> dict:
     """The 3D keypoints against their floor (``metrics.keypoints_against_floor``) and their MPJPE."""
     keypoints3d = triangulated.joints
-    found = triangulated.valid.any(0)  # keypoints the detector gives at all (BlazePose: no small toes)
+    found: np.ndarray = np.any(
+        triangulated.valid, axis=0
+    )  # keypoints the detector gives at all (BlazePose: no small toes)
     coco, feet = found & (np.arange(len(found)) < 17), found & (np.arange(len(found)) >= 17)
     return {
         "keypoints_3d": metrics.keypoints_against_floor(

@@ -81,7 +81,7 @@ def replay_sequence(
     qpos, fps = stored["qpos"], float(stored["fps"])
     plan = read_json(clip.plan)["segments"]
     heightmap = HeightMap.load(clip.heightmap).as_dict()
-    env = ReplayEnv(clip.humanoid, clip.scene, settings.contact_margin_m)
+    env = ReplayEnv(str(clip.humanoid), str(clip.scene), settings.contact_margin_m)
     started = time.perf_counter()
     reference = env.replay(qpos, fps, settings.touch_m)
     seconds = time.perf_counter() - started

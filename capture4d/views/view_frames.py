@@ -10,10 +10,12 @@ from pathlib import Path
 import numpy as np
 
 from ..io import InputError, atomic_dir, describe, write_image, write_json
-from .frames import describe_gaps, fill_source, gaps, iter_frames, read_meta, upright, upright_intrinsics
+from .frames import ViewMeta, describe_gaps, fill_source, gaps, iter_frames, read_meta, upright, upright_intrinsics
 
 
-def _write_frames(staging: Path, view_dir: Path, meta, size: tuple[int, int], jpeg_quality: int, where: tuple):
+def _write_frames(
+    staging: Path, view_dir: Path, meta: ViewMeta, size: tuple[int, int], jpeg_quality: int, where: tuple[str, str]
+) -> tuple[list[int], dict[int, int]]:
     """Write every raw frame into ``staging``; (the recorded frame numbers, {filled frame: its source})."""
     recorded: list[int] = []
     filled: dict[int, int] = {}
@@ -21,13 +23,16 @@ def _write_frames(staging: Path, view_dir: Path, meta, size: tuple[int, int], jp
     def write(frame: int, image: np.ndarray) -> None:
         write_image(staging / f"{frame:06d}.jpg", image, jpeg_quality)
 
-    previous = None  # (frame number, upright image) of the last recorded frame
-    for number, frame in iter_frames(view_dir, *where, (meta.width, meta.height)):
+    previous: tuple[int, np.ndarray] | None = None  # (frame number, upright image) of the last recorded frame
+    for number, frame in iter_frames(view_dir, where[0], where[1], (meta.width, meta.height)):
         image = upright(frame, meta.rotation, size)
         for missing in range(previous[0] + 1 if previous else 0, number):
-            earlier = previous is not None and fill_source(missing, previous[0], number) == previous[0]
-            write(missing, previous[1] if earlier else image)
-            filled[missing] = previous[0] if earlier else number
+            if previous is not None and fill_source(missing, previous[0], number) == previous[0]:
+                write(missing, previous[1])
+                filled[missing] = previous[0]
+            else:
+                write(missing, image)
+                filled[missing] = number
         write(number, image)
         recorded.append(number)
         previous = (number, image)
