@@ -29,6 +29,7 @@ import yaml
 from _common import ROOT, print_table, rule_benchmarks, run_workflow
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import STANDIN, load_body_model
+from capture4d.contracts import Body
 from capture4d.geometry import project, rotation_angle_deg
 from capture4d.human import contact
 from capture4d.sheet import read_markers, sequence_row
@@ -39,14 +40,12 @@ from capture4d.views import VIEWS
 
 SEQ = ROOT / "results/demo/seq0"
 SIM = SEQ / "sim"
-BODY_KEYS = ("global_orient", "body_pose", "betas", "transl", "joints", "keypoints", "feet")
 
 
 def alignment_figures(yaw_deg: float, offset: np.ndarray) -> None:
     config = yaml.safe_load((ROOT / "config.yaml").read_text())["contact"]
     model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
-    with np.load(SEQ / "body_aligned.npz") as data:
-        body = {k: data[k] for k in BODY_KEYS}
+    body = Body.load(SEQ / "body_aligned.npz").as_dict()
     cameras = [dict(np.load(SEQ / view / "cameras_aligned.npz")) for view in VIEWS]
     pelvis_rest = model.rest_joints(torch.as_tensor(body["betas"]))[0].numpy()
     error = contact.yaw_transform(np.radians(yaw_deg), offset)
@@ -180,8 +179,7 @@ def truth_replay(fps: float) -> tuple[np.ndarray, list[dict]]:
     """The true motion replayed in the exported colliders: penetration per frame, and the
     plan's skill rewards."""
     model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
-    with np.load(ROOT / "groundtruth/demo/seq0/body.npz") as data:
-        truth = {k: data[k] for k in ("global_orient", "body_pose", "betas", "joints")}
+    truth = Body.load(ROOT / "groundtruth/demo/seq0/body.npz").as_dict()
     plan = json.loads((SIM / "plan.json").read_text())["segments"]
     with tempfile.TemporaryDirectory() as folder:
         humanoid = Path(folder) / "humanoid.xml"

@@ -26,6 +26,7 @@ import numpy as np
 
 from _common import ROOT, SHARED_DATA, print_table
 from capture4d.human.evaluate import KEYPOINT_GROUPS, detector_errors, project_truth
+from capture4d.contracts import Body
 from capture4d.io import read_image, read_json, read_npz
 from capture4d.keypoints.mediapipe_pose import detect, pck
 from capture4d.views import VIEWS
@@ -50,7 +51,7 @@ def demo_frames(root: Path, every: int) -> None:
     if not (results / "v1/frames").is_dir() or not (truth_dir / "body.npz").is_file():
         print(f"\n{results}/v*/frames or {truth_dir} missing: run the demo up to view_frames first")
         return
-    truth = read_npz(truth_dir / "body.npz", ("keypoints",))["keypoints"]
+    truth = Body.load(truth_dir / "body.npz").keypoints
     truth_sync = read_json(truth_dir / "sync.json")
     rows, group_rows = [], []
     for view in VIEWS:

@@ -22,6 +22,7 @@ from _common import ROOT, print_table, rule_benchmarks
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import STANDIN, load_body_model
 from capture4d.geometry import invert, umeyama
+from capture4d.contracts import Body
 from capture4d.io import read_json, read_npz
 from capture4d.mono import world
 from capture4d.mono.align import chain_chunks, to_synchronised
@@ -60,7 +61,7 @@ def depth_check(results: Path, truth: Path, view: str, sync: dict) -> list[tuple
     start, frames = int(sync["start"][view]), int(sync["frames"])
     upright = sensor_to_upright(read_json(results / view / "view.json")["rotate_upright_cw"])
     true_c2w = read_npz(truth / f"cameras_{view}.npz")["c2w"][start : start + frames] @ upright
-    true_body = read_npz(truth / "body.npz")
+    true_body = Body.load(truth / "body.npz").as_dict()
     n = min(frames, len(true_body["joints"]))
     true_cam = np.einsum("tij,tj->ti", invert(true_c2w[:n]), np.c_[true_body["joints"][:n, 0], np.ones(n)])[:, :3]
     ratio = pelvis[:n, 2] / true_cam[:, 2]

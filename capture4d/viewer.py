@@ -89,12 +89,7 @@ def load_sequence(sequence_dir: Path, body_model: str = "standin") -> Sequence:
         raise InputError(f"{sequence_dir / 'sync.json'}, field 'fps': missing or not positive")
     model = BodyModel(load_body_model(body_model))
     with torch.no_grad():
-        vertices = model(
-            *(
-                torch.as_tensor(body[key], dtype=torch.float32)
-                for key in ("global_orient", "body_pose", "betas", "transl")
-            )
-        )["vertices"]
+        vertices = model(*(torch.as_tensor(body[key], dtype=torch.float32) for key in Body.SMPL))["vertices"]
     frames = len(vertices)
     cameras = {view: load_camera(sequence_dir / view / "cameras_aligned.npz", frames) for view in VIEWS}
     return Sequence(float(fps), vertices.numpy(), model.faces.numpy(), cameras)

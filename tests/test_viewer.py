@@ -15,12 +15,16 @@ import urllib.request
 import numpy as np
 import open3d as o3d
 import pytest
+import torch
 import viser.transforms as vtf
 from PIL import Image
 from websockets.sync.client import connect
 
+from capture4d.body.lbs import BodyModel
+from capture4d.body.model_file import STANDIN, load_body_model
+from capture4d.contracts import Body, Cameras
 from capture4d.geometry import look_at
-from capture4d.io import InputError, write_json, write_npz
+from capture4d.io import InputError, write_json
 from capture4d.sheet import write_markers
 from capture4d.viewer import BODY_COLOR, CAMERA_COLORS, SCENE_COLOR, camera_pose, serve
 
@@ -58,18 +62,25 @@ def write_sequence(root):
 
     sequence_dir = root / "room" / "take"
     standing = np.array([np.pi / 2, 0.0, 0.0])  # the canonical Y-up body stood up in the Z-up world
-    write_npz(
-        sequence_dir / "body_aligned.npz",
-        global_orient=np.tile(standing, (FRAMES, 1)),
-        body_pose=np.zeros((FRAMES, 23, 3)),
-        betas=np.zeros(10),
-        transl=np.stack([np.linspace(-0.5, 0.5, FRAMES), np.zeros(FRAMES), np.full(FRAMES, 1.2)], 1),
-    )
+    smpl = {
+        "global_orient": np.tile(standing, (FRAMES, 1)),
+        "body_pose": np.zeros((FRAMES, 23, 3)),
+        "betas": np.zeros(10),
+        "transl": np.stack([np.linspace(-0.5, 0.5, FRAMES), np.zeros(FRAMES), np.full(FRAMES, 1.2)], 1),
+    }
+    model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
+    posed = model.pose(smpl)
+    keypoints = model.keypoints(torch.as_tensor(posed["vertices"]), torch.as_tensor(posed["joints"])).numpy()
+    feet = model.feet(torch.as_tensor(posed["vertices"])).numpy()
+    body = Body(**smpl, joints=posed["joints"], keypoints=keypoints, feet=feet, frame_ids=np.arange(FRAMES))
+    body.save(sequence_dir / "body_aligned.npz")
     write_json(sequence_dir / "sync.json", {"frames": FRAMES, "fps": 30.0})
     K = np.array([[500.0, 0.0, 180.0], [0.0, 500.0, 320.0], [0.0, 0.0, 1.0]])
     for view, eye in (("v1", (-2.5, -2.5, 1.5)), ("v2", (2.5, -2.5, 1.5))):
         c2w = np.stack([look_at(np.array(eye), np.array([0.0, 0.0, 0.9]))] * FRAMES)
-        write_npz(sequence_dir / view / "cameras_aligned.npz", c2w=c2w, K=K, width=360, height=640)
+        frames = np.arange(FRAMES)
+        cameras = Cameras(frames, frames, c2w, K, np.int64(360), np.int64(640), registered_frames=frames)
+        cameras.save(sequence_dir / view / "cameras_aligned.npz")
     return sequence_dir
 
 
