@@ -1,0 +1,71 @@
+"""The qc stage: one sequence's QC figures, numbers with pass/warn checks (``sequence_qc``) and its
+overview page."""
+
+from __future__ import annotations
+
+import logging
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..contracts import Body, Cameras, HeightMap, Keypoints3D
+from ..human.stance import StanceSettings
+from ..io import atomic_path, read_json, write_json
+from ..views import VIEWS
+from .overview import key_numbers, overview_html
+from .sequence import sequence_qc
+
+FIGURES = ("registration", "keypoints", "fit_losses", "feet", "top_view")
+
+
+@dataclass(frozen=True)
+class QCFiles:
+    """What QC reads: per view (VIEWS' order) the registration reports and the refined and aligned
+    cameras; the sequence's keypoints, aligned body, fit report, sync and its plot, contact and
+    replay reports; the scene's height map; the evaluation where there is ground truth."""
+
+    registrations: list[str]
+    cameras: list[str]
+    aligned_cameras: list[str]
+    keypoints3d: str | Path
+    body: str | Path
+    fit: str | Path
+    sync: str | Path
+    sync_plot: str | Path
+    contact: str | Path
+    replay: str | Path
+    heightmap: str | Path
+    evaluation: str | Path | None = None
+
+
+def qc_sequence(files: QCFiles, outputs: dict, thresholds: dict, stance: dict, name: str) -> None:
+    """Write qc.json, the figures and the overview page (``outputs``: qc, overview, sync and each of
+    FIGURES, by name); ``name`` ('scene/sequence') titles the page."""
+    contact = read_json(files.contact)
+    qc = sequence_qc(
+        registrations={v: read_json(path) for v, path in zip(VIEWS, files.registrations)},
+        cameras={v: Cameras.load(path).as_dict() for v, path in zip(VIEWS, files.cameras)},
+        aligned_cameras={v: Cameras.load(path).as_dict() for v, path in zip(VIEWS, files.aligned_cameras)},
+        keypoints3d=Keypoints3D.load(files.keypoints3d).as_dict(),
+        body=Body.load(files.body).as_dict(),
+        fit_report=read_json(files.fit),
+        sync=read_json(files.sync),
+        contact=contact,
+        heightmap=HeightMap.load(files.heightmap).as_dict(),
+        thresholds=thresholds,
+        figure_paths={figure: outputs[figure] for figure in FIGURES},
+        stance=StanceSettings(**stance),
+    )
+    with atomic_path(outputs["sync"]) as tmp:
+        shutil.copyfile(files.sync_plot, tmp)
+    qc["figures"] = {figure: outputs[figure] for figure in (*FIGURES, "sync")}
+    evaluation = read_json(files.evaluation) if files.evaluation else None
+    if evaluation:  # ground truth exists: the 2D detector's error against it, per view
+        qc["keypoints_2d_vs_truth"] = evaluation["keypoints_2d"]
+    write_json(outputs["qc"], qc)
+    rows = key_numbers(qc, contact, read_json(files.replay), evaluation)
+    page = overview_html(f"QC of {name}", qc["status"], rows, qc["figures"])
+    with atomic_path(outputs["overview"]) as tmp:
+        tmp.write_text(page)
+    warned = [check for check, c in qc["checks"].items() if c["flag"] == "warn"]
+    logging.getLogger("capture4d").info("%s: QC %s%s", name, qc["status"], f" ({', '.join(warned)})" if warned else "")
