@@ -232,15 +232,15 @@ class Keypoints2D(_Contract):
     ``backend`` and a ``note`` on it; the person ``masks`` (T, H, W) where the detector segments.
     Written by keypoints_2d (``keypoints.npz``)."""
 
+    keypoints: np.ndarray  # (T, 23, 3)
+    boxes: np.ndarray  # (T, 4)
     frame_ids: np.ndarray
     view_frame_ids: np.ndarray
-    keypoints: np.ndarray
-    boxes: np.ndarray
     backend: np.ndarray  # () str
     note: np.ndarray  # () str
     masks: np.ndarray | None = None
 
-    KEYS = ("frame_ids", "view_frame_ids", "keypoints", "boxes", "backend", "note")
+    KEYS = ("keypoints", "boxes", "frame_ids", "view_frame_ids", "backend", "note")
     OPTIONAL = ("masks",)
 
     def problem(self) -> tuple[str, str] | None:

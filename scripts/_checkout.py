@@ -4,10 +4,12 @@ Snakemake adds this folder to the path of every script it runs; importing this
 module first lets jobs import ``capture4d`` in any environment (uv, conda, container)
 without installing it there. It also sizes OpenMP, BLAS and PyTorch to the rule's
 ``threads``, with idle workers sleeping rather than spinning: imported before numpy and
-torch, it runs before they read those settings.
+torch, it runs before they read those settings. ``settings`` builds a stage's settings from the
+rule's params.
 """
 
 import sys
+from dataclasses import fields
 from pathlib import Path
 
 import __main__
@@ -18,3 +20,9 @@ from capture4d.logs import limit_threads  # noqa: E402  (after the path is set)
 
 if hasattr(__main__, "snakemake"):  # Snakemake's script preamble defines it
     limit_threads(__main__.snakemake.threads)
+
+
+def settings(cls):
+    """The dataclass ``cls`` of a stage's settings from the rule's params of its fields' names
+    (a rule passes others too: its ``code`` fingerprint, names for messages)."""
+    return cls(**{field.name: getattr(__main__.snakemake.params, field.name) for field in fields(cls)})

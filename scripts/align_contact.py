@@ -1,6 +1,6 @@
 """Rule align_contact: body and cameras moved together so the feet meet the contact markers."""
 
-import _checkout  # noqa: F401  (puts this checkout's package on the path)
+from _checkout import settings  # first: puts this checkout's package on the path
 
 from capture4d.human.align_contact import ContactSettings, align_contact, read_scene_markers
 from capture4d.logs import run_stage
@@ -15,7 +15,7 @@ run_stage(
         i.sync,
         read_scene_markers(w.scene, i.detected_markers, i.get("markers")),
         (o.body, o.cameras, o.report),
-        ContactSettings(**{key: value for key, value in p.items() if key not in ("code", "sheet")}),
+        settings(ContactSettings),
         where=f"{p.sheet} (scene {w.scene!r}, sequence {w.sequence!r})",
     ),
 )

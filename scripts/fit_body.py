@@ -1,11 +1,11 @@
 """Rule fit_body: SMPL parameters over the sequence in the scene's world, and the fit's report."""
 
-import _checkout  # noqa: F401  (puts this checkout's package on the path, sizes the thread pools)
+from _checkout import settings  # first: puts this checkout's package on the path, sizes the thread pools
 
 from capture4d.human.fit_body import FitSettings, fit_body
 from capture4d.logs import run_stage
 
-i, o, p, w = snakemake.input, snakemake.output, snakemake.params, snakemake.wildcards
+i, o, w = snakemake.input, snakemake.output, snakemake.wildcards
 run_stage(
     snakemake.log[0],
     lambda: fit_body(
@@ -15,7 +15,7 @@ run_stage(
         i.sync,
         o.body,
         o.report,
-        FitSettings(**{key: value for key, value in p.items() if key != "code"}),
+        settings(FitSettings),
         where=f"{w.scene}/{w.sequence}",
     ),
 )

@@ -1,16 +1,16 @@
 """Rule keypoints_2d: keypoints and a person box per raw frame of one view (every frame it recorded)."""
 
-import _checkout  # noqa: F401  (puts this checkout's package on the path)
+from _checkout import settings  # first: puts this checkout's package on the path
 
 from capture4d.keypoints.view_keypoints import KeypointFiles, KeypointSettings, view_keypoints
 from capture4d.logs import run_stage
 
-p, w = snakemake.params, snakemake.wildcards
+w = snakemake.wildcards
 run_stage(
     snakemake.log[0],
     lambda: view_keypoints(
         KeypointFiles(**dict(snakemake.input.items())),
-        KeypointSettings(**{key: value for key, value in p.items() if key != "code"}),
+        settings(KeypointSettings),
         snakemake.output[0],
         where=(w.scene, w.sequence, w.view),
     ),

@@ -1,11 +1,11 @@
 """Rule overlay_video: the aligned body, its skeleton and the 2D keypoints drawn into both views."""
 
-import _checkout  # noqa: F401  (puts this checkout's package on the path)
+from _checkout import settings  # first: puts this checkout's package on the path
 
 from capture4d.logs import run_stage
 from capture4d.qc.overlay_sequence import OverlaySettings, overlay_sequence
 
-i, p, w = snakemake.input, snakemake.params, snakemake.wildcards
+i, w = snakemake.input, snakemake.wildcards
 run_stage(
     snakemake.log[0],
     lambda: overlay_sequence(
@@ -13,7 +13,7 @@ run_stage(
         (i.frames, i.cameras, i.keypoints),
         i.sync,
         snakemake.output[0],
-        OverlaySettings(**{key: value for key, value in p.items() if key != "code"}),
+        settings(OverlaySettings),
         where=(w.scene, w.sequence),
         threads=snakemake.threads,
     ),

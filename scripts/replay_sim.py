@@ -1,16 +1,16 @@
 """Rule replay_sim: the exported clip replayed in MuJoCo, with the policy's rewards and observations."""
 
-import _checkout  # noqa: F401  (puts this checkout's package on the path)
+from _checkout import settings  # first: puts this checkout's package on the path
 
 from capture4d.logs import run_stage
 from capture4d.sim.replay_sequence import ExportedClip, ReplaySettings, replay_sequence
 
-i, o, p, w = snakemake.input, snakemake.output, snakemake.params, snakemake.wildcards
+i, o, w = snakemake.input, snakemake.output, snakemake.wildcards
 run_stage(
     snakemake.log[0],
     lambda: replay_sequence(
         ExportedClip(i.qpos, i.plan, i.humanoid, i.scene, i.heightmap),
-        ReplaySettings(**{key: value for key, value in p.items() if key != "code"}),
+        settings(ReplaySettings),
         o.frames,
         o.report,
         where=f"{w.scene}/{w.sequence}",

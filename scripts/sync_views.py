@@ -1,6 +1,6 @@
 """Rule sync_views: the common interval of both views; two independent proposals for the start indices."""
 
-import _checkout  # noqa: F401  (puts this checkout's package on the path)
+from _checkout import settings  # first: puts this checkout's package on the path
 
 from capture4d.logs import run_stage
 from capture4d.views.sync_views import SyncSettings, SyncViews, sync_views
@@ -11,7 +11,7 @@ run_stage(
     lambda: sync_views(
         SyncViews(i.frames, i.views, i.keypoints, i.registrations),
         p.starts,
-        SyncSettings(**{key: value for key, value in p.items() if key not in ("code", "sheet", "starts")}),
+        settings(SyncSettings),
         (o.sync, o.plot, snakemake.log.evidence),
         (p.sheet, w.scene, w.sequence),
     ),

@@ -1,6 +1,6 @@
 """Rule triangulate: 3D keypoints per synchronised frame in the scene world."""
 
-import _checkout  # noqa: F401  (puts this checkout's package on the path)
+from _checkout import settings  # first: puts this checkout's package on the path
 
 from capture4d.human.triangulate import Settings
 from capture4d.human.triangulate_sequence import triangulate_sequence
@@ -14,7 +14,7 @@ run_stage(
         i.cameras,
         i.sync,
         snakemake.output[0],
-        Settings.from_config(dict(snakemake.params.items())),
+        settings(Settings),
         where=f"{w.scene}/{w.sequence}",
     ),
 )
