@@ -7,6 +7,7 @@ import shutil
 import numpy as np
 import pytest
 
+from capture4d.contracts import Body
 from conftest import snakemake, tiny_config, write_config
 
 pytestmark = pytest.mark.workflow
@@ -45,7 +46,7 @@ def test_demo_and_scene_branch_outputs(demo_run):
 
 def test_human_branch_outputs_and_accuracy(demo_run):
     sequence = demo_run / "results/demo/seq0"
-    for name in ("sync.json", "sync.png", "cameras.json", "keypoints3d.npz", "body.npz", "eval.json"):
+    for name in ("sync.json", "sync.png", "cameras.json", "keypoints3d.npz", "body.npz", "fit.json", "eval.json"):
         assert (sequence / name).is_file(), name
     for view in ("v1", "v2"):
         for name in (
@@ -69,8 +70,13 @@ def test_human_branch_outputs_and_accuracy(demo_run):
     assert refinement["scene_reprojection_px_after"] <= refinement["scene_reprojection_px_before"] + 1e-6
     assert "human_two_view_px_after" in refinement
     sync = json.loads((sequence / "sync.json").read_text())
-    body = np.load(sequence / "body.npz")
-    assert body["body_pose"].shape == (sync["frames"], 23, 3) and body["betas"].shape == (10,)
+    body = Body.load(sequence / "body.npz")
+    assert body.body_pose.shape == (sync["frames"], 23, 3) and body.betas.shape == (10,)
+    # The fit's losses are its report (not strings in body.npz), and QC shows them.
+    report = json.loads((sequence / "fit.json").read_text())
+    assert list(report["stages"]) == list(report["iterations"]) and set(report["stages"]["stage_b"]) == {"start", "end"}
+    assert report["stages"]["stage_b"]["end"] <= report["stages"]["stage_b"]["start"]
+    assert json.loads((sequence / "qc/qc.json").read_text())["fit"]["terms"] == report["terms"]
     evaluation = json.loads((sequence / "eval.json").read_text())
     assert evaluation["sync_offset_err_frames"] <= 1
     # 0.5 s of motion is too little for the keypoints' offset (bench/sync.py measures it on the
