@@ -255,10 +255,12 @@ class Keypoints2D(_Contract):
             _array_problem("note", self.note, (), "U", "a text"),
             None if self.masks is None else _array_problem("masks", self.masks, (T, None, None), "b", "person masks"),
         )
+        if problem:
+            return problem
         confidence = np.asarray(self.keypoints)[..., 2]
-        if not problem and not ((confidence >= 0) & (confidence <= 1)).all():
-            problem = "keypoints", "confidences (the third value) must lie in [0, 1]"
-        return problem
+        if not ((confidence >= 0) & (confidence <= 1)).all():
+            return "keypoints", "confidences (the third value) must lie in [0, 1]"
+        return None
 
     def synchronised(self, path: str | Path, sync: dict, view: str) -> np.ndarray:
         """The keypoints (T_sync, 23, 3) of the synchronised interval of ``sync`` (sync.json's ``start``

@@ -190,6 +190,7 @@ def test_bodies_and_keypoints_read_back_as_written(tmp_path, contract, arrays):
         (Body, _body(joints=1000 * _body()["joints"]), "field 'joints': the median frame's points spread over "),
         (Body, _body(frame_ids=np.arange(4.0)), "field 'frame_ids': expected frame numbers (n,), got float64"),
         (Keypoints2D, _keypoints2d(keypoints=np.zeros((4, 17, 3))), "field 'keypoints': expected finite x, y (px), "),
+        (Keypoints2D, _keypoints2d(keypoints=np.zeros((4, 23))), "field 'keypoints': expected finite x, y (px), "),
         (Keypoints2D, _keypoints2d(boxes=np.zeros((3, 4))), "field 'boxes': expected finite person boxes (px) (4, 4)"),
         (Keypoints2D, _keypoints2d(backend=np.array(3)), "field 'backend': expected a name (), got int64 of shape ()"),
         (
