@@ -28,6 +28,7 @@ from scipy.sparse.linalg import LinearOperator, cg
 
 from ..body.skeleton import KEYPOINT_FLIP
 from ..geometry import dlt, project_points
+from ..logs import Progress
 
 # Bones whose length stays constant over a sequence (KEYPOINTS indices); each foot: ankle to
 # heel and big toe, heel to big toe, big to small toe.
@@ -226,7 +227,9 @@ def refine(
     problem = _Problem(keypoints[..., :2], weights, P, fps, settings, _bone_targets(start, known), x.copy(), offset_px)
     cost = problem.cost(x)
     iterations, converged = 0, False
+    progress = Progress("triangulate: refinement", settings.iterations)
     while iterations < settings.iterations and not converged:
+        progress(iterations, cost=cost)
         iterations += 1
         step = problem.solve(*problem.normal_equations(x), damping=1e-3)
         # Backtracking along the Gauss-Newton step: a cost costs far less than a solve.
@@ -240,6 +243,7 @@ def refine(
             break
         converged = cost - trial <= settings.tolerance * cost
         x, cost = x + step, trial
+    progress.done(iterations, cost=cost)
     return x, {"iterations": iterations, "converged": converged}
 
 
