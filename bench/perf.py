@@ -47,8 +47,9 @@ def _repeat(array, frames: int, axis: int = 0):
     return np.take(array, index, axis=axis)
 
 
-def worker(frames: int, out: Path) -> None:
-    """One fit in this process: imports whichever ``capture4d`` is first on the path."""
+def worker(frames: int, out: Path, profile: bool = False) -> None:
+    """One fit in this process: imports whichever ``capture4d`` is first on the path; with
+    ``profile``, its phases timed (``_fit_profile``)."""
     try:  # the rule's thread setting (main has it too), before torch is imported
         from capture4d.logs import limit_threads
 
@@ -84,6 +85,13 @@ def worker(frames: int, out: Path) -> None:
     fps = json.loads((SEQ / "sync.json").read_text())["fps"]
     model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
     extra = {k: config[k] for k in ("tolerance",) if k in config and k in inspect.signature(fit).parameters}
+    profiler = None
+    if profile:
+        import capture4d.human.fit as fit_module
+        from _fit_profile import FitProfile
+
+        profiler = FitProfile(fit_module).install()
+        fit = fit_module.fit
     start, cpu = time.perf_counter(), time.process_time()
     body = fit(
         model,
@@ -107,24 +115,26 @@ def worker(frames: int, out: Path) -> None:
         wall_s=wall,
         cpu_s=cpu,
         iterations=json.dumps(body.get("iterations", {})),
+        profile=json.dumps(profiler.rows() if profiler else []),
     )
 
 
-def _launch(package: Path | None, frames: int, out: Path) -> subprocess.Popen:
+def _launch(package: Path | None, frames: int, out: Path, profile: bool = False) -> subprocess.Popen:
     env = dict(os.environ)
     for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "KMP_BLOCKTIME"):
         env.pop(name, None)  # each fit sets its own, as its rule does
     env["PYTHONPATH"] = os.pathsep.join(str(p) for p in (package or ROOT, ROOT / "bench"))
-    return subprocess.Popen([sys.executable, __file__, "--worker", str(frames), str(out)], env=env, cwd=ROOT)
+    command = [sys.executable, __file__, "--worker", str(frames), str(out), *(["profile"] if profile else [])]
+    return subprocess.Popen(command, env=env, cwd=ROOT)
 
 
-def _run(jobs) -> list[dict]:
+def _run(jobs, profile: bool = False) -> list[dict]:
     """Start every (package, frames) together, wait for all; their timings and results."""
     import numpy as np
 
     with tempfile.TemporaryDirectory() as tmp:
         outs = [Path(tmp) / f"{i}.npz" for i in range(len(jobs))]
-        procs = [_launch(package, frames, out) for (package, frames), out in zip(jobs, outs)]
+        procs = [_launch(package, frames, out, profile) for (package, frames), out in zip(jobs, outs)]
         for proc in procs:
             if proc.wait():
                 raise SystemExit(f"a fit worker failed ({proc.args})")
@@ -189,6 +199,17 @@ def evaluation_cost(before: Path, frames: int = 450) -> None:
         ("code", "vertices", "cpu_s"),
         [(name, len(cases[name][1]), best[name]) for name in cases],
     )
+
+
+def profiles(before: Path, frames: int) -> None:
+    for name, package in (("before", before), ("after", None)):
+        result = _run([(package, frames)], profile=True)[0]
+        print_table(
+            f"Profile of the {name} fit, {frames} frames ({THREADS} threads; wall {float(result['wall_s']):.1f} s, "
+            f"CPU {float(result['cpu_s']):.1f} s, steps {result['iterations']}): inclusive wall s per phase and stage",
+            ("stage", "phase", "calls", "wall_s", "pct_of_stage"),
+            [tuple(row) for row in json.loads(str(result["profile"]))],
+        )
 
 
 def lengths(before: Path, frame_counts: list[int], before_counts: list[int], fps: float) -> None:
@@ -274,10 +295,11 @@ def main() -> None:
         choices=["before", "after"],
         help="which fits run the side-by-side check",
     )
-    parser.add_argument("--worker", nargs=2, help=argparse.SUPPRESS)
+    parser.add_argument("--profile-frames", type=int, default=450, help="frames of the profiled fits (0: none)")
+    parser.add_argument("--worker", nargs="+", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
-        worker(int(args.worker[0]), Path(args.worker[1]))
+        worker(int(args.worker[0]), Path(args.worker[1]), args.worker[2:] == ["profile"])
         return
     if not (SEQ / "keypoints3d.npz").exists() or not (TRUTH / "body.npz").exists():
         raise SystemExit(
@@ -294,6 +316,8 @@ def main() -> None:
         ).stdout
         subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
         evaluation_cost(Path(tmp))
+        if args.profile_frames:
+            profiles(Path(tmp), args.profile_frames)
         if args.frames:
             lengths(Path(tmp), args.frames, args.frames if args.before_frames is None else args.before_frames, fps)
         if args.pair_frames:

@@ -326,11 +326,21 @@ def test_body_jacobians_match_autograd():
     vertices = jacobian.vertex_jacobian(model, state, derivatives, carried, frames, ids[rows], rows)
     torch.testing.assert_close(joints, expected[:, :24], rtol=0, atol=1e-12)
     torch.testing.assert_close(vertices.reshape(len(x), len(ids), 3, -1), expected[:, 24:], rtol=0, atol=1e-12)
+    # ... and by the shape, the pose held
+    by_shape = torch.autograd.functional.jacobian(
+        lambda shape: torch.cat(
+            [(out := model(x[:, :3], x[:, 3:72], shape, x[:, 72:], vertex_ids=ids))["joints"], out["vertices"]], 1
+        ),
+        betas,
+    )
+    d_joints, d_vertices = jacobian.shape_jacobian(model, state, carried, ids)
+    torch.testing.assert_close(torch.cat([d_joints, d_vertices], 1), by_shape, rtol=0, atol=1e-12)
 
 
-def test_block_banded_solve_matches_a_dense_solve():
+@pytest.mark.parametrize("band", [0, 1, 2])
+def test_block_banded_solve_matches_a_dense_solve(band):
     g = torch.Generator().manual_seed(0)
-    frames, params, shared, band = 7, 4, 3, 2
+    frames, params, shared = 7, 4, 3
     jac = torch.randn(frames * params + shared + 5, frames * params + shared, generator=g, dtype=torch.float64)
     for i in range(frames):  # rows of frame i touch frames i..i+band and the shared parameters
         jac[:, i * params : (i + 1) * params] *= (torch.arange(len(jac)) % frames >= i - band).to(torch.float64)[
@@ -355,6 +365,32 @@ def test_block_banded_solve_matches_a_dense_solve():
     dx, d_shared, _ = solve(normal, 0.0)
     expected = -torch.linalg.solve(dense, grad)
     torch.testing.assert_close(torch.cat([dx.flatten(), d_shared]), expected, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("coeffs", [(-1.0, 1.0), (1.0, -2.0, 1.0)])
+def test_stencil_rows_match_the_stacked_rows(coeffs):
+    # add_stencil sums each frame's weights before its products: the same normal equations as
+    # add with every residual group's Jacobians stacked frame by frame.
+    g = torch.Generator().manual_seed(0)
+    frames, points, params, shared = 9, 5, 4, 3
+    jac = torch.randn(frames, points, params, generator=g, dtype=torch.float64)
+    rows = frames - len(coeffs) + 1
+    residual = torch.randn(rows, points, generator=g, dtype=torch.float64)
+    weight = torch.rand(rows, points, generator=g, dtype=torch.float64)
+    jac_shared = torch.randn(rows, points, shared, generator=g, dtype=torch.float64)
+    stacked, stencil = (NormalEquations.zeros(frames, params, shared, 2, jac) for _ in range(2))
+    stacked.add(
+        torch.arange(rows),
+        torch.stack([c * jac[a : a + rows] for a, c in enumerate(coeffs)]),
+        residual,
+        weight,
+        jac_shared,
+    )
+    stencil.add_stencil(jac, coeffs, residual, weight, jac_shared)
+    for name in ("grad", "cross", "shared", "grad_shared"):
+        torch.testing.assert_close(getattr(stencil, name), getattr(stacked, name), rtol=1e-12, atol=1e-12)
+    for mine, theirs in zip(stencil.blocks, stacked.blocks):
+        torch.testing.assert_close(mine, theirs, rtol=1e-12, atol=1e-12)
 
 
 @pytest.mark.parametrize("with_gmm", [False, True])

@@ -104,3 +104,26 @@ def vertex_jacobian(
     blend = torch.einsum("pn,pnab->pab", weights, state["g_rot"][hung])
     jac[..., 3 : TRANSL.start] += (blend @ d_posed.flatten(-2)).reshape(len(frames), 3, -1)
     return jac
+
+
+def shape_jacobian(
+    model: BodyModel, state: dict[str, torch.Tensor], carried: torch.Tensor, vertex_ids: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """d joints (T, 24, 3, s) and d vertices (T, n, 3, s) / d shape, the pose held. The rest joints
+    are linear in the shape (J = J_regressor (template + shapedirs shape)), each joint sits at its
+    parent's rotation times its rest offset from the parent, and a vertex at sum_j w_vj
+    (G_j (v - J_j) + g_j) with v's shaped rest position: all linear in the shape as well."""
+    d_rest = torch.einsum("jv,vcs->jcs", model.J_regressor, model.shapedirs)  # (24, 3, s)
+    parents = list(model.parents[1:])
+    g_rot = state["g_rot"]
+    # Joint k's own offset from its parent, turned by the parent: the root's is its rest position.
+    offset = torch.cat(
+        [d_rest[None, :1].expand(len(g_rot), -1, -1, -1), g_rot[:, parents] @ (d_rest[1:] - d_rest[parents])], 1
+    )
+    joints = torch.einsum("jk,tkcs->tjcs", carried, offset)
+    weights = model.weights[vertex_ids]
+    blend = torch.einsum("vj,tjab->tvab", weights, g_rot)
+    vertices = blend @ model.shapedirs[vertex_ids] + torch.einsum(
+        "vj,tjcs->tvcs", weights, joints - g_rot @ d_rest[None]
+    )
+    return joints, vertices

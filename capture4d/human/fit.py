@@ -29,7 +29,15 @@ from typing import Any
 import numpy as np
 import torch
 
-from ..body.jacobian import PARAMS, TRANSL, ancestry, frame_derivatives, joint_jacobian, vertex_jacobian
+from ..body.jacobian import (
+    PARAMS,
+    TRANSL,
+    ancestry,
+    frame_derivatives,
+    joint_jacobian,
+    shape_jacobian,
+    vertex_jacobian,
+)
 from ..body.lbs import BodyModel
 from ..body.skeleton import (
     COCO17,
@@ -44,7 +52,6 @@ from .normal import NormalEquations, solve
 from .stance import foot_contact, ground_for_feet
 
 TORSO = (5, 6, 11, 12)  # COCO shoulders and hips
-HINGE_PASSES = 3  # times a step is solved again with the hinges its trial point made (in)active
 TOE_FLEX = (-0.35, 0.0, 0.35)  # the toes' joint-angle limits (below) and straight: the feet's hulls
 OVERHANG_M = 0.1  # deeper below the height map than this, a foot is under something, not in it
 # Joint-angle limits (radians) on each axis-angle component of the 23 body joints,
@@ -247,14 +254,17 @@ class _SequenceProblem:
     def outputs(self, x: torch.Tensor, betas: torch.Tensor) -> dict[str, torch.Tensor]:
         """Keypoints (T,23,3), the feet's contact points (T,4,3), the soles' hull vertices and the joints."""
         out = self.model(x[:, :3], x[:, 3 : TRANSL.start], betas, x[:, TRANSL], vertex_ids=self.vertex_ids)
-        vertices = out["vertices"]
+        return self._assemble(out["vertices"], out["joints"])
+
+    def _assemble(self, vertices: torch.Tensor, joints: torch.Tensor) -> dict[str, torch.Tensor]:
+        """The outputs (or their derivatives) from those of the skinned vertices and the joints."""
         face, toes_heels = vertices[:, : self.toes_at.start], vertices[:, self.toes_at]
-        keypoints = torch.cat([face, out["joints"][:, list(COCO_BODY_FROM_SMPL)], toes_heels], 1)
+        keypoints = torch.cat([face, joints[:, list(COCO_BODY_FROM_SMPL)], toes_heels], 1)
         return {
             "keypoints": keypoints,
             "feet": toes_heels[:, list(FOOT_CONTACT_FROM_KEYPOINTS)],
             "soles": vertices[:, self.toes_at.stop :],
-            "joints": out["joints"],
+            "joints": joints,
         }
 
     def evaluate(self, stage: _Stage, x: torch.Tensor, betas: torch.Tensor) -> tuple[float, dict[str, torch.Tensor]]:
@@ -359,19 +369,10 @@ class _SequenceProblem:
             "keypoints": keypoints,
             "feet": keypoints[:, len(COCO17) :][:, list(FOOT_CONTACT_FROM_KEYPOINTS)],
         }
-        if shape:
-            lin["shape"] = self._shape_jacobian(x, betas, out)
+        if shape:  # d outputs / d shape, (T, n, 3, s) each
+            d_joints, d_vertices = shape_jacobian(self.model, state, self.carried, self.vertex_ids)
+            lin["shape"] = self._assemble(d_vertices, d_joints)
         return lin
-
-    def _shape_jacobian(
-        self, x: torch.Tensor, betas: torch.Tensor, out: dict[str, torch.Tensor]
-    ) -> dict[str, torch.Tensor]:
-        """d outputs / d shape, (T, n, 3, s) each. With the pose held, every output is affine in
-        the shape (shaped rest vertices and joints, then rigid transforms), so a unit step of each
-        shape value gives its column exactly: one evaluation per shape value."""
-        steps = torch.eye(len(betas), dtype=x.dtype, device=x.device)
-        moved = [self.outputs(x, betas + step) for step in steps]
-        return {k: torch.stack([m[k] for m in moved], -1) - out[k][..., None] for k in out}
 
     def normal_equations(
         self, stage: _Stage, x: torch.Tensor, betas: torch.Tensor, hinges: dict[str, torch.Tensor]
@@ -388,27 +389,21 @@ class _SequenceProblem:
         self._reprojection_rows(normal, lin, stage.scale_m)
         self._temporal_rows(normal, lin, stage.scene)
         self._prior_rows(normal, x, betas, stage.shape)
-        self.add_hinges(normal, x, hinges)
+        self._hinge_rows(normal, x, hinges)
         return normal
 
-    def add_hinges(
-        self, normal: NormalEquations, x: torch.Tensor, hinges: dict[str, torch.Tensor], sign: float = 1.0
-    ) -> float:
-        """Rows of the joint limits and the ground where ``hinges`` says (linearised at x, as by
-        ``normal_equations``; ``sign`` -1 takes them out again). Returns their loss at x (signed)."""
-        loss = 0.0
+    def _hinge_rows(self, normal: NormalEquations, x: torch.Tensor, hinges: dict[str, torch.Tensor]) -> None:
+        """Rows of the joint limits and the ground where ``hinges`` says they are active at x."""
         if "ground" in hinges and hinges["ground"].any():
-            loss += self._ground_rows(normal, self.lin, hinges["ground"], sign)
+            self._ground_rows(normal, self.lin, hinges["ground"])
         side = hinges["limits"]
         if side.any():
             limits = torch.as_tensor(_LIMITS, dtype=x.dtype, device=x.device).reshape(-1, 2)
             pose = x[:, 3 : TRANSL.start]
             excess = torch.where(side > 0, pose - limits[:, 1], pose - limits[:, 0]) * (side != 0)
-            weight = sign * self.fw.pose_prior / len(x)
+            weight = self.fw.pose_prior / len(x)
             torch.diagonal(normal.blocks[0], dim1=-2, dim2=-1)[:, 3 : TRANSL.start] += weight * (side != 0)
             normal.grad[:, 3 : TRANSL.start] += weight * excess
-            loss += float(weight * (excess**2).sum())
-        return loss
 
     def _keypoint_rows(self, normal: NormalEquations, lin: dict, scale_m: float | None) -> None:
         """The 3D keypoints, robust at ``scale_m``; None: stage (a)'s torso, plain least squares."""
@@ -500,15 +495,12 @@ class _SequenceProblem:
         name, values = points
         rows = len(values) - len(coeffs) + 1
         residual = torch.stack([c * values[a : a + rows] for a, c in enumerate(coeffs)]).sum(0)
-        jac = torch.stack([c * lin[name][a : a + rows].flatten(1, 2) for a, c in enumerate(coeffs)])
         shape = None
         if "shape" in lin:
             shape = (
                 torch.stack([c * lin["shape"][name][a : a + rows] for a, c in enumerate(coeffs)]).sum(0).flatten(1, 2)
             )
-        normal.add(
-            torch.arange(rows, device=values.device), jac, residual.flatten(1), weight.repeat_interleave(3, -1), shape
-        )
+        normal.add_stencil(lin[name].flatten(1, 2), coeffs, residual.flatten(1), weight.repeat_interleave(3, -1), shape)
 
     def _prior_rows(self, normal: NormalEquations, x: torch.Tensor, betas: torch.Tensor, shape: bool) -> None:
         """The GMM pose prior (its best component per frame), the pose's and the shape's L2 (the
@@ -530,7 +522,7 @@ class _SequenceProblem:
             normal.shared += fw.shape * torch.eye(len(betas), dtype=x.dtype, device=x.device)
             normal.grad_shared += fw.shape * betas
 
-    def _ground_rows(self, normal: NormalEquations, lin: dict, inside: torch.Tensor, sign: float = 1.0) -> float:
+    def _ground_rows(self, normal: NormalEquations, lin: dict, inside: torch.Tensor) -> None:
         """Each sole vertex ``inside`` (T, n) the ground: its depth, by the height map's slope
         under it and its own height. Only those vertices are differentiated, packed per frame."""
         soles = lin["out"]["soles"]
@@ -557,10 +549,9 @@ class _SequenceProblem:
         shape = packed(down(lin["shape"]["soles"][frame, vertex])) if "shape" in lin else None
         residual = packed(depth[frame, vertex, None])[..., 0]
         weight = packed(torch.ones_like(depth[frame, vertex, None]))[..., 0] * (
-            sign * self.fw.feet_above_ground * 1e2 / len(soles)
+            self.fw.feet_above_ground * 1e2 / len(soles)
         )
         normal.add(torch.arange(len(soles), device=soles.device), packed(down(jac))[None], residual, weight, shape)
-        return float((weight * residual**2).sum())
 
 
 def _restricted(normal: NormalEquations, columns: torch.Tensor) -> NormalEquations:
@@ -576,53 +567,31 @@ def _restricted(normal: NormalEquations, columns: torch.Tensor) -> NormalEquatio
     )
 
 
-def _changed(model: dict[str, torch.Tensor], trial: dict[str, torch.Tensor]) -> tuple[dict, dict]:
-    """The hinge rows to take out of the model (active in it, not at the trial point) and to put
-    in (the other way round), so that the model's hinges become the trial point's."""
-    out, into = {}, {}
-    if "ground" in model:
-        out["ground"], into["ground"] = model["ground"] & ~trial["ground"], trial["ground"] & ~model["ground"]
-    if "limits" in model:
-        moved = model["limits"] != trial["limits"]
-        out["limits"], into["limits"] = torch.where(moved, model["limits"], 0), torch.where(moved, trial["limits"], 0)
-    return out, into
-
-
 def _levenberg_marquardt(
     problem: _SequenceProblem, stage: _Stage, x: torch.Tensor, betas: torch.Tensor, tolerance: float, progress: Progress
 ) -> tuple[torch.Tensor, torch.Tensor, list[float], int]:
     """Levenberg-Marquardt on the stage's loss: each step solves the damped Gauss-Newton normal
-    equations (robust terms reweighted at the current fit) and is kept only if it lowers the
-    loss; the damping follows the ratio of actual to predicted gain (Nielsen). The hinges (joint
-    limits, feet in the ground) are an active set: the rows of those a trial step makes active
-    or inactive are put in or taken out and the step solved again (up to HINGE_PASSES times).
-    The stage stops once a step gains less than ``tolerance`` of the loss (or at its budget).
-    Returns the fit, the loss before and after, and the steps taken."""
+    equations (robust terms reweighted, the hinges of the joint limits and the ground linearised
+    where they are active, at the current fit) and is kept only if it lowers the loss; the
+    damping follows the ratio of actual to predicted gain (Nielsen). The stage stops once a step
+    gains less than ``tolerance`` of the loss (or at its budget). Returns the fit, the loss
+    before and after, and the steps taken."""
     cost, hinges = problem.evaluate(stage, x, betas)
     first, damping, growth, done = cost, 1e-3, 2.0, 0
     while done < stage.iterations:
-        local = problem.normal_equations(stage, x, betas, hinges)
-        normal, model, passes, baseline = local, hinges, 0, 0.0  # baseline: the model's loss at x minus the loss
+        normal = _restricted(problem.normal_equations(stage, x, betas, hinges), stage.columns)
         while damping < 1e10:
-            dx, d_shape, predicted = solve(_restricted(normal, stage.columns), damping)
+            dx, d_shape, predicted = solve(normal, damping)
             trial_x = x.clone()
             trial_x[:, stage.columns] += dx
             trial_betas = betas + d_shape if stage.shape else betas
             trial, trial_hinges = problem.evaluate(stage, trial_x, trial_betas)
-            out, into = _changed(model, trial_hinges)
-            if passes < HINGE_PASSES and any(bool(v.any()) for v in (*out.values(), *into.values())):
-                normal = normal if passes else normal.copy()
-                baseline += problem.add_hinges(normal, x, into) + problem.add_hinges(normal, x, out, -1.0)
-                model, passes = trial_hinges, passes + 1
-                continue
             if trial < cost:
                 break
-            # A shorter step, from the model at x again.
-            normal, model, passes, baseline = local, hinges, 0, 0.0
-            damping, growth = damping * growth, growth * 2
+            damping, growth = damping * growth, growth * 2  # a shorter step
         else:
             break  # no damped step lowers the loss: converged as far as float precision goes
-        ratio = (cost - trial) / max(predicted - baseline, 1e-300)
+        ratio = (cost - trial) / max(predicted, 1e-300)
         damping, growth = damping * max(1 / 3, 1 - (2 * min(ratio, 1.0) - 1) ** 3), 2.0
         done, gained, cost, hinges, x, betas = done + 1, cost - trial, trial, trial_hinges, trial_x, trial_betas
         progress(done, loss=cost)

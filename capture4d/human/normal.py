@@ -62,14 +62,39 @@ class NormalEquations:
             self.shared += torch.einsum("rms,rmu->su", shared_weighted, jac_shared)
             self.grad_shared += (shared_weighted * residual[..., None]).sum((0, 1))
 
-    def copy(self) -> NormalEquations:
-        return NormalEquations(
-            [b.clone() for b in self.blocks],
-            self.grad.clone(),
-            self.cross.clone(),
-            self.shared.clone(),
-            self.grad_shared.clone(),
-        )
+    def add_stencil(
+        self,
+        jac: torch.Tensor,
+        coeffs: tuple[float, ...],
+        residual: torch.Tensor,
+        weight: torch.Tensor,
+        jac_shared: torch.Tensor | None = None,
+    ) -> None:
+        """Rows of temporal residuals r_s = sum_a coeffs[a] q_{s + a} of per-frame quantities q
+        whose derivatives by their own frame's parameters are ``jac`` (T, m, p): ``residual`` and
+        ``weight`` (R, m) with R = T - len(coeffs) + 1, ``jac_shared`` (R, m, s) the residuals'
+        by the shared parameters. The same as ``add`` with each group's stacked Jacobians, but a
+        frame's Jacobian enters every residual it is in, so the weights are summed per frame
+        first: one product per block diagonal instead of one per pair of coefficients."""
+        frames, rows = len(jac), len(residual)
+
+        def per_frame(values: torch.Tensor, coeff: tuple[float, ...]) -> torch.Tensor:
+            # sum over a of coeff[a] values[u - a]: the residual rows frame u is in, by frame
+            out = values.new_zeros(frames, *values.shape[1:])
+            for a, c in enumerate(coeff):
+                out[a : a + rows] += c * values
+            return out
+
+        weighted = weight * residual
+        self.grad += torch.einsum("tmp,tm->tp", jac, per_frame(weighted, coeffs))
+        for d in range(len(coeffs)):
+            pairs = tuple(coeffs[a] * coeffs[a + d] for a in range(len(coeffs) - d))
+            summed = per_frame(weight, pairs)[: frames - d]
+            self.blocks[d] += (jac[: frames - d] * summed[..., None]).transpose(1, 2) @ jac[d:]
+        if jac_shared is not None:
+            self.cross += jac.transpose(1, 2) @ per_frame(weight[..., None] * jac_shared, coeffs)
+            self.shared += torch.einsum("rms,rm,rmu->su", jac_shared, weight, jac_shared)
+            self.grad_shared += torch.einsum("rms,rm->s", jac_shared, weighted)
 
 
 def _damping(matrix: torch.Tensor) -> torch.Tensor:
