@@ -13,7 +13,7 @@ PROBLEM_METHODS = (
     ("normal_equations", "normal equations (all)"),
     ("linearise", "  Jacobian build (linearise)"),
     ("_shape_jacobian", "    shape Jacobian"),  # before: by finite steps; after: analytic
-    ("_keypoint_rows", "  rows: keypoints3d"),
+    ("_keypoint_rows", "  rows: keypoints3d (after: and reprojection)"),
     ("_reprojection_rows", "  rows: reprojection"),
     ("_temporal_rows", "  rows: velocity/acceleration/feet_still"),
     ("_prior_rows", "  rows: pose prior, L2, shape"),
@@ -67,7 +67,9 @@ class FitProfile:
         return self
 
     def rows(self) -> list[tuple]:
-        names = ["stage total", "damped solve (factor + substitution)", *(n for _, n in PROBLEM_METHODS)]
+        names = list(
+            dict.fromkeys(["stage total", "damped solve (factor + substitution)", *(n for _, n in PROBLEM_METHODS)])
+        )
         out = []
         for stage in self.stages:
             total = self.seconds[stage, "stage total"]

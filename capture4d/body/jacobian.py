@@ -64,10 +64,11 @@ def joint_jacobian(
     """d joints / d frame parameters, (T, 24, 3, 75)."""
     g_pos = state["g_pos"]
     arm = (g_pos[:, :, None] - g_pos[:, None]) * carried[None, :, :, None]  # (T, j, k, 3)
-    turn = _skew(arm).transpose(-1, -2) @ derivatives["axes"][:, None]  # (T, j, k, c, i): axis_i x arm
-    frames = len(g_pos)
+    axes = derivatives["axes"].transpose(-1, -2)[:, None]  # (T, 1, k, i, c)
+    turn = torch.linalg.cross(axes, arm[..., None, :].expand_as(axes.expand(-1, NUM_JOINTS, -1, -1, -1)))
+    frames = len(g_pos)  # turn (T, j, k, i, c): axis_i x arm
     jac = torch.zeros(frames, NUM_JOINTS, 3, PARAMS, dtype=g_pos.dtype, device=g_pos.device)
-    jac[..., : TRANSL.start] = turn.permute(0, 1, 3, 2, 4).reshape(frames, NUM_JOINTS, 3, -1)
+    jac[..., : TRANSL.start] = turn.permute(0, 1, 4, 2, 3).reshape(frames, NUM_JOINTS, 3, -1)
     jac[..., TRANSL] = torch.eye(3, dtype=g_pos.dtype, device=g_pos.device)
     return jac
 
@@ -93,9 +94,10 @@ def vertex_jacobian(
     ]  # (P, n, 3): the vertex as joint n alone would place it
     below = carried[joint] * weights[..., None]  # (P, n, k)
     arm = torch.einsum("pnk,pnc->pkc", below, placed) - below.sum(1)[..., None] * g_pos
-    turn = _skew(arm).transpose(-1, -2) @ derivatives["axes"][frames]  # (P, k, c, i)
+    axes = derivatives["axes"][frames].transpose(-1, -2)  # (P, k, i, c)
+    turn = torch.linalg.cross(axes, arm[:, :, None].expand_as(axes))  # (P, k, i, c): axis_i x arm
     jac = torch.zeros(len(frames), 3, PARAMS, dtype=g_pos.dtype, device=g_pos.device)
-    jac[..., : TRANSL.start] = turn.permute(0, 2, 1, 3).reshape(len(frames), 3, -1)
+    jac[..., : TRANSL.start] = turn.permute(0, 3, 1, 2).reshape(len(frames), 3, -1)
     jac[..., TRANSL] = torch.eye(3, dtype=g_pos.dtype, device=g_pos.device)
     # The pose correctives: v_posed moves with (R_k - I) of every joint but the root, and
     # the vertex's blended rotation carries it.

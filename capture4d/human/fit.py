@@ -386,7 +386,6 @@ class _SequenceProblem:
             self._keypoint_rows(normal, lin, None)
             return normal
         self._keypoint_rows(normal, lin, stage.scale_m)
-        self._reprojection_rows(normal, lin, stage.scale_m)
         self._temporal_rows(normal, lin, stage.scene)
         self._prior_rows(normal, x, betas, stage.shape)
         self._hinge_rows(normal, x, hinges)
@@ -406,56 +405,37 @@ class _SequenceProblem:
             normal.grad[:, 3 : TRANSL.start] += weight * excess
 
     def _keypoint_rows(self, normal: NormalEquations, lin: dict, scale_m: float | None) -> None:
-        """The 3D keypoints, robust at ``scale_m``; None: stage (a)'s torso, plain least squares."""
-        joints = list(TORSO) if scale_m is None else slice(None)
-        residual = lin["out"]["keypoints"][:, joints] - self.X[:, joints]
-        w3 = self.w3[:, joints]
+        """The 3D keypoints, robust at ``scale_m`` (None: stage (a)'s torso, plain least squares),
+        and each view's pixels of them (not in stage (a)): one 3 x 3 form per keypoint."""
+        residual = lin["out"]["keypoints"] - self.X
         if scale_m is None:
+            w3 = torch.zeros_like(self.w3)
+            w3[:, TORSO] = self.w3[:, TORSO]
             weight = w3 / w3.sum().clamp(min=1e-6)
         else:
             weight = (
                 self.fw.keypoints3d
                 * 1e4
-                / w3.sum().clamp(min=1e-6)
-                * w3
+                / self.w3.sum().clamp(min=1e-6)
+                * self.w3
                 * _robust_weight((residual**2).sum(-1), scale_m)
             )
-        frames = len(residual)
-        shape = lin["shape"]["keypoints"][:, joints].flatten(1, 2) if "shape" in lin else None
-        normal.add(
-            torch.arange(frames, device=residual.device),
-            lin["keypoints"][:, joints].flatten(1, 2)[None],
-            residual.flatten(1),
-            weight.repeat_interleave(3, -1),
-            shape,
-        )
-
-    def _reprojection_rows(self, normal: NormalEquations, lin: dict, scale_m: float) -> None:
-        if self.kp2.shape[0] == 0:
-            return
-        pix, d_pix = self._project(lin["out"]["keypoints"])
-        conf = self.kp2[..., 2]
-        residual = pix - self.kp2[..., :2]  # (V, T, J, 2)
-        weight = (
-            self.fw.reprojection
-            / conf.sum().clamp(min=1e-6)
-            * conf
-            * _robust_weight((residual**2).sum(-1), scale_m * 200)
-        )
-        frames = residual.shape[1]
-
-        def by_frame(a: torch.Tensor) -> torch.Tensor:  # (V, T, J, 2, ...) -> (T, V * J * 2, ...)
-            return a.transpose(0, 1).reshape(frames, -1, *a.shape[4:])
-
-        jac = by_frame(d_pix @ lin["keypoints"][None])
-        shape = by_frame(d_pix @ lin["shape"]["keypoints"][None]) if "shape" in lin else None
-        normal.add(
-            torch.arange(frames, device=pix.device),
-            jac[None],
-            by_frame(residual),
-            by_frame(weight[..., None].expand_as(residual)),
-            shape,
-        )
+        eye = torch.eye(3, dtype=residual.dtype, device=residual.device)
+        metric, pull = weight[..., None, None] * eye, weight[..., None] * residual
+        if scale_m is not None and self.kp2.shape[0]:
+            pix, d_pix = self._project(lin["out"]["keypoints"])  # (V, T, J, 2), (V, T, J, 2, 3)
+            conf = self.kp2[..., 2]
+            error = pix - self.kp2[..., :2]
+            weight = (
+                self.fw.reprojection
+                / conf.sum().clamp(min=1e-6)
+                * conf
+                * _robust_weight((error**2).sum(-1), scale_m * 200)
+            )
+            weighted = d_pix * weight[..., None, None]
+            metric = metric + (weighted.transpose(-1, -2) @ d_pix).sum(0)
+            pull = pull + (weighted.transpose(-1, -2) @ error[..., None])[..., 0].sum(0)
+        normal.add_points(lin["keypoints"], metric, pull, lin["shape"]["keypoints"] if "shape" in lin else None)
 
     def _temporal_rows(self, normal: NormalEquations, lin: dict, scene: bool) -> None:
         """Velocity and acceleration of the joints; with the scene terms, the feet still in contact."""

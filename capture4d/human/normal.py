@@ -62,6 +62,22 @@ class NormalEquations:
             self.shared += torch.einsum("rms,rmu->su", shared_weighted, jac_shared)
             self.grad_shared += (shared_weighted * residual[..., None]).sum((0, 1))
 
+    def add_points(
+        self, jac: torch.Tensor, metric: torch.Tensor, pull: torch.Tensor, jac_shared: torch.Tensor | None = None
+    ) -> None:
+        """Residual rows that see frame t's points only through their positions, as the quadratic
+        form of each point's displacement: sum over rows of w (D dq + r)^2 has ``metric`` M =
+        sum w D^T D (T, n, 3, 3) and ``pull`` sum w D^T r (T, n, 3). ``jac`` (T, n, 3, p): the
+        points by their frame's parameters, ``jac_shared`` (T, n, 3, s) by the shared ones. A 3D
+        keypoint and its pixels in every view fold into one 3 x 3 form, so one product per frame."""
+        weighted = (metric @ jac).flatten(1, 2)
+        self.blocks[0] += jac.flatten(1, 2).transpose(1, 2) @ weighted
+        self.grad += torch.einsum("tncp,tnc->tp", jac, pull)
+        if jac_shared is not None:
+            self.cross += weighted.transpose(1, 2) @ jac_shared.flatten(1, 2)
+            self.shared += torch.einsum("tncs,tncu->su", jac_shared, metric @ jac_shared)
+            self.grad_shared += torch.einsum("tncs,tnc->s", jac_shared, pull)
+
     def add_stencil(
         self,
         jac: torch.Tensor,
