@@ -10,6 +10,8 @@ device) and the shared parameters by their Schur complement.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import torch
@@ -121,6 +123,19 @@ def _damping(matrix: torch.Tensor) -> torch.Tensor:
     return diagonal.clamp(min=1e-9 * float(diagonal.max()) + 1e-12)
 
 
+@contextmanager
+def _one_thread() -> Iterator[None]:
+    """CPU ops on one thread: the factorisation's thousands of small products gain nothing from
+    more, and waking the pool's idle (sleeping, ``logs.limit_threads``) workers for each costs more
+    than the product (on 2 threads the demo's solve took 2.6x as long)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
+
+
 def _factor(blocks: list[torch.Tensor]) -> tuple[list[torch.Tensor], list[list[torch.Tensor]]]:
     """Block Cholesky along the band: H = L L^T with lower[t] = L[t, t], below[d][t] = L[t + d, t]."""
     frames, band = len(blocks[0]), len(blocks) - 1
@@ -162,8 +177,9 @@ def solve(normal: NormalEquations, damping: float) -> tuple[torch.Tensor, torch.
     """The Levenberg-Marquardt step (dx (T, p), d_shared (s,)) of the normal equations damped
     by ``damping`` times Marquardt's scaling, and the reduction of the loss its model predicts."""
     scale, scale_shared = _damping(normal.blocks[0]), _damping(normal.shared)
-    lower, below = _factor([normal.blocks[0] + torch.diag_embed(damping * scale), *normal.blocks[1:]])
-    both = _solve_factored(lower, below, torch.cat([normal.grad[..., None], normal.cross], -1))
+    with _one_thread():
+        lower, below = _factor([normal.blocks[0] + torch.diag_embed(damping * scale), *normal.blocks[1:]])
+        both = _solve_factored(lower, below, torch.cat([normal.grad[..., None], normal.cross], -1))
     d_shared = normal.grad_shared
     if len(d_shared):
         # Schur complement of the frames' band: S = C - B^T H^-1 B, S ds = -(g_s - B^T H^-1 g).
