@@ -1,15 +1,16 @@
 """Speed of the body fit, before and after, in one run on this machine.
 
-  ./run python bench/perf.py [--before main] [--frames 150 300 450 600 1200] [--before-frames ...] [--pair-frames 450]
+  ./run python bench/perf.py [--before main] [--frames 150 300 450 600 1200] [--before-frames ...]
+                             [--pair-frames 450] [--pair-fits after] [--profile-frames 450]
 
 Inputs: the demo's triangulated keypoints, cameras and height map (results/demo/seq0, after
 `snakemake --until triangulate`) and its truth (groundtruth/demo/seq0). Lengths up to the
 demo's 450 frames are its first frames; longer ones the motion repeated, played forwards,
 backwards, forwards, so it stays continuous.
 
-0. The body model's cost per evaluation of the fit (forward and backward over the demo's
-   450 frames, CPU seconds, best of 5, before and after interleaved in one process): the
-   vertices the fit skins (all of both feet before, their convex hulls after).
+0. A profile of each fit (``--profile-frames``, the demo's 450 by default): wall seconds per
+   stage and phase (Jacobians, each term's rows, the damped solve, trial evaluations), by
+   wrapping the fit module's functions (``_fit_profile.py``).
 1. Fit time per length, before (the fit of git ref ``--before``, extracted with
    ``git archive`` into a temporary folder) and after (this checkout), each fit in its own
    process with 2 threads as the rule runs it, with W-MPJPE, WA-MPJPE and foot sliding
@@ -155,52 +156,6 @@ def _accuracy(result: dict, frames: int, fps: float) -> dict:
     }
 
 
-def evaluation_cost(before: Path, frames: int = 450) -> None:
-    import importlib
-    import shutil
-
-    import numpy as np
-    import torch
-
-    from capture4d.body.lbs import BodyModel
-    from capture4d.body.model_file import STANDIN, load_body_model
-    from capture4d.body.soles import foot_vertex_sets
-    from capture4d.human.fit import foot_hull_vertices
-
-    shutil.copytree(before / "capture4d", before / "capture4d_before", dirs_exist_ok=True)
-    sys.path.insert(0, str(before))
-    old_lbs = importlib.import_module("capture4d_before.body.lbs")
-    torch.set_num_threads(1)
-    data = load_body_model(STANDIN)
-    new, old = BodyModel(data, dtype=torch.float64), old_lbs.BodyModel(data, dtype=torch.float64)
-    keypoint_ids = torch.cat([new.coco_face_vertices, new.foot_keypoint_vertices])
-    ids = {
-        "before": torch.cat([keypoint_ids, torch.as_tensor(np.concatenate(foot_vertex_sets(data.weights)))]),
-        "after": torch.cat([keypoint_ids, torch.as_tensor(foot_hull_vertices(new))]),
-    }
-    g = torch.Generator().manual_seed(0)
-    args = [
-        torch.randn(frames, 3, generator=g, dtype=torch.float64),
-        0.3 * torch.randn(frames, 23, 3, generator=g, dtype=torch.float64),
-        torch.zeros(10, dtype=torch.float64),
-        torch.randn(frames, 3, generator=g, dtype=torch.float64),
-    ]
-    cases = {"before": (old, ids["before"]), "after": (new, ids["after"])}
-    best = {name: np.inf for name in cases}
-    for _ in range(5):
-        for name, (model, vertex_ids) in cases.items():
-            params = [a.clone().requires_grad_(True) for a in args]
-            start = time.process_time()
-            out = model(*params, vertex_ids=vertex_ids)
-            (out["vertices"].square().sum() + out["joints"].square().sum()).backward()
-            best[name] = min(best[name], time.process_time() - start)
-    print_table(
-        f"Body model per fit evaluation, {frames} frames, forward + backward (CPU s, 1 thread, best of 5)",
-        ("code", "vertices", "cpu_s"),
-        [(name, len(cases[name][1]), best[name]) for name in cases],
-    )
-
-
 def profiles(before: Path, frames: int) -> None:
     for name, package in (("before", before), ("after", None)):
         result = _run([(package, frames)], profile=True)[0]
@@ -315,7 +270,6 @@ def main() -> None:
             ["git", "archive", args.before, "capture4d", "config.yaml"], cwd=ROOT, capture_output=True, check=True
         ).stdout
         subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
-        evaluation_cost(Path(tmp))
         if args.profile_frames:
             profiles(Path(tmp), args.profile_frames)
         if args.frames:

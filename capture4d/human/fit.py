@@ -16,7 +16,7 @@ body model's derivatives are analytic (``body.jacobian``), a frame's parameters 
 its own residuals and its neighbours' temporal ones, so the normal equations are
 block-banded over frames (plus the shared shape) and are solved in time linear in the
 frames (``normal``). A stage stops once a step lowers its loss by less than ``tolerance``
-of it (or at its step budget); 10-20 steps a stage on the demo. The body model skins only
+of it (or at its step budget); 10-30 steps a stage on the demo. The body model skins only
 the vertices the terms read: the face keypoints, the foot keypoints and each foot's convex
 hull. Progress goes to the log (``capture4d.logs.Progress``).
 """
