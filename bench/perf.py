@@ -1,15 +1,16 @@
 """Speed of the body fit, before and after, in one run on this machine.
 
-  ./run python bench/perf.py [--before main] [--frames 150 300 450 600 1200] [--before-frames ...] [--pair-frames 450]
+  ./run python bench/perf.py [--before main] [--frames 150 300 450 600 1200] [--before-frames ...]
+                             [--pair-frames 450] [--pair-fits after] [--profile-frames 450]
 
 Inputs: the demo's triangulated keypoints, cameras and height map (results/demo/seq0, after
 `snakemake --until triangulate`) and its truth (groundtruth/demo/seq0). Lengths up to the
 demo's 450 frames are its first frames; longer ones the motion repeated, played forwards,
 backwards, forwards, so it stays continuous.
 
-0. The body model's cost per evaluation of the fit (forward and backward over the demo's
-   450 frames, CPU seconds, best of 5, before and after interleaved in one process): the
-   vertices the fit skins (all of both feet before, their convex hulls after).
+0. A profile of each fit (``--profile-frames``, the demo's 450 by default): wall seconds per
+   stage and phase (Jacobians, each term's rows, the damped solve, trial evaluations), by
+   wrapping the fit module's functions (``_fit_profile.py``).
 1. Fit time per length, before (the fit of git ref ``--before``, extracted with
    ``git archive`` into a temporary folder) and after (this checkout), each fit in its own
    process with 2 threads as the rule runs it, with W-MPJPE, WA-MPJPE and foot sliding
@@ -47,8 +48,9 @@ def _repeat(array, frames: int, axis: int = 0):
     return np.take(array, index, axis=axis)
 
 
-def worker(frames: int, out: Path) -> None:
-    """One fit in this process: imports whichever ``capture4d`` is first on the path."""
+def worker(frames: int, out: Path, profile: bool = False) -> None:
+    """One fit in this process: imports whichever ``capture4d`` is first on the path; with
+    ``profile``, its phases timed (``_fit_profile``)."""
     try:  # the rule's thread setting (main has it too), before torch is imported
         from capture4d.logs import limit_threads
 
@@ -84,6 +86,13 @@ def worker(frames: int, out: Path) -> None:
     fps = json.loads((SEQ / "sync.json").read_text())["fps"]
     model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
     extra = {k: config[k] for k in ("tolerance",) if k in config and k in inspect.signature(fit).parameters}
+    profiler = None
+    if profile:
+        import capture4d.human.fit as fit_module
+        from _fit_profile import FitProfile
+
+        profiler = FitProfile(fit_module).install()
+        fit = fit_module.fit
     start, cpu = time.perf_counter(), time.process_time()
     body = fit(
         model,
@@ -107,24 +116,26 @@ def worker(frames: int, out: Path) -> None:
         wall_s=wall,
         cpu_s=cpu,
         iterations=json.dumps(body.get("iterations", {})),
+        profile=json.dumps(profiler.rows() if profiler else []),
     )
 
 
-def _launch(package: Path | None, frames: int, out: Path) -> subprocess.Popen:
+def _launch(package: Path | None, frames: int, out: Path, profile: bool = False) -> subprocess.Popen:
     env = dict(os.environ)
     for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "KMP_BLOCKTIME"):
         env.pop(name, None)  # each fit sets its own, as its rule does
     env["PYTHONPATH"] = os.pathsep.join(str(p) for p in (package or ROOT, ROOT / "bench"))
-    return subprocess.Popen([sys.executable, __file__, "--worker", str(frames), str(out)], env=env, cwd=ROOT)
+    command = [sys.executable, __file__, "--worker", str(frames), str(out), *(["profile"] if profile else [])]
+    return subprocess.Popen(command, env=env, cwd=ROOT)
 
 
-def _run(jobs) -> list[dict]:
+def _run(jobs, profile: bool = False) -> list[dict]:
     """Start every (package, frames) together, wait for all; their timings and results."""
     import numpy as np
 
     with tempfile.TemporaryDirectory() as tmp:
         outs = [Path(tmp) / f"{i}.npz" for i in range(len(jobs))]
-        procs = [_launch(package, frames, out) for (package, frames), out in zip(jobs, outs)]
+        procs = [_launch(package, frames, out, profile) for (package, frames), out in zip(jobs, outs)]
         for proc in procs:
             if proc.wait():
                 raise SystemExit(f"a fit worker failed ({proc.args})")
@@ -145,50 +156,15 @@ def _accuracy(result: dict, frames: int, fps: float) -> dict:
     }
 
 
-def evaluation_cost(before: Path, frames: int = 450) -> None:
-    import importlib
-    import shutil
-
-    import numpy as np
-    import torch
-
-    from capture4d.body.lbs import BodyModel
-    from capture4d.body.model_file import STANDIN, load_body_model
-    from capture4d.body.soles import foot_vertex_sets
-    from capture4d.human.fit import foot_hull_vertices
-
-    shutil.copytree(before / "capture4d", before / "capture4d_before", dirs_exist_ok=True)
-    sys.path.insert(0, str(before))
-    old_lbs = importlib.import_module("capture4d_before.body.lbs")
-    torch.set_num_threads(1)
-    data = load_body_model(STANDIN)
-    new, old = BodyModel(data, dtype=torch.float64), old_lbs.BodyModel(data, dtype=torch.float64)
-    keypoint_ids = torch.cat([new.coco_face_vertices, new.foot_keypoint_vertices])
-    ids = {
-        "before": torch.cat([keypoint_ids, torch.as_tensor(np.concatenate(foot_vertex_sets(data.weights)))]),
-        "after": torch.cat([keypoint_ids, torch.as_tensor(foot_hull_vertices(new))]),
-    }
-    g = torch.Generator().manual_seed(0)
-    args = [
-        torch.randn(frames, 3, generator=g, dtype=torch.float64),
-        0.3 * torch.randn(frames, 23, 3, generator=g, dtype=torch.float64),
-        torch.zeros(10, dtype=torch.float64),
-        torch.randn(frames, 3, generator=g, dtype=torch.float64),
-    ]
-    cases = {"before": (old, ids["before"]), "after": (new, ids["after"])}
-    best = {name: np.inf for name in cases}
-    for _ in range(5):
-        for name, (model, vertex_ids) in cases.items():
-            params = [a.clone().requires_grad_(True) for a in args]
-            start = time.process_time()
-            out = model(*params, vertex_ids=vertex_ids)
-            (out["vertices"].square().sum() + out["joints"].square().sum()).backward()
-            best[name] = min(best[name], time.process_time() - start)
-    print_table(
-        f"Body model per fit evaluation, {frames} frames, forward + backward (CPU s, 1 thread, best of 5)",
-        ("code", "vertices", "cpu_s"),
-        [(name, len(cases[name][1]), best[name]) for name in cases],
-    )
+def profiles(before: Path, frames: int) -> None:
+    for name, package in (("before", before), ("after", None)):
+        result = _run([(package, frames)], profile=True)[0]
+        print_table(
+            f"Profile of the {name} fit, {frames} frames ({THREADS} threads; wall {float(result['wall_s']):.1f} s, "
+            f"CPU {float(result['cpu_s']):.1f} s, steps {result['iterations']}): inclusive wall s per phase and stage",
+            ("stage", "phase", "calls", "wall_s", "pct_of_stage"),
+            [tuple(row) for row in json.loads(str(result["profile"]))],
+        )
 
 
 def lengths(before: Path, frame_counts: list[int], before_counts: list[int], fps: float) -> None:
@@ -274,10 +250,11 @@ def main() -> None:
         choices=["before", "after"],
         help="which fits run the side-by-side check",
     )
-    parser.add_argument("--worker", nargs=2, help=argparse.SUPPRESS)
+    parser.add_argument("--profile-frames", type=int, default=450, help="frames of the profiled fits (0: none)")
+    parser.add_argument("--worker", nargs="+", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
-        worker(int(args.worker[0]), Path(args.worker[1]))
+        worker(int(args.worker[0]), Path(args.worker[1]), args.worker[2:] == ["profile"])
         return
     if not (SEQ / "keypoints3d.npz").exists() or not (TRUTH / "body.npz").exists():
         raise SystemExit(
@@ -293,7 +270,8 @@ def main() -> None:
             ["git", "archive", args.before, "capture4d", "config.yaml"], cwd=ROOT, capture_output=True, check=True
         ).stdout
         subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
-        evaluation_cost(Path(tmp))
+        if args.profile_frames:
+            profiles(Path(tmp), args.profile_frames)
         if args.frames:
             lengths(Path(tmp), args.frames, args.frames if args.before_frames is None else args.before_frames, fps)
         if args.pair_frames:

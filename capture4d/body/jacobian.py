@@ -64,10 +64,11 @@ def joint_jacobian(
     """d joints / d frame parameters, (T, 24, 3, 75)."""
     g_pos = state["g_pos"]
     arm = (g_pos[:, :, None] - g_pos[:, None]) * carried[None, :, :, None]  # (T, j, k, 3)
-    turn = _skew(arm).transpose(-1, -2) @ derivatives["axes"][:, None]  # (T, j, k, c, i): axis_i x arm
-    frames = len(g_pos)
+    axes = derivatives["axes"].transpose(-1, -2)[:, None]  # (T, 1, k, i, c)
+    turn = torch.linalg.cross(axes, arm[..., None, :].expand_as(axes.expand(-1, NUM_JOINTS, -1, -1, -1)))
+    frames = len(g_pos)  # turn (T, j, k, i, c): axis_i x arm
     jac = torch.zeros(frames, NUM_JOINTS, 3, PARAMS, dtype=g_pos.dtype, device=g_pos.device)
-    jac[..., : TRANSL.start] = turn.permute(0, 1, 3, 2, 4).reshape(frames, NUM_JOINTS, 3, -1)
+    jac[..., : TRANSL.start] = turn.permute(0, 1, 4, 2, 3).reshape(frames, NUM_JOINTS, 3, -1)
     jac[..., TRANSL] = torch.eye(3, dtype=g_pos.dtype, device=g_pos.device)
     return jac
 
@@ -93,9 +94,10 @@ def vertex_jacobian(
     ]  # (P, n, 3): the vertex as joint n alone would place it
     below = carried[joint] * weights[..., None]  # (P, n, k)
     arm = torch.einsum("pnk,pnc->pkc", below, placed) - below.sum(1)[..., None] * g_pos
-    turn = _skew(arm).transpose(-1, -2) @ derivatives["axes"][frames]  # (P, k, c, i)
+    axes = derivatives["axes"][frames].transpose(-1, -2)  # (P, k, i, c)
+    turn = torch.linalg.cross(axes, arm[:, :, None].expand_as(axes))  # (P, k, i, c): axis_i x arm
     jac = torch.zeros(len(frames), 3, PARAMS, dtype=g_pos.dtype, device=g_pos.device)
-    jac[..., : TRANSL.start] = turn.permute(0, 2, 1, 3).reshape(len(frames), 3, -1)
+    jac[..., : TRANSL.start] = turn.permute(0, 3, 1, 2).reshape(len(frames), 3, -1)
     jac[..., TRANSL] = torch.eye(3, dtype=g_pos.dtype, device=g_pos.device)
     # The pose correctives: v_posed moves with (R_k - I) of every joint but the root, and
     # the vertex's blended rotation carries it.
@@ -104,3 +106,26 @@ def vertex_jacobian(
     blend = torch.einsum("pn,pnab->pab", weights, state["g_rot"][hung])
     jac[..., 3 : TRANSL.start] += (blend @ d_posed.flatten(-2)).reshape(len(frames), 3, -1)
     return jac
+
+
+def shape_jacobian(
+    model: BodyModel, state: dict[str, torch.Tensor], carried: torch.Tensor, vertex_ids: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """d joints (T, 24, 3, s) and d vertices (T, n, 3, s) / d shape, the pose held. The rest joints
+    are linear in the shape (J = J_regressor (template + shapedirs shape)), each joint sits at its
+    parent's rotation times its rest offset from the parent, and a vertex at sum_j w_vj
+    (G_j (v - J_j) + g_j) with v's shaped rest position: all linear in the shape as well."""
+    d_rest = torch.einsum("jv,vcs->jcs", model.J_regressor, model.shapedirs)  # (24, 3, s)
+    parents = list(model.parents[1:])
+    g_rot = state["g_rot"]
+    # Joint k's own offset from its parent, turned by the parent: the root's is its rest position.
+    offset = torch.cat(
+        [d_rest[None, :1].expand(len(g_rot), -1, -1, -1), g_rot[:, parents] @ (d_rest[1:] - d_rest[parents])], 1
+    )
+    joints = torch.einsum("jk,tkcs->tjcs", carried, offset)
+    weights = model.weights[vertex_ids]
+    blend = torch.einsum("vj,tjab->tvab", weights, g_rot)
+    vertices = blend @ model.shapedirs[vertex_ids] + torch.einsum(
+        "vj,tjcs->tvcs", weights, joints - g_rot @ d_rest[None]
+    )
+    return joints, vertices

@@ -10,6 +10,8 @@ device) and the shared parameters by their Schur complement.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import torch
@@ -62,14 +64,55 @@ class NormalEquations:
             self.shared += torch.einsum("rms,rmu->su", shared_weighted, jac_shared)
             self.grad_shared += (shared_weighted * residual[..., None]).sum((0, 1))
 
-    def copy(self) -> NormalEquations:
-        return NormalEquations(
-            [b.clone() for b in self.blocks],
-            self.grad.clone(),
-            self.cross.clone(),
-            self.shared.clone(),
-            self.grad_shared.clone(),
-        )
+    def add_points(
+        self, jac: torch.Tensor, metric: torch.Tensor, pull: torch.Tensor, jac_shared: torch.Tensor | None = None
+    ) -> None:
+        """Residual rows that see frame t's points only through their positions, as the quadratic
+        form of each point's displacement: sum over rows of w (D dq + r)^2 has ``metric`` M =
+        sum w D^T D (T, n, 3, 3) and ``pull`` sum w D^T r (T, n, 3). ``jac`` (T, n, 3, p): the
+        points by their frame's parameters, ``jac_shared`` (T, n, 3, s) by the shared ones. A 3D
+        keypoint and its pixels in every view fold into one 3 x 3 form, so one product per frame."""
+        weighted = (metric @ jac).flatten(1, 2)
+        self.blocks[0] += jac.flatten(1, 2).transpose(1, 2) @ weighted
+        self.grad += torch.einsum("tncp,tnc->tp", jac, pull)
+        if jac_shared is not None:
+            self.cross += weighted.transpose(1, 2) @ jac_shared.flatten(1, 2)
+            self.shared += torch.einsum("tncs,tncu->su", jac_shared, metric @ jac_shared)
+            self.grad_shared += torch.einsum("tncs,tnc->s", jac_shared, pull)
+
+    def add_stencil(
+        self,
+        jac: torch.Tensor,
+        coeffs: tuple[float, ...],
+        residual: torch.Tensor,
+        weight: torch.Tensor,
+        jac_shared: torch.Tensor | None = None,
+    ) -> None:
+        """Rows of temporal residuals r_s = sum_a coeffs[a] q_{s + a} of per-frame quantities q
+        whose derivatives by their own frame's parameters are ``jac`` (T, m, p): ``residual`` and
+        ``weight`` (R, m) with R = T - len(coeffs) + 1, ``jac_shared`` (R, m, s) the residuals'
+        by the shared parameters. The same as ``add`` with each group's stacked Jacobians, but a
+        frame's Jacobian enters every residual it is in, so the weights are summed per frame
+        first: one product per block diagonal instead of one per pair of coefficients."""
+        frames, rows = len(jac), len(residual)
+
+        def per_frame(values: torch.Tensor, coeff: tuple[float, ...]) -> torch.Tensor:
+            # sum over a of coeff[a] values[u - a]: the residual rows frame u is in, by frame
+            out = values.new_zeros(frames, *values.shape[1:])
+            for a, c in enumerate(coeff):
+                out[a : a + rows] += c * values
+            return out
+
+        weighted = weight * residual
+        self.grad += torch.einsum("tmp,tm->tp", jac, per_frame(weighted, coeffs))
+        for d in range(len(coeffs)):
+            pairs = tuple(coeffs[a] * coeffs[a + d] for a in range(len(coeffs) - d))
+            summed = per_frame(weight, pairs)[: frames - d]
+            self.blocks[d] += (jac[: frames - d] * summed[..., None]).transpose(1, 2) @ jac[d:]
+        if jac_shared is not None:
+            self.cross += jac.transpose(1, 2) @ per_frame(weight[..., None] * jac_shared, coeffs)
+            self.shared += torch.einsum("rms,rm,rmu->su", jac_shared, weight, jac_shared)
+            self.grad_shared += torch.einsum("rms,rm->s", jac_shared, weighted)
 
 
 def _damping(matrix: torch.Tensor) -> torch.Tensor:
@@ -78,6 +121,19 @@ def _damping(matrix: torch.Tensor) -> torch.Tensor:
     if diagonal.numel() == 0:
         return diagonal
     return diagonal.clamp(min=1e-9 * float(diagonal.max()) + 1e-12)
+
+
+@contextmanager
+def _one_thread() -> Iterator[None]:
+    """CPU ops on one thread: the factorisation's thousands of small products gain nothing from
+    more, and waking the pool's idle (sleeping, ``logs.limit_threads``) workers for each costs more
+    than the product (on 2 threads the demo's solve took 2.6x as long)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
 
 
 def _factor(blocks: list[torch.Tensor]) -> tuple[list[torch.Tensor], list[list[torch.Tensor]]]:
@@ -121,8 +177,9 @@ def solve(normal: NormalEquations, damping: float) -> tuple[torch.Tensor, torch.
     """The Levenberg-Marquardt step (dx (T, p), d_shared (s,)) of the normal equations damped
     by ``damping`` times Marquardt's scaling, and the reduction of the loss its model predicts."""
     scale, scale_shared = _damping(normal.blocks[0]), _damping(normal.shared)
-    lower, below = _factor([normal.blocks[0] + torch.diag_embed(damping * scale), *normal.blocks[1:]])
-    both = _solve_factored(lower, below, torch.cat([normal.grad[..., None], normal.cross], -1))
+    with _one_thread():
+        lower, below = _factor([normal.blocks[0] + torch.diag_embed(damping * scale), *normal.blocks[1:]])
+        both = _solve_factored(lower, below, torch.cat([normal.grad[..., None], normal.cross], -1))
     d_shared = normal.grad_shared
     if len(d_shared):
         # Schur complement of the frames' band: S = C - B^T H^-1 B, S ds = -(g_s - B^T H^-1 g).
