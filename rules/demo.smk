@@ -22,7 +22,7 @@ if DEMO["enabled"]:
             "logs/demo_capture.log",
         benchmark:
             "benchmarks/demo_capture.tsv"
-        threads: 1
+        threads: 2  # frames rendered side by side; the first job of the workflow, alone
         resources:
             mem_mb=scaled(3000),
             runtime=scaled(10 + 15 * len(SEQUENCES)),  # 2 min a sequence on the demo's 2 cores

@@ -18,6 +18,7 @@ def main():
         phone_format=s["phone_format"],
         scenes=s["scenes"],
         sequences=s["sequences"],
+        workers=snakemake.threads,
     )
     summary = generate(snakemake.params.data_root, snakemake.params.truth_root, settings)
     logging.getLogger("capture4d").info("demo capture: %s", summary)

@@ -28,7 +28,7 @@ from ..sheet import write_markers, write_sequences
 from .look import Look
 from .motion import VARIANTS, demo_plan, solve_motion
 from .names import numbered
-from .render import Renderer
+from .render import Renderer, RenderPool
 from .room import build_room
 from .scan import write_scan
 from .sequence import camera_paths, plan_views, write_view
@@ -51,6 +51,7 @@ class DemoSettings:
     phone_format: str = "canonical"  # or "spectacular": the phones as SpectacularAI recordings
     scenes: int = 1  # a demo dataset: this many rooms (``numbered`` names) ...
     sequences: int = 1  # ... each with this many sequences, each with its own motion, performer and phones
+    workers: int = 1  # processes rendering frames side by side
 
 
 def sole_forward(model: BodyModel, betas: torch.Tensor) -> float:
@@ -91,26 +92,28 @@ def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettin
         # one-sequence demo's); every other one from a stream of its own.
         rng = np.random.default_rng(settings.seed if i == 0 else (settings.seed, i))
         room = build_room(settings.seed + i, variant=i)
-        renderer = Renderer(room)
-        scene_dir = data_root / scene / "scene"
-        sequences = [numbered(settings.sequence, j) for j in range(settings.sequences)]
-        for folder in (scene_dir, *(data_root / scene / name for name in sequences)):
-            shutil.rmtree(folder, ignore_errors=True)  # the demo owns them: no frame of an earlier, longer run stays
-        scan_poses = write_scan(room, renderer, scene_dir, settings.scan_frames, rng)
-        write_scene_truth(room, truth_root / scene, scene, scan_poses)
-        for j, sequence in enumerate(sequences):
-            seq_rng = rng if j == 0 else np.random.default_rng((settings.seed, i, j))
-            row, summary[f"{scene}/{sequence}"] = write_sequence(
-                room,
-                renderer,
-                model,
-                data_root / scene / sequence,
-                truth_root / scene / sequence,
-                settings,
-                seq_rng,
-                variant=i + j,
-            )
-            rows.append({"scene": scene, "sequence": sequence, **row})
+        with RenderPool(Renderer(room), settings.workers) as renderer:
+            scene_dir = data_root / scene / "scene"
+            sequences = [numbered(settings.sequence, j) for j in range(settings.sequences)]
+            for folder in (scene_dir, *(data_root / scene / name for name in sequences)):
+                shutil.rmtree(
+                    folder, ignore_errors=True
+                )  # the demo owns them: no frame of an earlier, longer run stays
+            scan_poses = write_scan(room, renderer, scene_dir, settings.scan_frames, rng)
+            write_scene_truth(room, truth_root / scene, scene, scan_poses)
+            for j, sequence in enumerate(sequences):
+                seq_rng = rng if j == 0 else np.random.default_rng((settings.seed, i, j))
+                row, summary[f"{scene}/{sequence}"] = write_sequence(
+                    room,
+                    renderer,
+                    model,
+                    data_root / scene / sequence,
+                    truth_root / scene / sequence,
+                    settings,
+                    seq_rng,
+                    variant=i + j,
+                )
+                rows.append({"scene": scene, "sequence": sequence, **row})
     write_sequences(data_root / "sequences.tsv", rows)
     return summary
 
@@ -138,7 +141,7 @@ def write_scene_truth(room, truth_scene: Path, scene: str, scan_poses: np.ndarra
 
 def write_sequence(
     room,
-    renderer: Renderer,
+    renderer: Renderer | RenderPool,
     model: BodyModel,
     seq_dir: Path,
     truth_seq: Path,
@@ -149,6 +152,44 @@ def write_sequence(
     """One performance filmed by two phones: the recordings, their ground truth, the sheet's row."""
     # The performer: a plausible adult shape, the scripted motion solved by IK.
     betas = np.clip(rng.normal(0.0, 0.6, 10), -1.5, 1.5)
+    plan, motion, body, whole = perform(model, betas, room, settings, variant)
+    n = len(motion["transl"])
+    paths = camera_paths(body["joints"][:, 0], settings.fps, room.size, rng)
+    views = plan_views(paths, rng, drift_seed=settings.seed + variant)
+    first = plan.contact_markers[0]
+    cue = laser_dot(room.markers[first] + CUE_FROM_MARKER, max(v.lead_in for v in views), settings.fps, rng)
+    standin = build_standin()
+    look = Look(
+        standin["v_template"], standin["weights"], standin["f"], standin["v_template"][standin["coco_face_vertices"]]
+    )
+    view_truth = {}
+    for view in views:
+        view_truth[view.name] = write_view(
+            view,
+            renderer,
+            body["vertices"],
+            model.data.faces,
+            look,
+            cue,
+            seq_dir / view.name,
+            settings.fps,
+            rng,
+            clock_offset_s=rng.uniform(100, 1000),
+            phone_format=settings.phone_format,
+        )
+    row = sheet_row(plan, view_truth, n, whole, settings.fps)
+    write_sequence_truth(truth_seq, motion, betas, body, view_truth, settings.fps)
+    return row, {
+        "frames": n,
+        "variant": variant % len(VARIANTS),
+        "person_pixels_min": {k: int(v["person_pixels"][v["start"] :].min()) for k, v in view_truth.items()},
+        "cue_hidden_frames": {k: int((v["cue_pixels"][: v["start"]] == 0).sum()) for k, v in view_truth.items()},
+    }
+
+
+def perform(model: BodyModel, betas: np.ndarray, room, settings: DemoSettings, variant: int):
+    """The plan, the motion (cut to ``settings.duration_s``), the body it moves (vertices, joints,
+    keypoints and feet per frame) and the whole script's length in frames."""
     betas_t = torch.as_tensor(betas)
     plan, motion = demo_motion(model, betas_t, room, settings.fps, variant)
     whole = len(motion["transl"])
@@ -160,43 +201,27 @@ def write_sequence(
             betas_t,
             torch.as_tensor(motion["transl"]),
         )
-    vertices, joints = out["vertices"].numpy(), out["joints"].numpy()
-    keypoints = model.keypoints(out["vertices"], out["joints"]).numpy()
-    feet = model.feet(out["vertices"]).numpy()
+    body = {
+        "vertices": out["vertices"].numpy(),
+        "joints": out["joints"].numpy(),
+        "keypoints": model.keypoints(out["vertices"], out["joints"]).numpy(),
+        "feet": model.feet(out["vertices"]).numpy(),
+    }
+    return plan, motion, body, whole
 
-    paths = camera_paths(joints[:, 0], settings.fps, room.size, rng)
-    views = plan_views(paths, rng, drift_seed=settings.seed + variant)
+
+def sheet_row(plan, view_truth: dict, n: int, whole: int, fps: float) -> dict:
+    """The sheet's row: the annotation a person would make (a performance cut short, ``n`` of
+    the script's ``whole`` frames, never reaches the last marker). The markers themselves are
+    found in the scan."""
     first, last_marker = plan.contact_markers
-    cue = laser_dot(room.markers[first] + CUE_FROM_MARKER, max(v.lead_in for v in views), settings.fps, rng)
-    standin = build_standin()
-    look = Look(
-        standin["v_template"], standin["weights"], standin["f"], standin["v_template"][standin["coco_face_vertices"]]
-    )
-    view_truth = {}
-    for view in views:
-        view_truth[view.name] = write_view(
-            view,
-            renderer,
-            vertices,
-            model.data.faces,
-            look,
-            cue,
-            seq_dir / view.name,
-            settings.fps,
-            rng,
-            clock_offset_s=rng.uniform(100, 1000),
-            phone_format=settings.phone_format,
-        )
-
-    # The sheet: the annotation a person would make (a performance cut short never reaches
-    # the last marker). The markers themselves are found in the scan.
     last = n - 1
     skills = [
-        [int(round(a * settings.fps)), min(int(round(b * settings.fps)) - 1, last), SKILL_OF_PHASE[label]]
+        [int(round(a * fps)), min(int(round(b * fps)) - 1, last), SKILL_OF_PHASE[label]]
         for a, b, label in plan.phases
-        if label in SKILL_OF_PHASE and a * settings.fps < last
+        if label in SKILL_OF_PHASE and a * fps < last
     ]
-    row = {
+    return {
         "indoor": True,
         "v1_start": view_truth["v1"]["start"],
         "v2_start": view_truth["v2"]["start"],
@@ -205,18 +230,21 @@ def write_sequence(
         "contacts": json.dumps([[0, first], [last, last_marker]] if n == whole else [[0, first]]),
     }
 
-    # Ground truth, apart from the inputs.
+
+def write_sequence_truth(truth_seq: Path, motion: dict, betas: np.ndarray, body: dict, view_truth: dict, fps: float):
+    """The performance's ground truth, apart from the inputs: the body, each phone's cameras, the sync."""
+    n = len(motion["transl"])
     write_npz(
         truth_seq / "body.npz",
         global_orient=motion["global_orient"],
         body_pose=motion["body_pose"],
         betas=betas,
         transl=motion["transl"],
-        joints=joints,
-        keypoints=keypoints,
-        feet=feet,
+        joints=body["joints"],
+        keypoints=body["keypoints"],
+        feet=body["feet"],
         frame_ids=np.arange(n),
-        fps=settings.fps,
+        fps=fps,
     )
     for name, truth in view_truth.items():
         write_npz(truth_seq / f"cameras_{name}.npz", **truth)
@@ -224,9 +252,3 @@ def write_sequence(
         truth_seq / "sync.json",
         {"v1_start": view_truth["v1"]["start"], "v2_start": view_truth["v2"]["start"], "frames": n},
     )
-    return row, {
-        "frames": n,
-        "variant": variant % len(VARIANTS),
-        "person_pixels_min": {k: int(v["person_pixels"][v["start"] :].min()) for k, v in view_truth.items()},
-        "cue_hidden_frames": {k: int((v["cue_pixels"][: v["start"]] == 0).sum()) for k, v in view_truth.items()},
-    }

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import multiprocessing
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,6 +18,9 @@ _LIGHTS = (
     np.array([-0.6, 0.5, 0.3]) / np.linalg.norm([-0.6, 0.5, 0.3]),
 )
 
+Body = tuple[np.ndarray, np.ndarray, Callable[[np.ndarray, np.ndarray], np.ndarray]]
+Job = tuple[np.ndarray, np.ndarray, int, int, Body | None]  # K, c2w, width, height, body: render's arguments
+
 
 @dataclass
 class Frame:
@@ -24,79 +29,136 @@ class Frame:
     person: np.ndarray  # (H, W) bool, pixels that see the body
 
 
+def _tensor_mesh(vertices: np.ndarray, faces: np.ndarray) -> o3d.t.geometry.TriangleMesh:
+    return o3d.t.geometry.TriangleMesh(
+        o3d.core.Tensor(vertices.astype(np.float32)), o3d.core.Tensor(faces.astype(np.int32))
+    )
+
+
 class Renderer:
     def __init__(self, room: Room):
         self.room = room
-        self.meshes = []
-        for obj in room.objects:
-            v, f = obj.mesh()
-            self.meshes.append(
-                o3d.t.geometry.TriangleMesh(o3d.core.Tensor(v.astype(np.float32)), o3d.core.Tensor(f.astype(np.int32)))
-            )
+        self.meshes = [_tensor_mesh(*obj.mesh()) for obj in room.objects]
+        # Every object's three textures in one float32 atlas of texels (the colour buffer's type,
+        # so a lookup gives the same value as the float64 texture cast on assignment); per object
+        # and axis the atlas offset, width and height, to look a texel up by one flat index.
+        textures = [tex for obj in room.objects for tex in obj.textures]
+        self.atlas = np.concatenate([tex.reshape(-1, 3) for tex in textures]).astype(np.float32)
+        sizes = np.array([tex.shape[0] * tex.shape[1] for tex in textures])
+        self.offset = np.concatenate([[0], np.cumsum(sizes)[:-1]]).reshape(-1, 3)
+        self.tex_width = np.array([tex.shape[1] for tex in textures]).reshape(-1, 3)
+        self.tex_height = np.array([tex.shape[0] for tex in textures]).reshape(-1, 3)
+        self.origin = np.array([obj.origin for obj in room.objects], float)
 
-    def render(
-        self,
-        K: np.ndarray,
-        c2w: np.ndarray,
-        width: int,
-        height: int,
-        body: tuple[np.ndarray, np.ndarray, Callable[[np.ndarray, np.ndarray], np.ndarray]] | None = None,
-    ) -> Frame:
+    def render(self, K: np.ndarray, c2w: np.ndarray, width: int, height: int, body: Body | None = None) -> Frame:
         """Render colour, depth and the person mask; ``body`` is (vertices, faces, look), where
         ``look(triangles, barycentric)`` colours the body's hit points (``capture4d.demo.look.Look``)."""
-        scene = o3d.t.geometry.RaycastingScene()
-        for mesh in self.meshes:
-            scene.add_triangles(mesh)
-        body_id = None
-        if body is not None:
-            verts, faces, _ = body
-            body_id = scene.add_triangles(
-                o3d.t.geometry.TriangleMesh(
-                    o3d.core.Tensor(verts.astype(np.float32)), o3d.core.Tensor(faces.astype(np.int32))
-                )
-            )
-        rays = scene.create_rays_pinhole(
-            o3d.core.Tensor(pixel_corner_intrinsics(K)), o3d.core.Tensor(invert(c2w).astype(np.float64)), width, height
-        )
-        hit = scene.cast_rays(rays)
-        rays = rays.numpy().reshape(-1, 6)
+        rays, hit = self._cast(K, c2w, width, height, body)
         t_hit = hit["t_hit"].numpy().reshape(-1)
         geometry = hit["geometry_ids"].numpy().reshape(-1).astype(np.int64)
         normals = hit["primitive_normals"].numpy().reshape(-1, 3)
         valid = np.isfinite(t_hit)
         points = rays[:, :3] + rays[:, 3:] * np.where(valid, t_hit, 0)[:, None]
         colour = np.zeros((len(t_hit), 3), np.float32)
-        for gid, obj in enumerate(self.room.objects):
-            sel = valid & (geometry == gid)
-            if not sel.any():
-                continue
-            axis = np.argmax(np.abs(normals[sel]), axis=1)
-            rel = (points[sel] - obj.origin) / TEXEL_M
-            out = np.zeros((sel.sum(), 3), np.float32)
-            for a in range(3):
-                pick = axis == a
-                if not pick.any():
-                    continue
-                u, v = [k for k in range(3) if k != a]
-                tex = obj.textures[a]
-                col = np.clip(rel[pick, u].astype(int), 0, tex.shape[1] - 1)
-                row = np.clip(rel[pick, v].astype(int), 0, tex.shape[0] - 1)
-                out[pick] = tex[row, col]
-            colour[sel] = out
-        person = np.zeros(len(t_hit), bool)
+        room = valid & (geometry < len(self.meshes))
+        colour[room] = self._texels(points, normals, np.where(room, geometry, 0))[room]
+        person = valid & (geometry == len(self.meshes)) if body is not None else np.zeros(len(t_hit), bool)
         if body is not None:
-            person = valid & (geometry == body_id)
             prim = hit["primitive_ids"].numpy().reshape(-1)[person].astype(np.int64)
             uv = hit["primitive_uvs"].numpy().reshape(-1, 2)[person]
             bary = np.stack([1 - uv[:, 0] - uv[:, 1], uv[:, 0], uv[:, 1]], axis=1)
             colour[person] = body[2](prim, bary).astype(np.float32)
-        # Lambertian shading with two lights; normals turned toward the camera.
-        facing = np.einsum("ij,ij->i", normals, rays[:, 3:]) > 0
-        normals = np.where(facing[:, None], -normals, normals)
-        shade = 0.45 + 0.4 * np.clip(normals @ _LIGHTS[0], 0, 1) + 0.2 * np.clip(normals @ _LIGHTS[1], 0, 1)
-        colour *= shade[:, None].astype(np.float32)
+        colour *= _shade(normals, rays[:, 3:])[:, None].astype(np.float32)
         rgb = (np.clip(colour, 0, 1) * 255).astype(np.uint8).reshape(height, width, 3)
         w2c = invert(c2w)
         z = points @ w2c[2, :3] + w2c[2, 3]
         depth = np.where(valid, z, 0).astype(np.float32).reshape(height, width)
         return Frame(rgb, depth, person.reshape(height, width))
+
+    def frames(self, jobs: Iterable[Job]) -> Iterator[Frame]:
+        """The frame of each job, in order (:class:`RenderPool` renders them side by side)."""
+        for job in jobs:
+            yield self.render(*job)
+
+    def _cast(self, K, c2w, width: int, height: int, body: Body | None):
+        """The camera's rays (one per pixel, origin and direction) and what each hits: the room's
+        objects are geometries 0, 1, ..., the body the last."""
+        scene = o3d.t.geometry.RaycastingScene()
+        for mesh in self.meshes:
+            scene.add_triangles(mesh)
+        if body is not None:
+            scene.add_triangles(_tensor_mesh(body[0], body[1]))
+        rays = scene.create_rays_pinhole(
+            o3d.core.Tensor(pixel_corner_intrinsics(K)), o3d.core.Tensor(invert(c2w).astype(np.float64)), width, height
+        )
+        hit = scene.cast_rays(rays)
+        return rays.numpy().reshape(-1, 6), hit
+
+    def _texels(self, points: np.ndarray, normals: np.ndarray, objects: np.ndarray) -> np.ndarray:
+        """Each room hit's texel: the texture of its object's face orientation (the normal's
+        dominant axis), at the point's position in texels from the object's origin."""
+        axis = np.argmax(np.abs(normals), axis=1)
+        rel = (points - self.origin[objects]) / TEXEL_M
+        # The texture's column runs along the first other axis, its row along the second.
+        u = np.where(axis == 0, rel[:, 1], rel[:, 0]).astype(int)
+        v = np.where(axis == 2, rel[:, 1], rel[:, 2]).astype(int)
+        width = self.tex_width[objects, axis]
+        col = np.clip(u, 0, width - 1)
+        row = np.clip(v, 0, self.tex_height[objects, axis] - 1)
+        return self.atlas[self.offset[objects, axis] + row * width + col]
+
+
+def _shade(normals: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """Lambertian shading with two lights; normals turned toward the camera."""
+    facing = np.einsum("ij,ij->i", normals, directions) > 0
+    normals = np.where(facing[:, None], -normals, normals)
+    return 0.45 + 0.4 * np.clip(normals @ _LIGHTS[0], 0, 1) + 0.2 * np.clip(normals @ _LIGHTS[1], 0, 1)
+
+
+_WORKER: Renderer | None = None  # a pool worker's renderer
+
+
+def _adopt(renderer: Renderer) -> None:
+    global _WORKER
+    _WORKER = renderer
+
+
+def _render(job: Job) -> Frame:
+    assert _WORKER is not None
+    return _WORKER.render(*job)
+
+
+class RenderPool:
+    """A renderer's frames rendered by ``workers`` processes, in order, a few frames ahead of
+    the reader at most (so memory stays bounded however slowly the frames are written).
+
+    The workers are forked: they inherit the renderer and must be started before the
+    parent casts a ray (a ray-casting library's thread pool does not survive a fork); with
+    one worker the frames are rendered here.
+    """
+
+    def __init__(self, renderer: Renderer, workers: int):
+        self.renderer, self.workers = renderer, max(1, int(workers))
+        self.pool = None
+        if self.workers > 1:
+            self.pool = multiprocessing.get_context("fork").Pool(self.workers, _adopt, (renderer,))
+
+    def frames(self, jobs: Iterable[Job]) -> Iterator[Frame]:
+        if self.pool is None:
+            yield from self.renderer.frames(jobs)
+            return
+        pending: deque = deque()
+        for job in jobs:
+            pending.append(self.pool.apply_async(_render, (job,)))
+            if len(pending) > 2 * self.workers:
+                yield pending.popleft().get()
+        while pending:
+            yield pending.popleft().get()
+
+    def __enter__(self) -> RenderPool:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.pool is not None:
+            self.pool.terminate()
+            self.pool.join()

@@ -8,7 +8,7 @@ import numpy as np
 
 from ..geometry import look_at
 from ..io import write_image, write_json
-from .render import Renderer
+from .render import Renderer, RenderPool
 from .room import Room
 
 SCAN_K = np.array([[520.0, 0.0, 319.5], [0.0, 520.0, 239.5], [0.0, 0.0, 1.0]])
@@ -41,13 +41,15 @@ def scan_poses(room: Room, n_frames: int, rng: np.random.Generator) -> np.ndarra
     return np.array(poses)
 
 
-def write_scan(room: Room, renderer: Renderer, scene_dir: Path, n_frames: int, rng: np.random.Generator) -> np.ndarray:
+def write_scan(
+    room: Room, renderer: Renderer | RenderPool, scene_dir: Path, n_frames: int, rng: np.random.Generator
+) -> np.ndarray:
     """Render and write ``images/``, ``depth/`` and ``cameras.json``; return the poses."""
     poses = scan_poses(room, n_frames, rng)
     width, height = SCAN_SIZE
     frames = []
-    for i, c2w in enumerate(poses):
-        frame = renderer.render(SCAN_K, c2w, width, height)
+    rendered = renderer.frames((SCAN_K, c2w, width, height, None) for c2w in poses)
+    for i, (c2w, frame) in enumerate(zip(poses, rendered)):
         rgb = np.clip(frame.rgb + rng.normal(0, 2.0, frame.rgb.shape), 0, 255).astype(np.uint8)
         depth = frame.depth + rng.normal(0, 1, frame.depth.shape) * (0.002 + 0.003 * frame.depth)
         depth[(frame.depth <= 0) | (frame.depth > MAX_DEPTH_M)] = 0

@@ -24,7 +24,7 @@ from scipy.spatial.transform import Rotation
 from ..geometry import invert, look_at, rigid, rot_z
 from ..io import write_image, write_json
 from ..logs import Progress
-from .render import Renderer
+from .render import Renderer, RenderPool
 from .spectacular import write_recording
 
 SENSOR_SIZE = (640, 360)  # landscape sensor; upright frames are 360 x 640
@@ -190,7 +190,7 @@ def _draw_cue(rgb: np.ndarray, depth: np.ndarray, cue: np.ndarray, K: np.ndarray
 
 def write_view(
     view: ViewPlan,
-    renderer: Renderer,
+    renderer: Renderer | RenderPool,
     body_vertices: np.ndarray,
     faces: np.ndarray,
     look,
@@ -211,45 +211,56 @@ def write_view(
     K = sensor_K()
     w, h = SENSOR_SIZE
     n_raw = len(view.c2w)
-    n_synced = len(body_vertices)
-    person_px = np.zeros(n_raw, int)
-    cue_px = np.zeros(n_raw, int)
-
-    progress = Progress(f"demo capture: rendering {out_dir.parent.name} {view.name}", n_raw, unit="frames")
-
-    def frames():
-        for f in range(n_raw):
-            progress(f + 1)
-            i = int(np.clip(f - view.lead_in, 0, n_synced - 1))
-            frame = renderer.render(K, view.c2w[f], w, h, body=(body_vertices[i], faces, look))
-            rgb = frame.rgb.copy()
-            if f < view.lead_in:
-                cue_px[f] = _draw_cue(rgb, frame.depth, cue[len(cue) - view.lead_in + f], K, view.c2w[f])
-            person_px[f] = frame.person.sum()
-            yield np.clip(rgb + rng.normal(0, 2.0, rgb.shape), 0, 255).astype(np.uint8)
-
-    times = clock_offset_s + np.arange(n_raw) / fps
-    if phone_format == "spectacular":
-        write_recording(out_dir, frames(), times, view.c2w, K, w, h, rng)
-    else:
-        for f, rgb in enumerate(frames()):
-            write_image(out_dir / "images" / f"{f:06d}.jpg", rgb, jpeg_quality=92)
-        poses = phone_trajectory(view)
-        keep = np.ones(n_raw, bool)
-        keep[rng.choice(np.arange(1, n_raw - 1), size=max(n_raw // 50, 1), replace=False)] = False
-        gap = rng.integers(n_raw // 3, 2 * n_raw // 3)
-        keep[gap : gap + 5] = False
-        samples = [{"frame": f, "timestamp": times[f], "c2w": poses[f]} for f in range(n_raw) if keep[f]]
-        write_json(out_dir / "intrinsics.json", {"K": K, "width": w, "height": h, "fps": fps, "rotate_upright_cw": 90})
-        write_json(
-            out_dir / "trajectory.json", {"world": "phone SLAM (metric, Z up, own origin and yaw)", "frames": samples}
-        )
-    return {
+    truth = {
         "frame_ids": np.arange(n_raw),
         "c2w": view.c2w,
         "K": K,
         "start": view.lead_in,
         "phone_from_scene": view.phone_from_scene,
-        "person_pixels": person_px,
-        "cue_pixels": cue_px,
+        "person_pixels": np.zeros(n_raw, int),
+        "cue_pixels": np.zeros(n_raw, int),
     }
+    frames = _filmed(view, renderer, (body_vertices, faces, look), cue, rng, truth, out_dir)
+    times = clock_offset_s + np.arange(n_raw) / fps
+    if phone_format == "spectacular":
+        write_recording(out_dir, frames, times, view.c2w, K, w, h, rng)
+    else:
+        _write_canonical(out_dir, frames, phone_trajectory(view), times, fps, rng)
+    return truth
+
+
+def _filmed(view: ViewPlan, renderer, body, cue: np.ndarray, rng: np.random.Generator, truth: dict, out_dir: Path):
+    """The phone's frames as it records them (the laser dot before the sync instant, sensor
+    noise), lazily; each frame's person and cue pixels counted into ``truth``."""
+    K, (w, h) = truth["K"], SENSOR_SIZE
+    n_raw, n_synced = len(view.c2w), len(body[0])
+    progress = Progress(f"demo capture: rendering {out_dir.parent.name} {view.name}", n_raw, unit="frames")
+    synced = np.clip(np.arange(n_raw) - view.lead_in, 0, n_synced - 1)
+    jobs = ((K, view.c2w[f], w, h, (body[0][synced[f]], body[1], body[2])) for f in range(n_raw))
+    for f, frame in enumerate(renderer.frames(jobs)):
+        progress(f + 1)
+        rgb = frame.rgb.copy()
+        if f < view.lead_in:
+            truth["cue_pixels"][f] = _draw_cue(rgb, frame.depth, cue[len(cue) - view.lead_in + f], K, view.c2w[f])
+        truth["person_pixels"][f] = frame.person.sum()
+        yield np.clip(rgb + rng.normal(0, 2.0, rgb.shape), 0, 255).astype(np.uint8)
+
+
+def _write_canonical(out_dir: Path, frames, poses: np.ndarray, times: np.ndarray, fps: float, rng) -> None:
+    """``images/``, ``intrinsics.json`` and the phone's ``trajectory.json`` (``poses`` per frame), with
+    a few samples missing as a phone's SLAM drops them."""
+    for f, rgb in enumerate(frames):
+        write_image(out_dir / "images" / f"{f:06d}.jpg", rgb, jpeg_quality=92)
+    n_raw = len(poses)
+    keep = np.ones(n_raw, bool)
+    keep[rng.choice(np.arange(1, n_raw - 1), size=max(n_raw // 50, 1), replace=False)] = False
+    gap = rng.integers(n_raw // 3, 2 * n_raw // 3)
+    keep[gap : gap + 5] = False
+    samples = [{"frame": f, "timestamp": times[f], "c2w": poses[f]} for f in range(n_raw) if keep[f]]
+    w, h = SENSOR_SIZE
+    write_json(
+        out_dir / "intrinsics.json", {"K": sensor_K(), "width": w, "height": h, "fps": fps, "rotate_upright_cw": 90}
+    )
+    write_json(
+        out_dir / "trajectory.json", {"world": "phone SLAM (metric, Z up, own origin and yaw)", "frames": samples}
+    )

@@ -95,40 +95,10 @@ def write_recording(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     fps = 1.0 / float(np.median(np.diff(times)))
-    with atomic_path(out_dir / "data.mp4") as tmp:
-        writer = imageio_ffmpeg.write_frames(
-            str(tmp),
-            (width, height),
-            fps=fps,
-            codec="libx264",
-            macro_block_size=1,
-            quality=None,
-            output_params=["-crf", "16"],
-        )
-        writer.send(None)
-        count = 0
-        for count, frame in enumerate(frames, start=1):  # noqa: B007 (the count is read after the loop)
-            writer.send(np.ascontiguousarray(frame))
-        writer.close()
+    count = _write_video(out_dir / "data.mp4", frames, width, height, fps)
     if count != len(times):
         raise ValueError(f"{out_dir}: {count} frames for {len(times)} frame times")
-
-    t, gyro, accel = imu_samples(times, c2w, IMU_TO_CAMERA, noise, rng)
-    lines = [
-        (float(ti), 0, {"sensor": {"type": "gyroscope", "values": g.tolist()}, "time": float(ti)})
-        for ti, g in zip(t, gyro)
-    ]
-    lines += [
-        (float(ti), 1, {"sensor": {"type": "accelerometer", "values": a.tolist()}, "time": float(ti)})
-        for ti, a in zip(t, accel)
-    ]
-    lines += [
-        (float(ti), 2, {"frames": [{"cameraInd": 0, "time": float(ti)}], "number": i, "time": float(ti)})
-        for i, ti in enumerate(times)
-    ]
-    lines.sort(key=lambda line: line[:2])
-    with atomic_path(out_dir / "data.jsonl") as tmp:
-        tmp.write_text("".join(json.dumps(line[2]) + "\n" for line in lines))
+    _write_log(out_dir / "data.jsonl", times, *imu_samples(times, c2w, IMU_TO_CAMERA, noise, rng))
     write_json(
         out_dir / "calibration.json",
         {
@@ -146,3 +116,42 @@ def write_recording(
             ]
         },
     )
+
+
+def _write_video(path: Path, frames: Iterable[np.ndarray], width: int, height: int, fps: float) -> int:
+    """The frames as an H.264 video (near-lossless, as a recorder keeps them); how many there were."""
+    with atomic_path(path) as tmp:
+        writer = imageio_ffmpeg.write_frames(
+            str(tmp),
+            (width, height),
+            fps=fps,
+            codec="libx264",
+            macro_block_size=1,
+            quality=None,
+            output_params=["-crf", "16"],
+        )
+        writer.send(None)
+        count = 0
+        for count, frame in enumerate(frames, start=1):  # noqa: B007 (the count is read after the loop)
+            writer.send(np.ascontiguousarray(frame))
+        writer.close()
+    return count
+
+
+def _write_log(path: Path, times: np.ndarray, t: np.ndarray, gyro: np.ndarray, accel: np.ndarray) -> None:
+    """``data.jsonl``: the IMU samples (at ``t``) and one line per frame (at ``times``), sorted by time."""
+    lines = [
+        (float(ti), 0, {"sensor": {"type": "gyroscope", "values": g.tolist()}, "time": float(ti)})
+        for ti, g in zip(t, gyro)
+    ]
+    lines += [
+        (float(ti), 1, {"sensor": {"type": "accelerometer", "values": a.tolist()}, "time": float(ti)})
+        for ti, a in zip(t, accel)
+    ]
+    lines += [
+        (float(ti), 2, {"frames": [{"cameraInd": 0, "time": float(ti)}], "number": i, "time": float(ti)})
+        for i, ti in enumerate(times)
+    ]
+    lines.sort(key=lambda line: line[:2])
+    with atomic_path(path) as tmp:
+        tmp.write_text("".join(json.dumps(line[2]) + "\n" for line in lines))
