@@ -63,7 +63,7 @@ rule register_views:
         "logs/{scene}/{sequence}/{view}/register_views.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/{view}/register_views.tsv"
-    threads: 2
+    threads: 1  # SIFT and matching run frame by frame on one core: the two views register side by side
     resources:
         mem_mb=scaled(1500),
         runtime=scaled(30),

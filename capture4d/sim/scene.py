@@ -106,10 +106,7 @@ def slab_decomposition(
     parts = []
     while stack:
         ids = stack.pop()
-        normal = (area[ids, None] * unit[ids]).sum(axis=0)
-        if np.linalg.norm(normal) < 1e-6 * area[ids].sum():  # opposite faces cancel: take the largest
-            normal = unit[ids[np.argmax(area[ids])]]
-        normal /= np.linalg.norm(normal)
+        normal = _mean_normal(unit[ids], area[ids])
         basis = np.stack(_plane_basis(normal), axis=1)
         points = tri[ids].reshape(-1, 3)
         height = (points @ normal).reshape(-1, 3)
@@ -122,16 +119,13 @@ def slab_decomposition(
             continue
         middle = _weighted_median(height.mean(axis=1), area[ids])
         inlier = (np.abs(height - middle) <= flatness_m / 2).all(axis=1)
-        member = np.zeros(len(tri), bool)
-        member[ids] = True
         if len(ids) == 1 or (
             area[ids][~inlier].sum() <= noise_m2
-            and _gap(samples[member[owner]] @ basis, outline, max_gap_m / 3) <= max_gap_m
+            and _gap(samples[np.isin(owner, ids)] @ basis, outline, max_gap_m / 3) <= max_gap_m
         ):
-            ring = points[outline.vertices] - np.outer(points[outline.vertices] @ normal, normal)
-            band = height[inlier] if inlier.any() else height
-            top, bottom = band.max(), band.min()
-            parts.append(_convex_hull(np.concatenate([ring + top * normal, ring + (bottom - thickness_m) * normal])))
+            parts.append(
+                _prism(points[outline.vertices], normal, height[inlier] if inlier.any() else height, thickness_m)
+            )
             continue
         if area[ids].sum() <= noise_m2:
             continue  # scattered specks of noise
@@ -217,6 +211,21 @@ def _tiles(centres: np.ndarray, tile_m: float) -> list[np.ndarray]:
     _, group = np.unique(tile, axis=0, return_inverse=True)
     order = np.argsort(group, kind="stable")
     return np.split(order, np.flatnonzero(np.diff(group[order])) + 1)
+
+
+def _mean_normal(unit: np.ndarray, area: np.ndarray) -> np.ndarray:
+    """The area-weighted mean of unit normals; the largest triangle's where opposite faces cancel."""
+    normal = (area[:, None] * unit).sum(axis=0)
+    if np.linalg.norm(normal) < 1e-6 * area.sum():
+        normal = unit[np.argmax(area)]
+    return normal / np.linalg.norm(normal)
+
+
+def _prism(corners: np.ndarray, normal: np.ndarray, band: np.ndarray, thickness_m: float):
+    """The convex prism over the outline ``corners`` (projected on the plane of ``normal``), from the
+    highest of the ``band`` heights down to ``thickness_m`` below the lowest."""
+    ring = corners - np.outer(corners @ normal, normal)
+    return _convex_hull(np.concatenate([ring + band.max() * normal, ring + (band.min() - thickness_m) * normal]))
 
 
 def _weighted_median(values: np.ndarray, weights: np.ndarray) -> float:

@@ -28,6 +28,7 @@ import pycolmap
 from scipy.spatial.transform import Rotation
 
 from ..geometry import invert, pixel_corner_intrinsics, project, project_each, rot_z, rotation_angle_deg
+from ..io import InputError, read_image, read_json, read_npz
 from ..logs import Progress
 
 log = logging.getLogger(__name__)
@@ -151,6 +152,118 @@ def register_frame(
         "matches": len(query),
         "points2D": xy[query][inliers],
         "points3D": bank.xyz[train][inliers],
+    }
+
+
+@dataclass(frozen=True)
+class RegisterSettings:
+    """The ``register`` settings of a view's registration (config.yaml)."""
+
+    samples: int
+    max_features: int
+    ratio: float
+    max_error_px: float
+    min_inliers: int
+    min_registered_ratio: float
+    ransac_threshold_m: float
+    with_scale: bool
+    drift_knot_spacing_s: float
+    drift_smoothness: float
+    outlier_m: float
+    outlier_deg: float
+
+
+def register_view(
+    scene_files: tuple[Path, Path],
+    view_files: dict[str, Path],
+    settings: RegisterSettings,
+    threads: int,
+    where: tuple[str, str, str],
+) -> tuple[dict, dict]:
+    """A view into the scene: frames sampled over the whole recording registered into the scene's
+    sparse model, the phone trajectory fitted to them; the arrays of registration.npz and the report.
+
+    ``scene_files`` are the sparse model's folder and its feature database; ``view_files`` the
+    view's ``frames`` folder, ``view`` (view.json), ``trajectory`` and ``keypoints`` (npz);
+    ``where`` is (scene, sequence, view), named in messages.
+    """
+    scene, sequence, name = where
+    view = read_json(view_files["view"])
+    K = np.asarray(view["K"])
+    phone = read_npz(view_files["trajectory"], ("c2w",))["c2w"]
+    bank = scene_bank(pycolmap.Reconstruction(str(scene_files[0])), scene_files[1])
+    sampled = np.unique(np.linspace(0, len(phone) - 1, min(settings.samples, len(phone))).round().astype(int))
+    details = _register_sampled(view_files, sampled, K, bank, settings, threads, where)
+    log.info("%s/%s %s: %d of %d sampled frames registered", scene, sequence, name, len(details), len(sampled))
+    if len(details) / len(sampled) < settings.min_registered_ratio or len(details) < 3:
+        raise InputError(
+            f"{scene}/{sequence} view {name}: only {len(details)} of {len(sampled)} sampled "
+            f"frames registered into the scene's sparse model (need {settings.min_registered_ratio:.0%}); "
+            "check that the scene scan covers what this phone filmed"
+        )
+    c2w, report, parameters = align_trajectory(
+        phone,
+        {i: d["c2w"] for i, d in details.items()},
+        view["fps"],
+        settings.ransac_threshold_m,
+        settings.with_scale,
+        settings.drift_knot_spacing_s,
+        settings.drift_smoothness,
+        np.random.default_rng(0),
+        settings.outlier_m,
+        settings.outlier_deg,
+    )
+    report.update(_registration_figures(details, c2w, K, len(sampled)))
+    log.info("%s/%s %s registration: %s", scene, sequence, name, report)
+    frames = sorted(details)
+    fit = {
+        "frame_ids": np.arange(len(phone)),
+        "phone_c2w": phone,
+        "c2w": c2w,
+        "K": K,
+        "fps": view["fps"],
+        "registered_frames": np.array(frames),
+        "point_frame": np.concatenate([np.full(len(details[f]["points2D"]), f) for f in frames]),
+        "points2D": np.concatenate([details[f]["points2D"] for f in frames]),
+        "points3D": np.concatenate([details[f]["points3D"] for f in frames]),
+        **{f"fit_{k}": v for k, v in parameters.items()},
+    }
+    return fit, report
+
+
+def _register_sampled(view_files, sampled, K, bank: SceneBank, settings: RegisterSettings, threads: int, where):
+    """:func:`register_frame` on each sampled frame (the person's mask or box left out): the
+    registered ones' results by frame."""
+    scene, sequence, name = where
+    detections = read_npz(view_files["keypoints"], ("boxes",))
+    boxes, masks = detections["boxes"], detections.get("masks")
+    extractor = make_extractor(settings.max_features, threads)
+    details = {}
+    progress = Progress(f"{scene}/{sequence} {name}: registering", len(sampled), unit="frames")
+    for step, i in enumerate(sampled, 1):
+        progress(step, registered=len(details))
+        image = read_image(Path(view_files["frames"]) / f"{i:06d}.jpg", scene, sequence)
+        person = person_region(image.shape[:2], boxes[i], None if masks is None else masks[i])
+        result = register_frame(
+            image, person, K, bank, extractor, settings.ratio, settings.max_error_px, settings.min_inliers
+        )
+        if result is not None:
+            details[int(i)] = result
+    return details
+
+
+def _registration_figures(details: dict, c2w: np.ndarray, K: np.ndarray, sampled: int) -> dict:
+    """How many frames registered, their inliers, and the scene points' reprojection error at the
+    registered poses and at the fitted trajectory's."""
+    at_registered = [reprojection_px(d["c2w"], K, d["points2D"], d["points3D"]) for d in details.values()]
+    at_trajectory = [reprojection_px(c2w[i], K, d["points2D"], d["points3D"]) for i, d in details.items()]
+    return {
+        "sampled": sampled,
+        "registered": len(details),
+        "registered_ratio": len(details) / sampled,
+        "inliers_per_frame_median": float(np.median([d["inliers"] for d in details.values()])),
+        "reprojection_px_registered_median": float(np.median(np.concatenate(at_registered))),
+        "reprojection_px_trajectory_median": float(np.median(np.concatenate(at_trajectory))),
     }
 
 
@@ -309,6 +422,65 @@ def align_trajectory(
     centre_res = dst - (scale * src @ rot_z(yaw).T + trans)
     rotation_res = _rotvec(reg[:, :3, :3] @ np.swapaxes(rot_z(yaw) @ phone_c2w[frames, :3, :3], 1, 2))
     before_c, before_r = np.linalg.norm(centre_res, axis=1), np.degrees(np.linalg.norm(rotation_res, axis=1))
+    knots, knot_offsets, knot_rotations, keep = _robust_drift(
+        times, frames, centre_res, rotation_res, inliers, knot_spacing_s, smoothness, outlier_m, outlier_deg
+    )
+    corrected = drifted_cameras(phone_c2w, times, scale, yaw, trans, knots, knot_offsets, knot_rotations)
+    after_c = np.linalg.norm(corrected[frames, :3, 3] - dst, axis=1)
+    after_r = rotation_angle_deg(corrected[frames, :3, :3], reg[:, :3, :3])
+    parameters = {
+        "scale": scale,
+        "yaw": yaw,
+        "translation": trans,
+        "knots": knots,
+        "knot_offsets": knot_offsets,
+        "knot_rotations": knot_rotations,
+        "inlier_frames": frames[keep],
+    }
+    report = _alignment_report(parameters, frames, inliers, keep, (before_c, before_r), (after_c, after_r), times)
+    return corrected, report, parameters
+
+
+def _alignment_report(fit: dict, frames, inliers, keep, before, after, times: np.ndarray) -> dict:
+    """The alignment's figures: the rigid fit, the frames kept, the (centre, rotation) residuals of
+    the kept frames ``before`` and ``after`` the drift correction, and the correction's size."""
+    heading = np.degrees(offsets_at(fit["knots"], fit["knot_rotations"], times))
+
+    def spread(values):
+        return {"median": float(np.median(values[keep])), "max": float(values[keep].max())}
+
+    offsets = offsets_at(fit["knots"], fit["knot_offsets"], times)
+    return {
+        "yaw_deg": float(np.degrees(fit["yaw"])),
+        "scale": fit["scale"],
+        "translation": fit["translation"],
+        "ransac_inliers": int(inliers.sum()),
+        "registered_frames": len(frames),
+        "inliers": int(keep.sum()),
+        "outlier_frames": frames[~keep].tolist(),
+        "centre_residual_before_m": spread(before[0]),
+        "centre_residual_after_m": spread(after[0]),
+        "rotation_residual_before_deg": spread(before[1]),
+        "rotation_residual_after_deg": spread(after[1]),
+        "drift_correction_max_m": float(np.linalg.norm(offsets, axis=1).max()),
+        "heading_correction_deg": [float(heading[:, 2].min()), float(heading[:, 2].max())],
+        "tilt_correction_max_deg": float(np.linalg.norm(heading[:, :2], axis=1).max()),
+    }
+
+
+def _robust_drift(
+    times: np.ndarray,
+    frames: np.ndarray,
+    centre_res: np.ndarray,
+    rotation_res: np.ndarray,
+    inliers: np.ndarray,
+    knot_spacing_s: float,
+    smoothness: float,
+    outlier_m: float,
+    outlier_deg: float,
+):
+    """The drift's knots, centre offsets and rotations fitted to the registered ``frames``' residuals
+    by iteratively reweighted least squares, starting from the RANSAC ``inliers``; and the frames kept."""
     outlier_rad = np.radians(outlier_deg)
     keep, weights = inliers, inliers.astype(float)
     for iteration in range(10):
@@ -322,40 +494,7 @@ def align_trajectory(
         weights = keep / (1 + (3 * error_c / outlier_m) ** 2) / (1 + (3 * error_r / outlier_rad) ** 2)
         if np.array_equal(keep, previous) and iteration > 2:
             break
-    corrected = drifted_cameras(phone_c2w, times, scale, yaw, trans, knots, knot_offsets, knot_rotations)
-    after_c = np.linalg.norm(corrected[frames, :3, 3] - dst, axis=1)
-    after_r = rotation_angle_deg(corrected[frames, :3, :3], reg[:, :3, :3])
-    heading = np.degrees(offsets_at(knots, knot_rotations, times))
-
-    def spread(values):
-        return {"median": float(np.median(values[keep])), "max": float(values[keep].max())}
-
-    report = {
-        "yaw_deg": float(np.degrees(yaw)),
-        "scale": scale,
-        "translation": trans,
-        "ransac_inliers": int(inliers.sum()),
-        "registered_frames": len(frames),
-        "inliers": int(keep.sum()),
-        "outlier_frames": frames[~keep].tolist(),
-        "centre_residual_before_m": spread(before_c),
-        "centre_residual_after_m": spread(after_c),
-        "rotation_residual_before_deg": spread(before_r),
-        "rotation_residual_after_deg": spread(after_r),
-        "drift_correction_max_m": float(np.linalg.norm(offsets_at(knots, knot_offsets, times), axis=1).max()),
-        "heading_correction_deg": [float(heading[:, 2].min()), float(heading[:, 2].max())],
-        "tilt_correction_max_deg": float(np.linalg.norm(heading[:, :2], axis=1).max()),
-    }
-    parameters = {
-        "scale": scale,
-        "yaw": yaw,
-        "translation": trans,
-        "knots": knots,
-        "knot_offsets": knot_offsets,
-        "knot_rotations": knot_rotations,
-        "inlier_frames": frames[keep],
-    }
-    return corrected, report, parameters
+    return knots, knot_offsets, knot_rotations, keep
 
 
 def reprojection_px(c2w: np.ndarray, K: np.ndarray, points2D: np.ndarray, points3D: np.ndarray) -> np.ndarray:

@@ -279,7 +279,6 @@ def ingest(folder: str | Path, scene: str, sequence: str, min_tracked_ratio: flo
             f"{describe(folder, scene, sequence)}: the SpectacularAI VIO tracked {int(tracked.sum())} "
             f"of {n} frames, fewer than {min_tracked_ratio:.0%} (spectacularai.min_tracked_ratio)"
         )
-    fps = 1.0 / float(np.median(np.diff(frame_times)))
     rotation = upright_rotation(c2w[tracked])
     gaps = _spans(~tracked)
     report = {
@@ -301,11 +300,18 @@ def ingest(folder: str | Path, scene: str, sequence: str, min_tracked_ratio: flo
         "K": calibration.K,
         "width": calibration.width,
         "height": calibration.height,
-        "fps": fps,
+        "fps": 1.0 / float(np.median(np.diff(frame_times))),
         "rotate_upright_cw": rotation,
         "source": f"SpectacularAI recording {folder}",
     }
-    trajectory = {
+    trajectory = canonical_trajectory(frame_times, c2w, status)
+    return {"intrinsics": intrinsics, "trajectory": trajectory, "video": video, "report": report}
+
+
+def canonical_trajectory(frame_times: np.ndarray, c2w: np.ndarray, status: np.ndarray) -> dict:
+    """trajectory.json's contents: the VIO's pose of each tracked frame, and the frames it did not track."""
+    tracked = status == 1
+    return {
         "world": "SpectacularAI VIO (metric, gravity-aligned Z up, own origin and yaw)",
         "frames": [
             {"frame": i, "timestamp": float(frame_times[i]), "c2w": c2w[i], "status": STATUS[int(status[i])]}
@@ -316,4 +322,3 @@ def ingest(folder: str | Path, scene: str, sequence: str, min_tracked_ratio: flo
             for i in np.flatnonzero(~tracked)
         ],
     }
-    return {"intrinsics": intrinsics, "trajectory": trajectory, "video": video, "report": report}

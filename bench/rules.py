@@ -1,0 +1,111 @@
+"""Per-rule time and memory of a workflow run, and the whole run's wall time, before and after.
+
+  ./run python bench/rules.py [--before ../base] [--after .]
+
+Each folder is a checkout that has run the workflow (``snakemake --cores 2 --forceall``):
+its ``benchmarks/`` give each job's wall seconds, CPU seconds and peak resident memory
+(Snakemake's benchmark: files), its newest ``.snakemake/log/*.snakemake.log`` when each job
+started and finished. Printed: a row per job, before beside after; the whole run's wall time
+(first job's start to the last one's end); and the peak of the summed peak memory of the
+jobs running at once, an upper bound on the run's peak memory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import re
+from datetime import datetime
+from pathlib import Path
+
+from _common import ROOT, print_table
+
+
+def benchmarks(folder: Path) -> dict[str, dict[str, float]]:
+    """Job (benchmark file without .tsv) -> wall s, CPU s and peak MiB."""
+    jobs = {}
+    for path in sorted((folder / "benchmarks").rglob("*.tsv")):
+        with path.open() as handle:
+            record = next(csv.DictReader(handle, delimiter="\t"))
+        number = {
+            key: float(record[key]) if record[key] not in ("-", "NA") else float("nan")
+            for key in ("s", "cpu_time", "max_rss")
+        }
+        jobs[str(path.relative_to(folder / "benchmarks").with_suffix(""))] = number
+    return jobs
+
+
+def timeline(folder: Path) -> list[tuple[str, datetime, datetime]]:
+    """(benchmark name, start, end) of each finished job in the newest Snakemake log."""
+    logs = sorted((folder / ".snakemake/log").glob("*.snakemake.log"))
+    if not logs:
+        return []
+    stamp, started, spans, benchmark, jobid = None, {}, [], None, None
+    for line in logs[-1].read_text().splitlines():
+        if m := re.match(r"\[(\w{3} \w{3} +\d+ [\d:]+ \d{4})\]", line):
+            stamp = datetime.strptime(m.group(1), "%a %b %d %H:%M:%S %Y")
+        elif m := re.match(r"\s+jobid: (\d+)", line):
+            jobid = m.group(1)
+        elif m := re.match(r"\s+benchmark: benchmarks/(.*)\.tsv", line):
+            benchmark = m.group(1)
+            started[jobid] = (benchmark, stamp)
+        elif (m := re.match(r"Finished jobid: (\d+)", line)) and m.group(1) in started:
+            name, start = started.pop(m.group(1))
+            spans.append((name, start, stamp))
+    return spans
+
+
+def peak_memory_mib(spans, jobs) -> float:
+    """The largest sum of peak memory over the jobs running at the same time."""
+    events = sorted({t for _, a, b in spans for t in (a, b)})
+    best = 0.0
+    for t in events:
+        running = [jobs.get(name, {}).get("max_rss", 0.0) for name, a, b in spans if a <= t < b]
+        best = max(best, sum(running))
+    return best
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--before", type=Path, default=None, help="checkout of the run before")
+    parser.add_argument("--after", type=Path, default=ROOT, help="checkout of the run after")
+    args = parser.parse_args()
+    runs = {"after": args.after} if args.before is None else {"before": args.before, "after": args.after}
+    jobs = {label: benchmarks(folder) for label, folder in runs.items()}
+    names = sorted(set().union(*jobs.values()), key=lambda n: -max(j.get(n, {}).get("s", 0) for j in jobs.values()))
+    header = ("job", *(f"{label} {what}" for label in runs for what in ("s", "cpu s", "MiB")))
+    rows = [
+        (
+            name,
+            *(
+                jobs[label].get(name, {}).get(key, float("nan"))
+                for label in runs
+                for key in ("s", "cpu_time", "max_rss")
+            ),
+        )
+        for name in names
+    ]
+    print_table("Per job: wall seconds, CPU seconds, peak resident MiB (benchmarks/)", header, rows)
+    summary = []
+    for label, folder in runs.items():
+        spans = timeline(folder)
+        if spans:
+            wall = (max(b for _, _, b in spans) - min(a for _, a, _ in spans)).total_seconds()
+            summary.append(
+                (
+                    label,
+                    str(folder),
+                    wall,
+                    sum(j["cpu_time"] for j in jobs[label].values()),
+                    peak_memory_mib(spans, jobs[label]),
+                )
+            )
+    print_table(
+        "Whole run (newest .snakemake/log): wall s, CPU s of all jobs, peak of the jobs' summed peak memory (MiB)",
+        ("run", "folder", "wall s", "cpu s", "peak MiB"),
+        summary,
+    )
+
+
+if __name__ == "__main__":
+    main()
