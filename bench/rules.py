@@ -6,8 +6,8 @@ Each folder is a checkout that has run the workflow (``snakemake --cores 2 --for
 its ``benchmarks/`` give each job's wall seconds, CPU seconds and peak resident memory
 (Snakemake's benchmark: files), its newest ``.snakemake/log/*.snakemake.log`` when each job
 started and finished. Printed: a row per job, before beside after; the whole run's wall time
-(first job's start to the last one's end); and the peak of the summed peak memory of the
-jobs running at once, an upper bound on the run's peak memory.
+(first job's start to the last one's end); and the peak of the summed peak PSS of the jobs
+running at once, an upper bound on the run's peak memory.
 """
 
 from __future__ import annotations
@@ -22,14 +22,14 @@ from _common import ROOT, print_table
 
 
 def benchmarks(folder: Path) -> dict[str, dict[str, float]]:
-    """Job (benchmark file without .tsv) -> wall s, CPU s and peak MiB."""
+    """Job (benchmark file without .tsv) -> wall s, CPU s, peak resident and proportional MiB."""
     jobs = {}
     for path in sorted((folder / "benchmarks").rglob("*.tsv")):
         with path.open() as handle:
             record = next(csv.DictReader(handle, delimiter="\t"))
         number = {
             key: float(record[key]) if record[key] not in ("-", "NA") else float("nan")
-            for key in ("s", "cpu_time", "max_rss")
+            for key in ("s", "cpu_time", "max_rss", "max_pss")
         }
         jobs[str(path.relative_to(folder / "benchmarks").with_suffix(""))] = number
     return jobs
@@ -56,11 +56,12 @@ def timeline(folder: Path) -> list[tuple[str, datetime, datetime]]:
 
 
 def peak_memory_mib(spans, jobs) -> float:
-    """The largest sum of peak memory over the jobs running at the same time."""
+    """The largest sum of peak proportional memory (PSS: a page shared by a job's processes counted
+    once) over the jobs running at the same time."""
     events = sorted({t for _, a, b in spans for t in (a, b)})
     best = 0.0
     for t in events:
-        running = [jobs.get(name, {}).get("max_rss", 0.0) for name, a, b in spans if a <= t < b]
+        running = [jobs.get(name, {}).get("max_pss", 0.0) for name, a, b in spans if a <= t < b]
         best = max(best, sum(running))
     return best
 
@@ -73,19 +74,23 @@ def main() -> None:
     runs = {"after": args.after} if args.before is None else {"before": args.before, "after": args.after}
     jobs = {label: benchmarks(folder) for label, folder in runs.items()}
     names = sorted(set().union(*jobs.values()), key=lambda n: -max(j.get(n, {}).get("s", 0) for j in jobs.values()))
-    header = ("job", *(f"{label} {what}" for label in runs for what in ("s", "cpu s", "MiB")))
+    header = ("job", *(f"{label} {what}" for label in runs for what in ("s", "cpu s", "RSS", "PSS")))
     rows = [
         (
             name,
             *(
                 jobs[label].get(name, {}).get(key, float("nan"))
                 for label in runs
-                for key in ("s", "cpu_time", "max_rss")
+                for key in ("s", "cpu_time", "max_rss", "max_pss")
             ),
         )
         for name in names
     ]
-    print_table("Per job: wall seconds, CPU seconds, peak resident MiB (benchmarks/)", header, rows)
+    print_table(
+        "Per job: wall s, CPU s, peak resident and proportional MiB (benchmarks/; RSS counts a page shared by a job's processes in each)",
+        header,
+        rows,
+    )
     summary = []
     for label, folder in runs.items():
         spans = timeline(folder)
@@ -101,7 +106,7 @@ def main() -> None:
                 )
             )
     print_table(
-        "Whole run (newest .snakemake/log): wall s, CPU s of all jobs, peak of the jobs' summed peak memory (MiB)",
+        "Whole run (newest .snakemake/log): wall s, CPU s of all jobs, peak of the jobs' summed peak PSS (MiB)",
         ("run", "folder", "wall s", "cpu s", "peak MiB"),
         summary,
     )

@@ -38,6 +38,7 @@ rule scene_colmap:
     params:
         matcher=config["scene"]["colmap"]["matcher"],
         sequential_overlap=config["scene"]["colmap"]["sequential_overlap"],
+        min_overlap=config["scene"]["colmap"]["min_overlap"],
         max_features=config["scene"]["colmap"]["max_features"],
         min_points_per_image=config["scene"]["colmap"]["min_points_per_image"],
         code=code("scene_colmap.py"),
@@ -45,6 +46,9 @@ rule scene_colmap:
         "logs/{scene}/scene_colmap.log",
     benchmark:
         "benchmarks/{scene}/scene_colmap.tsv"
+    # First of the scene's jobs: it needs both cores and heads the cameras' chain (registration,
+    # sync, refinement, triangulation, fit), which the TSDF branch then runs beside.
+    priority: 20
     threads: 2
     resources:
         mem_mb=scaled(2000),
@@ -73,6 +77,7 @@ rule scene_tsdf:
         "logs/{scene}/scene_tsdf.log",
     benchmark:
         "benchmarks/{scene}/scene_tsdf.tsv"
+    priority: 10  # the mesh branch (TSDF, clean-up, colliders) takes minutes of one core: start it early
     threads: 1
     resources:
         mem_mb=scaled(4000),
@@ -101,6 +106,7 @@ rule scene_mesh:
         "logs/{scene}/scene_mesh.log",
     benchmark:
         "benchmarks/{scene}/scene_mesh.tsv"
+    priority: 10
     threads: 1
     resources:
         mem_mb=scaled(4000),

@@ -39,10 +39,11 @@ properties:
       colmap:
         type: object
         additionalProperties: false
-        required: [matcher, sequential_overlap, max_features, min_points_per_image]
+        required: [matcher, sequential_overlap, min_overlap, max_features, min_points_per_image]
         properties:
-          matcher: {enum: [exhaustive, sequential]}
+          matcher: {enum: [exhaustive, sequential, covisible]}
           sequential_overlap: {$ref: "#/$defs/count"}
+          min_overlap: {type: number, minimum: 0, maximum: 1}
           max_features: {type: integer, minimum: 256}
           min_points_per_image: {$ref: "#/$defs/count"}
       tsdf:

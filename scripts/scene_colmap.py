@@ -19,7 +19,16 @@ def main():
     with tempfile.TemporaryDirectory(dir=model_dir.parent, prefix=".colmap.") as work:
         work = Path(work)
         database = work / "database.db"
-        extract_and_match(scan, database, p.matcher, p.max_features, p.sequential_overlap, snakemake.threads)
+        extract_and_match(
+            scan,
+            database,
+            p.matcher,
+            p.max_features,
+            p.sequential_overlap,
+            snakemake.threads,
+            p.min_overlap,
+            snakemake.wildcards.scene,
+        )
         model = triangulate_known_poses(scan, database, work / "triangulated", snakemake.threads)
         stats = model_statistics(model, p.min_points_per_image)
         logging.getLogger("capture4d").info("scene %s: %s", snakemake.wildcards.scene, stats)
