@@ -3,8 +3,14 @@
 import _checkout  # noqa: F401  (puts this checkout's package on the path)
 import logging
 
-from capture4d.demo.capture import DemoSettings, generate
-from capture4d.logs import run_stage
+from capture4d.logs import limit_threads, run_stage
+
+# The rule's threads are processes that render side by side (capture4d.demo.render.RenderPool),
+# each on one thread: GNU OpenMP's thread pool does not survive a fork (a forked worker hangs in
+# its first ray cast), and with one thread it never starts. Set before numpy, torch and Open3D load.
+limit_threads(1)
+
+from capture4d.demo.capture import DemoSettings, generate  # noqa: E402  (after the threads are set)
 
 
 def main():

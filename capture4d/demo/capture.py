@@ -28,7 +28,7 @@ from ..sheet import write_markers, write_sequences
 from .look import Look
 from .motion import VARIANTS, demo_plan, solve_motion
 from .names import numbered
-from .render import Renderer, RenderPool
+from .render import PooledRenderer, Renderer, RenderPool
 from .room import build_room
 from .scan import write_scan
 from .sequence import camera_paths, plan_views, write_view
@@ -84,21 +84,20 @@ def laser_dot(centre: np.ndarray, frames: int, fps: float, rng: np.random.Genera
 def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettings) -> dict:
     """Every scene and sequence of ``names.demo_rows``; the sheet; the ground truth. A summary per sequence."""
     data_root, truth_root = Path(data_root), Path(truth_root)
-    model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
     rows, summary = [], {}
-    for i in range(settings.scenes):
-        scene = numbered(settings.scene, i)
-        # The first scene and its first sequence draw from the seed's own stream (the
-        # one-sequence demo's); every other one from a stream of its own.
-        rng = np.random.default_rng(settings.seed if i == 0 else (settings.seed, i))
-        room = build_room(settings.seed + i, variant=i)
-        with RenderPool(Renderer(room), settings.workers) as renderer:
+    with RenderPool(settings.workers) as pool:  # forked first, before torch computes anything
+        model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
+        for i in range(settings.scenes):
+            scene = numbered(settings.scene, i)
+            # The first scene and its first sequence draw from the seed's own stream (the
+            # one-sequence demo's); every other one from a stream of its own.
+            rng = np.random.default_rng(settings.seed if i == 0 else (settings.seed, i))
+            room = build_room(settings.seed + i, variant=i)
+            renderer = pool.bind(Renderer(room))
             scene_dir = data_root / scene / "scene"
             sequences = [numbered(settings.sequence, j) for j in range(settings.sequences)]
             for folder in (scene_dir, *(data_root / scene / name for name in sequences)):
-                shutil.rmtree(
-                    folder, ignore_errors=True
-                )  # the demo owns them: no frame of an earlier, longer run stays
+                shutil.rmtree(folder, ignore_errors=True)  # the demo owns them: no frame of an earlier run stays
             scan_poses = write_scan(room, renderer, scene_dir, settings.scan_frames, rng)
             write_scene_truth(room, truth_root / scene, scene, scan_poses)
             for j, sequence in enumerate(sequences):
@@ -141,7 +140,7 @@ def write_scene_truth(room, truth_scene: Path, scene: str, scan_poses: np.ndarra
 
 def write_sequence(
     room,
-    renderer: Renderer | RenderPool,
+    renderer: Renderer | PooledRenderer,
     model: BodyModel,
     seq_dir: Path,
     truth_seq: Path,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import multiprocessing
+import os
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
@@ -11,7 +12,7 @@ import numpy as np
 import open3d as o3d
 
 from ..geometry import invert, pixel_corner_intrinsics
-from .room import TEXEL_M, Room
+from .room import TEXEL_M, Room, build_room
 
 _LIGHTS = (
     np.array([0.3, 0.2, 1.0]) / np.linalg.norm([0.3, 0.2, 1.0]),
@@ -115,41 +116,42 @@ def _shade(normals: np.ndarray, directions: np.ndarray) -> np.ndarray:
     return 0.45 + 0.4 * np.clip(normals @ _LIGHTS[0], 0, 1) + 0.2 * np.clip(normals @ _LIGHTS[1], 0, 1)
 
 
-_WORKER: Renderer | None = None  # a pool worker's renderer
+_RENDERERS: dict[tuple, Renderer] = {}  # a pool worker's renderer, by its room's key
 
 
-def _adopt(renderer: Renderer) -> None:
-    global _WORKER
-    _WORKER = renderer
-
-
-def _render(job: Job) -> Frame:
-    assert _WORKER is not None
-    return _WORKER.render(*job)
+def _render(key: tuple, job: Job) -> Frame:
+    if key not in _RENDERERS:
+        _RENDERERS.clear()  # one room at a time
+        _RENDERERS[key] = Renderer(build_room(*key))
+    return _RENDERERS[key].render(*job)
 
 
 class RenderPool:
-    """A renderer's frames rendered by ``workers`` processes, in order, a few frames ahead of
-    the reader at most (so memory stays bounded however slowly the frames are written).
+    """Processes that render frames side by side, in order, a few frames ahead of the reader at
+    most (so memory stays bounded however slowly the frames are written); none for one worker.
 
-    The workers are forked: they inherit the renderer and must be started before the
-    parent casts a ray (a ray-casting library's thread pool does not survive a fork); with
-    one worker the frames are rendered here.
+    The workers are forked when the pool is made, and OpenMP must run on one thread
+    (``OMP_NUM_THREADS=1`` before Open3D loads, as ``scripts/demo_capture.py`` sets it): GNU
+    OpenMP's thread pool does not survive a fork, and a worker forked after it started hangs
+    at its first ray cast. A worker builds each room itself, from its key (``build_room``'s
+    arguments).
     """
 
-    def __init__(self, renderer: Renderer, workers: int):
-        self.renderer, self.workers = renderer, max(1, int(workers))
-        self.pool = None
-        if self.workers > 1:
-            self.pool = multiprocessing.get_context("fork").Pool(self.workers, _adopt, (renderer,))
+    def __init__(self, workers: int):
+        self.workers = max(1, int(workers))
+        if self.workers > 1 and os.environ.get("OMP_NUM_THREADS") != "1":
+            raise ValueError(f"{self.workers} render workers need OMP_NUM_THREADS=1 (a forked worker would hang)")
+        self.pool = multiprocessing.get_context("fork").Pool(self.workers) if self.workers > 1 else None
 
-    def frames(self, jobs: Iterable[Job]) -> Iterator[Frame]:
-        if self.pool is None:
-            yield from self.renderer.frames(jobs)
-            return
+    def bind(self, renderer: Renderer) -> Renderer | PooledRenderer:
+        """What renders ``renderer``'s frames: the pool's workers, or the renderer itself without them."""
+        return renderer if self.pool is None else PooledRenderer(self, renderer.room.key)
+
+    def frames(self, key: tuple, jobs: Iterable[Job]) -> Iterator[Frame]:
+        assert self.pool is not None
         pending: deque = deque()
         for job in jobs:
-            pending.append(self.pool.apply_async(_render, (job,)))
+            pending.append(self.pool.apply_async(_render, (key, job)))
             if len(pending) > 2 * self.workers:
                 yield pending.popleft().get()
         while pending:
@@ -162,3 +164,14 @@ class RenderPool:
         if self.pool is not None:
             self.pool.terminate()
             self.pool.join()
+
+
+@dataclass
+class PooledRenderer:
+    """A room's frames rendered by a :class:`RenderPool`'s workers."""
+
+    pool: RenderPool
+    key: tuple
+
+    def frames(self, jobs: Iterable[Job]) -> Iterator[Frame]:
+        return self.pool.frames(self.key, jobs)
