@@ -238,7 +238,7 @@ def _register_sampled(view_files, sampled, K, bank: SceneBank, settings: Registe
     detections = read_npz(view_files["keypoints"], ("boxes",))
     boxes, masks = detections["boxes"], detections.get("masks")
     extractor = make_extractor(settings.max_features, threads)
-    details = {}
+    details: dict[int, dict] = {}
     progress = Progress(f"{scene}/{sequence} {name}: registering", len(sampled), unit="frames")
     for step, i in enumerate(sampled, 1):
         progress(step, registered=len(details))
