@@ -27,8 +27,8 @@ body_model:
 
 scene:
   colmap:
-    matcher: covisible          # covisible (the pairs whose poses and depth see a common surface; exhaustive
-                                # where a frame has no depth), exhaustive, or sequential for long scans
+    matcher: exhaustive         # exhaustive; covisible (only the pairs whose poses and depth see a common surface,
+                                # README); or sequential for long scans
     sequential_overlap: 10
     min_overlap: 0.01           # covisible: a pair is matched when each sees this share of the other's depth
     max_features: 4096

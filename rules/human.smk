@@ -63,6 +63,7 @@ rule register_views:
         "logs/{scene}/{sequence}/{view}/register_views.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/{view}/register_views.tsv"
+    priority: 15  # both views side by side, before the colliders' long job takes a core
     threads: 1  # SIFT and matching run frame by frame on one core: the two views register side by side
     resources:
         mem_mb=scaled(1500),

@@ -46,10 +46,11 @@ rule scene_colmap:
         "logs/{scene}/scene_colmap.log",
     benchmark:
         "benchmarks/{scene}/scene_colmap.tsv"
-    # First of the scene's jobs: it needs both cores and heads the cameras' chain (registration,
-    # sync, refinement, triangulation, fit), which the TSDF branch then runs beside.
+    # First of the scene's jobs: it heads the cameras' chain (registration, sync, refinement,
+    # triangulation, fit). One thread, so that it starts at once beside the other jobs: with two it
+    # waited for a free pair of cores, which the one-core TSDF branch kept from it for minutes.
     priority: 20
-    threads: 2
+    threads: 1
     resources:
         mem_mb=scaled(2000),
         runtime=scaled(60),
@@ -77,7 +78,6 @@ rule scene_tsdf:
         "logs/{scene}/scene_tsdf.log",
     benchmark:
         "benchmarks/{scene}/scene_tsdf.tsv"
-    priority: 10  # the mesh branch (TSDF, clean-up, colliders) takes minutes of one core: start it early
     threads: 1
     resources:
         mem_mb=scaled(4000),
@@ -106,7 +106,6 @@ rule scene_mesh:
         "logs/{scene}/scene_mesh.log",
     benchmark:
         "benchmarks/{scene}/scene_mesh.tsv"
-    priority: 10
     threads: 1
     resources:
         mem_mb=scaled(4000),
