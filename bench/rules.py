@@ -36,8 +36,13 @@ def benchmarks(folder: Path) -> dict[str, dict[str, float]]:
 
 
 def timeline(folder: Path) -> list[tuple[str, datetime, datetime]]:
-    """(benchmark name, start, end) of each finished job in the newest Snakemake log."""
-    logs = sorted((folder / ".snakemake/log").glob("*.snakemake.log"))
+    """(benchmark name, start, end) of each finished job in the newest Snakemake log of a run."""
+    # The newest log of a run that ran jobs (a dry run, e.g. a test's, writes one too)
+    logs = [
+        log
+        for log in sorted((folder / ".snakemake/log").glob("*.snakemake.log"))
+        if "Finished jobid" in log.read_text()
+    ]
     if not logs:
         return []
     stamp, started, spans, benchmark, jobid = None, {}, [], None, None
