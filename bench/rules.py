@@ -92,7 +92,7 @@ def main() -> None:
         for name in names
     ]
     print_table(
-        "Per job: wall s, CPU s, peak resident and proportional MiB (benchmarks/; RSS counts a page shared by a job's processes in each)",
+        "Per job: wall s, CPU s, peak RSS and PSS MiB (benchmarks/; RSS counts a page shared by processes in each)",
         header,
         rows,
     )
