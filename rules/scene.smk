@@ -38,6 +38,7 @@ rule scene_colmap:
     params:
         matcher=config["scene"]["colmap"]["matcher"],
         sequential_overlap=config["scene"]["colmap"]["sequential_overlap"],
+        min_overlap=config["scene"]["colmap"]["min_overlap"],
         max_features=config["scene"]["colmap"]["max_features"],
         min_points_per_image=config["scene"]["colmap"]["min_points_per_image"],
         code=code("scene_colmap.py"),
@@ -45,7 +46,11 @@ rule scene_colmap:
         "logs/{scene}/scene_colmap.log",
     benchmark:
         "benchmarks/{scene}/scene_colmap.tsv"
-    threads: 2
+    # First of the scene's jobs: it heads the cameras' chain (registration, sync, refinement,
+    # triangulation, fit). One thread, so that it starts at once beside the other jobs: with two it
+    # waited for a free pair of cores, which the one-core TSDF branch kept from it for minutes.
+    priority: 20
+    threads: 1
     resources:
         mem_mb=scaled(2000),
         runtime=scaled(60),
