@@ -7,7 +7,8 @@ its ``benchmarks/`` give each job's wall seconds, CPU seconds and peak resident 
 (Snakemake's benchmark: files), its newest ``.snakemake/log/*.snakemake.log`` when each job
 started and finished. Printed: a row per job, before beside after; the whole run's wall time
 (first job's start to the last one's end); and the peak of the summed peak PSS of the jobs
-running at once, an upper bound on the run's peak memory.
+running at once, an upper bound on the run's peak memory; and for each job over 10 s the
+longest time its log went without a line.
 """
 
 from __future__ import annotations
@@ -71,6 +72,23 @@ def peak_memory_mib(spans, jobs) -> float:
     return best
 
 
+def longest_silence_s(folder: Path, spans) -> dict[str, float]:
+    """Job -> the longest time its log went without a line (from the job's start to its end,
+    Snakemake's timeline): what a user watching the log waits without news. Only timestamped
+    lines count (not tqdm's bars or MeshLab's percentages, which carry none)."""
+    gaps = {}
+    for name, start, end in spans:
+        path = folder / "logs" / f"{name}.log"
+        stamps = [start, end]
+        if path.is_file():
+            for line in path.read_text(errors="replace").replace("\r", "\n").splitlines():
+                if m := re.match(r"(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d)", line):
+                    stamps.append(datetime.strptime(m.group(1), "%Y-%m-%d %H:%M:%S"))
+        stamps = sorted(t for t in stamps if start <= t <= end)
+        gaps[name] = max((b - a).total_seconds() for a, b in zip(stamps, stamps[1:]))
+    return gaps
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--before", type=Path, default=None, help="checkout of the run before")
@@ -110,6 +128,20 @@ def main() -> None:
                     peak_memory_mib(spans, jobs[label]),
                 )
             )
+    silent = {label: longest_silence_s(folder, timeline(folder)) for label, folder in runs.items()}
+    print_table(
+        "Longest time a job's log went without a timestamped line (s), jobs over 10 s",
+        ("job", *(f"{label} job s" for label in runs), *(f"{label} silent s" for label in runs)),
+        [
+            (
+                name,
+                *(jobs[label].get(name, {}).get("s", float("nan")) for label in runs),
+                *(silent[label].get(name, float("nan")) for label in runs),
+            )
+            for name in names
+            if max(jobs[label].get(name, {}).get("s", 0) for label in runs) > 10
+        ],
+    )
     print_table(
         "Whole run (newest .snakemake/log): wall s, CPU s of all jobs, peak of the jobs' summed peak PSS (MiB)",
         ("run", "folder", "wall s", "cpu s", "peak MiB"),

@@ -28,10 +28,12 @@ def clean_and_simplify(
     ms.meshing_remove_unreferenced_vertices()
     cleaned = ms.current_mesh().face_number()
     if cleaned > target_faces:
-        log.info("scene mesh: decimating %d faces to %d", cleaned, target_faces)
+        log.info("scene mesh: decimating %d faces to %d (MeshLab's progress below)", cleaned, target_faces)
+        ms.set_verbosity(True)  # MeshLab prints its progress to the console, which run_stage sends to the log
         ms.meshing_decimation_quadric_edge_collapse(
             targetfacenum=target_faces, preservenormal=True, preserveboundary=True, planarquadric=True, autoclean=True
         )
+        ms.set_verbosity(False)
     mesh = ms.current_mesh()
     stats = {
         "faces_raw": before,

@@ -23,6 +23,7 @@ import open3d as o3d
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from ..io import atomic_path
+from ..logs import Progress
 
 log = logging.getLogger(__name__)
 
@@ -161,7 +162,10 @@ def coacd_decomposition(
     coacd.set_log_level("error")
     simple_v, simple_f = _simplified(vertices, faces, target_faces)
     hulls = []
-    for ids in _tiles(simple_v[simple_f].mean(axis=1), tile_m):
+    tiles = _tiles(simple_v[simple_f].mean(axis=1), tile_m)
+    progress = Progress("colliders: CoACD", len(tiles), unit="tiles")
+    for tile, ids in enumerate(tiles):
+        progress(tile, hulls=len(hulls))
         used, local = np.unique(simple_f[ids], return_inverse=True)
         shell_v, shell_f = closed_shell(simple_v[used], local.reshape(-1, 3), thickness_m)
         parts = coacd.run_coacd(
@@ -175,6 +179,7 @@ def coacd_decomposition(
             seed=seed,
         )
         hulls += [(np.asarray(v, float), np.asarray(f, np.int64)) for v, f in parts]
+    progress.done(len(tiles), hulls=len(hulls))
     return hulls
 
 

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..contracts import Keypoints2D
 from ..io import InputError, atomic_path, read_image, read_json, read_npz, write_json
+from ..logs import Progress
 from . import VIEWS
 from .sync import common_interval, keypoint_offset, plot_evidence, propose_start, spot_candidates
 
@@ -44,10 +45,13 @@ def _cue(files: SyncViews, window: int, scene: str, sequence: str) -> tuple[dict
     for view, folder, meta in zip(VIEWS, files.frames, files.views):
         frames[view] = read_json(meta)["frames"]
         candidates, brightness = [], []
+        progress = Progress(f"{scene}/{sequence} {view}: looking for the cue", frames[view], unit="frames")
         for f in range(frames[view]):
+            progress(f)
             image = read_image(Path(folder) / f"{f:06d}.jpg", scene, sequence)
             candidates.append(spot_candidates(image))
             brightness.append(image.mean())
+        progress.done(frames[view])
         proposal, signal = propose_start(np.stack(candidates), np.array(brightness), window)
         cue[view] = {"proposal": proposal, "signal": signal}
     return cue, frames
