@@ -22,7 +22,7 @@ if DEMO["enabled"]:
             "logs/demo_capture.log",
         benchmark:
             "benchmarks/demo_capture.tsv"
-        threads: 2  # frames rendered side by side; the first job of the workflow, alone
+        threads: 1  # more render frames side by side in forked processes (on the demo's 2 cores: no faster, 1.6x the CPU)
         resources:
             mem_mb=scaled(3000),
             runtime=scaled(10 + 15 * len(SEQUENCES)),  # 2 min a sequence on the demo's 2 cores
