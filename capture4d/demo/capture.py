@@ -8,6 +8,7 @@ except the evaluation rules.
 from __future__ import annotations
 
 import json
+import logging
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -79,6 +80,18 @@ def laser_dot(centre: np.ndarray, frames: int, fps: float, rng: np.random.Genera
     tremor = gaussian_filter1d(rng.normal(0, 1, (frames, 2)), 1.0, axis=0)
     path = CUE_TREMOR_M[1] * wander / wander.std(0) + CUE_TREMOR_M[0] * tremor / tremor.std(0)
     return centre + np.concatenate([path, np.zeros((frames, 1))], 1)
+
+
+# The keys of config.yaml's ``demo:`` section that are the generator's (``enabled`` is the workflow's).
+CONFIG_KEYS = ("scene", "sequence", "seed", "scan_frames", "duration_s", "phone_format", "scenes", "sequences")
+
+
+def generate_demo(data_root: str | Path, truth_root: str | Path, config: dict, workers: int) -> None:
+    """The demo_capture stage: the demo capture of config.yaml's ``demo:`` section (``config``),
+    its frames rendered by ``workers`` processes side by side; the summary logged."""
+    settings = DemoSettings(**{key: config[key] for key in CONFIG_KEYS}, workers=workers)
+    summary = generate(data_root, truth_root, settings)
+    logging.getLogger("capture4d").info("demo capture: %s", summary)
 
 
 def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettings) -> dict:

@@ -1,4 +1,4 @@
-"""Reading triangle meshes (PLY) as numpy arrays."""
+"""Triangle meshes (PLY): read as numpy arrays, written from Open3D atomically."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import open3d as o3d
 
-from ..io import InputError
+from ..io import InputError, atomic_path
 
 
 def _header_counts(path: Path) -> dict[str, int]:
@@ -41,3 +41,10 @@ def read_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
             f"{counts.get('face')} faces, the file holds {got['vertex']} and {got['face']})"
         )
     return np.asarray(mesh.vertices, np.float64), np.asarray(mesh.triangles, np.int64)
+
+
+def write_mesh(path: str | Path, mesh: o3d.geometry.TriangleMesh) -> None:
+    """Write ``mesh`` to ``path`` (the format from its suffix) in place at once; a failed write is an error."""
+    with atomic_path(path) as tmp:
+        if not o3d.io.write_triangle_mesh(str(tmp), mesh):
+            raise OSError(f"could not write {path}")

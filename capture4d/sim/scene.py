@@ -161,7 +161,7 @@ def coacd_decomposition(
     """
     coacd.set_log_level("error")
     simple_v, simple_f = _simplified(vertices, faces, target_faces)
-    hulls = []
+    hulls: list[tuple[np.ndarray, np.ndarray]] = []
     tiles = _tiles(simple_v[simple_f].mean(axis=1), tile_m)
     progress = Progress("colliders: CoACD", len(tiles), unit="tiles")
     for tile, ids in enumerate(tiles):
