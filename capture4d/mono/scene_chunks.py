@@ -42,7 +42,13 @@ class MonoSceneFiles:
 
 
 def _built_in(
-    out: Path, files: MonoSceneFiles, view: dict, span: tuple[int, int], s: MonoSceneSettings, threads: int, where
+    out: Path,
+    files: MonoSceneFiles,
+    view: dict,
+    span: tuple[int, int],
+    s: MonoSceneSettings,
+    threads: int,
+    where: tuple,
 ) -> None:
     """pycolmap on every ``stride``-th synchronised frame (``span``: the first and how many), in
     chunks of ``chunk_size`` of them."""
@@ -73,7 +79,7 @@ def _built_in(
         write_scene_chunk(out / f"chunk_{k:03d}.npz", chunk)
 
 
-def _imported(out: Path, files: str | Sequence[str] | None, where) -> None:
+def _imported(out: Path, files: str | Sequence[str] | None, where: tuple) -> None:
     """The chunk files of a GPU run, each checked (a bad one names its file and field), then copied."""
     assert files is not None  # the import backend's input
     for k, path in enumerate(sorted([files] if isinstance(files, str) else files)):
