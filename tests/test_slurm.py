@@ -208,6 +208,7 @@ AFTER_COLMAP = (
     "sync",
     "keypoints3d",
     "body",
+    "fit.json",
     "contact",
     "eval",
     "sim/",
