@@ -45,8 +45,8 @@ def ground_for_feet(heightmap: dict) -> dict:
     """The height map with each cell the lowest of its 3 x 3 neighbourhood, cells with no
     surface reading as the floor. Interpolated, it never raises a step's edge under a foot
     beside the step (as interpolating the map itself does, half a cell out), and unlike the
-    lowest of the four surrounding cells it is continuous: the fit's line search stalled
-    on that one's jumps (on one demo input after 24 of 1000 iterations, feet sliding 6 mm)."""
+    lowest of the four surrounding cells it is continuous: a fit's steps stall on that
+    one's jumps."""
     height = np.where(np.isfinite(heightmap["height"]), heightmap["height"], heightmap["floor_z"])
     return {**heightmap, "height": minimum_filter(height, size=3, mode="nearest")}
 

@@ -1,1 +1,2 @@
-"""2D keypoint detectors, one person per view, COCO-17 (x, y, confidence) in pixels."""
+"""2D keypoint detectors, one person per view: the 23 keypoints of ``body.skeleton.KEYPOINTS``
+(COCO-17, then each foot's big toe, small toe and heel) as (x, y, confidence) in pixels."""
