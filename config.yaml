@@ -32,6 +32,9 @@ scene:
     sequential_overlap: 10
     min_overlap: 0.01           # covisible: a pair is matched when each sees this share of the other's depth
     max_features: 4096
+    first_octave: 0             # SIFT's first octave: 0 finds features on the scan's images as they are, -1
+                                # (COLMAP's default) on each doubled first. Demo: 0 gave 8466 points (19777),
+                                # scene_colmap 24 CPU s (74), register_views half its CPU, cameras unchanged
     min_points_per_image: 20    # an image counts as registered when it observes this many points
   tsdf:
     voxel_m: 0.01               # release default; 0.02 for a fast run
@@ -86,6 +89,8 @@ keypoints:
 register:
   samples: 60                   # frames per view registered into the scene's sparse model (a few per drift knot)
   max_features: 4096
+  first_octave: -1              # SIFT's first octave on the phone frames (as scene.colmap.first_octave): on the
+                                # demo, 0 cut the matches per frame 3x and moved the worst camera centre 2.4 -> 5.7 mm
   ratio: 0.8                    # Lowe's ratio test against the scene's descriptors
   max_error_px: 6.0             # RANSAC reprojection threshold for the absolute pose
   min_inliers: 30

@@ -20,6 +20,7 @@ rule keypoints_2d:
     benchmark:
         "benchmarks/{scene}/{sequence}/{view}/keypoints_2d.tsv"
     group: "views"
+    priority: PRIORITY_CHAIN
     threads: 1
     resources:
         mem_mb=scaled(3000),
@@ -48,6 +49,7 @@ rule register_views:
     params:
         samples=config["register"]["samples"],
         max_features=config["register"]["max_features"],
+        first_octave=config["register"]["first_octave"],
         ratio=config["register"]["ratio"],
         max_error_px=config["register"]["max_error_px"],
         min_inliers=config["register"]["min_inliers"],
@@ -63,7 +65,7 @@ rule register_views:
         "logs/{scene}/{sequence}/{view}/register_views.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/{view}/register_views.tsv"
-    priority: 15  # both views side by side, before the colliders' long job takes a core
+    priority: PRIORITY_CHAIN
     threads: 1  # SIFT and matching run frame by frame on one core: the two views register side by side
     resources:
         mem_mb=scaled(1500),
@@ -96,6 +98,7 @@ rule refine_cameras:
     benchmark:
         "benchmarks/{scene}/{sequence}/refine_cameras.tsv"
     group: "cameras"
+    priority: PRIORITY_CHAIN
     threads: 1
     resources:
         mem_mb=scaled(2500),
@@ -134,6 +137,7 @@ rule triangulate:
     benchmark:
         "benchmarks/{scene}/{sequence}/triangulate.tsv"
     group: "cameras"
+    priority: PRIORITY_CHAIN
     threads: 1
     resources:
         mem_mb=scaled(2500),
@@ -171,6 +175,7 @@ rule fit_body:
         "logs/{scene}/{sequence}/fit_body.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/fit_body.tsv"
+    priority: PRIORITY_CHAIN
     threads: 2
     resources:
         mem_mb=scaled(1500, 6),
@@ -212,6 +217,7 @@ rule align_contact:
     benchmark:
         "benchmarks/{scene}/{sequence}/align_contact.tsv"
     group: "finish"
+    priority: PRIORITY_CHAIN
     threads: 1
     resources:
         mem_mb=scaled(1500, 2),

@@ -24,6 +24,7 @@ rule overlay_video:
     benchmark:
         "benchmarks/{scene}/{sequence}/overlay_video.tsv"
     group: "finish"
+    priority: PRIORITY_CHAIN
     threads: 1
     resources:
         mem_mb=scaled(1500, 1),

@@ -15,6 +15,7 @@ rule scene_frames:
     benchmark:
         "benchmarks/{scene}/scene_frames.tsv"
     group: "scan"
+    priority: PRIORITY_CHAIN
     threads: 1
     resources:
         mem_mb=scaled(500),
@@ -40,6 +41,7 @@ rule scene_colmap:
         sequential_overlap=config["scene"]["colmap"]["sequential_overlap"],
         min_overlap=config["scene"]["colmap"]["min_overlap"],
         max_features=config["scene"]["colmap"]["max_features"],
+        first_octave=config["scene"]["colmap"]["first_octave"],
         min_points_per_image=config["scene"]["colmap"]["min_points_per_image"],
         code=code("scene_colmap.py"),
     log:
@@ -49,7 +51,7 @@ rule scene_colmap:
     # First of the scene's jobs: it heads the cameras' chain (registration, sync, refinement,
     # triangulation, fit). One thread, so that it starts at once beside the other jobs: with two it
     # waited for a free pair of cores, which the one-core TSDF branch kept from it for minutes.
-    priority: 20
+    priority: PRIORITY_CHAIN
     threads: 1
     resources:
         mem_mb=scaled(2000),
@@ -78,6 +80,7 @@ rule scene_tsdf:
         "logs/{scene}/scene_tsdf.log",
     benchmark:
         "benchmarks/{scene}/scene_tsdf.tsv"
+    priority: PRIORITY_CHAIN
     threads: 1
     resources:
         mem_mb=scaled(4000),
@@ -106,6 +109,7 @@ rule scene_mesh:
         "logs/{scene}/scene_mesh.log",
     benchmark:
         "benchmarks/{scene}/scene_mesh.tsv"
+    priority: PRIORITY_CHAIN
     threads: 1
     resources:
         mem_mb=scaled(4000),

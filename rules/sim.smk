@@ -23,7 +23,7 @@ rule export_scene:
         "logs/{scene}/export_scene.log",
     benchmark:
         "benchmarks/{scene}/export_scene.tsv"
-    priority: 10  # a long single-core job: done beside the cameras' chain, not after it
+    priority: PRIORITY_COLLIDERS
     threads: 1
     resources:
         mem_mb=scaled(2000),

@@ -17,6 +17,7 @@ rule check_recording:
         "logs/{scene}/{sequence}/check_recording.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/check_recording.tsv"
+    priority: PRIORITY_CHAIN
     threads: 1
     resources:
         mem_mb=500,
@@ -45,6 +46,7 @@ rule view_ingest:
         "logs/{scene}/{sequence}/{view}/view_ingest.log",
     benchmark:
         "benchmarks/{scene}/{sequence}/{view}/view_ingest.tsv"
+    priority: PRIORITY_CHAIN
     threads: 1
     resources:
         mem_mb=2000,
@@ -76,6 +78,7 @@ rule view_frames:
     benchmark:
         "benchmarks/{scene}/{sequence}/{view}/view_frames.tsv"
     group: "views"
+    priority: PRIORITY_CHAIN
     threads: 1
     resources:
         mem_mb=scaled(1000),
@@ -105,6 +108,7 @@ rule view_trajectory:
     benchmark:
         "benchmarks/{scene}/{sequence}/{view}/view_trajectory.tsv"
     group: "views"
+    priority: PRIORITY_CHAIN
     threads: 1
     resources:
         mem_mb=scaled(500),
@@ -144,6 +148,7 @@ rule sync_views:
     benchmark:
         "benchmarks/{scene}/{sequence}/sync_views.tsv"
     group: "cameras"  # after both views' registrations (it reads their cameras), before the refinement
+    priority: PRIORITY_CHAIN
     threads: 1
     resources:
         mem_mb=scaled(1000),

@@ -39,12 +39,13 @@ properties:
       colmap:
         type: object
         additionalProperties: false
-        required: [matcher, sequential_overlap, min_overlap, max_features, min_points_per_image]
+        required: [matcher, sequential_overlap, min_overlap, max_features, first_octave, min_points_per_image]
         properties:
           matcher: {enum: [exhaustive, sequential, covisible]}
           sequential_overlap: {$ref: "#/$defs/count"}
           min_overlap: {type: number, minimum: 0, maximum: 1}
           max_features: {type: integer, minimum: 256}
+          first_octave: {enum: [-1, 0]}
           min_points_per_image: {$ref: "#/$defs/count"}
       tsdf:
         type: object
@@ -128,11 +129,12 @@ properties:
   register:
     type: object
     additionalProperties: false
-    required: [samples, max_features, ratio, max_error_px, min_inliers, min_registered_ratio, ransac_threshold_m,
+    required: [samples, max_features, first_octave, ratio, max_error_px, min_inliers, min_registered_ratio, ransac_threshold_m,
                with_scale, drift_knot_spacing_s, drift_smoothness, outlier_m, outlier_deg, human_weight]
     properties:
       samples: {type: integer, minimum: 3}
       max_features: {type: integer, minimum: 256}
+      first_octave: {enum: [-1, 0]}
       ratio: {type: number, exclusiveMinimum: 0, maximum: 1}
       max_error_px: {$ref: "#/$defs/positive"}
       min_inliers: {type: integer, minimum: 6}

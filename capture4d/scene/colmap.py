@@ -21,9 +21,12 @@ from .frames import Scan
 log = logging.getLogger(__name__)
 
 
-def _extraction_options(max_features: int, threads: int) -> pycolmap.FeatureExtractionOptions:
+def extraction_options(max_features: int, threads: int, first_octave: int = -1) -> pycolmap.FeatureExtractionOptions:
+    """COLMAP's SIFT on the CPU; ``first_octave`` -1 (COLMAP's default) finds features on the
+    image doubled in size, 0 on the image as it is (about 4x faster, fewer small features)."""
     options = pycolmap.FeatureExtractionOptions()
     options.sift.max_num_features = max_features
+    options.sift.first_octave = first_octave
     options.num_threads = threads
     options.use_gpu = False
     return options
@@ -38,6 +41,7 @@ def extract_and_match(
     threads: int,
     min_overlap: float = 0.01,
     scene: str | None = None,
+    first_octave: int = -1,
 ) -> None:
     """SIFT features for every scan image with its known pinhole intrinsics, then matching:
     every pair (exhaustive), each image with the next ``sequential_overlap`` (sequential), or
@@ -53,7 +57,7 @@ def extract_and_match(
         image_names=names,
         camera_mode=pycolmap.CameraMode.PER_IMAGE,
         reader_options=reader,
-        extraction_options=_extraction_options(max_features, threads),
+        extraction_options=extraction_options(max_features, threads, first_octave),
         device=pycolmap.Device.cpu,
     )
     by_name = {frame.image: frame for frame in scan.frames}
@@ -217,7 +221,7 @@ def reconstruct_incremental(
         image_dir,
         camera_mode=pycolmap.CameraMode.SINGLE,
         reader_options=reader,
-        extraction_options=_extraction_options(max_features, threads),
+        extraction_options=extraction_options(max_features, threads),
         device=pycolmap.Device.cpu,
     )
     matching = pycolmap.FeatureMatchingOptions()

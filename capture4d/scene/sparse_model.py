@@ -22,6 +22,7 @@ class ColmapSettings:
     sequential_overlap: int
     min_overlap: float
     max_features: int
+    first_octave: int
     min_points_per_image: int
 
 
@@ -41,7 +42,15 @@ def build_sparse_model(
         work = Path(tmp)
         database = work / "database.db"
         extract_and_match(
-            scan, database, s.matcher, s.max_features, s.sequential_overlap, threads, s.min_overlap, scene
+            scan,
+            database,
+            s.matcher,
+            s.max_features,
+            s.sequential_overlap,
+            threads,
+            s.min_overlap,
+            scene,
+            s.first_octave,
         )
         model = triangulate_known_poses(scan, database, work / "triangulated", threads)
         stats = model_statistics(model, s.min_points_per_image)

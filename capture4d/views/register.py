@@ -30,6 +30,7 @@ from scipy.spatial.transform import Rotation
 from ..geometry import invert, pixel_corner_intrinsics, project, project_each, rot_z, rotation_angle_deg
 from ..io import InputError, read_image, read_json, read_npz
 from ..logs import Progress
+from ..scene.colmap import extraction_options
 
 log = logging.getLogger(__name__)
 
@@ -84,14 +85,6 @@ def _features(gray: np.ndarray, extractor) -> tuple[np.ndarray, np.ndarray]:
     keypoints, descriptors = extractor.extract_from_uint8_array(gray)
     xy = np.array([(k.x, k.y) for k in keypoints], float).reshape(-1, 2)
     return xy, _unit(np.asarray(descriptors.data))
-
-
-def make_extractor(max_features: int, threads: int):
-    options = pycolmap.FeatureExtractionOptions()
-    options.sift.max_num_features = max_features
-    options.num_threads = threads
-    options.use_gpu = False
-    return pycolmap.FeatureExtractor.create(options, pycolmap.Device.cpu)
 
 
 def person_region(
@@ -161,6 +154,7 @@ class RegisterSettings:
 
     samples: int
     max_features: int
+    first_octave: int
     ratio: float
     max_error_px: float
     min_inliers: int
@@ -237,7 +231,8 @@ def _register_sampled(view_files, sampled, K, bank: SceneBank, settings: Registe
     scene, sequence, name = where
     detections = read_npz(view_files["keypoints"], ("boxes",))
     boxes, masks = detections["boxes"], detections.get("masks")
-    extractor = make_extractor(settings.max_features, threads)
+    options = extraction_options(settings.max_features, threads, settings.first_octave)
+    extractor = pycolmap.FeatureExtractor.create(options, pycolmap.Device.cpu)
     details: dict[int, dict] = {}
     progress = Progress(f"{scene}/{sequence} {name}: registering", len(sampled), unit="frames")
     for step, i in enumerate(sampled, 1):
