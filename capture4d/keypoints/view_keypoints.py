@@ -10,17 +10,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import torch
 
-from ..body.lbs import BodyModel
-from ..body.model_file import load_body_model
 from ..contracts import Body, Keypoints2D
 from ..io import InputError, read_image, read_json, read_npz
-from ..scene.ply import read_mesh
 from ..views.frames import read_meta, sensor_to_upright, upright_points
 from .imported import boxes_from_keypoints, read_imported
 from .mediapipe_pose import detect
-from .simulated import NoiseModel, simulate
 
 DETECTOR_NOTE = (
     "MediaPipe BlazePose (solutions.pose, model_complexity 1), 33 landmarks mapped to COCO-17 "
@@ -86,6 +81,14 @@ def imported(files: KeypointFiles, s: KeypointSettings, view: dict, where: tuple
 
 def simulated(files: KeypointFiles, s: KeypointSettings, view: dict, where: tuple[str, str, str]):
     """The true keypoints projected with noise: synthetic captures only."""
+    # Imported here: torch and Open3D take seconds to load, which a real detector's run does not need.
+    import torch
+
+    from ..body.lbs import BodyModel
+    from ..body.model_file import load_body_model
+    from ..scene.ply import read_mesh
+    from .simulated import NoiseModel, simulate
+
     truth = Body.load(str(files.truth_body)).smpl()
     cameras = read_npz(str(files.truth_cameras), ("c2w",))
     start = read_json(str(files.truth_sync))[f"{where[2]}_start"]

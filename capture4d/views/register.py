@@ -729,6 +729,7 @@ def refine_cameras(
         max_nfev=50,
         jac_sparsity=problem.sparsity(len(start)),
     )
+    log.info("refine_cameras: %d steps, %d Jacobians: %s", result.nfev, result.njev, result.message)
     summary.update(problem.report(result.x, "after"))
     per_view = np.split(result.x, problem.splits)
     summary["yaw_deg"] = [float(np.degrees(x[0])) for x in per_view]
