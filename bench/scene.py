@@ -8,6 +8,12 @@
    fused mesh rendered back at those poses against the input depth.
 3. Herz-Jesu P8: pycolmap incremental reconstruction against the true cameras,
    after a similarity alignment of the camera centres.
+4. Herz-Jesu P8 the workflow's way (``--only herzjesu-registration``): the even photos are
+   the scan (a sparse model triangulated at their true poses, as ``scene_colmap`` builds
+   it), the odd ones are registered into it frame by frame (as ``register_views`` does); per
+   SIFT first octave of the scan and of the registered photos, the registered cameras'
+   errors against the truth, the model's points and the time, on the photos halved to
+   1536x1024 (a phone frame's size).
 """
 
 from __future__ import annotations
@@ -19,15 +25,23 @@ import tempfile
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 import open3d as o3d
+import pycolmap
 
 from _common import ROOT, SHARED_DATA, print_table, rule_benchmarks, run_workflow
 from capture4d.geometry import invert, pixel_corner_intrinsics, rotation_angle_deg, umeyama
 from capture4d.io import read_depth
-from capture4d.scene.colmap import reconstruct_incremental
+from capture4d.scene.colmap import (
+    extract_and_match,
+    extraction_options,
+    reconstruct_incremental,
+    triangulate_known_poses,
+)
 from capture4d.scene.frames import Scan, ScanFrame
 from capture4d.scene.tsdf import fuse
+from capture4d.views.register import register_frame, scene_bank
 
 
 def demo(force: bool) -> None:
@@ -167,11 +181,95 @@ def herzjesu(folder: Path) -> None:
     )
 
 
+def _herzjesu_truth(folder: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Each photo's K and camera-to-world (``K R^T (X - C)``: R's columns are the camera's axes)."""
+    truth = {}
+    for path in sorted((folder / "gt_dense_cameras").glob("*.camera")):
+        rows = np.loadtxt(path, max_rows=8)
+        c2w = np.eye(4)
+        c2w[:3, :3], c2w[:3, 3] = rows[4:7], rows[7]
+        truth[path.name.replace(".camera", "")] = (rows[0:3], c2w)
+    if not truth:
+        raise SystemExit(f"{folder}: no gt_dense_cameras/*.camera (pass --data, the folder of herzjesu-p8)")
+    return truth
+
+
+def herzjesu_registration(folder: Path, scale: float = 0.5) -> None:
+    truth = _herzjesu_truth(folder)
+    rows = []
+    with tempfile.TemporaryDirectory() as work:
+        root = Path(work)
+        frames = []
+        for name, (K, c2w) in truth.items():
+            image = cv2.imread(str(folder / "images" / name))
+            image = cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+            cv2.imwrite(str(root / name), image, [cv2.IMWRITE_JPEG_QUALITY, 95])
+            # Pixel centres at (0.5, 0.5) after the resize: K scales about the image's corner.
+            Ks = np.diag([scale, scale, 1.0]) @ (K + np.array([[0, 0, 0.5], [0, 0, 0.5], [0, 0, 0]])) - np.array(
+                [[0, 0, 0.5], [0, 0, 0.5], [0, 0, 0]]
+            )
+            frames.append(ScanFrame(name, None, Ks, image.shape[1], image.shape[0], c2w))
+        scan = Scan(root, frames[0::2], 1.0)
+        for scan_octave in (-1, 0):
+            start = time.perf_counter()
+            database = root / f"database_{scan_octave}.db"
+            extract_and_match(scan, database, "exhaustive", 4096, 0, 2, first_octave=scan_octave)
+            model = triangulate_known_poses(scan, database, root / f"model_{scan_octave}", 2)
+            scene_s = time.perf_counter() - start
+            bank = scene_bank(model, database)
+            for frame_octave in (-1, 0):
+                options = extraction_options(4096, 1, frame_octave)
+                extractor = pycolmap.FeatureExtractor.create(options, pycolmap.Device.cpu)
+                centre, angle, inliers, seconds = [], [], [], 0.0
+                for frame in frames[1::2]:
+                    image = cv2.cvtColor(cv2.imread(str(root / frame.image)), cv2.COLOR_BGR2RGB)
+                    start = time.perf_counter()
+                    result = register_frame(
+                        image, np.zeros(image.shape[:2], bool), frame.K, bank, extractor, 0.8, 6.0, 30
+                    )
+                    seconds += time.perf_counter() - start
+                    if result is None:
+                        continue
+                    centre.append(np.linalg.norm(result["c2w"][:3, 3] - frame.c2w[:3, 3]))
+                    angle.append(rotation_angle_deg(result["c2w"][:3, :3], frame.c2w[:3, :3]))
+                    inliers.append(len(result["points2D"]))
+                rows.append(
+                    (
+                        scan_octave,
+                        frame_octave,
+                        model.num_points3D(),
+                        scene_s,
+                        f"{len(centre)}/{len(frames[1::2])}",
+                        np.median(centre) * 1000 if centre else float("nan"),
+                        max(centre) * 1000 if centre else float("nan"),
+                        np.median(angle) if angle else float("nan"),
+                        np.median(inliers) if inliers else 0,
+                        seconds / len(frames[1::2]),
+                    )
+                )
+    print_table(
+        "Herz-Jesu P8, 1536x1024: even photos as the scan (true poses), odd photos registered into it",
+        (
+            "scan_octave",
+            "frame_octave",
+            "points",
+            "scene_s",
+            "registered",
+            "centre_med_mm",
+            "centre_max_mm",
+            "rot_med_deg",
+            "inliers_med",
+            "s_per_frame",
+        ),
+        rows,
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", type=Path, default=SHARED_DATA, help="folder with rgbd-7scenes-head, herzjesu-p8")
     parser.add_argument("--force", action="store_true", help="re-run the demo workflow from scratch")
-    parser.add_argument("--only", choices=("demo", "7scenes", "herzjesu"))
+    parser.add_argument("--only", choices=("demo", "7scenes", "herzjesu", "herzjesu-registration"))
     args = parser.parse_args()
     if args.only in (None, "demo"):
         demo(args.force)
@@ -179,6 +277,8 @@ def main() -> None:
         seven_scenes(args.data / "rgbd-7scenes-head")
     if args.only in (None, "herzjesu"):
         herzjesu(args.data / "herzjesu-p8")
+    if args.only in (None, "herzjesu-registration"):
+        herzjesu_registration(args.data / "herzjesu-p8")
     print(
         f"\npeak memory of this script: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB "
         f"(children: {resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024:.0f} MiB)"
