@@ -252,6 +252,7 @@ rule evaluate:
     benchmark:
         "benchmarks/{scene}/{sequence}/evaluate.tsv"
     group: "finish"
+    priority: PRIORITY_CHAIN
     threads: 1
     resources:
         mem_mb=scaled(1000, 1),

@@ -10,9 +10,10 @@ import json
 
 # Job order on a few cores (Snakemake runs the ready job of highest priority first). CHAIN: the
 # jobs the body waits for, from the scan and the views' detections through the cameras, the
-# scene's height map, sync, triangulation and fit to the overlay; on 2 cores the demo's run is
-# as long as this chain. COLLIDERS: the scene's long single-core CoACD job, beside the chain
-# once it has a free core. The rest (scene checks, reports, simulator exports) fill the gaps.
+# scene's height map and markers, sync, triangulation and fit to the alignment, its evaluation
+# and the overlay; on 2 cores the demo's run is about as long as this chain. COLLIDERS: the
+# scene's long single-core CoACD job, beside the chain once it has a free core. The rest (scene
+# checks, reports, simulator exports) fill the gaps.
 PRIORITY_CHAIN = 20
 PRIORITY_COLLIDERS = 10
 

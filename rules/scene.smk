@@ -137,6 +137,7 @@ rule scene_markers:
     benchmark:
         "benchmarks/{scene}/scene_markers.tsv"
     group: "scan"
+    priority: PRIORITY_CHAIN
     threads: 1
     resources:
         mem_mb=scaled(1000),
