@@ -75,7 +75,12 @@ def extract_and_match(
     matching.num_threads = threads
     matching.use_gpu = False
     if matcher == "exhaustive":
-        pycolmap.match_exhaustive(database, matching_options=matching, device=pycolmap.Device.cpu)
+        # COLMAP logs each block of pairs it matches: blocks of 10 images show the progress of a
+        # long matching (one block of 50, its default, kept the demo's log silent for a minute).
+        pairing = pycolmap.ExhaustivePairingOptions(block_size=10)
+        pycolmap.match_exhaustive(
+            database, matching_options=matching, pairing_options=pairing, device=pycolmap.Device.cpu
+        )
     elif matcher == "sequential":
         pairing = pycolmap.SequentialPairingOptions()
         pairing.overlap = sequential_overlap
