@@ -71,6 +71,19 @@ def extract_and_match(
             db.update_camera(camera)
     finally:
         db.close()
+    _match(scan, database, matcher, sequential_overlap, threads, min_overlap, scene)
+
+
+def _match(
+    scan: Scan,
+    database: Path,
+    matcher: str,
+    sequential_overlap: int,
+    threads: int,
+    min_overlap: float,
+    scene: str | None,
+) -> None:
+    """Match the scan's images in ``database`` by ``matcher`` (see :func:`extract_and_match`)."""
     matching = pycolmap.FeatureMatchingOptions()
     matching.num_threads = threads
     matching.use_gpu = False
