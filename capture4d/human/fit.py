@@ -388,18 +388,21 @@ class _SequenceProblem:
         self._keypoint_rows(normal, lin, stage.scale_m)
         self._temporal_rows(normal, lin, stage.scene)
         self._prior_rows(normal, x, betas, stage.shape)
-        self._hinge_rows(normal, x, hinges)
+        self.add_hinges(normal, x, hinges)
         return normal
 
-    def _hinge_rows(self, normal: NormalEquations, x: torch.Tensor, hinges: dict[str, torch.Tensor]) -> None:
-        """Rows of the joint limits and the ground where ``hinges`` says they are active at x."""
+    def add_hinges(self, normal: NormalEquations, x: torch.Tensor, hinges: dict[str, torch.Tensor]) -> None:
+        """Rows of the joint limits and the ground where ``hinges`` holds them, linearised at x (the last
+        ``normal_equations``' point). A hinge not active at x (one a trial step crossed) enters at its
+        boundary, residual 0: the rows then bound the penalty from above along the step."""
         if "ground" in hinges and hinges["ground"].any():
             self._ground_rows(normal, self.lin, hinges["ground"])
         side = hinges["limits"]
         if side.any():
             limits = torch.as_tensor(_LIMITS, dtype=x.dtype, device=x.device).reshape(-1, 2)
             pose = x[:, 3 : TRANSL.start]
-            excess = torch.where(side > 0, pose - limits[:, 1], pose - limits[:, 0]) * (side != 0)
+            excess = torch.where(side > 0, (pose - limits[:, 1]).clamp(min=0), (pose - limits[:, 0]).clamp(max=0))
+            excess = excess * (side != 0)
             weight = self.fw.pose_prior / len(x)
             torch.diagonal(normal.blocks[0], dim1=-2, dim2=-1)[:, 3 : TRANSL.start] += weight * (side != 0)
             normal.grad[:, 3 : TRANSL.start] += weight * excess
@@ -527,7 +530,8 @@ class _SequenceProblem:
             return slope[frame, vertex, 0, None] * d[:, 0] + slope[frame, vertex, 1, None] * d[:, 1] - d[:, 2]
 
         shape = packed(down(lin["shape"]["soles"][frame, vertex])) if "shape" in lin else None
-        residual = packed(depth[frame, vertex, None])[..., 0]
+        at = depth[frame, vertex, None]
+        residual = packed(torch.where(at < OVERHANG_M, at.clamp(min=0), 0))[..., 0]  # 0: at the boundary
         weight = packed(torch.ones_like(depth[frame, vertex, None]))[..., 0] * (
             self.fw.feet_above_ground * 1e2 / len(soles)
         )
@@ -547,35 +551,59 @@ def _restricted(normal: NormalEquations, columns: torch.Tensor) -> NormalEquatio
     )
 
 
+def _crossed(modelled: dict[str, torch.Tensor], trial: dict[str, torch.Tensor]) -> dict[str, torch.Tensor] | None:
+    """The hinges active at ``trial`` that ``modelled`` does not hold (None if there are none)."""
+    crossed = {name: torch.where(held != 0, 0, trial[name]) for name, held in modelled.items()}
+    return crossed if any(bool(v.any()) for v in crossed.values()) else None
+
+
+def _union(hinges: dict[str, torch.Tensor], more: dict[str, torch.Tensor] | None) -> dict[str, torch.Tensor]:
+    """The hinges that either holds."""
+    if more is None:
+        return hinges
+    return {name: torch.where(held != 0, held, more[name]) for name, held in hinges.items()}
+
+
 def _levenberg_marquardt(
     problem: _SequenceProblem, stage: _Stage, x: torch.Tensor, betas: torch.Tensor, tolerance: float, progress: Progress
 ) -> tuple[torch.Tensor, torch.Tensor, list[float], int]:
     """Levenberg-Marquardt on the stage's loss: each step solves the damped Gauss-Newton normal
     equations (robust terms reweighted, the hinges of the joint limits and the ground linearised
-    where they are active, at the current fit) and is kept only if it lowers the loss; the
-    damping follows the ratio of actual to predicted gain (Nielsen). The stage stops once a step
-    gains less than ``tolerance`` of the loss (or at its budget). Returns the fit, the loss
-    before and after, and the steps taken."""
+    where they are active) and is kept only if it lowers the loss. A rejected step that crossed
+    hinges its model did not hold (a foot into the floor, a joint past its limit) is solved again
+    with them at their boundary, at the same damping; those stay in the next step's model (a foot
+    on the floor usually still is). Otherwise a rejected step grows the damping, which follows
+    the ratio of actual to predicted gain (Nielsen). The stage stops once a step gains less than
+    ``tolerance`` of the loss as its model predicted (ratio >= 0.25) at the damping it started
+    with: a shortened or mispredicted step gaining little is no sign of convergence. Returns the
+    fit, the loss before and after, and the steps taken."""
     cost, hinges = problem.evaluate(stage, x, betas)
     first, damping, growth, done = cost, 1e-3, 2.0, 0
     while done < stage.iterations:
-        normal = _restricted(problem.normal_equations(stage, x, betas, hinges), stage.columns)
+        normal, modelled, shortened = problem.normal_equations(stage, x, betas, hinges), hinges, False
         while damping < 1e10:
-            dx, d_shape, predicted = solve(normal, damping)
+            dx, d_shape, predicted = solve(_restricted(normal, stage.columns), damping)
             trial_x = x.clone()
             trial_x[:, stage.columns] += dx
             trial_betas = betas + d_shape if stage.shape else betas
             trial, trial_hinges = problem.evaluate(stage, trial_x, trial_betas)
             if trial < cost:
                 break
-            damping, growth = damping * growth, growth * 2  # a shorter step
+            crossed = _crossed(modelled, trial_hinges)
+            if crossed is not None:
+                normal = normal.clone() if modelled is hinges else normal
+                problem.add_hinges(normal, x, crossed)
+                modelled = _union(modelled, crossed)
+                continue
+            damping, growth, shortened = damping * growth, growth * 2, True  # a shorter step
         else:
             break  # no damped step lowers the loss: converged as far as float precision goes
         ratio = (cost - trial) / max(predicted, 1e-300)
         damping, growth = damping * max(1 / 3, 1 - (2 * min(ratio, 1.0) - 1) ** 3), 2.0
-        done, gained, cost, hinges, x, betas = done + 1, cost - trial, trial, trial_hinges, trial_x, trial_betas
+        hinges = _union(trial_hinges, _crossed(hinges, modelled))
+        done, gained, cost, x, betas = done + 1, cost - trial, trial, trial_x, trial_betas
         progress(done, loss=cost)
-        if gained <= tolerance * cost:
+        if gained <= tolerance * cost and ratio >= 0.25 and not shortened:
             break
     progress.done(done, loss=cost)
     return x, betas, [first, cost], done
@@ -593,7 +621,7 @@ def fit(
     gmm: GMMPrior | None = None,
     iterations: tuple[int, int] = (20, 60),
     device: str = "cpu",
-    tolerance: float = 1e-4,
+    tolerance: float = 3e-4,
     contact: np.ndarray | None = None,
     dtype: torch.dtype | None = None,
 ) -> dict:

@@ -40,6 +40,15 @@ class NormalEquations:
             new(shared),
         )
 
+    def clone(self) -> NormalEquations:
+        return NormalEquations(
+            [b.clone() for b in self.blocks],
+            self.grad.clone(),
+            self.cross.clone(),
+            self.shared.clone(),
+            self.grad_shared.clone(),
+        )
+
     def add(
         self,
         frames: torch.Tensor,
