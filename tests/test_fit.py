@@ -393,12 +393,10 @@ def test_stencil_rows_match_the_stacked_rows(coeffs):
         torch.testing.assert_close(mine, theirs, rtol=1e-12, atol=1e-12)
 
 
-@pytest.mark.parametrize("with_gmm", [False, True])
-def test_normal_equations_hold_the_loss_gradient(with_gmm):
-    # Gauss-Newton's g = sum of w J^T r is half the loss's gradient, stage by stage, every term
-    # on (two views, a floor the soles reach, feet in contact, joint limits or a GMM).
+def _small_problem(with_gmm: bool, frames: int = 10):
+    """A fit problem with every term on: two views, a floor the soles reach, feet in contact,
+    joint limits or a GMM."""
     model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
-    frames = 10
     x, betas = _random_frames(model, frames)
     with torch.no_grad():
         out = model(x[:, :3] + 0.05, x[:, 3:72] + 0.05, 0 * betas, x[:, 72:] + 0.02)
@@ -445,7 +443,13 @@ def test_normal_equations_hold_the_loss_gradient(with_gmm):
         if with_gmm
         else None
     )
-    problem = fit_module._SequenceProblem(model, data, floor, FitWeights(velocity=1.0), gmm)
+    return fit_module._SequenceProblem(model, data, floor, FitWeights(velocity=1.0), gmm), x, betas, data
+
+
+@pytest.mark.parametrize("with_gmm", [False, True])
+def test_normal_equations_hold_the_loss_gradient(with_gmm):
+    # Gauss-Newton's g = sum of w J^T r is half the loss's gradient, stage by stage, every term on.
+    problem, x, betas, data = _small_problem(with_gmm)
     for stage in fit_module._stages((5, 10), "cpu"):
         params, shape = x.clone().requires_grad_(True), betas.clone().requires_grad_(True)
         out = problem.outputs(params, shape)
@@ -462,3 +466,41 @@ def test_normal_equations_hold_the_loss_gradient(with_gmm):
         torch.testing.assert_close(2 * normal.grad, grad_x[:, stage.columns], rtol=1e-9, atol=1e-12)
         if stage.shape:
             torch.testing.assert_close(2 * normal.grad_shared, grad_shape, rtol=1e-9, atol=1e-12)
+
+
+def _fields(normal: NormalEquations) -> list[torch.Tensor]:
+    return [*normal.blocks, normal.grad, normal.cross, normal.shared, normal.grad_shared]
+
+
+def test_normal_equations_built_in_chunks_are_those_built_whole(monkeypatch):
+    # Chunks of 3 frames (their temporal rows reaching into the next chunk) add up to one chunk's rows.
+    problem, x, betas, _ = _small_problem(False, frames=11)
+    for stage in fit_module._stages((5, 10), "cpu"):
+        hinges = problem.evaluate(stage, x, betas)[1]
+        built = []
+        for chunk in (100, 3):
+            monkeypatch.setattr(fit_module, "CHUNK_FRAMES", chunk)
+            built.append(problem.normal_equations(stage, x, betas, hinges))
+        for whole, chunked in zip(*map(_fields, built)):
+            torch.testing.assert_close(chunked, whole, rtol=1e-12, atol=1e-12)
+
+
+def test_crossed_hinges_enter_at_their_boundary():
+    # A hinge a trial step crossed (not active at the linearisation point) adds curvature, no pull:
+    # its rows are zero there, as the penalty is, and bound it from above along the step.
+    problem, x, betas, _ = _small_problem(False)
+    stage = fit_module._stages((5, 10), "cpu")[2]
+    hinges = problem.evaluate(stage, x, betas)[1]
+    normal = problem.normal_equations(stage, x, betas, hinges)
+    above = ~hinges["ground"]  # sole vertices above the floor
+    inside = (hinges["limits"] == 0) & (
+        torch.rand(hinges["limits"].shape, generator=torch.Generator().manual_seed(0)) < 0.3
+    )
+    crossed = {"ground": above, "limits": inside.to(torch.int8)}
+    assert above.any() and inside.any()
+    more = normal.clone()
+    problem.add_hinges(more, x, crossed)
+    torch.testing.assert_close(more.grad, normal.grad, rtol=0, atol=0)
+    pose = torch.diagonal(more.blocks[0] - normal.blocks[0], dim1=-2, dim2=-1)[:, 3:72]
+    assert bool((pose[inside] > 0).all())
+    assert float((more.blocks[0] - normal.blocks[0])[:, 72:, 72:].abs().max()) > 0  # the soles' rows

@@ -54,6 +54,10 @@ from .stance import foot_contact, ground_for_feet
 TORSO = (5, 6, 11, 12)  # COCO shoulders and hips
 TOE_FLEX = (-0.35, 0.0, 0.35)  # the toes' joint-angle limits (below) and straight: the feet's hulls
 OVERHANG_M = 0.1  # deeper below the height map than this, a foot is under something, not in it
+# Frames whose Jacobians and rows are built together: each temporary then stays a few MB (a whole
+# 1200-frame sequence's are 50-65 MB each: above glibc's largest mmap threshold, 32 MB, every one
+# was mapped fresh and faulted in, so a step cost 1.5x per frame what it did at 300 frames).
+CHUNK_FRAMES = 128
 # Joint-angle limits (radians) on each axis-angle component of the 23 body joints,
 # the built-in pose prior: knees bend one way (+x), elbows one way each (about y). Ankles
 # flex (x) but hardly twist (y) or roll (z), toes flex a little: the foot keypoints are
@@ -336,9 +340,9 @@ class _SequenceProblem:
             terms["feet_still"] = fw.feet_still * (step * both).sum() / both.sum().clamp(min=1) * 1e4
         return terms
 
-    def _project(self, keypoints: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Pixels (V,T,J,2) of the keypoints in every view, and their derivatives (V,T,J,2,3)."""
-        P = self.P[:, :, None]  # (V, T, 1, 3, 4)
+    def _project(self, keypoints: torch.Tensor, at: slice = slice(None)) -> tuple[torch.Tensor, torch.Tensor]:
+        """Pixels (V,T,J,2) of the keypoints of frames ``at`` in every view, and their derivatives (V,T,J,2,3)."""
+        P = self.P[:, at, None]  # (V, T, 1, 3, 4)
         homo = (P[..., :3] @ keypoints[None, ..., None])[..., 0] + P[..., 3]
         depth = homo[..., 2:3].clamp(min=1e-3)
         pix = homo[..., :2] / depth
@@ -378,25 +382,32 @@ class _SequenceProblem:
         self, stage: _Stage, x: torch.Tensor, betas: torch.Tensor, hinges: dict[str, torch.Tensor]
     ) -> NormalEquations:
         """Gauss-Newton's normal equations of the stage's loss at (x, betas), in all frame
-        parameters (``restricted`` picks the stage's), with the hinge terms that ``hinges`` holds active."""
-        self.lin = lin = self.linearise(x, betas, stage.shape)
-        torso = stage.name == "stage_a"
-        normal = NormalEquations.zeros(len(x), PARAMS, len(betas) if stage.shape else 0, 0 if torso else 2, x)
-        if torso:
-            self._keypoint_rows(normal, lin, None)
-            return normal
-        self._keypoint_rows(normal, lin, stage.scale_m)
-        self._temporal_rows(normal, lin, stage.scene)
-        self._prior_rows(normal, x, betas, stage.shape)
-        self.add_hinges(normal, x, hinges)
+        parameters (``restricted`` picks the stage's), with the hinge terms that ``hinges`` holds active.
+        The Jacobians and the rows are built CHUNK_FRAMES frames at a time (with the two after them
+        that the temporal rows reach); what the ground's rows need of each is kept (``chunks``)."""
+        frames, torso = len(x), stage.name == "stage_a"
+        normal = NormalEquations.zeros(frames, PARAMS, len(betas) if stage.shape else 0, 0 if torso else 2, x)
+        self.chunks = []
+        for start in range(0, frames, CHUNK_FRAMES):
+            stop = min(start + CHUNK_FRAMES, frames)
+            reach = stop if torso else min(stop + 2, frames)
+            lin = self.linearise(x[start:reach], betas, stage.shape)
+            self._keypoint_rows(normal.window(start, stop), lin, None if torso else stage.scale_m, slice(start, stop))
+            if not torso:
+                self._temporal_rows(normal.window(start, reach), lin, stage.scene, slice(start, stop))
+            self.chunks.append((start, stop, {k: lin[k] for k in ("out", "state", "derivatives", "shape") if k in lin}))
+        if not torso:
+            self._prior_rows(normal, x, betas, stage.shape)
+            self.add_hinges(normal, x, hinges)
         return normal
 
     def add_hinges(self, normal: NormalEquations, x: torch.Tensor, hinges: dict[str, torch.Tensor]) -> None:
         """Rows of the joint limits and the ground where ``hinges`` holds them, linearised at x (the last
         ``normal_equations``' point). A hinge not active at x (one a trial step crossed) enters at its
         boundary, residual 0: the rows then bound the penalty from above along the step."""
-        if "ground" in hinges and hinges["ground"].any():
-            self._ground_rows(normal, self.lin, hinges["ground"])
+        for start, stop, lin in self.chunks if "ground" in hinges else ():
+            if hinges["ground"][start:stop].any():
+                self._ground_rows(normal.window(start, stop), lin, hinges["ground"][start:stop], len(x))
         side = hinges["limits"]
         if side.any():
             limits = torch.as_tensor(_LIMITS, dtype=x.dtype, device=x.device).reshape(-1, 2)
@@ -407,63 +418,68 @@ class _SequenceProblem:
             torch.diagonal(normal.blocks[0], dim1=-2, dim2=-1)[:, 3 : TRANSL.start] += weight * (side != 0)
             normal.grad[:, 3 : TRANSL.start] += weight * excess
 
-    def _keypoint_rows(self, normal: NormalEquations, lin: dict, scale_m: float | None) -> None:
-        """The 3D keypoints, robust at ``scale_m`` (None: stage (a)'s torso, plain least squares),
-        and each view's pixels of them (not in stage (a)): one 3 x 3 form per keypoint."""
-        residual = lin["out"]["keypoints"] - self.X
+    def _keypoint_rows(self, normal: NormalEquations, lin: dict, scale_m: float | None, at: slice) -> None:
+        """The 3D keypoints of the frames ``at`` (``lin``'s first), robust at ``scale_m`` (None: stage
+        (a)'s torso, plain least squares), and each view's pixels of them (not in stage (a)): one 3 x 3
+        form per keypoint."""
+        count = at.stop - at.start
+        keypoints, w3 = lin["out"]["keypoints"][:count], self.w3[at]
+        residual = keypoints - self.X[at]
         if scale_m is None:
-            w3 = torch.zeros_like(self.w3)
-            w3[:, TORSO] = self.w3[:, TORSO]
-            weight = w3 / w3.sum().clamp(min=1e-6)
+            torso = torch.zeros_like(w3)
+            torso[:, TORSO] = w3[:, TORSO]
+            weight = torso / self.w3[:, TORSO].sum().clamp(min=1e-6)
         else:
             weight = (
                 self.fw.keypoints3d
                 * 1e4
                 / self.w3.sum().clamp(min=1e-6)
-                * self.w3
+                * w3
                 * _robust_weight((residual**2).sum(-1), scale_m)
             )
         eye = torch.eye(3, dtype=residual.dtype, device=residual.device)
         metric, pull = weight[..., None, None] * eye, weight[..., None] * residual
         if scale_m is not None and self.kp2.shape[0]:
-            pix, d_pix = self._project(lin["out"]["keypoints"])  # (V, T, J, 2), (V, T, J, 2, 3)
-            conf = self.kp2[..., 2]
-            error = pix - self.kp2[..., :2]
+            pix, d_pix = self._project(keypoints, at)  # (V, T, J, 2), (V, T, J, 2, 3)
+            conf = self.kp2[:, at, :, 2]
+            error = pix - self.kp2[:, at, :, :2]
             weight = (
                 self.fw.reprojection
-                / conf.sum().clamp(min=1e-6)
+                / self.kp2[..., 2].sum().clamp(min=1e-6)
                 * conf
                 * _robust_weight((error**2).sum(-1), scale_m * 200)
             )
             weighted = d_pix * weight[..., None, None]
             metric = metric + (weighted.transpose(-1, -2) @ d_pix).sum(0)
             pull = pull + (weighted.transpose(-1, -2) @ error[..., None])[..., 0].sum(0)
-        normal.add_points(lin["keypoints"], metric, pull, lin["shape"]["keypoints"] if "shape" in lin else None)
+        shape = lin["shape"]["keypoints"][:count] if "shape" in lin else None
+        normal.add_points(lin["keypoints"][:count], metric, pull, shape)
 
-    def _temporal_rows(self, normal: NormalEquations, lin: dict, scene: bool) -> None:
-        """Velocity and acceleration of the joints; with the scene terms, the feet still in contact."""
-        frames, fw = len(lin["joints"]), self.fw
+    def _temporal_rows(self, normal: NormalEquations, lin: dict, scene: bool, at: slice) -> None:
+        """Velocity and acceleration of the joints; with the scene terms, the feet still in contact:
+        the rows that start at the frames ``at`` (``lin``'s first; it holds the frames they reach)."""
+        frames, fw = len(self.X), self.fw
         if frames <= 2:
             return
-        joints = ("joints", lin["out"]["joints"])
+        joints = lin["out"]["joints"]
         for weight, coeffs in ((fw.velocity, (-1.0, 1.0)), (fw.acceleration, (1.0, -2.0, 1.0))):
-            if weight:
-                rows = frames - len(coeffs) + 1
+            rows = frames - len(coeffs) + 1
+            if weight and at.start < rows:
                 per_row = torch.full(
-                    (rows, joints[1].shape[1]),
-                    weight * 1e2 / (rows * joints[1].shape[1]),
-                    dtype=joints[1].dtype,
-                    device=joints[1].device,
+                    (min(at.stop, rows) - at.start, joints.shape[1]),
+                    weight * 1e2 / (rows * joints.shape[1]),
+                    dtype=joints.dtype,
+                    device=joints.device,
                 )
-                self._stencil_rows(normal, lin, joints, coeffs, per_row)
-        if scene and fw.feet_still:
+                self._stencil_rows(normal, lin, ("joints", joints), coeffs, per_row)
+        if scene and fw.feet_still and at.start < frames - 1:
             both = (self.contact[1:] & self.contact[:-1]).to(normal.grad.dtype)
             self._stencil_rows(
                 normal,
                 lin,
                 ("feet", lin["out"]["feet"]),
                 (-1.0, 1.0),
-                fw.feet_still * 1e4 * both / both.sum().clamp(min=1),
+                fw.feet_still * 1e4 * both[at.start : at.stop] / both.sum().clamp(min=1),
             )
 
     @staticmethod
@@ -474,9 +490,10 @@ class _SequenceProblem:
         coeffs: tuple[float, ...],
         weight: torch.Tensor,
     ) -> None:
-        """Residuals sum_a coeffs[a] points[t + a] (T', n, 3), weighted per point (T', n)."""
+        """Residuals sum_a coeffs[a] points[t + a] (T', n, 3), weighted per point (T', n): one row per
+        row of ``weight``, from the first of ``points``."""
         name, values = points
-        rows = len(values) - len(coeffs) + 1
+        rows = len(weight)
         residual = torch.stack([c * values[a : a + rows] for a, c in enumerate(coeffs)]).sum(0)
         shape = None
         if "shape" in lin:
@@ -505,9 +522,10 @@ class _SequenceProblem:
             normal.shared += fw.shape * torch.eye(len(betas), dtype=x.dtype, device=x.device)
             normal.grad_shared += fw.shape * betas
 
-    def _ground_rows(self, normal: NormalEquations, lin: dict, inside: torch.Tensor) -> None:
-        """Each sole vertex ``inside`` (T, n) the ground: its depth, by the height map's slope
-        under it and its own height. Only those vertices are differentiated, packed per frame."""
+    def _ground_rows(self, normal: NormalEquations, lin: dict, inside: torch.Tensor, frames: int) -> None:
+        """Each sole vertex ``inside`` (T', n) the ground, of ``lin``'s first T' frames (of the
+        sequence's ``frames``): its depth, by the height map's slope under it and its own height.
+        Only those vertices are differentiated, packed per frame."""
         soles = lin["out"]["soles"]
         with torch.enable_grad():
             xy = soles[..., :2].detach().requires_grad_(True)
@@ -522,7 +540,7 @@ class _SequenceProblem:
         )
 
         def packed(rows: torch.Tensor) -> torch.Tensor:  # (P, n) -> (T, k, n)
-            out = torch.zeros(len(soles), int(slot.max()) + 1, rows.shape[-1], dtype=rows.dtype, device=rows.device)
+            out = torch.zeros(len(inside), int(slot.max()) + 1, rows.shape[-1], dtype=rows.dtype, device=rows.device)
             out[frame, slot] = rows
             return out
 
@@ -532,10 +550,8 @@ class _SequenceProblem:
         shape = packed(down(lin["shape"]["soles"][frame, vertex])) if "shape" in lin else None
         at = depth[frame, vertex, None]
         residual = packed(torch.where(at < OVERHANG_M, at.clamp(min=0), 0))[..., 0]  # 0: at the boundary
-        weight = packed(torch.ones_like(depth[frame, vertex, None]))[..., 0] * (
-            self.fw.feet_above_ground * 1e2 / len(soles)
-        )
-        normal.add(torch.arange(len(soles), device=soles.device), packed(down(jac))[None], residual, weight, shape)
+        weight = packed(torch.ones_like(at))[..., 0] * (self.fw.feet_above_ground * 1e2 / frames)
+        normal.add(torch.arange(len(inside), device=soles.device), packed(down(jac))[None], residual, weight, shape)
 
 
 def _restricted(normal: NormalEquations, columns: torch.Tensor) -> NormalEquations:

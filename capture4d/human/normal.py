@@ -40,6 +40,17 @@ class NormalEquations:
             new(shared),
         )
 
+    def window(self, start: int, stop: int) -> NormalEquations:
+        """The equations of frames start..stop-1 among themselves and with the shared parameters:
+        views, so that rows added to it are added to these."""
+        return NormalEquations(
+            [block[start : max(stop - d, start)] for d, block in enumerate(self.blocks)],
+            self.grad[start:stop],
+            self.cross[start:stop],
+            self.shared,
+            self.grad_shared,
+        )
+
     def clone(self) -> NormalEquations:
         return NormalEquations(
             [b.clone() for b in self.blocks],
@@ -145,13 +156,15 @@ def _one_thread() -> Iterator[None]:
         torch.set_num_threads(threads)
 
 
-def _factor(blocks: list[torch.Tensor]) -> tuple[list[torch.Tensor], list[list[torch.Tensor]]]:
-    """Block Cholesky along the band: H = L L^T with lower[t] = L[t, t], below[d][t] = L[t + d, t]."""
+def _factor(blocks: list[torch.Tensor], added: torch.Tensor) -> tuple[list[torch.Tensor], list[list[torch.Tensor]]]:
+    """Block Cholesky along the band of H + diag(``added``) (T, p): H = L L^T with lower[t] = L[t, t],
+    below[d][t] = L[t + d, t]. The diagonal is added frame by frame: no second copy of the band."""
     frames, band = len(blocks[0]), len(blocks) - 1
     lower: list[torch.Tensor] = []
     below: list[list[torch.Tensor]] = [[] for _ in range(band)]
     for t in range(frames):
         pivot = blocks[0][t].clone()
+        pivot.diagonal().add_(added[t])
         for d in range(1, min(band, t) + 1):
             pivot -= below[d - 1][t - d] @ below[d - 1][t - d].T
         factor = torch.linalg.cholesky(pivot)
@@ -187,7 +200,7 @@ def solve(normal: NormalEquations, damping: float) -> tuple[torch.Tensor, torch.
     by ``damping`` times Marquardt's scaling, and the reduction of the loss its model predicts."""
     scale, scale_shared = _damping(normal.blocks[0]), _damping(normal.shared)
     with _one_thread():
-        lower, below = _factor([normal.blocks[0] + torch.diag_embed(damping * scale), *normal.blocks[1:]])
+        lower, below = _factor(normal.blocks, damping * scale)
         both = _solve_factored(lower, below, torch.cat([normal.grad[..., None], normal.cross], -1))
     d_shared = normal.grad_shared
     if len(d_shared):
