@@ -120,7 +120,7 @@ fit:
   dtype: auto                   # auto (float64: the normal equations square the fit's condition number), float32, float64
   iterations_stage_a: 20        # Levenberg-Marquardt steps for global orientation and translation (at most)
   iterations_stage_b: 60        # ... for everything (at most; its wide-kernel pass gets half; the demo's 450 frames take 15 and 25)
-  tolerance: 3.0e-4             # a stage stops once a step lowers its loss by less than this fraction (as predicted)
+  tolerance: 2.0e-4             # a stage stops once a step its model predicted well lowers the loss by less than this fraction
   gmm_prior: ""                 # optional SMPLify GMM pose prior (.npz with means, covars, weights); "" = joint limits
   stance:                       # foot contact from the 3D keypoints (heel, big toe; ankle without feet), not the fit:
     speed_on: 0.25              # the fit holds feet still on it, QC measures sliding on it. Enters contact slower

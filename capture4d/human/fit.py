@@ -15,8 +15,10 @@ Each stage runs Levenberg-Marquardt on the stacked residuals (``_levenberg_marqu
 body model's derivatives are analytic (``body.jacobian``), a frame's parameters touch only
 its own residuals and its neighbours' temporal ones, so the normal equations are
 block-banded over frames (plus the shared shape) and are solved in time linear in the
-frames (``normal``). A stage stops once a step lowers its loss by less than ``tolerance``
-of it (or at its step budget); 10-30 steps a stage on the demo. The body model skins only
+frames (``normal``), and built a chunk of frames at a time. The hinges (joint limits, feet in
+the ground) are linearised where active; a step that crosses others is solved again with them.
+A stage stops once a well-predicted step lowers its loss by less than ``tolerance`` of it (or
+at its step budget); 10-25 steps a stage on the demo. The body model skins only
 the vertices the terms read: the face keypoints, the foot keypoints and each foot's convex
 hull. Progress goes to the log (``capture4d.logs.Progress``).
 """
@@ -637,7 +639,7 @@ def fit(
     gmm: GMMPrior | None = None,
     iterations: tuple[int, int] = (20, 60),
     device: str = "cpu",
-    tolerance: float = 3e-4,
+    tolerance: float = 2e-4,
     contact: np.ndarray | None = None,
     dtype: torch.dtype | None = None,
 ) -> dict:
