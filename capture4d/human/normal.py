@@ -158,22 +158,29 @@ def _one_thread() -> Iterator[None]:
 
 def _factor(blocks: list[torch.Tensor], added: torch.Tensor) -> tuple[list[torch.Tensor], list[list[torch.Tensor]]]:
     """Block Cholesky along the band of H + diag(``added``) (T, p): H = L L^T with lower[t] = L[t, t],
-    below[d][t] = L[t + d, t]. The diagonal is added frame by frame: no second copy of the band."""
-    frames, band = len(blocks[0]), len(blocks) - 1
+    below[d][t] = L[t + d, t]. The diagonal is added frame by frame (no second copy of the band),
+    products fused with their subtraction (``addmm_``) and a frame's off-diagonal blocks solved
+    in one triangular solve: the factorisation is thousands of small operations."""
+    frames, band, p = len(blocks[0]), len(blocks) - 1, blocks[0].shape[-1]
     lower: list[torch.Tensor] = []
     below: list[list[torch.Tensor]] = [[] for _ in range(band)]
     for t in range(frames):
         pivot = blocks[0][t].clone()
         pivot.diagonal().add_(added[t])
         for d in range(1, min(band, t) + 1):
-            pivot -= below[d - 1][t - d] @ below[d - 1][t - d].T
+            pivot.addmm_(below[d - 1][t - d], below[d - 1][t - d].T, alpha=-1)
         factor = torch.linalg.cholesky(pivot)
         lower.append(factor)
-        for d in range(1, min(band, frames - 1 - t) + 1):
-            column = blocks[d][t].T.clone()  # H[t + d, t]
+        reach = min(band, frames - 1 - t)
+        if not reach:
+            continue
+        rows = torch.cat([blocks[d][t] for d in range(1, reach + 1)], 1)  # H[t, t + d] side by side
+        for d in range(1, reach + 1):
             for e in range(1, min(band - d, t) + 1):
-                column -= below[d + e - 1][t - e] @ below[e - 1][t - e].T
-            below[d - 1].append(torch.linalg.solve_triangular(factor, column.T, upper=False).T)
+                rows[:, (d - 1) * p : d * p].addmm_(below[e - 1][t - e], below[d + e - 1][t - e].T, alpha=-1)
+        solved = torch.linalg.solve_triangular(factor, rows, upper=False)
+        for d in range(1, reach + 1):
+            below[d - 1].append(solved[:, (d - 1) * p : d * p].T)
     return lower, below
 
 
@@ -182,15 +189,15 @@ def _solve_factored(lower: list[torch.Tensor], below: list[list[torch.Tensor]], 
     frames, band = len(lower), len(below)
     y: list[torch.Tensor] = []
     for t in range(frames):
-        b = rhs[t].clone()
+        b = rhs[t]
         for d in range(1, min(band, t) + 1):
-            b -= below[d - 1][t - d] @ y[t - d]
+            b = torch.addmm(b, below[d - 1][t - d], y[t - d], alpha=-1)
         y.append(torch.linalg.solve_triangular(lower[t], b, upper=False))
     x: list[torch.Tensor] = [y[0]] * frames
     for t in reversed(range(frames)):
-        b = y[t].clone()
+        b = y[t]
         for d in range(1, min(band, frames - 1 - t) + 1):
-            b -= below[d - 1][t].T @ x[t + d]
+            b = torch.addmm(b, below[d - 1][t].T, x[t + d], alpha=-1)
         x[t] = torch.linalg.solve_triangular(lower[t].T, b, upper=True)
     return torch.stack(x)
 
