@@ -588,9 +588,10 @@ def _levenberg_marquardt(
     """Levenberg-Marquardt on the stage's loss: each step solves the damped Gauss-Newton normal
     equations (robust terms reweighted, the hinges of the joint limits and the ground linearised
     where they are active) and is kept only if it lowers the loss. A rejected step that crossed
-    hinges its model did not hold (a foot into the floor, a joint past its limit) is solved again
-    with them at their boundary, at the same damping; those stay in the next step's model (a foot
-    on the floor usually still is). Otherwise a rejected step grows the damping, which follows
+    hinges its model did not hold (a foot into the floor, a joint past its limit) is solved again,
+    once (each solve costs a factorisation; refusals grow with the frames), with them at their
+    boundary, at the same damping; those stay in the next step's model (a foot on the floor
+    usually still is). Otherwise a rejected step grows the damping, which follows
     the ratio of actual to predicted gain (Nielsen). The stage stops once a step gains less than
     ``tolerance`` of the loss as its model predicted (ratio >= 0.25) at the damping it started
     with: a shortened or mispredicted step gaining little is no sign of convergence. Returns the
@@ -607,9 +608,9 @@ def _levenberg_marquardt(
             trial, trial_hinges = problem.evaluate(stage, trial_x, trial_betas)
             if trial < cost:
                 break
-            crossed = _crossed(modelled, trial_hinges)
+            crossed = _crossed(modelled, trial_hinges) if modelled is hinges else None
             if crossed is not None:
-                normal = normal.clone() if modelled is hinges else normal
+                normal = normal.clone()
                 problem.add_hinges(normal, x, crossed)
                 modelled = _union(modelled, crossed)
                 continue
