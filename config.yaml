@@ -119,7 +119,7 @@ fit:
   device: auto                  # auto (CUDA when present), cpu, cuda
   dtype: auto                   # auto (float64: the normal equations square the fit's condition number), float32, float64
   iterations_stage_a: 20        # Levenberg-Marquardt steps for global orientation and translation (at most)
-  iterations_stage_b: 60        # ... for everything (at most; its wide-kernel pass gets half; the demo's 462 frames take 16 and 18)
+  iterations_stage_b: 60        # ... for everything (at most; its wide-kernel pass gets half; the demo's 462 frames take 14 and 18)
   tolerance: 2.0e-4             # a stage stops once a step its model predicted well lowers the loss by less than this fraction
   gmm_prior: ""                 # optional SMPLify GMM pose prior (.npz with means, covars, weights); "" = joint limits
   stance:                       # foot contact from the 3D keypoints (heel, big toe; ankle without feet), not the fit:
