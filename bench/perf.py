@@ -13,7 +13,7 @@ backwards, forwards, so it stays continuous.
    wrapping the fit module's functions (``_fit_profile.py``).
 1. Fit time per length, before (the fit of git ref ``--before``, extracted with
    ``git archive`` into a temporary folder) and after (this checkout), each fit in its own
-   process with 2 threads as the rule runs it, with W-MPJPE, WA-MPJPE and foot sliding
+   process with 2 threads (the rule runs on 1, which was as fast on the demo), with W-MPJPE, WA-MPJPE and foot sliding
    against the truth (as `evaluate` measures them) beside each.
 2. CPU time of two fits run side by side on the machine's cores against the two run one
    after the other, before and after (``--pair-frames`` frames each).
@@ -35,7 +35,7 @@ from _common import ROOT, print_table, rule_benchmarks
 
 SEQ = ROOT / "results/demo/seq0"
 TRUTH = ROOT / "groundtruth/demo/seq0"
-THREADS = 2  # the fit_body rule's
+THREADS = 2  # the rule runs on 1 (no slower on the demo); 2 shows that idle threads do not spin
 
 
 def _repeat(array, frames: int, axis: int = 0):

@@ -176,7 +176,9 @@ rule fit_body:
     benchmark:
         "benchmarks/{scene}/{sequence}/fit_body.tsv"
     priority: PRIORITY_CHAIN
-    threads: 2
+    # One: the LM fit's banded solve is serial, and on the demo 2 threads were no faster (23.7 vs
+    # 23.4 s wall); on one core it starts beside the colliders' long job instead of waiting for it.
+    threads: 1
     resources:
         mem_mb=scaled(1500, 6),
         runtime=scaled(10, 0.1),
