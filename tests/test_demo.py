@@ -153,3 +153,65 @@ def test_other_sequences_of_a_demo_dataset_go_marker_to_marker_around_the_furnit
         for lo, hi in obj.boxes:
             depth = np.maximum(depth, np.minimum(vertices - lo, hi - vertices).min(-1).max(-1))
     assert depth.max() < 0.012
+
+
+@pytest.fixture(scope="module")
+def filmed(performance):
+    """A few of the demo's frames as the phones film them: the room and the performer."""
+    from capture4d.body.standin import build_standin
+    from capture4d.demo.look import Look
+    from capture4d.demo.sequence import SENSOR_SIZE, sensor_K
+
+    room, _, motion, joints, _ = performance
+    model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
+    frames = [0, 120, 300]
+    with torch.no_grad():
+        out = model(
+            *(torch.as_tensor(motion[k][frames]) for k in ("global_orient", "body_pose")),
+            torch.zeros(10, dtype=torch.float64),
+            torch.as_tensor(motion["transl"][frames]),
+        )
+    standin = build_standin()
+    look = Look(
+        standin["v_template"], standin["weights"], standin["f"], standin["v_template"][standin["coco_face_vertices"]]
+    )
+    paths = camera_paths(joints[:, 0], FPS, room.size, np.random.default_rng(0))
+    jobs = [
+        (
+            sensor_K(),
+            paths[k][f] @ UPRIGHT_TO_SENSOR,
+            *SENSOR_SIZE,
+            (out["vertices"][i].numpy(), model.data.faces, look),
+        )
+        for i, f in enumerate(frames)
+        for k in range(2)
+    ]
+    return room, jobs
+
+
+def test_render_workers_give_the_renderers_own_frames(filmed, monkeypatch):
+    from capture4d.demo.render import Renderer, RenderPool
+
+    room, jobs = filmed
+    renderer = Renderer(room)
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")  # as scripts/demo_capture.py sets it
+    with RenderPool(renderer, 2) as pool:  # forked before this process casts a ray, as in the demo
+        pooled = list(pool.frames(jobs))
+    alone = list(renderer.frames(jobs))
+    assert all(frame.person.sum() > 500 for frame in alone)  # the performer is in view
+    for a, b in zip(alone, pooled, strict=True):
+        assert np.array_equal(a.rgb, b.rgb) and np.array_equal(a.depth, b.depth) and np.array_equal(a.person, b.person)
+
+
+def test_room_shading_by_face_axis_is_the_general_shading(filmed):
+    from capture4d.demo.render import Renderer, _shade
+
+    room, jobs = filmed
+    renderer = Renderer(room)
+    for K, c2w, width, height, body in jobs:
+        rays, hit = renderer._cast(K, c2w, width, height, body)
+        geometry, normals = hit["geometry_ids"].numpy().reshape(-1), hit["primitive_normals"].numpy().reshape(-1, 3)
+        seen = geometry < len(renderer.meshes)
+        triangle = renderer.triangles.index(geometry, hit["primitive_ids"].numpy().reshape(-1))
+        fast = renderer.triangles.shade(triangle, normals, rays)
+        assert np.array_equal(fast[seen], _shade(normals, rays[:, 3:])[seen])  # bit for bit, as the images

@@ -29,7 +29,7 @@ from ..sheet import write_markers, write_sequences
 from .look import Look
 from .motion import VARIANTS, demo_plan, solve_motion
 from .names import numbered
-from .render import PooledRenderer, Renderer, RenderPool
+from .render import Renderer, RenderPool
 from .room import build_room
 from .scan import write_scan
 from .sequence import camera_paths, plan_views, write_view
@@ -98,19 +98,18 @@ def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettin
     """Every scene and sequence of ``names.demo_rows``; the sheet; the ground truth. A summary per sequence."""
     data_root, truth_root = Path(data_root), Path(truth_root)
     rows, summary = [], {}
-    with RenderPool(settings.workers) as pool:  # forked first, before torch computes anything
-        model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
-        for i in range(settings.scenes):
-            scene = numbered(settings.scene, i)
-            # The first scene and its first sequence draw from the seed's own stream (the
-            # one-sequence demo's); every other one from a stream of its own.
-            rng = np.random.default_rng(settings.seed if i == 0 else (settings.seed, i))
-            room = build_room(settings.seed + i, variant=i)
-            renderer = pool.bind(Renderer(room))
-            scene_dir = data_root / scene / "scene"
-            sequences = [numbered(settings.sequence, j) for j in range(settings.sequences)]
-            for folder in (scene_dir, *(data_root / scene / name for name in sequences)):
-                shutil.rmtree(folder, ignore_errors=True)  # the demo owns them: no frame of an earlier run stays
+    model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
+    for i in range(settings.scenes):
+        scene = numbered(settings.scene, i)
+        # The first scene and its first sequence draw from the seed's own stream (the
+        # one-sequence demo's); every other one from a stream of its own.
+        rng = np.random.default_rng(settings.seed if i == 0 else (settings.seed, i))
+        room = build_room(settings.seed + i, variant=i)
+        scene_dir = data_root / scene / "scene"
+        sequences = [numbered(settings.sequence, j) for j in range(settings.sequences)]
+        for folder in (scene_dir, *(data_root / scene / name for name in sequences)):
+            shutil.rmtree(folder, ignore_errors=True)  # the demo owns them: no frame of an earlier run stays
+        with RenderPool(Renderer(room), settings.workers) as renderer:
             scan_poses = write_scan(room, renderer, scene_dir, settings.scan_frames, rng)
             write_scene_truth(room, truth_root / scene, scene, scan_poses)
             for j, sequence in enumerate(sequences):
@@ -153,7 +152,7 @@ def write_scene_truth(room, truth_scene: Path, scene: str, scan_poses: np.ndarra
 
 def write_sequence(
     room,
-    renderer: Renderer | PooledRenderer,
+    renderer: RenderPool,
     model: BodyModel,
     seq_dir: Path,
     truth_seq: Path,

@@ -12,7 +12,7 @@ import numpy as np
 import open3d as o3d
 
 from ..geometry import invert, pixel_corner_intrinsics
-from .room import TEXEL_M, Room, build_room
+from .room import TEXEL_M, Room
 
 _LIGHTS = (
     np.array([0.3, 0.2, 1.0]) / np.linalg.norm([0.3, 0.2, 1.0]),
@@ -41,35 +41,39 @@ class Renderer:
         self.room = room
         self.meshes = [_tensor_mesh(*obj.mesh()) for obj in room.objects]
         # Every object's three textures in one float32 atlas of texels (the colour buffer's type,
-        # so a lookup gives the same value as the float64 texture cast on assignment); per object
-        # and axis the atlas offset, width and height, to look a texel up by one flat index.
+        # so a lookup gives the same value as the float64 texture cast on assignment).
         textures = [tex for obj in room.objects for tex in obj.textures]
-        self.atlas = np.concatenate([tex.reshape(-1, 3) for tex in textures]).astype(np.float32)
-        sizes = np.array([tex.shape[0] * tex.shape[1] for tex in textures])
-        self.offset = np.concatenate([[0], np.cumsum(sizes)[:-1]]).reshape(-1, 3)
-        self.tex_width = np.array([tex.shape[1] for tex in textures]).reshape(-1, 3)
-        self.tex_height = np.array([tex.shape[0] for tex in textures]).reshape(-1, 3)
-        self.origin = np.array([obj.origin for obj in room.objects], float)
+        self.atlas = np.concatenate([tex.reshape(-1, 3) for tex in textures], dtype=np.float32)
+        self.triangles = _TriangleTexels(room, textures)
+        self._room_scene: o3d.t.geometry.RaycastingScene | None = None  # for frames without the body
 
     def render(self, K: np.ndarray, c2w: np.ndarray, width: int, height: int, body: Body | None = None) -> Frame:
         """Render colour, depth and the person mask; ``body`` is (vertices, faces, look), where
         ``look(triangles, barycentric)`` colours the body's hit points (``capture4d.demo.look.Look``)."""
         rays, hit = self._cast(K, c2w, width, height, body)
         t_hit = hit["t_hit"].numpy().reshape(-1)
-        geometry = hit["geometry_ids"].numpy().reshape(-1).astype(np.int64)
+        geometry = hit["geometry_ids"].numpy().reshape(-1)
         normals = hit["primitive_normals"].numpy().reshape(-1, 3)
         valid = np.isfinite(t_hit)
         points = rays[:, :3] + rays[:, 3:] * np.where(valid, t_hit, 0)[:, None]
-        colour = np.zeros((len(t_hit), 3), np.float32)
+        # Every pixel as if it saw the room (the room's objects are the first geometries; the
+        # body's and missed pixels are set after), looked up in one pass without masking.
+        primitives = hit["primitive_ids"].numpy().reshape(-1)
+        triangle = self.triangles.index(geometry, primitives)
+        colour = self._texels(points, triangle)
+        shade = self.triangles.shade(triangle, normals, rays)
         room = valid & (geometry < len(self.meshes))
-        colour[room] = self._texels(points, normals, np.where(room, geometry, 0))[room]
-        person = valid & (geometry == len(self.meshes)) if body is not None else np.zeros(len(t_hit), bool)
+        if not room.all():
+            colour[~room] = 0
+        person = np.zeros(len(t_hit), bool)
         if body is not None:
-            prim = hit["primitive_ids"].numpy().reshape(-1)[person].astype(np.int64)
-            uv = hit["primitive_uvs"].numpy().reshape(-1, 2)[person]
+            seen = np.flatnonzero(valid & (geometry == len(self.meshes)))
+            person[seen] = True
+            uv = np.take(hit["primitive_uvs"].numpy().reshape(-1, 2), seen, axis=0)
             bary = np.stack([1 - uv[:, 0] - uv[:, 1], uv[:, 0], uv[:, 1]], axis=1)
-            colour[person] = body[2](prim, bary).astype(np.float32)
-        colour *= _shade(normals, rays[:, 3:])[:, None].astype(np.float32)
+            colour[seen] = body[2](np.take(primitives, seen).astype(np.int64), bary).astype(np.float32)
+            shade[seen] = _shade(np.take(normals, seen, axis=0), np.take(rays, seen, axis=0)[:, 3:])
+        colour *= shade[:, None].astype(np.float32)
         rgb = (np.clip(colour, 0, 1) * 255).astype(np.uint8).reshape(height, width, 3)
         w2c = invert(c2w)
         z = points @ w2c[2, :3] + w2c[2, 3]
@@ -83,30 +87,92 @@ class Renderer:
 
     def _cast(self, K, c2w, width: int, height: int, body: Body | None):
         """The camera's rays (one per pixel, origin and direction) and what each hits: the room's
-        objects are geometries 0, 1, ..., the body the last."""
-        scene = o3d.t.geometry.RaycastingScene()
-        for mesh in self.meshes:
-            scene.add_triangles(mesh)
+        objects are geometries 0, 1, ..., the body the last. The body's frames cast into a scene
+        of their own (the room and that frame's body), the others into the room's, built once."""
         if body is not None:
+            scene = self._scene()
             scene.add_triangles(_tensor_mesh(body[0], body[1]))
+        else:
+            if self._room_scene is None:
+                self._room_scene = self._scene()
+            scene = self._room_scene
         rays = scene.create_rays_pinhole(
             o3d.core.Tensor(pixel_corner_intrinsics(K)), o3d.core.Tensor(invert(c2w).astype(np.float64)), width, height
         )
         hit = scene.cast_rays(rays)
         return rays.numpy().reshape(-1, 6), hit
 
-    def _texels(self, points: np.ndarray, normals: np.ndarray, objects: np.ndarray) -> np.ndarray:
-        """Each room hit's texel: the texture of its object's face orientation (the normal's
-        dominant axis), at the point's position in texels from the object's origin."""
-        axis = np.argmax(np.abs(normals), axis=1)
-        rel = (points - self.origin[objects]) / TEXEL_M
-        # The texture's column runs along the first other axis, its row along the second.
-        u = np.where(axis == 0, rel[:, 1], rel[:, 0]).astype(int)
-        v = np.where(axis == 2, rel[:, 1], rel[:, 2]).astype(int)
-        width = self.tex_width[objects, axis]
-        col = np.clip(u, 0, width - 1)
-        row = np.clip(v, 0, self.tex_height[objects, axis] - 1)
-        return self.atlas[self.offset[objects, axis] + row * width + col]
+    def _scene(self) -> o3d.t.geometry.RaycastingScene:
+        scene = o3d.t.geometry.RaycastingScene()
+        for mesh in self.meshes:
+            scene.add_triangles(mesh)
+        return scene
+
+    def _texels(self, points: np.ndarray, triangle: np.ndarray) -> np.ndarray:
+        """Each room hit's texel: the texture of its triangle's face orientation (its normal's
+        axis), at the point's position in texels from the object's origin."""
+        t = self.triangles
+        column, row = t.texel_position(points, triangle)
+        width = np.take(t.width, triangle)
+        np.clip(column, 0, width - 1, out=column)
+        np.clip(row, 0, np.take(t.height, triangle) - 1, out=row)
+        row *= width
+        row += column
+        row += np.take(t.offset, triangle)
+        return np.take(self.atlas, row, axis=0)
+
+
+class _TriangleTexels:
+    """Per triangle of the room, where its texels lie and how it is lit: a hit's triangle is
+    ``index(geometry, primitive)``; every lookup is a flat ``np.take`` (gathers by 2-D indices
+    or boolean masks cost several times more, per pixel of every frame)."""
+
+    def __init__(self, room: Room, textures: list[np.ndarray]):
+        axes, objects = [], []
+        for k, obj in enumerate(room.objects):
+            vertices, faces = obj.mesh()
+            corners = vertices[faces]
+            normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+            axes.append(np.argmax(np.abs(normal), axis=1))
+            objects.append(np.full(len(faces), k))
+        self.first = np.concatenate([[0], np.cumsum([len(a) for a in axes])[:-1]])  # per object
+        self.axis = np.concatenate(axes)
+        obj = np.concatenate(objects)
+        sizes = np.array([tex.shape[0] * tex.shape[1] for tex in textures])
+        self.offset = np.concatenate([[0], np.cumsum(sizes)[:-1]]).reshape(-1, 3)[obj, self.axis]
+        self.width = np.array([tex.shape[1] for tex in textures]).reshape(-1, 3)[obj, self.axis]
+        self.height = np.array([tex.shape[0] for tex in textures]).reshape(-1, 3)[obj, self.axis]
+        # The texture's column runs along the first other axis (y for an x face, else x), its
+        # row along the second (y for a z face, else z); both from the object's origin.
+        self.column_is_y, self.row_is_y = self.axis == 0, self.axis == 2
+        origin = np.array([o.origin for o in room.objects], float)[obj]
+        self.column_origin = np.where(self.column_is_y, origin[:, 1], origin[:, 0])
+        self.row_origin = np.where(self.row_is_y, origin[:, 1], origin[:, 2])
+        self.lights = np.array(_LIGHTS)  # (2, axis)
+
+    def index(self, geometry: np.ndarray, primitive: np.ndarray) -> np.ndarray:
+        """The triangle of each hit; any triangle for a hit off the room (the body, or none)."""
+        last = len(self.axis) - 1
+        return np.minimum(np.take(self.first, geometry, mode="clip") + primitive.astype(np.int64), last)
+
+    def texel_position(self, points: np.ndarray, triangle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x, y, z = points.T
+        column = np.where(np.take(self.column_is_y, triangle), y, x) - np.take(self.column_origin, triangle)
+        row = np.where(np.take(self.row_is_y, triangle), y, z) - np.take(self.row_origin, triangle)
+        return (column / TEXEL_M).astype(np.int64), (row / TEXEL_M).astype(np.int64)
+
+    def shade(self, triangle: np.ndarray, normals: np.ndarray, rays: np.ndarray) -> np.ndarray:
+        """:func:`_shade` of room hits (``rays`` (N, 6): origins, directions), from each normal's
+        one nonzero component: the room's
+        faces are axis-aligned, so their normals' other components are exactly zero and each
+        dot product is that component's product, the same number ``_shade`` computes."""
+        axis = np.take(self.axis, triangle)
+        flat = 3 * np.arange(len(triangle)) + axis
+        normal = np.take(normals.reshape(-1), flat)
+        facing = normal * np.take(rays.reshape(-1), 2 * flat - axis + 3) > 0  # 6 i + 3 + axis
+        normal = np.where(facing, -normal, normal).astype(np.float64)
+        lit = [np.clip(normal * np.take(light, axis), 0, 1) for light in self.lights]
+        return 0.45 + 0.4 * lit[0] + 0.2 * lit[1]
 
 
 def _shade(normals: np.ndarray, directions: np.ndarray) -> np.ndarray:
@@ -116,42 +182,44 @@ def _shade(normals: np.ndarray, directions: np.ndarray) -> np.ndarray:
     return 0.45 + 0.4 * np.clip(normals @ _LIGHTS[0], 0, 1) + 0.2 * np.clip(normals @ _LIGHTS[1], 0, 1)
 
 
-_RENDERERS: dict[tuple, Renderer] = {}  # a pool worker's renderer, by its room's key
+_RENDERER: list[Renderer] = []  # a pool worker's renderer, inherited from the process that forked it
 
 
-def _render(key: tuple, job: Job) -> Frame:
-    if key not in _RENDERERS:
-        _RENDERERS.clear()  # one room at a time
-        _RENDERERS[key] = Renderer(build_room(*key))
-    return _RENDERERS[key].render(*job)
+def _adopt(renderer: Renderer) -> None:
+    _RENDERER[:] = [renderer]
+
+
+def _render(job: Job) -> Frame:
+    return _RENDERER[0].render(*job)
 
 
 class RenderPool:
-    """Processes that render frames side by side, in order, a few frames ahead of the reader at
-    most (so memory stays bounded however slowly the frames are written); none for one worker.
+    """A room's frames, rendered by processes side by side, in order, a few frames ahead of
+    the reader at most (so memory stays bounded however slowly the frames are written); by
+    the renderer itself for one worker.
 
-    The workers are forked when the pool is made, and OpenMP must run on one thread
-    (``OMP_NUM_THREADS=1`` before Open3D loads, as ``scripts/demo_capture.py`` sets it): GNU
-    OpenMP's thread pool does not survive a fork, and a worker forked after it started hangs
-    at its first ray cast. A worker builds each room itself, from its key (``build_room``'s
-    arguments).
+    The workers are forked once the room's renderer is made, so each has its textures
+    without building or copying them (the pages are shared), and OpenMP must run on one
+    thread (``OMP_NUM_THREADS=1`` before Open3D loads, as ``scripts/demo_capture.py`` sets
+    it): GNU OpenMP's thread pool does not survive a fork, and a worker forked after it
+    started hangs at its first ray cast. With workers, this process casts no ray itself.
     """
 
-    def __init__(self, workers: int):
-        self.workers = max(1, int(workers))
+    def __init__(self, renderer: Renderer, workers: int):
+        self.renderer, self.workers = renderer, max(1, int(workers))
         if self.workers > 1 and os.environ.get("OMP_NUM_THREADS") != "1":
             raise ValueError(f"{self.workers} render workers need OMP_NUM_THREADS=1 (a forked worker would hang)")
-        self.pool = multiprocessing.get_context("fork").Pool(self.workers) if self.workers > 1 else None
+        self.pool = None
+        if self.workers > 1:  # forked: the workers get ``renderer`` by inheritance, not pickled
+            self.pool = multiprocessing.get_context("fork").Pool(self.workers, _adopt, (renderer,))
 
-    def bind(self, renderer: Renderer) -> Renderer | PooledRenderer:
-        """What renders ``renderer``'s frames: the pool's workers, or the renderer itself without them."""
-        return renderer if self.pool is None else PooledRenderer(self, renderer.room.key)
-
-    def frames(self, key: tuple, jobs: Iterable[Job]) -> Iterator[Frame]:
-        assert self.pool is not None
+    def frames(self, jobs: Iterable[Job]) -> Iterator[Frame]:
+        if self.pool is None:
+            yield from self.renderer.frames(jobs)
+            return
         pending: deque = deque()
         for job in jobs:
-            pending.append(self.pool.apply_async(_render, (key, job)))
+            pending.append(self.pool.apply_async(_render, (job,)))
             if len(pending) > 2 * self.workers:
                 yield pending.popleft().get()
         while pending:
@@ -164,14 +232,3 @@ class RenderPool:
         if self.pool is not None:
             self.pool.terminate()
             self.pool.join()
-
-
-@dataclass
-class PooledRenderer:
-    """A room's frames rendered by a :class:`RenderPool`'s workers."""
-
-    pool: RenderPool
-    key: tuple
-
-    def frames(self, jobs: Iterable[Job]) -> Iterator[Frame]:
-        return self.pool.frames(self.key, jobs)

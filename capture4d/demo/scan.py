@@ -8,7 +8,7 @@ import numpy as np
 
 from ..geometry import look_at
 from ..io import write_image, write_json
-from .render import PooledRenderer, Renderer
+from .render import Renderer, RenderPool
 from .room import Room
 
 SCAN_K = np.array([[520.0, 0.0, 319.5], [0.0, 520.0, 239.5], [0.0, 0.0, 1.0]])
@@ -42,7 +42,7 @@ def scan_poses(room: Room, n_frames: int, rng: np.random.Generator) -> np.ndarra
 
 
 def write_scan(
-    room: Room, renderer: Renderer | PooledRenderer, scene_dir: Path, n_frames: int, rng: np.random.Generator
+    room: Room, renderer: Renderer | RenderPool, scene_dir: Path, n_frames: int, rng: np.random.Generator
 ) -> np.ndarray:
     """Render and write ``images/``, ``depth/`` and ``cameras.json``; return the poses."""
     poses = scan_poses(room, n_frames, rng)

@@ -24,7 +24,7 @@ from scipy.spatial.transform import Rotation
 from ..geometry import invert, look_at, rigid, rot_z
 from ..io import write_image, write_json
 from ..logs import Progress
-from .render import PooledRenderer, Renderer
+from .render import Renderer, RenderPool
 from .spectacular import write_recording
 
 SENSOR_SIZE = (640, 360)  # landscape sensor; upright frames are 360 x 640
@@ -190,7 +190,7 @@ def _draw_cue(rgb: np.ndarray, depth: np.ndarray, cue: np.ndarray, K: np.ndarray
 
 def write_view(
     view: ViewPlan,
-    renderer: Renderer | PooledRenderer,
+    renderer: Renderer | RenderPool,
     body_vertices: np.ndarray,
     faces: np.ndarray,
     look,
