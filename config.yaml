@@ -178,6 +178,7 @@ overlay:                        # qc/overlay.mp4 per sequence: the fitted body d
   step: 1                       # every step-th synchronised frame (1 = all)
   mesh_alpha: 0.5               # opacity of the body mesh
   crf: 23                       # H.264 quality, 0 (lossless) to 51 (worst)
+  preset: veryfast              # x264's speed preset: the demo's video in a third of medium's CPU, no larger at this crf
 
 mono:                           # the paper's monocular baseline (supplementary section 2) on one view; rules/mono.smk
   enabled: false                # on: its eval.json beside the two-view one (eval.json's "monocular"); costs minutes

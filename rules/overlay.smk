@@ -17,6 +17,7 @@ rule overlay_video:
         step=config["overlay"]["step"],
         mesh_alpha=config["overlay"]["mesh_alpha"],
         crf=config["overlay"]["crf"],
+        preset=config["overlay"]["preset"],
         body_model=config["body_model"]["path"],
         code=code("overlay_video.py"),
     log:

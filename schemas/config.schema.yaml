@@ -272,12 +272,13 @@ properties:
   overlay:
     type: object
     additionalProperties: false
-    required: [max_height, step, mesh_alpha, crf]
+    required: [max_height, step, mesh_alpha, crf, preset]
     properties:
       max_height: {type: integer, minimum: 16}
       step: {$ref: "#/$defs/count"}
       mesh_alpha: {type: number, minimum: 0, maximum: 1}
       crf: {type: integer, minimum: 0, maximum: 51}
+      preset: {enum: [ultrafast, superfast, veryfast, faster, fast, medium, slow, slower, veryslow]}
   mono:
     type: object
     additionalProperties: false

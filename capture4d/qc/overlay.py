@@ -170,9 +170,11 @@ def side_by_side(images: Sequence[np.ndarray]) -> np.ndarray:
     return np.pad(row, ((0, row.shape[0] % 2), (0, row.shape[1] % 2), (0, 0)))
 
 
-def write_overlay_video(path: str | Path, frames: Iterable[Sequence[np.ndarray]], fps: float, crf: int = 23) -> int:
+def write_overlay_video(
+    path: str | Path, frames: Iterable[Sequence[np.ndarray]], fps: float, crf: int = 23, preset: str = "veryfast"
+) -> int:
     """Write each item of ``frames`` (one RGB image per view) side by side as H.264 (yuv420p,
-    ``+faststart``) to ``path``, atomically; returns the number of frames written."""
+    ``+faststart``, x264's speed ``preset``) to ``path``, atomically; returns the number of frames written."""
     writer, size, count = None, (0, 0), 0
     with atomic_path(path) as tmp:
         try:
@@ -188,7 +190,7 @@ def write_overlay_video(path: str | Path, frames: Iterable[Sequence[np.ndarray]]
                         pix_fmt_out="yuv420p",
                         quality=None,
                         macro_block_size=1,
-                        output_params=["-crf", str(crf), "-movflags", "+faststart"],
+                        output_params=["-crf", str(crf), "-preset", preset, "-movflags", "+faststart"],
                     )
                     writer.send(None)
                 if image.shape[1::-1] != size:

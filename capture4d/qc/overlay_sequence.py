@@ -4,7 +4,6 @@ the 2D keypoints drawn in (``capture4d.qc.overlay``), as one video."""
 from __future__ import annotations
 
 import logging
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -12,12 +11,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 import torch
-from tqdm import tqdm
 
 from ..body.lbs import BodyModel
 from ..body.model_file import load_body_model
 from ..contracts import Body, Cameras, Keypoints2D
 from ..io import read_image, read_json
+from ..logs import Progress
 from ..views import VIEWS
 from .overlay import draw_overlay, output_size, scale_intrinsics, scale_points, write_overlay_video
 
@@ -30,6 +29,7 @@ class OverlaySettings:
     step: int  # every step-th synchronised frame
     mesh_alpha: float
     crf: int
+    preset: str  # x264's speed preset
     body_model: str
 
 
@@ -64,14 +64,9 @@ def _frames(model: BodyModel, body: dict, views: _Views, sync: dict, s: OverlayS
     """Per drawn frame, the views' images with the body drawn in."""
     faces = model.faces.numpy()
     indices = range(0, sync["frames"], s.step)
-    for i in tqdm(indices, desc="overlay", unit="frame", file=sys.stderr, mininterval=10, ascii=True):
-        with torch.no_grad():
-            out = model(
-                *(torch.as_tensor(body[k][i : i + 1]) for k in ("global_orient", "body_pose")),
-                torch.as_tensor(body["betas"]),
-                torch.as_tensor(body["transl"][i : i + 1]),
-            )
-        vertices, joints = out["vertices"][0].numpy(), out["joints"][0].numpy()
+    progress = Progress(f"{where[0]}/{where[1]}: overlay", len(indices), unit="frames drawn")
+    for done, (i, vertices, joints) in enumerate(_posed(model, body, indices)):
+        progress(done)
         images = []
         for v, view in enumerate(VIEWS):
             path = Path(views.folders[v]) / f"{sync['start'][view] + i:06d}.jpg"
@@ -82,6 +77,20 @@ def _frames(model: BodyModel, body: dict, views: _Views, sync: dict, s: OverlayS
             draw_overlay(image, views.Ks[v], views.c2w[v][i], vertices, faces, joints, points, label, s.mesh_alpha)
             images.append(image)
         yield images
+
+
+def _posed(model: BodyModel, body: dict, indices: range, chunk: int = 64):
+    """Per frame of ``indices``: the frame, the body's vertices and joints, posed ``chunk`` frames
+    at a time (one frame at a time the model costs several times more)."""
+    for start in range(0, len(indices), chunk):
+        frames = np.asarray(indices[start : start + chunk])
+        with torch.no_grad():
+            out = model(
+                *(torch.as_tensor(body[k][frames]) for k in ("global_orient", "body_pose")),
+                torch.as_tensor(body["betas"]),
+                torch.as_tensor(body["transl"][frames]),
+            )
+        yield from zip(frames.tolist(), out["vertices"].numpy(), out["joints"].numpy())
 
 
 def overlay_sequence(
@@ -103,7 +112,11 @@ def overlay_sequence(
     scaled = _views(*views, sync, settings.max_height)
     started = time.perf_counter()
     count = write_overlay_video(
-        out, _frames(model, body, scaled, sync, settings, where), sync["fps"] / settings.step, settings.crf
+        out,
+        _frames(model, body, scaled, sync, settings, where),
+        sync["fps"] / settings.step,
+        settings.crf,
+        settings.preset,
     )
     seconds = time.perf_counter() - started
     logging.getLogger("capture4d").info(
