@@ -72,18 +72,28 @@ def peak_memory_mib(spans, jobs) -> float:
     return best
 
 
+def _line_time(line: str) -> datetime | None:
+    """When a log line was written: Python logging's ``2026-12-15 15:32:48,236`` or glog's
+    (COLMAP) ``I20261215 15:32:48.236961``; None for a line without a time."""
+    if m := re.match(r"(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d)", line):
+        return datetime.strptime(m.group(1), "%Y-%m-%d %H:%M:%S")
+    if m := re.match(r"[IWEF](\d{8} \d\d:\d\d:\d\d)\.\d+ ", line):
+        return datetime.strptime(m.group(1), "%Y%m%d %H:%M:%S")
+    return None
+
+
 def longest_silence_s(folder: Path, spans) -> dict[str, float]:
     """Job -> the longest time its log went without a line (from the job's start to its end,
     Snakemake's timeline): what a user watching the log waits without news. Only timestamped
-    lines count (not tqdm's bars or MeshLab's percentages, which carry none)."""
+    lines count (:func:`_line_time`; not tqdm's bars or MeshLab's percentages, which carry none)."""
     gaps = {}
     for name, start, end in spans:
         path = folder / "logs" / f"{name}.log"
         stamps = [start, end]
         if path.is_file():
             for line in path.read_text(errors="replace").replace("\r", "\n").splitlines():
-                if m := re.match(r"(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d)", line):
-                    stamps.append(datetime.strptime(m.group(1), "%Y-%m-%d %H:%M:%S"))
+                if stamp := _line_time(line):
+                    stamps.append(stamp)
         stamps = sorted(t for t in stamps if start <= t <= end)
         gaps[name] = max((b - a).total_seconds() for a, b in zip(stamps, stamps[1:]))
     return gaps

@@ -12,6 +12,7 @@ import contextlib
 import logging
 import os
 import sys
+import threading
 import time
 from pathlib import Path
 from collections.abc import Callable
@@ -88,6 +89,27 @@ class Progress:
 
     def done(self, step: int, **figures) -> None:
         self.log.info("%s, done in %.1f s", self._line(step, figures), time.monotonic() - self.start)
+
+
+@contextlib.contextmanager
+def heartbeat(what: str, every_s: float = 3.0, log: logging.Logger | None = None):
+    """Log ``<what>: running (<elapsed> s)`` every ``every_s`` seconds while the block runs, from a
+    thread: for a long native call (MeshLab's decimation) whose own progress lines carry no
+    time. The call must release the GIL, as pymeshlab's filters do."""
+    log = log or logging.getLogger("capture4d")
+    start, stop = time.monotonic(), threading.Event()
+
+    def beat() -> None:
+        while not stop.wait(every_s):
+            log.info("%s: running (%.1f s)", what, time.monotonic() - start)
+
+    thread = threading.Thread(target=beat, name="heartbeat", daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join()
 
 
 @contextlib.contextmanager

@@ -20,7 +20,7 @@ from capture4d.human import fit as fit_module
 from capture4d.human.fit import FitWeights, GMMPrior, fit, foot_hull_vertices, height_lookup, initial_guess
 from capture4d.human.normal import NormalEquations, solve
 from capture4d.human.stance import StanceSettings, foot_contact, ground_for_feet
-from capture4d.logs import Progress
+from capture4d.logs import Progress, heartbeat
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -291,6 +291,18 @@ def test_progress_lines_at_most_every_few_seconds(caplog):
     assert len(lines) == 2  # the first (so the loop's start shows) and the last
     assert lines[0].startswith("fit stage_x: 1/1000 iterations, loss 1")
     assert lines[1].startswith("fit stage_x: 100/1000 iterations, loss 0.01, done in")
+
+
+def test_heartbeat_logs_while_a_call_runs_and_stops_after(caplog):
+    import time
+
+    caplog.set_level(logging.INFO, logger="capture4d")
+    with heartbeat("scene mesh: decimating", every_s=0.05):
+        time.sleep(0.3)  # a native call that releases the GIL, as MeshLab's filters do
+    during = len(caplog.records)
+    time.sleep(0.15)
+    assert during >= 3 and len(caplog.records) == during  # none once the block is over
+    assert caplog.records[0].getMessage().startswith("scene mesh: decimating: running (0.")
 
 
 def _random_frames(model, frames, seed=0):

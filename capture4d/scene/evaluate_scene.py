@@ -40,15 +40,20 @@ def evaluate_scene(
     frames.json and colmap.json; ``markers``: (detected, true) markers.tsv where the truth has them;
     ``settings``: (surface samples, the depth the cameras see to, m)."""
     samples, depth_trunc_m = settings
+    log = logging.getLogger("capture4d")
     rng = np.random.default_rng(0)
     scan = scan_from_json(read_json(scan_files[0]))
     truth_v, truth_f = read_mesh(truth_mesh)
     truth = sample_surface(truth_v, truth_f, samples, rng)
     cameras = [(f.K, f.c2w, f.width, f.height) for f in scan.frames]
     seen = visible_from(truth, truth_v, truth_f, cameras, depth_trunc_m)
+    log.info(
+        "scene eval: %d of %d true surface points seen by the %d scan frames", seen.sum(), len(truth), len(cameras)
+    )
     result: dict = {"truth_points_seen": int(seen.sum()), "truth_points_sampled": len(truth)}
     for key, path in zip(("mesh", "mesh_raw"), meshes):
         v, f = read_mesh(path)
+        log.info("scene eval: %s (%d faces): sampling and distances", key, len(f))
         pred = sample_surface(v, f, samples, rng)
         result[key] = mesh_accuracy(pred, (v, f), truth[seen], (truth_v, truth_f))
     result.update(
@@ -59,5 +64,5 @@ def evaluate_scene(
     result.update(read_json(scan_files[1]))
     if markers:
         result.update(marker_errors(*markers, scene))
-    logging.getLogger("capture4d").info("scene %s: %s", scene, result)
+    log.info("scene %s: %s", scene, result)
     write_json(out, result)

@@ -12,6 +12,7 @@ import pymeshlab
 
 from ..contracts import HeightMap
 from ..io import write_json
+from ..logs import heartbeat
 from .ply import read_mesh, write_mesh
 
 log = logging.getLogger("capture4d")
@@ -33,20 +34,26 @@ def clean_and_simplify(
     ms.add_mesh(pymeshlab.Mesh(vertex_matrix=np.asarray(vertices, np.float64), face_matrix=np.asarray(faces, np.int32)))
     before = ms.current_mesh().face_number()
     log.info("scene mesh: cleaning %d faces (duplicates, small pieces, non-manifold parts)", before)
-    ms.meshing_remove_duplicate_vertices()
-    ms.meshing_remove_duplicate_faces()
-    ms.meshing_remove_null_faces()
-    ms.meshing_remove_connected_component_by_diameter(mincomponentdiag=pymeshlab.PureValue(min_component_m))
-    ms.meshing_repair_non_manifold_edges()
-    ms.meshing_repair_non_manifold_vertices()
-    ms.meshing_remove_unreferenced_vertices()
+    with heartbeat("scene mesh: cleaning"):
+        ms.meshing_remove_duplicate_vertices()
+        ms.meshing_remove_duplicate_faces()
+        ms.meshing_remove_null_faces()
+        ms.meshing_remove_connected_component_by_diameter(mincomponentdiag=pymeshlab.PureValue(min_component_m))
+        ms.meshing_repair_non_manifold_edges()
+        ms.meshing_repair_non_manifold_vertices()
+        ms.meshing_remove_unreferenced_vertices()
     cleaned = ms.current_mesh().face_number()
     if cleaned > target_faces:
         log.info("scene mesh: decimating %d faces to %d (MeshLab's progress below)", cleaned, target_faces)
         ms.set_verbosity(True)  # MeshLab prints its progress to the console, which run_stage sends to the log
-        ms.meshing_decimation_quadric_edge_collapse(
-            targetfacenum=target_faces, preservenormal=True, preserveboundary=True, planarquadric=True, autoclean=True
-        )
+        with heartbeat(f"scene mesh: decimating to {target_faces} faces"):  # MeshLab's lines carry no time
+            ms.meshing_decimation_quadric_edge_collapse(
+                targetfacenum=target_faces,
+                preservenormal=True,
+                preserveboundary=True,
+                planarquadric=True,
+                autoclean=True,
+            )
         ms.set_verbosity(False)
     mesh = ms.current_mesh()
     stats = {
