@@ -53,8 +53,9 @@ def evaluate_scene(
     result: dict = {"truth_points_seen": int(seen.sum()), "truth_points_sampled": len(truth)}
     for key, path in zip(("mesh", "mesh_raw"), meshes):
         v, f = read_mesh(path)
-        log.info("scene eval: %s (%d faces): sampling and distances", key, len(f))
+        log.info("scene eval: %s (%d faces): sampling its surface", key, len(f))
         pred = sample_surface(v, f, samples, rng)
+        log.info("scene eval: %s: distances of %d points to the true mesh and back", key, len(pred))
         result[key] = mesh_accuracy(pred, (v, f), truth[seen], (truth_v, truth_f))
     result.update(
         chamfer_m=result["mesh"]["chamfer_m"],

@@ -120,6 +120,7 @@ def mesh_and_height_map(
     """The scene_mesh stage: the raw mesh cleaned and simplified, and its height map; ``outputs``:
     mesh.ply, heightmap.npz and their figures (mesh.json)."""
     mesh_out, heightmap_out, stats_out = outputs
+    log.info("scene mesh: reading %s", mesh_raw)
     vertices, faces = read_mesh(mesh_raw)
     vertices, faces, stats = clean_and_simplify(vertices, faces, s.mesh["min_component_m"], s.mesh["target_faces"])
     grid = height_map(vertices, faces, s.heightmap["cell_m"], s.heightmap["max_above_floor_m"])
