@@ -99,7 +99,7 @@ class Renderer:
         rays = scene.create_rays_pinhole(
             o3d.core.Tensor(pixel_corner_intrinsics(K)), o3d.core.Tensor(invert(c2w).astype(np.float64)), width, height
         )
-        hit = scene.cast_rays(rays)
+        hit = scene.cast_rays(rays, nthreads=1)  # one thread: the rule's threads are render processes
         return rays.numpy().reshape(-1, 6), hit
 
     def _scene(self) -> o3d.t.geometry.RaycastingScene:
