@@ -34,6 +34,7 @@ from .room import build_room
 from .scan import write_scan
 from .sequence import camera_paths, plan_views, write_view
 
+log = logging.getLogger("capture4d")
 SKILL_OF_PHASE = {"walk": "follow", "sit": "sit", "climb": "climb"}
 # The laser dot's mean place on the floor, from the first marker (where the performer waits):
 # beside the performer's feet, where its wander can take it behind a leg in v1's view.
@@ -91,7 +92,7 @@ def generate_demo(data_root: str | Path, truth_root: str | Path, config: dict, w
     its frames rendered by ``workers`` processes side by side; the summary logged."""
     settings = DemoSettings(**{key: config[key] for key in CONFIG_KEYS}, workers=workers)
     summary = generate(data_root, truth_root, settings)
-    logging.getLogger("capture4d").info("demo capture: %s", summary)
+    log.info("demo capture: %s", summary)
 
 
 def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettings) -> dict:
@@ -105,6 +106,7 @@ def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettin
         # one-sequence demo's); every other one from a stream of its own.
         rng = np.random.default_rng(settings.seed if i == 0 else (settings.seed, i))
         room = build_room(settings.seed + i, variant=i)
+        log.info("demo capture: room %s built: %d textured objects", scene, len(room.objects))
         scene_dir = data_root / scene / "scene"
         sequences = [numbered(settings.sequence, j) for j in range(settings.sequences)]
         for folder in (scene_dir, *(data_root / scene / name for name in sequences)):
@@ -164,6 +166,7 @@ def write_sequence(
     # The performer: a plausible adult shape, the scripted motion solved by IK.
     betas = np.clip(rng.normal(0.0, 0.6, 10), -1.5, 1.5)
     plan, motion, body, whole = perform(model, betas, room, settings, variant)
+    log.info("demo capture: %s: the performer's motion solved (%d frames)", seq_dir.name, len(motion["transl"]))
     n = len(motion["transl"])
     paths = camera_paths(body["joints"][:, 0], settings.fps, room.size, rng)
     views = plan_views(paths, rng, drift_seed=settings.seed + variant)

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..geometry import look_at
 from ..io import write_image, write_json
+from ..logs import Progress
 from .render import Renderer, RenderPool
 from .room import Room
 
@@ -49,7 +50,9 @@ def write_scan(
     width, height = SCAN_SIZE
     frames = []
     rendered = renderer.frames((SCAN_K, c2w, width, height, None) for c2w in poses)
+    progress = Progress(f"demo capture: rendering the scan of {scene_dir.parent.name}", n_frames, unit="frames")
     for i, (c2w, frame) in enumerate(zip(poses, rendered)):
+        progress(i + 1)
         rgb = np.clip(frame.rgb + rng.normal(0, 2.0, frame.rgb.shape), 0, 255).astype(np.uint8)
         depth = frame.depth + rng.normal(0, 1, frame.depth.shape) * (0.002 + 0.003 * frame.depth)
         depth[(frame.depth <= 0) | (frame.depth > MAX_DEPTH_M)] = 0
