@@ -163,9 +163,9 @@ class _TriangleTexels:
 
     def shade(self, triangle: np.ndarray, normals: np.ndarray, rays: np.ndarray) -> np.ndarray:
         """:func:`_shade` of room hits (``rays`` (N, 6): origins, directions), from each normal's
-        one nonzero component: the room's
-        faces are axis-aligned, so their normals' other components are exactly zero and each
-        dot product is that component's product, the same number ``_shade`` computes."""
+        one nonzero component: the room's faces are axis-aligned, so their normals' other
+        components are exactly zero and each dot product is that component's product, the
+        same number ``_shade`` computes (tests/test_demo.py checks it bit for bit)."""
         axis = np.take(self.axis, triangle)
         flat = 3 * np.arange(len(triangle)) + axis
         normal = np.take(normals.reshape(-1), flat)

@@ -55,7 +55,6 @@ class Room:
     chair_seat: tuple[np.ndarray, np.ndarray]
     step_box: tuple[np.ndarray, np.ndarray]
     bed: tuple[np.ndarray, np.ndarray]
-    key: tuple[int, int] = (0, 0)  # build_room's arguments, which rebuild it
 
     def mesh(self) -> tuple[np.ndarray, np.ndarray]:
         verts: list[np.ndarray] = []
@@ -171,4 +170,4 @@ def build_room(seed: int = 0, variant: int = 0) -> Room:
     markers = {0: A([1.0, 2.4, 0.0]), 1: A([4.0 + 0.25 * (variant % 3), 2.0, 0.0])}
     for marker_id, position in markers.items():
         _print_marker(objects[0], marker_id, position[:2])
-    return Room(objects, (sx, sy, sz), markers, seat, step, bed, key=(seed, variant))
+    return Room(objects, (sx, sy, sz), markers, seat, step, bed)
