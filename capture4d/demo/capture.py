@@ -29,11 +29,12 @@ from ..sheet import write_markers, write_sequences
 from .look import Look
 from .motion import VARIANTS, demo_plan, solve_motion
 from .names import numbered
-from .render import PooledRenderer, Renderer, RenderPool
+from .render import Renderer, RenderPool
 from .room import build_room
 from .scan import write_scan
 from .sequence import camera_paths, plan_views, write_view
 
+log = logging.getLogger("capture4d")
 SKILL_OF_PHASE = {"walk": "follow", "sit": "sit", "climb": "climb"}
 # The laser dot's mean place on the floor, from the first marker (where the performer waits):
 # beside the performer's feet, where its wander can take it behind a leg in v1's view.
@@ -91,26 +92,26 @@ def generate_demo(data_root: str | Path, truth_root: str | Path, config: dict, w
     its frames rendered by ``workers`` processes side by side; the summary logged."""
     settings = DemoSettings(**{key: config[key] for key in CONFIG_KEYS}, workers=workers)
     summary = generate(data_root, truth_root, settings)
-    logging.getLogger("capture4d").info("demo capture: %s", summary)
+    log.info("demo capture: %s", summary)
 
 
 def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettings) -> dict:
     """Every scene and sequence of ``names.demo_rows``; the sheet; the ground truth. A summary per sequence."""
     data_root, truth_root = Path(data_root), Path(truth_root)
     rows, summary = [], {}
-    with RenderPool(settings.workers) as pool:  # forked first, before torch computes anything
-        model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
-        for i in range(settings.scenes):
-            scene = numbered(settings.scene, i)
-            # The first scene and its first sequence draw from the seed's own stream (the
-            # one-sequence demo's); every other one from a stream of its own.
-            rng = np.random.default_rng(settings.seed if i == 0 else (settings.seed, i))
-            room = build_room(settings.seed + i, variant=i)
-            renderer = pool.bind(Renderer(room))
-            scene_dir = data_root / scene / "scene"
-            sequences = [numbered(settings.sequence, j) for j in range(settings.sequences)]
-            for folder in (scene_dir, *(data_root / scene / name for name in sequences)):
-                shutil.rmtree(folder, ignore_errors=True)  # the demo owns them: no frame of an earlier run stays
+    model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
+    for i in range(settings.scenes):
+        scene = numbered(settings.scene, i)
+        # The first scene and its first sequence draw from the seed's own stream (the
+        # one-sequence demo's); every other one from a stream of its own.
+        rng = np.random.default_rng(settings.seed if i == 0 else (settings.seed, i))
+        room = build_room(settings.seed + i, variant=i)
+        log.info("demo capture: room %s built: %d textured objects", scene, len(room.objects))
+        scene_dir = data_root / scene / "scene"
+        sequences = [numbered(settings.sequence, j) for j in range(settings.sequences)]
+        for folder in (scene_dir, *(data_root / scene / name for name in sequences)):
+            shutil.rmtree(folder, ignore_errors=True)  # the demo owns them: no frame of an earlier run stays
+        with RenderPool(Renderer(room), settings.workers) as renderer:
             scan_poses = write_scan(room, renderer, scene_dir, settings.scan_frames, rng)
             write_scene_truth(room, truth_root / scene, scene, scan_poses)
             for j, sequence in enumerate(sequences):
@@ -153,7 +154,7 @@ def write_scene_truth(room, truth_scene: Path, scene: str, scan_poses: np.ndarra
 
 def write_sequence(
     room,
-    renderer: Renderer | PooledRenderer,
+    renderer: RenderPool,
     model: BodyModel,
     seq_dir: Path,
     truth_seq: Path,
@@ -165,6 +166,7 @@ def write_sequence(
     # The performer: a plausible adult shape, the scripted motion solved by IK.
     betas = np.clip(rng.normal(0.0, 0.6, 10), -1.5, 1.5)
     plan, motion, body, whole = perform(model, betas, room, settings, variant)
+    log.info("demo capture: %s: the performer's motion solved (%d frames)", seq_dir.name, len(motion["transl"]))
     n = len(motion["transl"])
     paths = camera_paths(body["joints"][:, 0], settings.fps, room.size, rng)
     views = plan_views(paths, rng, drift_seed=settings.seed + variant)
