@@ -12,8 +12,8 @@ import json
 # jobs the body waits for, from the scan and the views' detections through the cameras, the
 # scene's height map and markers, sync, triangulation and fit to the alignment, its evaluation
 # and the overlay; on 2 cores the demo's run is about as long as this chain. COLLIDERS: the
-# scene's long single-core CoACD job, beside the chain once it has a free core. The rest (scene
-# checks, reports, simulator exports) fill the gaps.
+# scene's long single-core CoACD job and its mesh check (scene_eval, which once ran alone at the
+# end), beside the chain once it has a free core. The rest (reports, simulator exports) fill the gaps.
 PRIORITY_CHAIN = 20
 PRIORITY_COLLIDERS = 10
 

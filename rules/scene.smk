@@ -169,7 +169,10 @@ rule scene_eval:
         "logs/{scene}/scene_eval.log",
     benchmark:
         "benchmarks/{scene}/scene_eval.tsv"
-    threads: 2
+    priority: PRIORITY_COLLIDERS
+    # One: two took 12.7 s against 14.0 (the demo, alone), and waited for both cores to be free,
+    # which on the demo's run was at its very end.
+    threads: 1
     resources:
         mem_mb=scaled(2000),
         runtime=scaled(15),
