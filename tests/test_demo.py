@@ -1,3 +1,7 @@
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -14,6 +18,11 @@ FPS = 30.0
 
 @pytest.fixture(scope="module")
 def performance():
+    return perform()
+
+
+def perform():
+    """The demo room and its performance: room, plan, motion, joints, feet."""
     room = build_room(0)
     model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
     betas = torch.zeros(10, dtype=torch.float64)
@@ -157,7 +166,11 @@ def test_other_sequences_of_a_demo_dataset_go_marker_to_marker_around_the_furnit
 
 @pytest.fixture(scope="module")
 def filmed(performance):
-    """A few of the demo's frames as the phones film them: the room and the performer."""
+    return film(performance)
+
+
+def film(performance):
+    """A few of the demo's frames as the phones film them: the room and the render jobs."""
     from capture4d.body.standin import build_standin
     from capture4d.demo.look import Look
     from capture4d.demo.sequence import SENSOR_SIZE, sensor_K
@@ -189,18 +202,39 @@ def filmed(performance):
     return room, jobs
 
 
-def test_render_workers_give_the_renderers_own_frames(filmed, monkeypatch):
-    from capture4d.demo.render import Renderer, RenderPool
+# In a fresh process on one OpenMP thread, as scripts/demo_capture.py runs the capture: a
+# process that has started OpenMP's thread pool (this one has) cannot fork render workers, whose
+# first ray cast would hang.
+POOLED_FRAMES = """
+import sys
+from capture4d.logs import limit_threads
+limit_threads(1)
+sys.path.insert(0, sys.argv[1])
+import numpy as np
+import test_demo
+from capture4d.demo.render import Renderer, RenderPool
+room, jobs = test_demo.film(test_demo.perform())
+renderer = Renderer(room)
+with RenderPool(renderer, 2) as pool:
+    pooled = list(pool.frames(jobs))
+alone = list(renderer.frames(jobs))
+assert all(frame.person.sum() > 500 for frame in alone), "the performer is not in view"
+for a, b in zip(alone, pooled, strict=True):
+    assert np.array_equal(a.rgb, b.rgb) and np.array_equal(a.depth, b.depth), "a pooled frame differs"
+    assert np.array_equal(a.person, b.person), "a pooled person mask differs"
+"""
 
-    room, jobs = filmed
-    renderer = Renderer(room)
-    monkeypatch.setenv("OMP_NUM_THREADS", "1")  # as scripts/demo_capture.py sets it
-    with RenderPool(renderer, 2) as pool:  # forked before this process casts a ray, as in the demo
-        pooled = list(pool.frames(jobs))
-    alone = list(renderer.frames(jobs))
-    assert all(frame.person.sum() > 500 for frame in alone)  # the performer is in view
-    for a, b in zip(alone, pooled, strict=True):
-        assert np.array_equal(a.rgb, b.rgb) and np.array_equal(a.depth, b.depth) and np.array_equal(a.person, b.person)
+
+def test_render_workers_give_the_renderers_own_frames():
+    tests = Path(__file__).parent
+    run = subprocess.run(
+        [sys.executable, "-c", POOLED_FRAMES, str(tests)],
+        cwd=tests.parent,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
 
 
 def test_room_shading_by_face_axis_is_the_general_shading(filmed):
