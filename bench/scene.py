@@ -127,10 +127,7 @@ def seven_scenes(folder: Path) -> None:
 
 
 def herzjesu(folder: Path) -> None:
-    truth = {}
-    for path in sorted((folder / "gt_dense_cameras").glob("*.camera")):
-        rows = np.loadtxt(path, max_rows=8)  # the 9th row, width and height, has two columns
-        truth[path.name.replace(".camera", "")] = (rows[0:3], rows[4:7], rows[7])  # K, R (c2w), centre
+    truth = _herzjesu_truth(folder)
     K = next(iter(truth.values()))[0]
     params = f"{K[0, 0]},{K[1, 1]},{K[0, 2]},{K[1, 2]}"
     with tempfile.TemporaryDirectory() as work:
@@ -145,8 +142,8 @@ def herzjesu(folder: Path) -> None:
         names.append(image.name)
         est_c.append(c2w[:3, 3])
         est_r.append(c2w[:3, :3])
-        gt_c.append(truth[image.name][2])
-        gt_r.append(truth[image.name][1])
+        gt_c.append(truth[image.name][1][:3, 3])
+        gt_r.append(truth[image.name][1][:3, :3])
     est_c, gt_c = np.array(est_c), np.array(gt_c)
     scale, rot, trans = umeyama(est_c, gt_c)
     centre_err = np.linalg.norm(scale * est_c @ rot.T + trans - gt_c, axis=1)
@@ -185,7 +182,7 @@ def _herzjesu_truth(folder: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Each photo's K and camera-to-world (``K R^T (X - C)``: R's columns are the camera's axes)."""
     truth = {}
     for path in sorted((folder / "gt_dense_cameras").glob("*.camera")):
-        rows = np.loadtxt(path, max_rows=8)
+        rows = np.loadtxt(path, max_rows=8)  # the 9th row, width and height, has two columns
         c2w = np.eye(4)
         c2w[:3, :3], c2w[:3, 3] = rows[4:7], rows[7]
         truth[path.name.replace(".camera", "")] = (rows[0:3], c2w)
