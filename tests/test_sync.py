@@ -119,6 +119,38 @@ def test_the_keypoints_give_the_offset_below_a_frame(true_offset):
     assert result["confidence"] > 0.5
 
 
+def _straight_walk(times: np.ndarray, seed: int) -> np.ndarray:
+    """17 joints (T, 17, 3) walking a straight line at 0.4 m/s and swinging once a second."""
+    rng = np.random.default_rng(seed)
+    offsets = rng.normal(0, 0.2, (17, 3)) * [1, 1, 0] + np.c_[np.zeros((17, 2)), np.linspace(0.1, 1.7, 17)]
+    phase = rng.uniform(0, 2 * np.pi, 17)
+    t = times[:, None] / 30.0
+    centre = np.stack([-1.5 + 0.4 * t[:, 0], np.zeros(len(t)), np.zeros(len(t))], 1)
+    swing = 0.12 * np.stack(
+        [np.sin(2 * np.pi * t + phase), np.zeros((len(t), 17)), 0.3 * np.cos(2 * np.pi * t + phase)], -1
+    )
+    return centre[:, None] + offsets + swing
+
+
+@pytest.mark.parametrize("true_offset", [-12.0, 9.0])
+def test_a_constant_epipolar_offset_does_not_move_the_keypoints_offset(true_offset):
+    """Still cameras, a walk in one direction, and view 2's landmarks all 15 px off (a calibration
+    error as pose2sim-s00-t02's cameras have): a time shift along the walk would cancel part of
+    that offset, which biased real pairs by 2-3 frames. The offset must be the same with and
+    without it."""
+    rng = np.random.default_rng(4)
+    n = 240
+    cams1 = np.tile(look_at(np.array([0.0, -3.5, 1.4]), np.array([0.0, 0, 1.0])), (n, 1, 1))
+    cams2 = np.tile(look_at(np.array([3.2, -2.0, 1.4]), np.array([0.0, 0, 1.0])), (n, 1, 1))
+    kp1 = _view(_straight_walk(np.arange(n, dtype=float), 4), cams1, rng, dropout=0.0)
+    kp2 = _view(_straight_walk(np.arange(n) - true_offset, 4), cams2, rng, dropout=0.0)
+    clean = keypoint_offset(kp1, kp2, K, cams1, K, cams2)["offset"]
+    kp2[..., 0] += 15.0
+    shifted = keypoint_offset(kp1, kp2, K, cams1, K, cams2)["offset"]
+    assert clean == pytest.approx(true_offset, abs=0.4)
+    assert shifted == pytest.approx(clean, abs=0.05)
+
+
 def test_the_keypoint_speed_baseline_finds_the_offset_of_still_cameras():
     """Pose2Sim's correlation of keypoint speeds, for whole frames, with still cameras."""
     rng = np.random.default_rng(5)

@@ -162,14 +162,24 @@ def _fundamental(K1: np.ndarray, c2w1: np.ndarray, K2: np.ndarray, c2w2: np.ndar
 
 
 def epipolar_px(keypoints1: np.ndarray, keypoints2: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """Sampson distance in pixels (n, J) of matched keypoints (n, J, >=2) under F (n, 3, 3)."""
+    """Signed Sampson distance in pixels (n, J) of matched keypoints (n, J, >=2) under F (n, 3, 3)."""
     x1 = np.concatenate([keypoints1[..., :2], np.ones(keypoints1.shape[:2] + (1,))], -1)
     x2 = np.concatenate([keypoints2[..., :2], np.ones(keypoints2.shape[:2] + (1,))], -1)
     Fx1 = np.einsum("nij,nkj->nki", F, x1)
     Ftx2 = np.einsum("nji,nkj->nki", F, x2)
-    num = np.einsum("nki,nki->nk", x2, Fx1) ** 2
+    num = np.einsum("nki,nki->nk", x2, Fx1)
     den = Fx1[..., 0] ** 2 + Fx1[..., 1] ** 2 + Ftx2[..., 0] ** 2 + Ftx2[..., 1] ** 2
-    return np.sqrt(num / np.maximum(den, 1e-12))
+    return num / np.sqrt(np.maximum(den, 1e-12))
+
+
+def _less_joint_median(error: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """``error`` (n, J) less each joint's median over the n frames, weighted by ``weight`` (n, J)."""
+    order = np.argsort(error, axis=0)
+    cumulative = np.cumsum(np.take_along_axis(weight, order, 0), axis=0)
+    # The first sorted entry that reaches half the weight (an unweighted one never does).
+    middle = np.argmax(cumulative >= 0.5 * cumulative[-1], axis=0)
+    median = np.take_along_axis(np.take_along_axis(error, order, 0), middle[None], 0)[0]
+    return error - np.where(cumulative[-1] > 0, median, 0.0)
 
 
 def _offsets(n1: int, n2: int, min_overlap: float) -> np.ndarray:
@@ -207,9 +217,10 @@ def keypoint_offset(
 ) -> dict:
     """The offset d (frames, below a frame) at which view 2's frame f + d and view 1's frame f
     show the same instant, from the performer's keypoints (T, J, 3) per raw frame of each view
-    and each view's camera-to-world per raw frame: the mean epipolar (Sampson) distance,
-    truncated at ``truncate_px``, weighted by confidence and by how fast the joint moves in
-    the images (up to ``truncate_px`` per frame), is smallest there. The minimum is refined
+    and each view's camera-to-world per raw frame: the mean epipolar (signed Sampson) distance,
+    less each joint's weighted median over the compared frames, truncated at ``truncate_px``,
+    weighted by confidence and by how fast the joint moves in the images (up to
+    ``truncate_px`` per frame), is smallest there. The minimum is refined
     by a parabola through its neighbours. ``confidence`` in [0, 1]: 1 - the minimum's cost over
     the next best local minimum's."""
     n1, n2 = len(keypoints1), len(keypoints2)
@@ -223,7 +234,11 @@ def keypoint_offset(
         weight = a[..., 2] * b[..., 2] * np.minimum(speed1[f1] + speed2[f1 + d], truncate_px)
         if weight.sum() <= 0:
             continue
-        error = np.minimum(epipolar_px(a, b, _fundamental(K1, c2w1[f1], K2, c2w2[f1 + d])), truncate_px)
+        # Each joint's constant epipolar offset (the calibration's error, or a landmark the
+        # detector places differently from the two sides) is no evidence of time: a wrong
+        # offset can only partly cancel it, which biased real pairs by 2-3 frames.
+        error = _less_joint_median(epipolar_px(a, b, _fundamental(K1, c2w1[f1], K2, c2w2[f1 + d])), weight)
+        error = np.minimum(np.abs(error), truncate_px)
         cost[k] = float((weight * error).sum() / weight.sum())
     if np.isnan(cost).all():
         raise ValueError("no frame where both views see a keypoint, at any offset")
