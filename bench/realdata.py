@@ -162,6 +162,55 @@ def flat_floor(joints: np.ndarray, valid: np.ndarray, cell_m: float = 0.1) -> di
     return {"height": np.full((len(y), len(x)), floor), "x": x, "y": y, "cell_m": np.float64(cell_m), "floor_z": floor}
 
 
+def reference_subsets(keypoints: np.ndarray, P_all: np.ndarray, reference: np.ndarray) -> tuple[list, np.ndarray]:
+    """Which cameras the reference was triangulated from, per joint-frame: of the plain weighted
+    DLTs of every subset of two or more cameras, the one nearest the reference. The subsets,
+    their errors (S, T, J) in mm, and the index of the nearest (T, J)."""
+    cameras = range(len(P_all))
+    subsets = [s for n in range(2, len(P_all) + 1) for s in itertools.combinations(cameras, n)]
+    errors = np.stack(
+        [
+            np.linalg.norm(
+                dlt(P_all[list(s)], keypoints[list(s), ..., :2], keypoints[list(s), ..., 2]) - reference, axis=-1
+            )
+            for s in subsets
+        ]
+    )
+    return subsets, 1000 * errors
+
+
+def reference_check(person: str, keypoints: np.ndarray, P_all: np.ndarray, reference: np.ndarray, truth) -> tuple:
+    """How far the all-camera weighted DLT is from the reference, the share of joint-frames some
+    camera was left out of it (Pose2Sim drops a camera whose reprojection error is too large),
+    and the reference's mean reprojection offset in each camera (px; the cameras' mutual
+    inconsistency, which no two of them can see)."""
+    subsets, errors = reference_subsets(keypoints, P_all, reference)
+    nearest = np.where(np.isfinite(errors), errors, np.inf).argmin(0)
+    every = errors[-1][truth]
+    offsets = []
+    for c, P in enumerate(P_all):
+        seen = truth & (keypoints[c, ..., 2] > 0)
+        X = np.concatenate([reference, np.ones(reference.shape[:-1] + (1,))], -1)[seen]
+        x = X @ P[0].T
+        offsets.append(np.linalg.norm((x[:, :2] / x[:, 2:] - keypoints[c][seen][:, :2]).mean(0)))
+    row = (
+        person,
+        median(every[np.isfinite(every)]),
+        100 * float(np.mean(every < 1.0)),
+        100 * float(np.mean(nearest[truth] != len(subsets) - 1)),
+        " ".join(f"{o:.1f}" for o in offsets),
+    )
+    return row, subsets, nearest
+
+
+def worst_left_out(pair, e_dlt_all: np.ndarray, same: np.ndarray, subsets: list, nearest: np.ndarray) -> float:
+    """Share (%) of the plain DLT's worst tenth of joint-frames where the reference left out one
+    of the pair's own cameras: there one of the pair's detections is what the others disagree with."""
+    worst = same & (e_dlt_all > np.percentile(e_dlt_all[same], 90))
+    left_out = np.array([not set(pair) <= set(s) for s in subsets])[nearest]
+    return 100 * float(left_out[worst].mean())
+
+
 def fitted_keypoints(result: dict, P: np.ndarray, config: dict) -> np.ndarray:
     """(T, 23, 3) the keypoints of the body fit_body would fit to this triangulation."""
     section = config["fit"]
@@ -322,7 +371,7 @@ def main() -> None:
     config = yaml.safe_load((ROOT / "config.yaml").read_text())
     cams = read_calibration(args.data / "calibration.toml")
     before = load_before(args.before) if args.before else None
-    rows, speed, varying, fitted = [], [], [], []
+    rows, speed, varying, fitted, checks, left_out = [], [], [], [], [], []
     for person in (0, 1):
         keypoints, shift = read_detections(args.data, cams, person)
         reference = read_reference(args.data / "reference" / f"P{person + 1}.trc")
@@ -332,6 +381,8 @@ def main() -> None:
         P_all = np.stack([np.tile(c["K"] @ c["Rt"], (frames, 1, 1)) for c in cams])
         truth = np.zeros(reference.shape[:2], bool)
         truth[:, JOINTS] = np.isfinite(reference[:, JOINTS]).all(-1)
+        check, subsets, nearest = reference_check(f"P{person + 1}", keypoints, P_all, reference, truth)
+        checks.append(check)
         for pair in itertools.combinations(range(len(cams)), 2):
             kp, P = keypoints[list(pair)], P_all[list(pair)]
             plain = dlt(P, kp[..., :2], kp[..., 2])
@@ -343,6 +394,14 @@ def main() -> None:
                 triangulate(kp, P, FPS, settings(config))
                 timings.append(time.perf_counter() - start)
             e_dlt, e_new = errors_mm(plain, reference, same), errors_mm(result["joints"], reference, same)
+            e_dlt_all = 1000 * np.linalg.norm(plain - reference, axis=-1)
+            left_out.append(
+                (
+                    f"{pair[0] + 1}-{pair[1] + 1}",
+                    f"P{person + 1}",
+                    worst_left_out(pair, e_dlt_all, same, subsets, nearest),
+                )
+            )
             row = [
                 f"{pair[0] + 1}-{pair[1] + 1}",
                 f"P{person + 1}",
@@ -420,6 +479,19 @@ def main() -> None:
     ]
     if before is not None:
         header += ["before_med_mm", "before_p90_mm", "before_cov_%"]
+    print_table(
+        "What the reference is: the plain weighted DLT of all 4 cameras against it, the share of joint-frames "
+        "a subset of the cameras reproduces better (Pose2Sim left a camera out), and its mean reprojection "
+        "offset in each camera",
+        ("person", "dlt4_med_mm", "dlt4_within_1mm_%", "camera_left_out_%", "offset_px_cam1..4"),
+        checks,
+    )
+    print_table(
+        "The plain DLT's worst tenth of joint-frames of each pair: the share where the reference left out one "
+        "of the pair's own cameras (a detection the other two cameras disagree with, and the pair cannot tell)",
+        ("pair", "person", "worst_left_out_%"),
+        left_out,
+    )
     print_table(
         "Two-view triangulation against the 4-camera reference (errors on the joint-frames the plain DLT "
         "has; new_med_extra_mm: on the new method's joint-frames the plain DLT lacks; dlt_constant_mm: the plain "
