@@ -12,6 +12,12 @@ all cameras) on the 19 keypoints both layouts have. Errors are taken on the same
 joint-frames: those the plain DLT triangulates. Coverage: the share of the reference's
 joint-frames a method keeps (the plain DLT: those both views detect).
 
+First, what the reference is: the plain weighted DLT of all four cameras reproduces it (a
+camera left out where Pose2Sim dropped one as inconsistent), so each pair's error against it
+is the pair's disagreement with the other two cameras: a constant part (each camera's own
+calibration offset) no method on two views can see, and, in a pair's worst joint-frames, a
+detection the other cameras outvoted.
+
 Throughput on two cameras (frames/s): warm (best of 5) and the first call in a fresh
 process (imports timed apart), beside Pose2Sim's ``triangulate_all`` on the same two cameras
 and person (its own reading of the JSON files included), when ``--pose2sim`` names a Python
