@@ -692,6 +692,7 @@ def refine_cameras(
     robust_px: float = 2.0,
     keypoint_rows: list[np.ndarray] | None = None,
     points_per_frame: int = 150,
+    tolerance: float = 1e-6,
 ) -> tuple[list[np.ndarray], dict]:
     """Refine every view's yaw, translation and drift (centre offset and rotation knots) together on
 
@@ -703,7 +704,9 @@ def refine_cameras(
       by ``human_weight`` (detections are noisier than SIFT points); keypoint frame ``i``
       is row ``keypoint_rows[v][i]`` of view ``v``'s trajectory (default: row ``i``),
 
-    robustly (soft L1, pixels), with the drift kept smooth. Returns the cameras per view
+    robustly (soft L1, pixels), with the drift kept smooth, until a step gains less than
+    ``tolerance`` of the cost (scipy's default, 1e-8, ran the demo to the 50-step cap, 10 s
+    more, with no camera moving by more than 0.02 mm after the seventh step). Returns the cameras per view
     (one per row of its ``phone_c2w``) and a report of the residuals before and after.
     """
     from scipy.optimize import least_squares
@@ -727,6 +730,7 @@ def refine_cameras(
         f_scale=robust_px,
         x_scale="jac",
         max_nfev=50,
+        ftol=tolerance,
         jac_sparsity=problem.sparsity(len(start)),
     )
     log.info("refine_cameras: %d steps, %d Jacobians: %s", result.nfev, result.njev, result.message)
