@@ -119,14 +119,14 @@ def test_the_keypoints_give_the_offset_below_a_frame(true_offset):
     assert result["confidence"] > 0.5
 
 
-def _straight_walk(times: np.ndarray, seed: int) -> np.ndarray:
-    """17 joints (T, 17, 3) walking a straight line at 0.4 m/s and swinging once a second."""
+def _straight_walk(times: np.ndarray, seed: int, swing_m: float = 0.12) -> np.ndarray:
+    """17 joints (T, 17, 3) walking a straight line at 0.4 m/s and swinging ``swing_m`` once a second."""
     rng = np.random.default_rng(seed)
     offsets = rng.normal(0, 0.2, (17, 3)) * [1, 1, 0] + np.c_[np.zeros((17, 2)), np.linspace(0.1, 1.7, 17)]
     phase = rng.uniform(0, 2 * np.pi, 17)
     t = times[:, None] / 30.0
     centre = np.stack([-1.5 + 0.4 * t[:, 0], np.zeros(len(t)), np.zeros(len(t))], 1)
-    swing = 0.12 * np.stack(
+    swing = swing_m * np.stack(
         [np.sin(2 * np.pi * t + phase), np.zeros((len(t), 17)), 0.3 * np.cos(2 * np.pi * t + phase)], -1
     )
     return centre[:, None] + offsets + swing
@@ -149,6 +149,18 @@ def test_a_constant_epipolar_offset_does_not_move_the_keypoints_offset(true_offs
     shifted = keypoint_offset(kp1, kp2, K, cams1, K, cams2)["offset"]
     assert clean == pytest.approx(true_offset, abs=0.4)
     assert shifted == pytest.approx(clean, abs=0.05)
+
+
+def test_a_rigid_glide_gives_no_confident_offset():
+    """Every joint at one constant velocity: a time shift is then a constant epipolar offset per
+    joint, which the estimate discounts, so it must say it does not know (the cue decides)."""
+    rng = np.random.default_rng(1)
+    n = 240
+    cams1 = np.tile(look_at(np.array([0.0, -3.5, 1.4]), np.array([0.0, 0, 1.0])), (n, 1, 1))
+    cams2 = np.tile(look_at(np.array([3.2, -2.0, 1.4]), np.array([0.0, 0, 1.0])), (n, 1, 1))
+    kp1 = _view(_straight_walk(np.arange(n, dtype=float), 1, swing_m=0.0), cams1, rng, dropout=0.0)
+    kp2 = _view(_straight_walk(np.arange(n) - 9.0, 1, swing_m=0.0), cams2, rng, dropout=0.0)
+    assert keypoint_offset(kp1, kp2, K, cams1, K, cams2)["confidence"] < 0.05
 
 
 def test_the_keypoint_speed_baseline_finds_the_offset_of_still_cameras():
