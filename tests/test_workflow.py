@@ -167,7 +167,8 @@ def test_unannotated_sync_stops_with_the_proposal(demo_run, tmp_path):
     log = (tmp_path / "logs/demo/seq0/sync_views.log").read_text()
     assert re.search(
         r"field 'v2_start'\): not annotated yet; the cue vanishes at v1 37, v2 22 \(v2 - v1 = -15\); "
-        r"the keypoints agree best at v2 - v1 = [-+]\d+\.\d\d \(evidence: logs/demo/seq0/sync_evidence.png\)",
+        r"the keypoints agree best at v2 - v1 = [-+]\d+\.\d\d \(confidence \d\.\d\d\) "
+        r"\(evidence: logs/demo/seq0/sync_evidence.png\)",
         log,
     )
     assert (tmp_path / "logs/demo/seq0/sync_evidence.png").stat().st_size > 0  # kept by the failed job

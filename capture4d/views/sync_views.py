@@ -133,7 +133,8 @@ def sync_views(
     agree = abs(agreement) <= settings.max_estimate_gap_frames
     both = (
         f"the cue vanishes at v1 {proposals['v1']['start']}, v2 {proposals['v2']['start']} (v2 - v1 = "
-        f"{cue_offset:+d}); the keypoints agree best at v2 - v1 = {by_keypoints['offset']:+.2f}"
+        f"{cue_offset:+d}); the keypoints agree best at v2 - v1 = {by_keypoints['offset']:+.2f} "
+        f"(confidence {by_keypoints['confidence']:.2f})"
     )
     where = f"{sheet_path} (scene {scene!r}, sequence {sequence!r}"
     if not agree:
