@@ -680,6 +680,19 @@ class _JointRefinement:
             out[f"human_two_view_px_{tag}"] = float(np.median(self.human_errors(cams)))
         return out
 
+    def heading_corrections_deg(self, per_view: list[np.ndarray]) -> list[list[float]]:
+        """Each view's drift correction of the heading over its trajectory: [lowest, highest] in degrees."""
+        headings = (
+            offsets_at(f.parameters["knots"], x[4 + 3 * k :].reshape(-1, 3), t)[:, 2]
+            for f, x, k, t in zip(self.fits, per_view, self.n_knots, self.times)
+        )
+        return [[float(np.degrees(h.min())), float(np.degrees(h.max()))] for h in headings]
+
+
+# refine_cameras stops once a step gains less than this share of its cost: scipy's default
+# (1e-8) ran the demo to its 50-step cap, 10 s more, no camera moving 0.02 mm after step 7.
+REFINE_TOLERANCE = 1e-6
+
 
 def refine_cameras(
     fits: list[ViewFit],
@@ -692,7 +705,6 @@ def refine_cameras(
     robust_px: float = 2.0,
     keypoint_rows: list[np.ndarray] | None = None,
     points_per_frame: int = 150,
-    tolerance: float = 1e-6,
 ) -> tuple[list[np.ndarray], dict]:
     """Refine every view's yaw, translation and drift (centre offset and rotation knots) together on
 
@@ -705,9 +717,8 @@ def refine_cameras(
       is row ``keypoint_rows[v][i]`` of view ``v``'s trajectory (default: row ``i``),
 
     robustly (soft L1, pixels), with the drift kept smooth, until a step gains less than
-    ``tolerance`` of the cost (scipy's default, 1e-8, ran the demo to the 50-step cap, 10 s
-    more, with no camera moving by more than 0.02 mm after the seventh step). Returns the cameras per view
-    (one per row of its ``phone_c2w``) and a report of the residuals before and after.
+    REFINE_TOLERANCE of the cost. Returns the cameras per view (one per row of its
+    ``phone_c2w``) and a report of the residuals before and after.
     """
     from scipy.optimize import least_squares
 
@@ -730,18 +741,12 @@ def refine_cameras(
         f_scale=robust_px,
         x_scale="jac",
         max_nfev=50,
-        ftol=tolerance,
+        ftol=REFINE_TOLERANCE,
         jac_sparsity=problem.sparsity(len(start)),
     )
     log.info("refine_cameras: %d steps, %d Jacobians: %s", result.nfev, result.njev, result.message)
     summary.update(problem.report(result.x, "after"))
     per_view = np.split(result.x, problem.splits)
     summary["yaw_deg"] = [float(np.degrees(x[0])) for x in per_view]
-    summary["heading_correction_deg"] = [
-        [float(np.degrees(h.min())), float(np.degrees(h.max()))]
-        for h in (
-            offsets_at(f.parameters["knots"], x[4 + 3 * k :].reshape(-1, 3), t)[:, 2]
-            for f, x, k, t in zip(fits, per_view, problem.n_knots, problem.times)
-        )
-    ]
+    summary["heading_correction_deg"] = problem.heading_corrections_deg(per_view)
     return [_view_cameras(fit, x, t) for fit, x, t in zip(fits, per_view, problem.times)], summary
