@@ -169,9 +169,9 @@ def flat_floor(joints: np.ndarray, valid: np.ndarray, cell_m: float = 0.1) -> di
 
 
 def reference_subsets(keypoints: np.ndarray, P_all: np.ndarray, reference: np.ndarray) -> tuple[list, np.ndarray]:
-    """Which cameras the reference was triangulated from, per joint-frame: of the plain weighted
-    DLTs of every subset of two or more cameras, the one nearest the reference. The subsets,
-    their errors (S, T, J) in mm, and the index of the nearest (T, J)."""
+    """The plain weighted DLT of every subset of two or more cameras against the reference (the
+    nearest per joint-frame tells which cameras the reference was triangulated from): the
+    subsets, and their errors (S, T, J) in mm."""
     cameras = range(len(P_all))
     subsets = [s for n in range(2, len(P_all) + 1) for s in itertools.combinations(cameras, n)]
     errors = np.stack(
