@@ -22,7 +22,7 @@ if DEMO["enabled"]:
             "logs/demo_capture.log",
         benchmark:
             "benchmarks/demo_capture.tsv"
-        threads: 2  # render processes side by side, forked once the room is built (README: 61 s on 2, 74 s on 1)
+        threads: 2  # render processes side by side, forked once the room is built (README: the rule alone 81.7 s on 2, 86.5 s on 1)
         resources:
             mem_mb=scaled(3000),
             runtime=scaled(10 + 15 * len(SEQUENCES)),  # 2 min a sequence on the demo's 2 cores
