@@ -16,7 +16,9 @@ First, what the reference is: the plain weighted DLT of all four cameras reprodu
 camera left out where Pose2Sim dropped one as inconsistent), so each pair's error against it
 is the pair's disagreement with the other two cameras: a constant part (each camera's own
 calibration offset) no method on two views can see, and, in a pair's worst joint-frames, a
-detection the other cameras outvoted.
+detection the other cameras outvoted. Those detections are shown beside the kept ones: how far
+they lie from the reference and whether they jump in time (they do not: a temporal prior
+cannot tell them from motion).
 
 Throughput on two cameras (frames/s): warm (best of 5) and the first call in a fresh
 process (imports timed apart), beside Pose2Sim's ``triangulate_all`` on the same two cameras
@@ -43,18 +45,21 @@ import sys
 import tempfile
 import time
 import tomllib
+import warnings
 from pathlib import Path
 
 import cv2
 import numpy as np
 import torch
 import yaml
+from scipy.ndimage import uniform_filter1d
 
 from _common import ROOT, SHARED_DATA, print_table
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import load_body_model
 from capture4d.body.skeleton import KEYPOINT_INDEX
-from capture4d.geometry import dlt
+from capture4d.geometry import dlt, project_points
+from capture4d.human.evaluate import FAST_S
 from capture4d.human.fit import FitWeights, fit, keypoint_weights
 from capture4d.human.stance import StanceSettings, foot_contact
 from capture4d.human.triangulate import Settings, triangulate
@@ -155,6 +160,59 @@ def varying_errors_mm(joints: np.ndarray, reference: np.ndarray, mask: np.ndarra
             offsets = joints[mask[:, j], j] - reference[mask[:, j], j]
             parts.append(np.linalg.norm(offsets - offsets.mean(0), axis=-1))
     return 1000 * np.concatenate(parts)
+
+
+def fast_errors_mm(joints: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Each joint-frame's error less its running mean over ``FAST_S`` (each joint's joint-frames in
+    time order): the part that changes from frame to frame (jitter, a detection wrong for a frame or
+    two), which a temporal prior removes; what changes more slowly it cannot tell from motion."""
+    window = round(FAST_S * FPS) | 1
+    parts = []
+    for j in JOINTS:
+        if mask[:, j].any():
+            offsets = joints[mask[:, j], j] - reference[mask[:, j], j]
+            parts.append(np.linalg.norm(offsets - uniform_filter1d(offsets, window, axis=0, mode="nearest"), axis=-1))
+    return 1000 * np.concatenate(parts)
+
+
+def outvoted_detections(person: str, keypoints, P_all, reference, truth, subsets, nearest) -> list[tuple]:
+    """Per camera, the detections the reference left out (the other cameras outvoted them) beside
+    those it kept: how far each lies from the reference's reprojection, how far from its own
+    track's median over ``FAST_S`` (a detection wrong for a frame or two stands out there), and
+    how many frames in a row a joint stays left out."""
+    rows = []
+    window = round(FAST_S * FPS) | 1
+    for c in range(len(P_all)):
+        seen = truth & (keypoints[c, ..., 2] > 0)
+        out = seen & np.array([c not in s for s in subsets])[nearest]
+        offset = np.linalg.norm(project_points(P_all[c], np.nan_to_num(reference)) - keypoints[c, ..., :2], axis=-1)
+        track = np.where(seen[..., None], keypoints[c, ..., :2], np.nan)
+        padded = np.pad(track, ((window // 2, window // 2), (0, 0), (0, 0)), mode="edge")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # joints missing in a whole window
+            own = np.nanmedian(np.lib.stride_tricks.sliding_window_view(padded, window, axis=0), axis=-1)
+        change = np.linalg.norm(keypoints[c, ..., :2] - own, axis=-1)
+        runs = [
+            len(r)
+            for j in range(out.shape[1])
+            for r in np.split(out[:, j], np.flatnonzero(np.diff(out[:, j])) + 1)
+            if r[0]
+        ]
+        kept = seen & ~out
+        rows.append(
+            (
+                person,
+                f"cam{c + 1}",
+                int(out.sum()),
+                median(offset[out]),
+                median(offset[kept]),
+                median(change[out]),
+                median(change[kept]),
+                median(np.array(runs)),
+                max(runs, default=0),
+            )
+        )
+    return rows
 
 
 def flat_floor(joints: np.ndarray, valid: np.ndarray, cell_m: float = 0.1) -> dict:
@@ -377,7 +435,7 @@ def main() -> None:
     config = yaml.safe_load((ROOT / "config.yaml").read_text())
     cams = read_calibration(args.data / "calibration.toml")
     before = load_before(args.before) if args.before else None
-    rows, speed, varying, fitted, checks, left_out = [], [], [], [], [], []
+    rows, speed, varying, fitted, checks, left_out, outvoted = [], [], [], [], [], [], []
     for person in (0, 1):
         keypoints, shift = read_detections(args.data, cams, person)
         reference = read_reference(args.data / "reference" / f"P{person + 1}.trc")
@@ -389,6 +447,7 @@ def main() -> None:
         truth[:, JOINTS] = np.isfinite(reference[:, JOINTS]).all(-1)
         check, subsets, nearest = reference_check(f"P{person + 1}", keypoints, P_all, reference, truth)
         checks.append(check)
+        outvoted += outvoted_detections(f"P{person + 1}", keypoints, P_all, reference, truth, subsets, nearest)
         for pair in itertools.combinations(range(len(cams)), 2):
             kp, P = keypoints[list(pair)], P_all[list(pair)]
             plain = dlt(P, kp[..., :2], kp[..., 2])
@@ -433,6 +492,7 @@ def main() -> None:
                 varying_errors_mm(plain, reference, same),
                 varying_errors_mm(result["joints"], reference, same),
             )
+            f_dlt, f_new = fast_errors_mm(plain, reference, same), fast_errors_mm(result["joints"], reference, same)
             varying.append(
                 (
                     f"{pair[0] + 1}-{pair[1] + 1}",
@@ -443,6 +503,9 @@ def main() -> None:
                     np.percentile(v_new, 90),
                     np.median(v_new) / np.median(v_dlt),
                     np.percentile(v_new, 90) / np.percentile(v_dlt, 90),
+                    np.median(f_dlt),
+                    np.median(f_new),
+                    np.median(f_new) / np.median(f_dlt),
                 )
             )
             speed.append((f"{pair[0] + 1}-{pair[1] + 1}", f"P{person + 1}", frames / min(timings)))
@@ -499,6 +562,23 @@ def main() -> None:
         left_out,
     )
     print_table(
+        "The detections the reference left out, per camera, beside those it kept (px): their distance from "
+        f"the reference's reprojection, their change from their own track's median over {FAST_S:.2f} s (a "
+        "detection wrong for a frame or two stands out there), and the frames in a row a joint stays left out",
+        (
+            "person",
+            "camera",
+            "left_out",
+            "out_offset_px",
+            "kept_offset_px",
+            "out_change_px",
+            "kept_change_px",
+            "run_median",
+            "run_max",
+        ),
+        outvoted,
+    )
+    print_table(
         "Two-view triangulation against the 4-camera reference (errors on the joint-frames the plain DLT "
         "has; new_med_extra_mm: on the new method's joint-frames the plain DLT lacks; dlt_constant_mm: the plain "
         "DLT's error that is the same in every frame, see constant_part_mm)",
@@ -511,7 +591,8 @@ def main() -> None:
     )
     print_table(
         "The varying part: each joint's error less its mean over the trial (what the reference's own "
-        "per-joint offset leaves to a method), same joint-frames",
+        "per-joint offset leaves to a method), same joint-frames; and its fast part, less its running mean "
+        f"over {FAST_S:.2f} s (what a temporal prior removes)",
         (
             "pair",
             "person",
@@ -521,6 +602,9 @@ def main() -> None:
             "new_var_p90_mm",
             "var_med_ratio",
             "var_p90_ratio",
+            "dlt_fast_med_mm",
+            "new_fast_med_mm",
+            "fast_med_ratio",
         ),
         varying,
     )

@@ -67,7 +67,7 @@ def test_keypoints_are_measured_against_the_dlt_floor_on_the_keypoints_found():
     estimates["perfect"][:, ~found] = 10.0
     floor_points = m.dlt(P, keypoints2d[..., :2], keypoints2d[..., 2])
     estimates["halfway"] = 0.5 * (truth + floor_points)
-    report = m.keypoints_against_floor(estimates, keypoints2d, P, truth, found)
+    report = m.keypoints_against_floor(estimates, keypoints2d, P, truth, found, fps=30.0)
     assert len(report["keypoints"]) == 21 and report["dlt_true_cameras"]["coverage"] == 1.0
     assert report["dlt_true_cameras"]["median_mm"] > 1.0
     assert report["perfect"]["median_mm"] == pytest.approx(0, abs=1e-9)
@@ -85,9 +85,24 @@ def test_an_offset_that_turns_with_the_body_is_its_constant_part():
     offset = np.zeros((23, 3))
     offset[m.KEYPOINTS.index("left_hip")] = [0.03, 0.0, 0.04]  # a detector's hip 5 cm up and in
     moved = truth + np.einsum("tki,jk->tji", frames, offset)  # the offset in each frame's body axes
-    constant, varying = m.constant_and_varying_mm(moved, truth, frames)
-    assert constant == pytest.approx(50.0 / 23, rel=1e-6) and varying == pytest.approx(0.0, abs=1e-9)
+    parts = m.error_parts_mm(moved, truth, frames, fps=30.0)
+    assert parts["constant_mm"] == pytest.approx(50.0 / 23, rel=1e-6)
+    assert parts["varying_mm"] == pytest.approx(0.0, abs=1e-9) and parts["fast_mm"] == pytest.approx(0.0, abs=1e-9)
     rng = np.random.default_rng(0)
     noisy = truth + rng.normal(0, 0.01, truth.shape)
-    constant, varying = m.constant_and_varying_mm(noisy, truth, frames)
-    assert constant < 2.0 and 12.0 < varying < 20.0  # 10 mm per axis: about 16 mm per joint
+    parts = m.error_parts_mm(noisy, truth, frames, fps=30.0)
+    assert parts["constant_mm"] < 2.0 and 12.0 < parts["varying_mm"] < 20.0  # 10 mm per axis: about 16 mm per joint
+    # White noise is fast: a running mean over 5 frames keeps a fifth of its variance, so about 0.9 of it is fast.
+    assert 0.8 < parts["fast_mm"] / parts["varying_mm"] < 0.95
+
+
+def test_an_error_that_drifts_over_seconds_is_slow_not_fast():
+    truth = _motion(240)[:, :23]
+    frames = m._body_frames(truth)
+    t = np.arange(len(truth)) / 30.0
+    # 2 cm with a period of 4 s: a landmark the detector places differently as the pose changes
+    drift = 0.02 * np.sin(2 * np.pi * t / 4.0)
+    moved = truth + drift[:, None, None] * np.array([1.0, 0.0, 0.0])
+    moved[100:103, 5] = np.nan  # a joint missing for a few frames is left out, not counted as an error
+    parts = m.error_parts_mm(moved, truth, frames, fps=30.0)
+    assert parts["varying_mm"] > 10.0 and parts["fast_mm"] < 0.05 * parts["varying_mm"]

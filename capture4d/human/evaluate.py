@@ -18,7 +18,10 @@ evaluation code), camera errors, and synchronisation error.
   small toes: a keypoint never seen is filled, not measured). Each error is also split into its
   part that is the same in every frame in the body's own frame (the detector placing a
   landmark elsewhere than the truth's definition, e.g. BlazePose's hips: no triangulation
-  removes it) and the rest, which a method can remove.
+  removes it) and the rest, and of the rest the part that changes within ``FAST_S`` (jitter, a
+  wrong detection in a frame or two: what a temporal prior removes); what changes more slowly
+  is the detector placing a landmark differently as the pose changes, which two views cannot
+  see either.
 """
 
 from __future__ import annotations
@@ -26,11 +29,13 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from scipy.ndimage import uniform_filter1d
 
 from ..body.skeleton import KEYPOINTS
 from ..geometry import dlt, project, rotation_angle_deg, umeyama
 
 CHUNK = 100
+FAST_S = 1 / 6  # an error that changes within this (5 frames at 30 fps) is "fast"
 # Joint groups of the KEYPOINTS layout for the detector's 2D error.
 KEYPOINT_GROUPS = {
     "face": KEYPOINTS[:5],
@@ -190,31 +195,48 @@ def _body_frames(truth: np.ndarray) -> np.ndarray:
     return np.stack([across, np.cross(up, across), up], 1)
 
 
-def constant_and_varying_mm(points: np.ndarray, truth: np.ndarray, frames: np.ndarray) -> tuple[float, float]:
-    """Errors (T, J, 3) in the body ``frames`` (T, 3, 3): the mean over joints of each joint's
-    mean error vector (the part that is the same in every frame), and the mean remaining error."""
+def error_parts_mm(points: np.ndarray, truth: np.ndarray, frames: np.ndarray, fps: float) -> dict:
+    """Errors (T, J, 3) in the body ``frames`` (T, 3, 3): ``constant_mm``, the mean over joints of
+    each joint's mean error vector (the part that is the same in every frame); ``varying_mm``, the
+    mean remaining error; ``fast_mm``, the mean of what remains of that after its running mean over
+    ``FAST_S`` (the part a temporal prior can remove)."""
     errors = np.einsum("tik,tjk->tji", frames, points - truth)
     constant = np.nanmean(errors, axis=0)
-    return (
-        float(np.nanmean(np.linalg.norm(constant, axis=-1)) * 1000),
-        float(np.nanmean(np.linalg.norm(errors - constant, axis=-1)) * 1000),
-    )
+    varying = errors - constant
+    window = max(1, round(FAST_S * fps)) | 1  # odd: centred on its frame
+    seen = np.isfinite(varying).astype(float)  # a running mean over the frames that have a point
+    with np.errstate(invalid="ignore", divide="ignore"):
+        slow = uniform_filter1d(np.nan_to_num(varying), window, axis=0, mode="nearest") / uniform_filter1d(
+            seen, window, axis=0, mode="nearest"
+        )
+    fast = varying - slow
+    return {
+        "constant_mm": float(np.nanmean(np.linalg.norm(constant, axis=-1)) * 1000),
+        "varying_mm": float(np.nanmean(np.linalg.norm(varying, axis=-1)) * 1000),
+        "fast_mm": float(np.nanmean(np.linalg.norm(fast, axis=-1)) * 1000),
+    }
 
 
 def keypoints_against_floor(
-    estimates: dict[str, np.ndarray], keypoints2d: np.ndarray, truth_P: np.ndarray, truth: np.ndarray, found: np.ndarray
+    estimates: dict[str, np.ndarray],
+    keypoints2d: np.ndarray,
+    truth_P: np.ndarray,
+    truth: np.ndarray,
+    found: np.ndarray,
+    fps: float,
 ) -> dict:
     """Each of ``estimates`` (name -> (T, J, 3) keypoints) and the floor, a per-frame weighted DLT
     of the same 2D keypoints (V, T, J, 3: x, y, confidence) through the true projections
     ``truth_P`` (V, T, 3, 4), against the truth (T, J, 3) on the keypoints ``found`` (J,) by the
-    detector; with each estimate's W-MPJPE, median and varying part as a ratio of the floor's."""
+    detector (``fps``: the frame rate); with each estimate's W-MPJPE, median, varying and fast
+    part as a ratio of the floor's."""
     floor = dlt(truth_P, keypoints2d[..., :2], keypoints2d[..., 2])
     frames = _body_frames(truth)
 
     def errors_of(points):
-        errors = keypoint_errors(points[:, found], truth[:, found])
-        errors["constant_mm"], errors["varying_mm"] = constant_and_varying_mm(points[:, found], truth[:, found], frames)
-        return errors
+        return keypoint_errors(points[:, found], truth[:, found]) | error_parts_mm(
+            points[:, found], truth[:, found], frames, fps
+        )
 
     report: dict[str, Any] = {
         "keypoints": [name for name, f in zip(KEYPOINTS, found) if f],
@@ -225,5 +247,6 @@ def keypoints_against_floor(
         errors["w_mpjpe_to_floor"] = errors["w_mpjpe_mm"] / report["dlt_true_cameras"]["w_mpjpe_mm"]
         errors["median_to_floor"] = errors["median_mm"] / report["dlt_true_cameras"]["median_mm"]
         errors["varying_to_floor"] = errors["varying_mm"] / report["dlt_true_cameras"]["varying_mm"]
+        errors["fast_to_floor"] = errors["fast_mm"] / report["dlt_true_cameras"]["fast_mm"]
         report[name] = errors
     return report

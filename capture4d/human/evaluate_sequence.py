@@ -51,7 +51,9 @@ def _view_figures(
     return metrics.camera_errors(cameras, truth_c2w), detector, projection_matrices(K, truth_c2w)
 
 
-def _keypoint_figures(triangulated: Keypoints3D, body: Body, truth: Body, truth_P: np.ndarray, n: int) -> dict:
+def _keypoint_figures(
+    triangulated: Keypoints3D, body: Body, truth: Body, truth_P: np.ndarray, n: int, fps: float
+) -> dict:
     """The 3D keypoints against their floor (``metrics.keypoints_against_floor``) and their MPJPE."""
     keypoints3d = triangulated.joints
     found: np.ndarray = np.any(
@@ -69,6 +71,7 @@ def _keypoint_figures(triangulated: Keypoints3D, body: Body, truth: Body, truth_
             truth_P[:, :n],
             truth.keypoints[:n],
             found,
+            fps,
         ),
         "kp3d_mpjpe_mm": metrics.mpjpe(keypoints3d[:n, coco], truth.keypoints[:n, coco]),  # COCO-17
         "kp3d_feet_mpjpe_mm": metrics.mpjpe(keypoints3d[:n, feet], truth.keypoints[:n, feet]),  # as found
@@ -134,7 +137,7 @@ def evaluate_sequence(
         truth_P.append(P)
     result["cam_center_err_m"] = max(v["centre_median_m"] for v in result["views"].values())
     result["cam_rot_err_deg"] = max(v["rotation_median_deg"] for v in result["views"].values())
-    result.update(_keypoint_figures(triangulated, body, truth, np.stack(truth_P), n))
+    result.update(_keypoint_figures(triangulated, body, truth, np.stack(truth_P), n, sync["fps"]))
     result.update(_motion_figures(body, truth, n, sync["fps"]))
     result.update(_detector_and_sync_figures(list(result["keypoints_2d"].values()), sync, truth_sync))
     if monocular:
