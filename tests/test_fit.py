@@ -192,6 +192,20 @@ def test_stance_from_walking_feet():
     assert (foot_contact(raised, 30.0, box) == contact).mean() > 0.98
 
 
+def test_stance_rests_on_a_keypoints_usual_height_not_its_lowest_readings():
+    # A detector that reads the left big toe 10 cm lower in two of its stances than in the others
+    # (MediaPipe's on the demo stood about 10 cm above its lowest readings for most of its
+    # stance): the toe's resting height is where it usually is when still, not its lowest.
+    keypoints, stance = _walking_feet(rng=np.random.default_rng(2))
+    edges = np.flatnonzero(np.diff(np.r_[0, stance[:, 1].astype(int), 0]))
+    for start, stop in list(zip(edges[::2], edges[1::2]))[::3]:
+        keypoints[start:stop, KEYPOINTS.index("left_big_toe"), 2] -= 0.10
+    contact = foot_contact(keypoints, 30.0, _flat_floor())
+    assert not (contact & ~stance).any()  # never in contact while swinging
+    found = (contact & stance).sum(0) / stance.sum(0)
+    assert np.all(found > 0.7)  # with its 5th percentile as the resting height: 0.27 of the toe's stance
+
+
 def test_stance_falls_back_to_the_ankles():
     keypoints, stance = _walking_feet(rng=np.random.default_rng(1))
     valid = np.ones(keypoints.shape[:2], bool)

@@ -5,12 +5,18 @@ while it is slow and low over the scene's surface, with hysteresis: it enters co
 ``speed_on`` and ``height_on``, and leaves it above ``speed_off`` or ``height_off``; runs
 shorter than ``min_s`` are dropped. Height counts from the surface under the point (the
 feet's ground of the height map, so a step onto a box is a stance on the box), less the
-point's own resting clearance over the sequence (its 5th percentile): a heel keypoint sits
-a centimetre or two above the floor, an ankle seven, and a detector's keypoints may be
-biased by as much. Speed is taken from positions smoothed over ``smooth_s``.
+point's own resting clearance: its median over the frames where it is slow (below
+``speed_on``; the 5th percentile of all frames for a point that never is). A heel keypoint
+sits a centimetre or two above the floor, an ankle seven, and a detector's keypoints may be
+biased by more: MediaPipe's left big toe on the demo stands about 10 cm above its lowest
+readings for most of its stance, so a resting height taken from those lowest frames put most
+of the stance above the height gate. Speed is taken from positions smoothed over ``smooth_s``.
 
 The fit holds its feet still on these frames, and QC measures sliding on them: the fit's
-own feet cannot make its sliding figure look good.
+own feet do not choose the frames its sliding is measured on, but the figure checks that the
+fit kept still what it was told was still. Stance the keypoints miss (mostly each contact's
+first and last frames) is not in it: on the demo the fit slides 0.5 mm per frame on these
+frames and 3.4 mm on the true contact frames.
 """
 
 from __future__ import annotations
@@ -77,6 +83,15 @@ def _drop_short_runs(state: np.ndarray, min_frames: int) -> np.ndarray:
     return out
 
 
+def _resting_clearance(clearance: np.ndarray, slow: np.ndarray) -> np.ndarray:
+    """(P,) each point's clearance (T, P) at rest: its median over its ``slow`` frames (T, P),
+    most of which are stance, or its RESTING_PERCENTILE where it is never slow."""
+    rest = np.percentile(clearance, RESTING_PERCENTILE, axis=0)
+    for p in np.flatnonzero(slow.any(0)):
+        rest[p] = np.median(clearance[slow[:, p], p])
+    return rest
+
+
 def foot_contact(
     keypoints: np.ndarray,
     fps: float,
@@ -98,7 +113,7 @@ def foot_contact(
     smooth = gaussian_filter1d(points, max(settings.smooth_s * fps, 1e-3), axis=0, mode="nearest")
     speed = np.linalg.norm(np.gradient(smooth, axis=0), axis=-1) * fps
     clearance = smooth[..., 2] - surface_height(ground_for_feet(heightmap), smooth[..., :2])
-    height = clearance - np.percentile(clearance, RESTING_PERCENTILE, axis=0)
+    height = clearance - _resting_clearance(clearance, speed < settings.speed_on)
     enter = (speed < settings.speed_on) & (height < settings.height_on)
     stay = (speed < settings.speed_off) & (height < settings.height_off)
     min_frames = max(1, int(round(settings.min_s * fps)))

@@ -13,8 +13,9 @@ SEQUENCE_CAPTIONS = {
     "fit_losses": "The SMPL fit's loss at the start and end of each stage, and its final weighted terms; "
     "good: every stage ends below where it started, no single term dominating.",
     "feet": "Foot contact of heels and toes over time, found from the triangulated keypoints' speed and height "
-    "(not from the fit), and how far the fitted body's contact points slide per frame on those frames; "
-    "good: contact during stance phases, mean sliding at most 5 mm per frame.",
+    "(not from the fit), and how far the fitted body's contact points slide per frame on those frames "
+    "(where the fit was asked to hold them still: stance the keypoints miss, mostly each contact's first "
+    "and last frames, is not counted); good: contact during stance phases, mean sliding at most 5 mm per frame.",
     "top_view": "Top view of both camera paths and the body's pelvis path over the scene's height map, "
     "with the contact markers; good: paths stay on the scanned floor, the pelvis path meets the markers.",
     "sync": "The laser dot's strength per view, with the frame after its last sighting and the sheet's start; "
