@@ -128,11 +128,11 @@ fit:
   tolerance: 2.0e-4             # a stage stops once a step its model predicted well lowers the loss by less than this fraction
   gmm_prior: ""                 # optional SMPLify GMM pose prior (.npz with means, covars, weights); "" = joint limits
   stance:                       # foot contact from the 3D keypoints (heel, big toe; ankle without feet), not the fit:
-    speed_on: 0.25              # the fit holds feet still on it, QC measures sliding on it. Enters contact slower
-    speed_off: 0.45             # than speed_on (m/s) and lower than height_on (m, above the point's resting height),
-    height_on: 0.08             # leaves it faster than speed_off or higher than height_off. A detector's heel and
-    height_off: 0.10            # toe wander in height (MediaPipe on the demo: 5.7 cm median above rest in stance):
-                                # speed separates stance from swing, height only the clear swing
+    speed_on: 0.25              # the fit holds feet still on it, QC measures sliding on it. A contact holds a frame
+    speed_off: 0.45             # slower than speed_on (m/s) and lower than height_on (m, above the point's resting
+    height_on: 0.08             # height: its median while slow), and lasts before and after it while the point is
+    height_off: 0.10            # slower than speed_off and lower than height_off. A detector's heel and toe wander
+                                # in height: speed separates stance from swing, height only the clear swing
     smooth_s: 0.05              # positions smoothed over this long (Gaussian sigma) before their speed is taken
     min_s: 0.1                  # shorter contacts are dropped
   weights:

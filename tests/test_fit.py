@@ -226,6 +226,19 @@ def test_stance_hysteresis_holds_through_noise():
     assert not foot_contact(keypoints, 30.0, _flat_floor(), settings=settings)[32:, 0].any()
 
 
+def test_stance_holds_the_slowing_before_a_contact_as_the_speeding_up_after_it():
+    # A heel slowing from 0.6 m/s to rest into its strike, still, then speeding up to leave: the
+    # contact starts where it slowed below speed_off, as it ends where it passes speed_off again.
+    speed = np.r_[np.linspace(0.6, 0.0, 13), np.zeros(20), np.linspace(0.0, 0.6, 13)]
+    keypoints = np.zeros((len(speed), len(KEYPOINTS), 3))
+    keypoints[:, 19, 0] = np.cumsum(speed) / 30
+    settings = StanceSettings(smooth_s=0.0)
+    contact = foot_contact(keypoints, 30.0, _flat_floor(), settings=settings)[:, 0]
+    slow = np.gradient(keypoints[:, 19, 0]) * 30 < settings.speed_off
+    assert contact.any() and np.array_equal(contact, slow)
+    assert contact[: np.argmax(speed < settings.speed_on)].any()  # before the first frame below speed_on
+
+
 def test_fit_stops_on_convergence_and_logs_progress(truth, caplog):
     model, coco, _, _, _ = truth
     short = coco[:20]

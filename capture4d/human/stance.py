@@ -1,9 +1,10 @@
 """Foot contact from the triangulated 3D keypoints alone, independent of any body fit.
 
 A foot point (heel or big toe, or the ankle where a detector gives no feet) is in contact
-while it is slow and low over the scene's surface, with hysteresis: it enters contact below
-``speed_on`` and ``height_on``, and leaves it above ``speed_off`` or ``height_off``; runs
-shorter than ``min_s`` are dropped. Height counts from the surface under the point (the
+while it is slow and low over the scene's surface, with hysteresis in both directions of
+time: a contact holds a frame below ``speed_on`` and ``height_on``, and lasts, before and
+after it, while the point stays below ``speed_off`` and ``height_off``; runs shorter than
+``min_s`` are dropped. Height counts from the surface under the point (the
 feet's ground of the height map, so a step onto a box is a stance on the box), less the
 point's own resting clearance: its median over the frames where it is slow (below
 ``speed_on``; the 5th percentile of all frames for a point that never is). A heel keypoint
@@ -15,8 +16,8 @@ of the stance above the height gate. Speed is taken from positions smoothed over
 The fit holds its feet still on these frames, and QC measures sliding on them: the fit's
 own feet do not choose the frames its sliding is measured on, but the figure checks that the
 fit kept still what it was told was still. Stance the keypoints miss (mostly each contact's
-first and last frames) is not in it: on the demo the fit slides 0.5 mm per frame on these
-frames and 3.4 mm on the true contact frames.
+first and last frames) is not in it: on the demo the fit slides 0.6 mm per frame on these
+frames and 2.7 mm on the true contact frames.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d, map_coordinates, minimum_filter
+from scipy.ndimage import gaussian_filter1d, label, map_coordinates, minimum_filter
 
 from ..body.skeleton import KEYPOINT_INDEX
 
@@ -66,12 +67,11 @@ def surface_height(ground: dict, xy: np.ndarray) -> np.ndarray:
 
 
 def _hysteresis(enter: np.ndarray, stay: np.ndarray) -> np.ndarray:
-    state = np.zeros(len(enter), bool)
-    on = False
-    for t in range(len(enter)):
-        on = enter[t] or (on and stay[t])
-        state[t] = on
-    return state
+    """Every run of ``stay`` frames that holds an ``enter`` frame, both ways in time: a heel
+    slowing into its strike is as much in contact as a toe speeding up to leave."""
+    runs, _ = label(stay)
+    held = np.unique(runs[enter & stay])
+    return np.isin(runs, held[held > 0])
 
 
 def _drop_short_runs(state: np.ndarray, min_frames: int) -> np.ndarray:
