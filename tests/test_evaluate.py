@@ -39,6 +39,15 @@ def test_jitter_and_foot_sliding():
     assert m.truth_contact(feet, 30.0)[:, 0].all() and not m.truth_contact(feet, 30.0)[:, 1].any()  # 0.3 m/s is moving
 
 
+def test_stance_agreement_counts_true_contact_frames_held_and_held_frames_true():
+    truth_pairs = np.zeros((9, 1), bool)
+    truth_pairs[2:6] = True  # frames 2-6 truly in contact
+    held = np.zeros((10, 1), bool)
+    held[4:9] = True  # frames 4-8 held still: 3 of the 5 true ones, 3 of its 5 truly
+    assert m.stance_agreement(held, truth_pairs) == {"recall": 0.6, "precision": 0.6}
+    assert m.stance_agreement(np.zeros((10, 1), bool), np.zeros((9, 1), bool)) == {"recall": None, "precision": None}
+
+
 def test_camera_errors():
     c2w = np.tile(np.eye(4), (5, 1, 1))
     other = c2w.copy()

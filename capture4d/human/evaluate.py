@@ -9,7 +9,8 @@ evaluation code), camera errors, and synchronisation error.
 - Jitter: mean norm of the third finite difference of joint positions, km/s^3.
 - Foot sliding: mean displacement per frame (mm) of foot contact points on frames where
   the true foot point is in contact (within 2 cm of the ground and moving slower than
-  0.1 m/s in the truth).
+  0.1 m/s in the truth); and how much of that true contact the fit held still (its stance
+  from the keypoints), with how much of what it held was true contact.
 - 2D detector error: the detected keypoints against the true keypoints projected with the
   true cameras, per view (median and p90 in pixels, the detection rate, per joint group).
 - 3D keypoints against their floor: the triangulated keypoints, the fitted body's keypoints and
@@ -103,6 +104,21 @@ def truth_contact(
 def foot_sliding_mm(pred_feet: np.ndarray, contact: np.ndarray) -> float:
     step = np.linalg.norm(np.diff(pred_feet, axis=0), axis=-1)
     return float(step[contact].mean() * 1000) if contact.any() else 0.0
+
+
+def stance_agreement(held: np.ndarray, truth_pairs: np.ndarray) -> dict:
+    """The foot contact a fit held still (T, P) against the true contact between consecutive frames
+    (T-1, P; ``truth_contact``): a frame is truly in contact when either of its pairs is. The share
+    of true contact frames it held (``recall``) and of held frames truly in contact (``precision``),
+    over all foot points; None where there is nothing to count."""
+    truth = np.zeros(held.shape, bool)
+    truth[1:] |= truth_pairs
+    truth[:-1] |= truth_pairs
+    both = int((held & truth).sum())
+    return {
+        "recall": both / int(truth.sum()) if truth.any() else None,
+        "precision": both / int(held.sum()) if held.any() else None,
+    }
 
 
 def camera_errors(pred_c2w: np.ndarray, truth_c2w: np.ndarray) -> dict:

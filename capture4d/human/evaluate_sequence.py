@@ -92,6 +92,8 @@ def _motion_figures(body: Body, truth: Body, n: int, fps: float) -> dict:
         "jitter_truth": metrics.jitter_km_s3(truth_joints, fps),
         "foot_sliding_mm": metrics.foot_sliding_mm(body.feet[:n], contact),
         "foot_sliding_truth_mm": metrics.foot_sliding_mm(truth.feet[:n], contact),
+        # the contact the fit held its feet still on (body.npz's), where the body carries it
+        "stance": None if body.contact is None else metrics.stance_agreement(body.contact[:n], contact),
     }
 
 
