@@ -215,6 +215,24 @@ def outvoted_detections(person: str, keypoints, P_all, reference, truth, subsets
     return rows
 
 
+def stance_rows(pair: str, person: str, result: dict, on_reference: np.ndarray, settings: StanceSettings) -> tuple:
+    """The foot contact fit_body would hold still, from a pair's triangulation, against the same
+    rule on the reference (the trial has no true contact): the share of frames they agree on, and
+    of the reference's contact frames found (recall) and of the found ones the reference has."""
+    found = foot_contact(
+        result["joints"], FPS, flat_floor(result["joints"], result["valid"]), result["valid"], settings
+    )
+    both = (found & on_reference).sum()
+    return (
+        pair,
+        person,
+        100 * float(on_reference.mean()),
+        100 * float((found == on_reference).mean()),
+        100 * both / max(on_reference.sum(), 1),
+        100 * both / max(found.sum(), 1),
+    )
+
+
 def flat_floor(joints: np.ndarray, valid: np.ndarray, cell_m: float = 0.1) -> dict:
     """A height map (capture4d.contracts.HeightMap's fields) of a flat floor under the person, at
     the 5th percentile of their triangulated heels' and big toes' height."""
@@ -435,7 +453,8 @@ def main() -> None:
     config = yaml.safe_load((ROOT / "config.yaml").read_text())
     cams = read_calibration(args.data / "calibration.toml")
     before = load_before(args.before) if args.before else None
-    rows, speed, varying, fitted, checks, left_out, outvoted = [], [], [], [], [], [], []
+    rows, speed, varying, fitted, checks, left_out, outvoted, stances = [], [], [], [], [], [], [], []
+    stance = StanceSettings(**config["fit"]["stance"])
     for person in (0, 1):
         keypoints, shift = read_detections(args.data, cams, person)
         reference = read_reference(args.data / "reference" / f"P{person + 1}.trc")
@@ -448,6 +467,10 @@ def main() -> None:
         check, subsets, nearest = reference_check(f"P{person + 1}", keypoints, P_all, reference, truth)
         checks.append(check)
         outvoted += outvoted_detections(f"P{person + 1}", keypoints, P_all, reference, truth, subsets, nearest)
+        seen = np.isfinite(reference).all(-1)
+        on_reference = foot_contact(
+            np.nan_to_num(reference), FPS, flat_floor(np.nan_to_num(reference), seen), seen, stance
+        )
         for pair in itertools.combinations(range(len(cams)), 2):
             kp, P = keypoints[list(pair)], P_all[list(pair)]
             plain = dlt(P, kp[..., :2], kp[..., 2])
@@ -509,6 +532,7 @@ def main() -> None:
                 )
             )
             speed.append((f"{pair[0] + 1}-{pair[1] + 1}", f"P{person + 1}", frames / min(timings)))
+            stances.append(stance_rows(f"{pair[0] + 1}-{pair[1] + 1}", f"P{person + 1}", result, on_reference, stance))
             if not args.no_fit:
                 body = fitted_keypoints(result, P, config)
                 e_fit, v_fit = errors_mm(body, reference, same), varying_errors_mm(body, reference, same)
@@ -628,6 +652,12 @@ def main() -> None:
             ),
             fitted,
         )
+    print_table(
+        "Foot contact (fit.stance: what the fit holds still) from each pair's triangulation against the same "
+        "rule on the reference (heel and big toe of each foot; there is no true contact here)",
+        ("pair", "person", "reference_contact_%", "agree_%", "recall_%", "precision_%"),
+        stances,
+    )
     print_table("Throughput, warm (best of 5), 2 cameras, 100 frames", ("pair", "person", "frames_per_s"), speed)
     pair, tri = (0, 1), config["triangulate"]
     fresh = [(f"new, P{person + 1}", time_fresh(args.data, pair, person, tri, NEW)) for person in (0, 1)]
