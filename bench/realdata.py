@@ -59,7 +59,7 @@ from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import load_body_model
 from capture4d.body.skeleton import KEYPOINT_INDEX
 from capture4d.geometry import dlt, project_points
-from capture4d.human.evaluate import FAST_S
+from capture4d.human.evaluate import FAST_S, fast_window_frames
 from capture4d.human.fit import FitWeights, fit, keypoint_weights
 from capture4d.human.stance import StanceSettings, foot_contact
 from capture4d.human.triangulate import Settings, triangulate
@@ -166,7 +166,7 @@ def fast_errors_mm(joints: np.ndarray, reference: np.ndarray, mask: np.ndarray) 
     """Each joint-frame's error less its running mean over ``FAST_S`` (each joint's joint-frames in
     time order): the part that changes from frame to frame (jitter, a detection wrong for a frame or
     two), which a temporal prior removes; what changes more slowly it cannot tell from motion."""
-    window = round(FAST_S * FPS) | 1
+    window = fast_window_frames(FPS)
     parts = []
     for j in JOINTS:
         if mask[:, j].any():
@@ -181,7 +181,7 @@ def outvoted_detections(person: str, keypoints, P_all, reference, truth, subsets
     track's median over ``FAST_S`` (a detection wrong for a frame or two stands out there), and
     how many frames in a row a joint stays left out."""
     rows = []
-    window = round(FAST_S * FPS) | 1
+    window = fast_window_frames(FPS)
     for c in range(len(P_all)):
         seen = truth & (keypoints[c, ..., 2] > 0)
         out = seen & np.array([c not in s for s in subsets])[nearest]

@@ -211,6 +211,11 @@ def _body_frames(truth: np.ndarray) -> np.ndarray:
     return np.stack([across, np.cross(up, across), up], 1)
 
 
+def fast_window_frames(fps: float) -> int:
+    """The frames (odd, centred on its frame) of a running mean over ``FAST_S`` at ``fps``."""
+    return max(1, round(FAST_S * fps)) | 1
+
+
 def error_parts_mm(points: np.ndarray, truth: np.ndarray, frames: np.ndarray, fps: float) -> dict:
     """Errors (T, J, 3) in the body ``frames`` (T, 3, 3): ``constant_mm``, the mean over joints of
     each joint's mean error vector (the part that is the same in every frame); ``varying_mm``, the
@@ -219,7 +224,7 @@ def error_parts_mm(points: np.ndarray, truth: np.ndarray, frames: np.ndarray, fp
     errors = np.einsum("tik,tjk->tji", frames, points - truth)
     constant = np.nanmean(errors, axis=0)
     varying = errors - constant
-    window = max(1, round(FAST_S * fps)) | 1  # odd: centred on its frame
+    window = fast_window_frames(fps)
     seen = np.isfinite(varying).astype(float)  # a running mean over the frames that have a point
     with np.errstate(invalid="ignore", divide="ignore"):
         slow = uniform_filter1d(np.nan_to_num(varying), window, axis=0, mode="nearest") / uniform_filter1d(
