@@ -67,11 +67,10 @@ def surface_height(ground: dict, xy: np.ndarray) -> np.ndarray:
 
 
 def _hysteresis(enter: np.ndarray, stay: np.ndarray) -> np.ndarray:
-    """Every run of ``stay`` frames that holds an ``enter`` frame, both ways in time: a heel
-    slowing into its strike is as much in contact as a toe speeding up to leave."""
-    runs, _ = label(stay)
-    held = np.unique(runs[enter & stay])
-    return np.isin(runs, held[held > 0])
+    """Every run of ``stay`` (or ``enter``) frames that holds an ``enter`` frame, both ways in
+    time: a heel slowing into its strike is as much in contact as a toe speeding up to leave."""
+    runs, _ = label(stay | enter)
+    return np.isin(runs, np.unique(runs[enter]))
 
 
 def _drop_short_runs(state: np.ndarray, min_frames: int) -> np.ndarray:
