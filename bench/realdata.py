@@ -215,13 +215,16 @@ def outvoted_detections(person: str, keypoints, P_all, reference, truth, subsets
     return rows
 
 
-def stance_rows(pair: str, person: str, result: dict, on_reference: np.ndarray, settings: StanceSettings) -> tuple:
-    """The foot contact fit_body would hold still, from a pair's triangulation, against the same
-    rule on the reference (the trial has no true contact): the share of frames they agree on, and
-    of the reference's contact frames found (recall) and of the found ones the reference has."""
-    found = foot_contact(
-        result["joints"], FPS, flat_floor(result["joints"], result["valid"]), result["valid"], settings
-    )
+def pair_contact(result: dict, settings: StanceSettings) -> np.ndarray:
+    """(T, 4) the foot contact fit_body would hold still, from a pair's triangulation ``result``."""
+    floor = flat_floor(result["joints"], result["valid"])
+    return foot_contact(result["joints"], FPS, floor, result["valid"], settings)
+
+
+def stance_rows(pair: str, person: str, found: np.ndarray, on_reference: np.ndarray) -> tuple:
+    """A pair's foot contact ``found`` against the same rule on the reference (the trial has no
+    true contact): the share of frames they agree on, and of the reference's contact frames found
+    (recall) and of the found ones the reference has."""
     both = (found & on_reference).sum()
     return (
         pair,
@@ -293,11 +296,11 @@ def worst_left_out(pair, e_dlt_all: np.ndarray, same: np.ndarray, subsets: list,
     return 100 * float(left_out[worst].mean())
 
 
-def fitted_keypoints(result: dict, P: np.ndarray, config: dict) -> np.ndarray:
-    """(T, 23, 3) the keypoints of the body fit_body would fit to this triangulation."""
+def fitted_keypoints(result: dict, P: np.ndarray, config: dict, contact: np.ndarray) -> np.ndarray:
+    """(T, 23, 3) the keypoints of the body fit_body would fit to this triangulation, holding the
+    feet still on ``contact`` (``pair_contact``)."""
     section = config["fit"]
     floor = flat_floor(result["joints"], result["valid"])
-    contact = foot_contact(result["joints"], FPS, floor, result["valid"], StanceSettings(**section["stance"]))
     out = fit(
         BodyModel(load_body_model(config["body_model"]["path"]), dtype=torch.float64),
         result["joints"],
@@ -532,9 +535,10 @@ def main() -> None:
                 )
             )
             speed.append((f"{pair[0] + 1}-{pair[1] + 1}", f"P{person + 1}", frames / min(timings)))
-            stances.append(stance_rows(f"{pair[0] + 1}-{pair[1] + 1}", f"P{person + 1}", result, on_reference, stance))
+            contact = pair_contact(result, stance)
+            stances.append(stance_rows(f"{pair[0] + 1}-{pair[1] + 1}", f"P{person + 1}", contact, on_reference))
             if not args.no_fit:
-                body = fitted_keypoints(result, P, config)
+                body = fitted_keypoints(result, P, config, contact)
                 e_fit, v_fit = errors_mm(body, reference, same), varying_errors_mm(body, reference, same)
                 fitted.append(
                     (
