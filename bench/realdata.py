@@ -59,7 +59,7 @@ from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import load_body_model
 from capture4d.body.skeleton import KEYPOINT_INDEX
 from capture4d.geometry import dlt, project_points
-from capture4d.human.evaluate import FAST_S, fast_window_frames
+from capture4d.human.evaluate import FAST_S, contact_recall_precision, fast_window_frames
 from capture4d.human.fit import FitWeights, fit, keypoint_weights
 from capture4d.human.stance import StanceSettings, foot_contact
 from capture4d.human.triangulate import Settings, triangulate
@@ -225,14 +225,13 @@ def stance_rows(pair: str, person: str, found: np.ndarray, on_reference: np.ndar
     """A pair's foot contact ``found`` against the same rule on the reference (the trial has no
     true contact): the share of frames they agree on, and of the reference's contact frames found
     (recall) and of the found ones the reference has."""
-    both = (found & on_reference).sum()
+    shares = contact_recall_precision(found, on_reference)
     return (
         pair,
         person,
         100 * float(on_reference.mean()),
         100 * float((found == on_reference).mean()),
-        100 * both / max(on_reference.sum(), 1),
-        100 * both / max(found.sum(), 1),
+        *(float("nan") if shares[k] is None else 100 * shares[k] for k in ("recall", "precision")),
     )
 
 

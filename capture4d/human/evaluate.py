@@ -114,10 +114,17 @@ def stance_agreement(held: np.ndarray, truth_pairs: np.ndarray) -> dict:
     truth = np.zeros(held.shape, bool)
     truth[1:] |= truth_pairs
     truth[:-1] |= truth_pairs
-    both = int((held & truth).sum())
+    return contact_recall_precision(held, truth)
+
+
+def contact_recall_precision(found: np.ndarray, truth: np.ndarray) -> dict:
+    """Foot contact ``found`` against ``truth`` (same shape, per frame and point): the share of
+    ``truth`` found (``recall``) and of ``found`` in ``truth`` (``precision``); None where there
+    is nothing to count."""
+    both = int((found & truth).sum())
     return {
         "recall": both / int(truth.sum()) if truth.any() else None,
-        "precision": both / int(held.sum()) if held.any() else None,
+        "precision": both / int(found.sum()) if found.any() else None,
     }
 
 
