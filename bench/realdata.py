@@ -555,7 +555,7 @@ def main() -> None:
                     )
                 )
             if person == 0 and pair == (0, 1):
-                counts = dict(zip(result["status_names"], result["status_counts"].tolist()))
+                counts = dict(zip(result["status_names"].tolist(), result["status_counts"].tolist()))
                 print(f"cameras 1-2, P1: joint-frames by status {counts}")
     header = [
         "pair",
