@@ -12,11 +12,11 @@ include: "rules/resources.smk"
 include: "rules/demo.smk"
 include: "rules/scene.smk"
 include: "rules/views.smk"
-include: "rules/mono.smk"
+include: "rules/keypoints.smk"
 include: "rules/human.smk"
+include: "rules/mono.smk"
 include: "rules/sim.smk"
 include: "rules/qc.smk"
-include: "rules/overlay.smk"
 
 
 rule all:
@@ -27,5 +27,3 @@ rule all:
         QC_TARGETS,
         OVERLAY_TARGETS,
 
-
-read_signatures_once()

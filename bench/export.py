@@ -32,7 +32,7 @@ from capture4d.body.model_file import STANDIN, load_body_model
 from capture4d.contracts import Body
 from capture4d.geometry import project, rotation_angle_deg
 from capture4d.human import contact
-from capture4d.sheet import read_markers, sequence_row
+from capture4d.sheet import read_markers, read_sequences, rows_by_sequence, sequence_row
 from capture4d.sim.humanoid import humanoid_mjcf
 from capture4d.sim.motion import smpl_to_qpos
 from capture4d.sim.replay import ReplayEnv, segment_rewards
@@ -55,7 +55,8 @@ def alignment_figures(yaw_deg: float, offset: np.ndarray) -> None:
     markers = {
         m["id"]: np.array([m["x"], m["y"], m["z"]]) for m in read_markers(ROOT / "results/demo/scene/markers.tsv")
     }
-    annotated = sequence_row(ROOT / "data/sequences.tsv", "demo", "seq0")["contacts"]
+    sheet = ROOT / "data/sequences.tsv"
+    annotated = sequence_row(rows_by_sequence(read_sequences(sheet)), sheet, "demo", "seq0")["contacts"]
     contacts = contact.resolve_contacts(annotated, markers, len(body["transl"]), "demo/seq0")
     shifted_joints = model.pose(shifted)["joints"]
     rows = []

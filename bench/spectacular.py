@@ -28,7 +28,7 @@ from capture4d.human.evaluate import camera_errors
 from capture4d.io import read_json, read_npz
 from capture4d.views import VIEWS
 from capture4d.views.frames import sensor_to_upright
-from capture4d.views.register import fit_yaw_translation
+from capture4d.geometry import fit_yaw_translation
 from capture4d.views.spectacular import ingest
 
 

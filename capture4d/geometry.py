@@ -143,3 +143,30 @@ def rotation_angle_deg(r_a: np.ndarray, r_b: np.ndarray) -> np.ndarray:
     rel = np.swapaxes(r_a, -1, -2) @ r_b
     cos = (np.trace(rel, axis1=-2, axis2=-1) - 1) / 2
     return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def fit_yaw_translation(
+    source: np.ndarray,
+    target: np.ndarray,
+    source_rot: np.ndarray | None = None,
+    target_rot: np.ndarray | None = None,
+    with_scale: bool = False,
+    rotation_weight_m2: float = 1.0,
+) -> tuple[float, float, np.ndarray]:
+    """(scale, yaw, translation) with target ~ s Rz(yaw) source + t, in closed form.
+
+    Positions give the yaw from their horizontal spread; camera rotations, when given,
+    add ``rotation_weight_m2`` times the agreement of Rz(yaw) R_source with R_target.
+    """
+    mu_s, mu_t = source.mean(0), target.mean(0)
+    a, b = source - mu_s, target - mu_t
+    cos = np.sum(a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1])
+    sin = np.sum(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+    if source_rot is not None and target_rot is not None:
+        m = np.einsum("nij,nkj->ik", target_rot, source_rot)  # sum of R_target R_source^T
+        cos += rotation_weight_m2 * (m[0, 0] + m[1, 1])
+        sin += rotation_weight_m2 * (m[1, 0] - m[0, 1])
+    yaw = float(np.arctan2(sin, cos))
+    rz = rot_z(yaw)
+    scale = float(np.sum(b * (a @ rz.T)) / np.sum(a * a)) if with_scale and np.sum(a * a) > 0 else 1.0
+    return scale, yaw, mu_t - scale * rz @ mu_s

@@ -228,3 +228,10 @@ def check_rigid(c2w: np.ndarray, where: str, atol: float = 1e-4) -> None:
             f"{where}: not a rotation (scaled or sheared: determinant {det:.4g}, "
             f"R^T R differs from identity by {np.abs(rot.T @ rot - np.eye(3)).max():.3g})"
         )
+
+
+def write_link(target: Path, path: Path) -> None:
+    """A relative symbolic link at ``path`` to ``target``, put in place atomically."""
+    with atomic_path(path) as tmp:
+        tmp.unlink()
+        tmp.symlink_to(os.path.relpath(target.resolve(), path.parent.resolve()))

@@ -158,11 +158,19 @@ def read_sequences(path: str | Path) -> list[dict[str, Any]]:
     return [row for _, row in rows]
 
 
-def sequence_row(path: str | Path, scene: str, sequence: str) -> dict[str, Any]:
-    for row in read_sequences(path):
-        if (row["scene"], row["sequence"]) == (scene, sequence):
-            return row
-    raise InputError(f"{path}: no row for scene {scene!r}, sequence {sequence!r}")
+def rows_by_sequence(rows: list[dict[str, Any]]) -> dict[tuple[str, str], dict[str, Any]]:
+    """The sheet's rows (``read_sequences``) by (scene, sequence)."""
+    return {(row["scene"], row["sequence"]): row for row in rows}
+
+
+def sequence_row(
+    rows: dict[tuple[str, str], dict[str, Any]], path: str | Path, scene: str, sequence: str
+) -> dict[str, Any]:
+    """The row of ``scene``/``sequence`` among the sheet's ``rows_by_sequence`` (read from ``path``)."""
+    try:
+        return rows[(scene, sequence)]
+    except KeyError:
+        raise InputError(f"{path}: no row for scene {scene!r}, sequence {sequence!r}") from None
 
 
 def read_markers(path: str | Path) -> list[dict[str, Any]]:

@@ -10,12 +10,7 @@ rule mono_scene:
     output:
         directory("results/{scene}/{sequence}/mono/{view}/chunks"),
     params:
-        backend=MONO["scene"]["backend"],
-        stride=MONO["stride"],
-        chunk_size=MONO["chunk"]["size"],
-        chunk_overlap=MONO["chunk"]["overlap"],
-        max_features=MONO["scene"]["max_features"],
-        cell_px=MONO["scene"]["cell_px"],
+        settings=settings(S.MonoScene),
         code=code("mono_scene.py"),
     log:
         "logs/{scene}/{sequence}/mono/{view}/mono_scene.log",
@@ -40,11 +35,7 @@ rule mono_human:
     output:
         "results/{scene}/{sequence}/mono/{view}/human.npz",
     params:
-        backend=MONO["human"]["backend"],
-        min_conf=MONO["human"]["min_conf"],
-        iterations=MONO["human"]["iterations"],
-        prior=MONO["human"]["prior"],
-        body_model=config["body_model"]["path"],
+        settings=settings(S.MonoHuman),
         code=code("mono_human.py"),
     log:
         "logs/{scene}/{sequence}/mono/{view}/mono_human.log",
@@ -75,13 +66,7 @@ rule mono_align:
         cameras="results/{scene}/{sequence}/mono/{view}/cameras.npz",
         report="results/{scene}/{sequence}/mono/{view}/mono.json",
     params:
-        threshold=MONO["scene"]["threshold"],
-        min_confidence=MONO["scene"]["min_confidence"],
-        min_inliers=MONO["scene"]["min_inliers"],
-        scale_points=MONO["scale"]["points"],
-        search_px=MONO["scale"]["search_px"],
-        world_threshold_m=MONO["world"]["threshold_m"],
-        body_model=config["body_model"]["path"],
+        settings=settings(S.MonoAlign),
         code=code("mono_align.py"),
     log:
         "logs/{scene}/{sequence}/mono/{view}/mono_align.log",
@@ -100,7 +85,7 @@ rule mono_align:
 
 
 rule mono_evaluate:
-    """The monocular body and cameras against ground truth, with the two-view branch's metrics."""
+    """The monocular body and cameras against ground truth, beside the two-view result of the same view."""
     input:
         body="results/{scene}/{sequence}/mono/{view}/body.npz",
         cameras="results/{scene}/{sequence}/mono/{view}/cameras.npz",
@@ -108,6 +93,8 @@ rule mono_evaluate:
         sync="results/{scene}/{sequence}/sync.json",
         truth_body=f"{TRUTH}/{{scene}}/{{sequence}}/body.npz",
         truth_cameras=f"{TRUTH}/{{scene}}/{{sequence}}/cameras_{{view}}.npz",
+        two_view_body="results/{scene}/{sequence}/body_aligned.npz",
+        two_view_cameras="results/{scene}/{sequence}/{view}/cameras_aligned.npz",
     output:
         "results/{scene}/{sequence}/mono/{view}/eval.json",
     params:

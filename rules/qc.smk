@@ -1,16 +1,6 @@
-# Quality control per sequence and statistics of the dataset, for `snakemake --report`.
+# Quality control per sequence, the overlay video, and the dataset's statistics, for `snakemake --report`.
 
 report: "../report/workflow.rst"
-
-QC_THRESHOLDS = {
-    "min_registered_ratio": config["register"]["min_registered_ratio"],  # per view, registered / sampled frames
-    "max_registration_px": 2.0,  # median reprojection of scene points over the whole trajectory
-    "min_keypoint_conf": config["triangulate"]["min_conf"],  # 2D keypoints counted in reprojection errors
-    "max_reprojection_px": 8.0,  # median reprojection of the fitted body's joints per view
-    "max_foot_sliding_mm": 5.0,  # mean per-frame displacement of foot points in contact
-    "max_sync_disagreement_frames": config["sync"]["max_disagreement_frames"],  # sheet start vs proposal
-    "max_contact_residual_m": config["contact"]["gate_m"],  # feet to markers, of the result kept
-}
 
 # The figures of a sequence, each in the report under the sequence's category.
 QC_FIGURES = {
@@ -42,8 +32,7 @@ rule qc:
         overview=report("results/{scene}/{sequence}/qc/overview.html", caption="../report/qc_overview.rst",
                         category="Sequence {scene}/{sequence}", subcategory="Overview"),
     params:
-        thresholds=QC_THRESHOLDS,
-        stance=config["fit"]["stance"],
+        settings=settings(S.Qc),
         code=code("qc.py"),
     log:
         "logs/{scene}/{sequence}/qc.log",
@@ -68,6 +57,7 @@ rule dataset_stats:
     input:
         qc=lambda w: [f"results/{scene}/{sequence}/qc/qc.json" for scene, sequence in finished()],
         heightmaps=lambda w: [f"results/{scene}/scene/heightmap.npz" for scene in sorted({s for s, _ in finished()})],
+        sheet=SHEET_INPUT,
     output:
         stats="results/dataset/stats.json",
         figure3=report("results/dataset/figure3.png", caption="../report/dataset_figure3.rst", category="Dataset"),
@@ -101,3 +91,38 @@ QC_TARGETS = [f"results/{scene}/{sequence}/qc/{name}" for scene, sequence in SEQ
               for name in ("qc.json", "overview.html")]
 QC_TARGETS += ["results/dataset/stats.json", "results/dataset/figure3.png", "results/dataset/sequences.tsv",
                "results/dataset/sequences.html"]
+
+
+rule overlay_video:
+    """Both views side by side with the aligned body mesh, its skeleton and the 2D keypoints drawn in."""
+    input:
+        body="results/{scene}/{sequence}/body_aligned.npz",
+        cameras=expand("results/{{scene}}/{{sequence}}/{view}/cameras_aligned.npz", view=VIEWS),
+        keypoints=expand("results/{{scene}}/{{sequence}}/{view}/keypoints.npz", view=VIEWS),
+        frames=expand("results/{{scene}}/{{sequence}}/{view}/frames", view=VIEWS),
+        sync="results/{scene}/{sequence}/sync.json",
+    output:
+        report("results/{scene}/{sequence}/qc/overlay.mp4", caption="../report/overlay.rst",
+               category="Sequence {scene}/{sequence}", subcategory="Overlay"),
+    params:
+        settings=settings(S.OverlayVideo),
+        code=code("overlay_video.py"),
+    log:
+        "logs/{scene}/{sequence}/overlay_video.log",
+    benchmark:
+        "benchmarks/{scene}/{sequence}/overlay_video.tsv"
+    group: "finish"
+    priority: PRIORITY_CHAIN
+    threads: 1
+    resources:
+        mem_mb=scaled(1500, 1),
+        runtime=scaled(5, 0.03),
+    conda:
+        "../envs/human.yaml"
+    container:
+        CONTAINER.format("human")
+    script:
+        "../scripts/overlay_video.py"
+
+
+OVERLAY_TARGETS = [f"results/{scene}/{sequence}/qc/overlay.mp4" for scene, sequence in SEQUENCES]

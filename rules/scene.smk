@@ -37,12 +37,7 @@ rule scene_colmap:
         database="results/{scene}/scene/database.db",
         stats="results/{scene}/scene/colmap.json",
     params:
-        matcher=config["scene"]["colmap"]["matcher"],
-        sequential_overlap=config["scene"]["colmap"]["sequential_overlap"],
-        min_overlap=config["scene"]["colmap"]["min_overlap"],
-        max_features=config["scene"]["colmap"]["max_features"],
-        first_octave=config["scene"]["colmap"]["first_octave"],
-        min_points_per_image=config["scene"]["colmap"]["min_points_per_image"],
+        settings=settings(S.SceneColmap),
         code=code("scene_colmap.py"),
     log:
         "logs/{scene}/scene_colmap.log",
@@ -68,13 +63,12 @@ rule scene_tsdf:
     """TSDF fusion of every depth frame at its pose (Open3D) into the raw mesh."""
     input:
         frames="results/{scene}/scene/frames.json",
+        sheet=SHEET_INPUT,
     output:
         "results/{scene}/scene/mesh_raw.ply",
     params:
-        voxel_m=config["scene"]["tsdf"]["voxel_m"],
-        sdf_trunc_m=config["scene"]["tsdf"]["sdf_trunc_m"],
-        indoor=scene_indoor,
-        depth_trunc_m=depth_trunc_m,
+        settings=settings(S.SceneTsdf),
+        indoor=sheet_indoor,
         code=code("scene_tsdf.py"),
     log:
         "logs/{scene}/scene_tsdf.log",
@@ -102,8 +96,7 @@ rule scene_mesh:
         heightmap="results/{scene}/scene/heightmap.npz",
         stats="results/{scene}/scene/mesh.json",
     params:
-        mesh=config["scene"]["mesh"],
-        heightmap=config["scene"]["heightmap"],
+        settings=settings(S.SceneMesh),
         code=code("scene_mesh.py"),
     log:
         "logs/{scene}/scene_mesh.log",
@@ -129,8 +122,7 @@ rule scene_markers:
     output:
         "results/{scene}/scene/markers.tsv",
     params:
-        min_views=config["scene"]["markers"]["min_views"],
-        max_error_px=config["scene"]["markers"]["max_error_px"],
+        settings=settings(S.SceneMarkers),
         code=code("scene_markers.py"),
     log:
         "logs/{scene}/scene_markers.log",
@@ -159,11 +151,12 @@ rule scene_eval:
         colmap="results/{scene}/scene/colmap.json",
         frames="results/{scene}/scene/frames.json",
         truth=f"{TRUTH}/{{scene}}/scene_mesh.ply",
+        sheet=SHEET_INPUT,
     output:
         "results/{scene}/scene/eval.json",
     params:
-        samples=config["scene"]["eval"]["samples"],
-        depth_trunc_m=depth_trunc_m,
+        settings=settings(S.SceneEval),
+        indoor=sheet_indoor,
         code=code("scene_eval.py"),
     log:
         "logs/{scene}/scene_eval.log",

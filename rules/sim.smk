@@ -14,10 +14,7 @@ rule export_scene:
         heightmap="results/{scene}/sim/heightmap.npz",
         report="results/{scene}/sim/colliders.json",
     params:
-        method=config["export"]["colliders"]["method"],
-        target_faces=config["export"]["colliders"]["target_faces"],
-        tile_m=config["export"]["colliders"]["tile_m"],
-        settings=config["export"]["colliders"][config["export"]["colliders"]["method"]],  # the method's own
+        settings=settings(S.ExportScene),
         code=code("export_scene.py"),
     log:
         "logs/{scene}/export_scene.log",
@@ -42,6 +39,7 @@ rule export_sim:
         body="results/{scene}/{sequence}/body_aligned.npz",
         sync="results/{scene}/{sequence}/sync.json",
         heightmap="results/{scene}/scene/heightmap.npz",
+        sheet=SHEET_INPUT,
     output:
         humanoid="results/{scene}/{sequence}/sim/humanoid.xml",
         qpos="results/{scene}/{sequence}/sim/qpos.npz",
@@ -49,10 +47,9 @@ rule export_sim:
         phc="results/{scene}/{sequence}/sim/motion_phc.pkl",
         plan="results/{scene}/{sequence}/sim/plan.json",
     params:
+        settings=settings(S.ExportSim),
         skills=sheet_cells("skills"),
-        sheet=config["sequences"],  # named in messages
-        humanoid=config["export"]["humanoid"],
-        body_model=config["body_model"]["path"],
+        sheet=lambda w: WORKFLOW.sequences,  # named in messages
         code=code("export_sim.py"),
     log:
         "logs/{scene}/{sequence}/export_sim.log",
@@ -83,11 +80,7 @@ rule replay_sim:
         report="results/{scene}/{sequence}/sim/replay.json",
         frames="results/{scene}/{sequence}/sim/replay.npz",
     params:
-        contact_margin_m=config["export"]["replay"]["contact_margin_m"],
-        touch_m=config["export"]["replay"]["touch_m"],
-        perturb_m=config["export"]["replay"]["perturb_m"],
-        perturb_rad=config["export"]["replay"]["perturb_rad"],
-        seed=config["export"]["replay"]["seed"],
+        settings=settings(S.ReplaySim),
         code=code("replay_sim.py"),
     log:
         "logs/{scene}/{sequence}/replay_sim.log",

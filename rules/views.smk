@@ -1,5 +1,6 @@
-# Per sequence and phone: frames upright, the phone's trajectory per frame; then both views synchronised
-# (from the cue in the frames and from the registered views' keypoints, rules/human.smk).
+# Per sequence and phone: the recording checked, frames upright, the phone's trajectory per frame,
+# each phone registered into the scene; then both views synchronised (from the cue in the frames
+# and from the registered views' keypoints) and both phones' cameras refined together.
 
 
 rule check_recording:
@@ -8,6 +9,7 @@ rule check_recording:
     input:
         unpack(lambda w: {f"{view}_{role}": path for view in VIEWS
                           for role, path in recording_files(w.scene, w.sequence, view).items()}),
+        sheet=SHEET_INPUT,
     output:
         "results/{scene}/{sequence}/recording.json",
     params:
@@ -40,7 +42,7 @@ rule view_ingest:
         video="results/{scene}/{sequence}/{view}/recording/video.mp4",  # a link to the recording's video
         report="results/{scene}/{sequence}/{view}/ingest.json",
     params:
-        min_tracked_ratio=config["spectacularai"]["min_tracked_ratio"],
+        settings=settings(S.ViewIngest),
         code=code("view_ingest.py"),
     log:
         "logs/{scene}/{sequence}/{view}/view_ingest.log",
@@ -64,13 +66,13 @@ rule view_frames:
     scaled, short gaps filled (listed in view.json); intrinsics of the stored image."""
     input:
         unpack(view_inputs("intrinsics", "frames")),
+        checked="results/{scene}/{sequence}/recording.json",
+        sheet=SHEET_INPUT,
     output:
         frames=directory("results/{scene}/{sequence}/{view}/frames"),
         view="results/{scene}/{sequence}/{view}/view.json",
     params:
-        scale=config["views"]["scale"],
-        jpeg_quality=config["views"]["jpeg_quality"],
-        max_gap_frames=config["views"]["max_gap_frames"],
+        settings=settings(S.ViewFrames),
         folder=lambda w: view_folder(w.scene, w.sequence, w.view),
         code=code("view_frames.py"),
     log:
@@ -95,13 +97,13 @@ rule view_trajectory:
     """The phone's own SLAM trajectory, one upright-camera pose per frame, gaps filled and reported."""
     input:
         unpack(view_inputs("trajectory")),
+        checked="results/{scene}/{sequence}/recording.json",
         view="results/{scene}/{sequence}/{view}/view.json",
     output:
         poses="results/{scene}/{sequence}/{view}/trajectory.npz",
         report="results/{scene}/{sequence}/{view}/trajectory.json",
     params:
-        min_trajectory_coverage=config["views"]["min_trajectory_coverage"],
-        max_trajectory_gap_frames=config["views"]["max_trajectory_gap_frames"],
+        settings=settings(S.ViewTrajectory),
         code=code("view_trajectory.py"),
     log:
         "logs/{scene}/{sequence}/{view}/view_trajectory.log",
@@ -129,17 +131,14 @@ rule sync_views:
         views=expand("results/{{scene}}/{{sequence}}/{view}/view.json", view=VIEWS),
         keypoints=expand("results/{{scene}}/{{sequence}}/{view}/keypoints.npz", view=VIEWS),
         registrations=expand("results/{{scene}}/{{sequence}}/{view}/registration.npz", view=VIEWS),
+        sheet=SHEET_INPUT,
     output:
         sync="results/{scene}/{sequence}/sync.json",
         plot="results/{scene}/{sequence}/sync.png",
     params:
+        settings=settings(S.SyncViews),
         starts=sheet_cells("v1_start", "v2_start"),
-        sheet=config["sequences"],  # named in messages
-        window=config["sync"]["window"],
-        max_disagreement_frames=config["sync"]["max_disagreement_frames"],
-        max_estimate_gap_frames=config["sync"]["max_estimate_gap_frames"],
-        min_overlap=config["sync"]["min_overlap"],
-        truncate_px=config["sync"]["truncate_px"],
+        sheet=lambda w: WORKFLOW.sequences,  # named in messages
         code=code("sync_views.py"),
     log:
         "logs/{scene}/{sequence}/sync_views.log",
@@ -159,3 +158,67 @@ rule sync_views:
         CONTAINER.format("scene")
     script:
         "../scripts/sync_views.py"
+
+
+rule register_views:
+    """Register frames sampled over the whole recording into the scene's sparse model; fit and drift-correct
+    the phone trajectory (a camera per raw frame: no sync needed)."""
+    input:
+        model="results/{scene}/scene/sparse",
+        database="results/{scene}/scene/database.db",
+        frames="results/{scene}/{sequence}/{view}/frames",
+        view="results/{scene}/{sequence}/{view}/view.json",
+        trajectory="results/{scene}/{sequence}/{view}/trajectory.npz",
+        keypoints="results/{scene}/{sequence}/{view}/keypoints.npz",
+    output:
+        fit="results/{scene}/{sequence}/{view}/registration.npz",
+        report="results/{scene}/{sequence}/{view}/registration.json",
+    params:
+        settings=settings(S.RegisterViews),
+        code=code("register_views.py"),
+    log:
+        "logs/{scene}/{sequence}/{view}/register_views.log",
+    benchmark:
+        "benchmarks/{scene}/{sequence}/{view}/register_views.tsv"
+    priority: PRIORITY_CHAIN
+    threads: 1  # SIFT and matching run frame by frame on one core: the two views register side by side
+    resources:
+        mem_mb=scaled(1500),
+        runtime=scaled(30),
+    conda:
+        "../envs/scene.yaml"
+    container:
+        CONTAINER.format("scene")
+    script:
+        "../scripts/register_views.py"
+
+
+rule refine_cameras:
+    """Both phones' trajectories refined together: scene-point reprojection and two-view human consistency."""
+    input:
+        fits=expand("results/{{scene}}/{{sequence}}/{view}/registration.npz", view=VIEWS),
+        keypoints=expand("results/{{scene}}/{{sequence}}/{view}/keypoints.npz", view=VIEWS),
+        views=expand("results/{{scene}}/{{sequence}}/{view}/view.json", view=VIEWS),
+        sync="results/{scene}/{sequence}/sync.json",
+    output:
+        cameras=expand("results/{{scene}}/{{sequence}}/{view}/cameras.npz", view=VIEWS),
+        report="results/{scene}/{sequence}/cameras.json",
+    params:
+        settings=settings(S.RefineCameras),
+        code=code("refine_cameras.py"),
+    log:
+        "logs/{scene}/{sequence}/refine_cameras.log",
+    benchmark:
+        "benchmarks/{scene}/{sequence}/refine_cameras.tsv"
+    group: "cameras"
+    priority: PRIORITY_CHAIN
+    threads: 1
+    resources:
+        mem_mb=scaled(2500),
+        runtime=scaled(30),
+    conda:
+        "../envs/scene.yaml"
+    container:
+        CONTAINER.format("scene")
+    script:
+        "../scripts/refine_cameras.py"

@@ -4,12 +4,10 @@ Snakemake adds this folder to the path of every script it runs; importing this
 module first lets jobs import ``capture4d`` in any environment (uv, conda, container)
 without installing it there. It also sizes OpenMP, BLAS and PyTorch to the rule's
 ``threads``, with idle workers sleeping rather than spinning: imported before numpy and
-torch, it runs before they read those settings. ``settings`` builds a stage's settings from the
-rule's params.
+torch, it runs before they read those settings. ``settings`` gives the rule's settings.
 """
 
 import sys
-from dataclasses import fields
 from pathlib import Path
 
 import __main__
@@ -23,6 +21,7 @@ if hasattr(__main__, "snakemake"):  # Snakemake's script preamble defines it
 
 
 def settings(cls):
-    """The dataclass ``cls`` of a stage's settings from the rule's params of its fields' names
-    (a rule passes others too: its ``code`` fingerprint, names for messages)."""
-    return cls(**{field.name: getattr(__main__.snakemake.params, field.name) for field in fields(cls)})
+    """The rule's settings, the dataclass ``cls`` of capture4d.settings, from its ``settings`` param."""
+    from capture4d.settings import from_params  # after limit_threads: it loads numpy
+
+    return from_params(cls, __main__.snakemake.params.settings)

@@ -1,6 +1,6 @@
 """Rule demo_capture: generate the built-in demo capture."""
 
-import _checkout  # noqa: F401  (puts this checkout's package on the path)
+from _checkout import settings  # first: puts this checkout's package on the path
 
 from capture4d.logs import limit_threads, run_stage
 
@@ -9,7 +9,8 @@ from capture4d.logs import limit_threads, run_stage
 # its first ray cast), and with one thread it never starts. Set before numpy, torch and Open3D load.
 limit_threads(1)
 
-from capture4d.demo.capture import generate_demo  # noqa: E402  (after the threads are set)
+from capture4d.demo.stages.demo_capture import demo_capture  # noqa: E402  (after the threads are set)
+from capture4d.settings import DemoCapture  # noqa: E402
 
 p = snakemake.params
-run_stage(snakemake.log[0], lambda: generate_demo(p.data_root, p.truth_root, p.settings, snakemake.threads))
+run_stage(snakemake.log[0], lambda: demo_capture(p.data_root, p.truth_root, settings(DemoCapture), snakemake.threads))

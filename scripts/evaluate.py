@@ -1,14 +1,14 @@
-"""Rule evaluate: the sequence's figures against ground truth."""
+"""Rule evaluate: the sequence's final cameras, keypoints and body against the ground truth."""
 
-import _checkout  # noqa: F401  (puts this checkout's package on the path)
+import _checkout  # noqa: F401  (first: puts this checkout's package on the path)
 
-from capture4d.human.evaluate_sequence import ViewFiles, evaluate_sequence
+from capture4d.human.stages.evaluate import ViewFiles, evaluate
 from capture4d.logs import run_stage
 
 i, w = snakemake.input, snakemake.wildcards
 run_stage(
     snakemake.log[0],
-    lambda: evaluate_sequence(
+    lambda: evaluate(
         i.body,
         i.keypoints3d,
         [ViewFiles(*files) for files in zip(i.cameras, i.truth_cameras, i.views, i.keypoints)],

@@ -1,9 +1,10 @@
-"""Rule export_scene: the scene mesh for simulators — OBJ + URDF, MuJoCo colliders, height map."""
+"""Rule export_scene: the scene for simulators (OBJ, URDF, MJCF colliders, height map)."""
 
-from _checkout import settings  # first: puts this checkout's package on the path
+from _checkout import settings  # first: puts this checkout's package on the path, sizes the thread pools
 
 from capture4d.logs import run_stage
-from capture4d.sim.export_scene import ColliderSettings, SceneExports, export_scene
+from capture4d.settings import ExportScene
+from capture4d.sim.stages.export_scene import SceneExports, export_scene
 
 i, o = snakemake.input, snakemake.output
 run_stage(
@@ -12,7 +13,7 @@ run_stage(
         i.mesh,
         i.heightmap,
         SceneExports(o.obj, o.urdf, o.mjcf, o.heightmap, o.report),
-        settings(ColliderSettings),
+        settings(ExportScene),
         scene=snakemake.wildcards.scene,
     ),
 )

@@ -1,20 +1,21 @@
-"""Rule export_sim: the sequence for simulators — humanoid MJCF, motion clips, skill plan."""
+"""Rule export_sim: the humanoid MJCF, AMASS / PHC / qpos clips and the skill plan of a sequence."""
 
-import _checkout  # noqa: F401  (puts this checkout's package on the path)
+from _checkout import settings  # first: puts this checkout's package on the path, sizes the thread pools
 
 from capture4d.logs import run_stage
-from capture4d.sim.export_sequence import SimExports, export_sequence
+from capture4d.settings import ExportSim
+from capture4d.sim.stages.export_sim import SimExports, export_sim
 
 i, o, p, w = snakemake.input, snakemake.output, snakemake.params, snakemake.wildcards
 run_stage(
     snakemake.log[0],
-    lambda: export_sequence(
+    lambda: export_sim(
         i.body,
         i.sync,
         i.heightmap,
         p.skills,
         SimExports(o.humanoid, o.qpos, o.amass, o.phc, o.plan),
-        (p.humanoid, p.body_model),
+        settings(ExportSim),
         (p.sheet, w.scene, w.sequence),
     ),
 )

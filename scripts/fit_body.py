@@ -2,8 +2,9 @@
 
 from _checkout import settings  # first: puts this checkout's package on the path, sizes the thread pools
 
-from capture4d.human.fit_body import FitSettings, fit_body
+from capture4d.human.stages.fit_body import fit_body
 from capture4d.logs import run_stage
+from capture4d.settings import FitBody
 
 i, o, w = snakemake.input, snakemake.output, snakemake.wildcards
 run_stage(
@@ -15,7 +16,7 @@ run_stage(
         i.sync,
         o.body,
         o.report,
-        settings(FitSettings),
+        settings(FitBody),
         where=f"{w.scene}/{w.sequence}",
     ),
 )

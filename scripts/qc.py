@@ -1,18 +1,18 @@
 """Rule qc: one sequence's QC figures, numbers with pass/warn checks, and its overview page."""
 
-import _checkout  # noqa: F401  (puts this checkout's package on the path)
+from _checkout import settings  # first: puts this checkout's package on the path, sizes the thread pools
 
 from capture4d.logs import run_stage
-from capture4d.qc.qc_sequence import QCFiles, qc_sequence
+from capture4d.qc.stages.qc import QCFiles, qc
+from capture4d.settings import Qc
 
-p, w = snakemake.params, snakemake.wildcards
+w = snakemake.wildcards
 run_stage(
     snakemake.log[0],
-    lambda: qc_sequence(
+    lambda: qc(
         QCFiles(**dict(snakemake.input.items())),
         dict(snakemake.output.items()),
-        p.thresholds,
-        p.stance,
+        settings(Qc),
         name=f"{w.scene}/{w.sequence}",
     ),
 )

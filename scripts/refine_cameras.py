@@ -1,18 +1,19 @@
-"""Rule refine_cameras: both phones' cameras in the scene world, refined together."""
+"""Rule refine_cameras: both phones' cameras refined together over the synchronised frames."""
 
-import _checkout  # noqa: F401  (puts this checkout's package on the path)
+from _checkout import settings  # first: puts this checkout's package on the path, sizes the thread pools
 
 from capture4d.logs import run_stage
-from capture4d.views.refine_views import refine_views
+from capture4d.settings import RefineCameras
+from capture4d.views.stages.refine_cameras import refine_cameras
 
-i, o, p, w = snakemake.input, snakemake.output, snakemake.params, snakemake.wildcards
+i, o, w = snakemake.input, snakemake.output, snakemake.wildcards
 run_stage(
     snakemake.log[0],
-    lambda: refine_views(
+    lambda: refine_cameras(
         (i.fits, i.keypoints, i.views),
         i.sync,
         (o.cameras, o.report),
-        (p.smoothness, p.human_weight, p.min_conf),
+        settings(RefineCameras),
         where=f"{w.scene}/{w.sequence}",
     ),
 )

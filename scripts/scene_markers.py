@@ -1,14 +1,14 @@
-"""Rule scene_markers: ArUco contact markers found in the scan's images, triangulated in the scene world."""
+"""Rule scene_markers: ArUco contact markers found in the scan's images and triangulated."""
 
-import _checkout  # noqa: F401  (puts this checkout's package on the path)
+from _checkout import settings  # first: puts this checkout's package on the path, sizes the thread pools
 
 from capture4d.logs import run_stage
-from capture4d.scene.find_markers import find_markers
+from capture4d.scene.stages.scene_markers import scene_markers
+from capture4d.settings import SceneMarkers
 
-p = snakemake.params
 run_stage(
     snakemake.log[0],
-    lambda: find_markers(
-        snakemake.input.frames, snakemake.output[0], p.min_views, p.max_error_px, scene=snakemake.wildcards.scene
+    lambda: scene_markers(
+        snakemake.input.frames, snakemake.output[0], settings(SceneMarkers), scene=snakemake.wildcards.scene
     ),
 )

@@ -1,20 +1,15 @@
 """Rule triangulate: 3D keypoints per synchronised frame in the scene world."""
 
-from _checkout import settings  # first: puts this checkout's package on the path
+from _checkout import settings  # first: puts this checkout's package on the path, sizes the thread pools
 
-from capture4d.human.triangulate import Settings
-from capture4d.human.triangulate_sequence import triangulate_sequence
+from capture4d.human.stages.triangulate import triangulate
 from capture4d.logs import run_stage
+from capture4d.settings import Triangulate
 
 i, w = snakemake.input, snakemake.wildcards
 run_stage(
     snakemake.log[0],
-    lambda: triangulate_sequence(
-        i.keypoints,
-        i.cameras,
-        i.sync,
-        snakemake.output[0],
-        settings(Settings),
-        where=f"{w.scene}/{w.sequence}",
+    lambda: triangulate(
+        i.keypoints, i.cameras, i.sync, snakemake.output[0], settings(Triangulate), where=f"{w.scene}/{w.sequence}"
     ),
 )

@@ -1,4 +1,9 @@
-"""Fixtures shared by the workflow tests: the real ``snakemake`` command on a tiny generated capture."""
+"""Fixtures shared by the tests, and the marked tests that plain ``pytest`` leaves out.
+
+Plain ``pytest`` runs the unit tests. The marked ones (``workflow``: the real ``snakemake`` command
+on a tiny generated capture; ``slurm``: a one-node SLURM cluster; ``browser``: headless Chromium;
+``container``: an image built with podman) run with ``--all``, as ``./run pytest --all`` and CI do.
+"""
 
 import subprocess
 import sys
@@ -8,20 +13,41 @@ from pathlib import Path
 import pytest
 import yaml
 
+from capture4d.config import fill_defaults
+from capture4d.schema import load_schema
+
 ROOT = Path(__file__).resolve().parents[1]
+MARKED = ("workflow", "slurm", "browser", "container")
+
+
+def pytest_addoption(parser):
+    parser.addoption("--all", action="store_true", help=f"also run the marked tests ({', '.join(MARKED)})")
+
+
+def pytest_collection_modifyitems(config, items):
+    if config.getoption("--all"):
+        return
+    for item in items:
+        marks = [name for name in MARKED if name in item.keywords]
+        if marks:
+            item.add_marker(pytest.mark.skip(reason=f"marked {', '.join(marks)}: run with --all"))
 
 
 def tiny_config() -> dict:
+    """The tiny capture of ``.test/config.yaml``, merged over ``config.yaml`` as Snakemake merges them,
+    every other key at its default (so that a test can change any of them)."""
     config = yaml.safe_load((ROOT / "config.yaml").read_text())
-    config["demo"].update(scan_frames=24, duration_s=0.5)
-    config["keypoints"]["backend"] = "simulated"  # the demo's default is BlazePose; the tests stay controlled
-    config["scene"]["colmap"]["max_features"] = 2048
-    config["register"].update(samples=8, min_inliers=15)
-    config["fit"].update(iterations_stage_a=20, iterations_stage_b=60)
-    config["scene"]["tsdf"].update(voxel_m=0.03, sdf_trunc_m=0.09)
-    config["scene"]["mesh"]["target_faces"] = 20000
-    config["scene"]["eval"]["samples"] = 20000
+    for key, value in yaml.safe_load((ROOT / ".test" / "config.yaml").read_text()).items():
+        config[key] = _merged(config.get(key), value)
+    schema = load_schema("config.schema.yaml")
+    fill_defaults(config, schema, schema)
     return config
+
+
+def _merged(base, value):
+    if isinstance(base, dict) and isinstance(value, dict):
+        return {**base, **{key: _merged(base.get(key), item) for key, item in value.items()}}
+    return value
 
 
 def snakemake(

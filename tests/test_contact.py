@@ -65,9 +65,9 @@ def test_closed_form_recovers_a_known_transform_and_gradient_descent_agrees():
     points = rng.uniform(-3, 3, (4, 3))
     truth = contact.yaw_transform(0.3, np.array([0.4, -0.2, 0.05]))
     targets = contact.transform_points(truth, points)
-    phi, shift = contact.fit_yaw_translation(points, targets)
+    phi, shift = contact.contact_transform(points, targets)
     np.testing.assert_allclose(contact.yaw_transform(phi, shift), truth, atol=1e-12)
-    phi_gd, shift_gd = contact.fit_yaw_translation_gd(points, targets)
+    phi_gd, shift_gd = contact.contact_transform_gd(points, targets)
     assert abs(phi_gd - 0.3) < 1e-4
     np.testing.assert_allclose(shift_gd, shift, atol=1e-4)
 
@@ -77,7 +77,7 @@ def test_closed_form_is_the_least_squares_minimum_with_noise():
     points = rng.uniform(-3, 3, (6, 3))
     targets = contact.transform_points(contact.yaw_transform(-0.5, np.array([1.0, 2, 0])), points)
     targets += rng.normal(0, 0.05, targets.shape)
-    phi, shift = contact.fit_yaw_translation(points, targets)
+    phi, shift = contact.contact_transform(points, targets)
     best = contact.rms_distance(contact.transform_points(contact.yaw_transform(phi, shift), points), targets)
     for dphi, dt in [(1e-3, 0), (-1e-3, 0), (0, 1e-3), (0, -1e-3)]:
         other = contact.yaw_transform(phi + dphi, shift + dt)
@@ -88,10 +88,10 @@ def test_contacts_close_together_fix_translation_only():
     points = np.array([[1.0, 2.0, 0.1], [1.1, 2.0, 0.1]])
     targets = points + [0.2, -0.1, -0.1]
     targets[1, 1] += 0.05  # a yaw would fit this better, but 10 cm apart it is noise
-    phi, shift = contact.fit_yaw_translation(points, targets)
+    phi, shift = contact.contact_transform(points, targets)
     assert phi == 0.0
     np.testing.assert_allclose(shift, [0.2, -0.075, -0.1])
-    phi_gd, _ = contact.fit_yaw_translation_gd(points, targets)
+    phi_gd, _ = contact.contact_transform_gd(points, targets)
     assert phi_gd == 0.0
 
 

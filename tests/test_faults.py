@@ -90,7 +90,7 @@ def test_intrinsics_values_are_validated(tmp_path, changes, message):
 
 
 def test_intrinsics_size_must_match_the_frames(tmp_path):
-    from capture4d.views.recording import check_recording
+    from capture4d.views.recording import check_view_recording
 
     _intrinsics(tmp_path)
     _trajectory(tmp_path / "trajectory.json", range(3))
@@ -101,7 +101,7 @@ def test_intrinsics_size_must_match_the_frames(tmp_path):
         match=r"000000\.jpg \(scene 's', sequence 'q'\): image is 320x180, "
         r"intrinsics\.json says 640x360",
     ):
-        check_recording(tmp_path, "s", "q")
+        check_view_recording(tmp_path, "s", "q")
 
 
 def test_missing_K_and_bad_json_name_file_and_field(tmp_path):

@@ -1,5 +1,6 @@
 import logging
 import os
+from dataclasses import replace
 import subprocess
 import sys
 from pathlib import Path
@@ -17,10 +18,11 @@ from capture4d.body.skeleton import JOINT_INDEX, KEYPOINTS
 from capture4d.body.soles import foot_vertex_sets
 from capture4d.human import evaluate as metrics
 from capture4d.human import fit as fit_module
-from capture4d.human.fit import FitWeights, GMMPrior, fit, foot_hull_vertices, height_lookup, initial_guess
+from capture4d.human.fit import GMMPrior, fit, foot_hull_vertices, height_lookup, initial_guess
 from capture4d.human.normal import NormalEquations, solve
-from capture4d.human.stance import StanceSettings, foot_contact, ground_for_feet
+from capture4d.human.stance import foot_contact, ground_for_feet
 from capture4d.logs import Progress, heartbeat
+from capture4d.settings import FitWeights, Stance, defaults
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -71,7 +73,7 @@ def _fit_clean(truth, **weights):
         np.zeros((0, len(coco), 3, 4)),
         _flat_floor(),
         30.0,
-        FitWeights(reprojection=0.0, **weights),
+        replace(defaults(FitWeights), reprojection=0.0, **weights),
     )
 
 
@@ -106,7 +108,7 @@ def test_no_foot_vertex_sinks_into_a_raised_floor(truth):
         np.zeros((0, len(coco), 3, 4)),
         floor,
         30.0,
-        FitWeights(reprojection=0.0, feet_still=0.0),
+        replace(defaults(FitWeights), reprojection=0.0, feet_still=0.0),
     )
     feet = model.pose(result)["vertices"][:, np.concatenate(foot_vertex_sets(model.weights.numpy()))]
     assert feet[..., 2].min() > 0.02 - 0.005
@@ -151,7 +153,7 @@ def test_foot_keypoints_set_the_feet_orientation(truth):
             np.zeros((0, len(keypoints), 3, 4)),
             _flat_floor(),
             30.0,
-            FitWeights(reprojection=0.0),
+            replace(defaults(FitWeights), reprojection=0.0),
         )
         errors[name] = np.linalg.norm(result["feet"] - feet, axis=-1).mean()
     assert errors["with feet"] < 0.005
@@ -181,7 +183,7 @@ def _walking_feet(fps=30.0, steps=6, rng=None):
 
 def test_stance_from_walking_feet():
     keypoints, stance = _walking_feet(rng=np.random.default_rng(0))
-    contact = foot_contact(keypoints, 30.0, _flat_floor())
+    contact = foot_contact(keypoints, 30.0, _flat_floor(), None, defaults(Stance))
     assert contact.shape == stance.shape
     assert not (contact & ~stance).any()  # never in contact while swinging
     assert (contact == stance).mean() > 0.85  # stance found but for its edges
@@ -189,7 +191,7 @@ def test_stance_from_walking_feet():
     box = _flat_floor()
     box["height"][:, :] = 0.3
     raised = keypoints + [0, 0, 0.3]
-    assert (foot_contact(raised, 30.0, box) == contact).mean() > 0.98
+    assert (foot_contact(raised, 30.0, box, None, defaults(Stance)) == contact).mean() > 0.98
 
 
 def test_stance_rests_on_a_keypoints_usual_height_not_its_lowest_readings():
@@ -200,7 +202,7 @@ def test_stance_rests_on_a_keypoints_usual_height_not_its_lowest_readings():
     edges = np.flatnonzero(np.diff(np.r_[0, stance[:, 1].astype(int), 0]))
     for start, stop in list(zip(edges[::2], edges[1::2]))[::3]:
         keypoints[start:stop, KEYPOINTS.index("left_big_toe"), 2] -= 0.10
-    contact = foot_contact(keypoints, 30.0, _flat_floor())
+    contact = foot_contact(keypoints, 30.0, _flat_floor(), None, defaults(Stance))
     assert not (contact & ~stance).any()  # never in contact while swinging
     found = (contact & stance).sum(0) / stance.sum(0)
     assert np.all(found > 0.7)  # with its 5th percentile as the resting height: 0.27 of the toe's stance
@@ -211,19 +213,19 @@ def test_stance_falls_back_to_the_ankles():
     valid = np.ones(keypoints.shape[:2], bool)
     valid[:, 17:] = False  # a detector without feet
     keypoints[:, 17:] = np.nan
-    contact = foot_contact(keypoints, 30.0, _flat_floor(), valid)
+    contact = foot_contact(keypoints, 30.0, _flat_floor(), valid, defaults(Stance))
     assert not (contact & ~stance).any() and (contact == stance).mean() > 0.8
 
 
 def test_stance_hysteresis_holds_through_noise():
     # A foot standing still whose speed flickers around the entry threshold stays in contact.
     keypoints = np.zeros((60, len(KEYPOINTS), 3))
-    settings = StanceSettings(smooth_s=0.0)
+    settings = replace(defaults(Stance), smooth_s=0.0)
     keypoints[:, 19, 0] = np.cumsum(np.where(np.arange(60) % 2, 0.3, 0.2)) / 30  # 0.2-0.3 m/s
-    flicker = foot_contact(keypoints, 30.0, _flat_floor(), settings=settings)[:, 0]
+    flicker = foot_contact(keypoints, 30.0, _flat_floor(), None, settings)[:, 0]
     assert flicker[1:-1].all()
     keypoints[30:, 19, 0] += np.arange(30) * 0.02  # then off at 0.6+ m/s
-    assert not foot_contact(keypoints, 30.0, _flat_floor(), settings=settings)[32:, 0].any()
+    assert not foot_contact(keypoints, 30.0, _flat_floor(), None, settings)[32:, 0].any()
 
 
 def test_stance_holds_the_slowing_before_a_contact_as_the_speeding_up_after_it():
@@ -232,8 +234,8 @@ def test_stance_holds_the_slowing_before_a_contact_as_the_speeding_up_after_it()
     speed = np.r_[np.linspace(0.6, 0.0, 13), np.zeros(20), np.linspace(0.0, 0.6, 13)]
     keypoints = np.zeros((len(speed), len(KEYPOINTS), 3))
     keypoints[:, 19, 0] = np.cumsum(speed) / 30
-    settings = StanceSettings(smooth_s=0.0)
-    contact = foot_contact(keypoints, 30.0, _flat_floor(), settings=settings)[:, 0]
+    settings = replace(defaults(Stance), smooth_s=0.0)
+    contact = foot_contact(keypoints, 30.0, _flat_floor(), None, settings)[:, 0]
     slow = np.gradient(keypoints[:, 19, 0]) * 30 < settings.speed_off
     assert contact.any() and np.array_equal(contact, slow)
     assert contact[: np.argmax(speed < settings.speed_on)].any()  # before the first frame below speed_on
@@ -251,7 +253,7 @@ def test_fit_stops_on_convergence_and_logs_progress(truth, caplog):
         np.zeros((0, len(short), 3, 4)),
         _flat_floor(),
         30.0,
-        FitWeights(reprojection=0.0),
+        replace(defaults(FitWeights), reprojection=0.0),
         iterations=(20, 200),
         tolerance=1e-2,
     )
@@ -482,7 +484,12 @@ def _small_problem(with_gmm: bool, frames: int = 10):
         if with_gmm
         else None
     )
-    return fit_module._SequenceProblem(model, data, floor, FitWeights(velocity=1.0), gmm), x, betas, data
+    return (
+        fit_module._SequenceProblem(model, data, floor, replace(defaults(FitWeights), velocity=1.0), gmm),
+        x,
+        betas,
+        data,
+    )
 
 
 @pytest.mark.parametrize("with_gmm", [False, True])

@@ -18,7 +18,7 @@ from capture4d.mono.align import (
     similarity_matrix,
     transform_cameras,
 )
-from capture4d.mono.evaluate import side_by_side
+from capture4d.mono.evaluate import side_by_side, view_metrics
 from capture4d.mono.formats import read_human, read_scene_chunk, write_human, write_scene_chunk
 from capture4d.mono.human import camera_translation, fit_single_view, pelvis_rest, weak_perspective
 from capture4d.mono.scale import metric_scale
@@ -263,20 +263,34 @@ def test_single_view_fit_finds_the_depth_from_the_body_size(model):
     np.testing.assert_array_equal(fitted["cam"][frames], fitted["cam"][frames - 1])  # the nearest fitted frame's
 
 
-def test_side_by_side_compares_the_cameras_of_the_monocular_view():
-    two_view = {
-        "w_mpjpe_mm": 70.0,
-        "cam_center_err_m": 0.05,
-        "views": {
-            "v1": {"centre_median_m": 0.05, "rotation_median_deg": 0.8},
-            "v2": {"centre_median_m": 0.02, "rotation_median_deg": 0.9},
-        },
-    }
-    monocular = {"view": "v2", "w_mpjpe_mm": 210.0, "cam_center_err_m": 0.2, "cam_rot_err_deg": 3.6}
+def test_side_by_side_sets_both_results_of_the_same_view_beside_each_other():
+    """mono_evaluate computes the two-view row itself, on the monocular view's own cameras, with the
+    same metrics as the monocular row: the ratios compare like with like."""
+    rng = np.random.default_rng(3)
+    frames = 60
+    truth_c2w = np.stack([look_at(np.array([3.0, t / 30, 1.5]), np.array([0.0, t / 30, 1.0])) for t in range(frames)])
+    joints = rng.normal(size=(frames, 24, 3)) * 0.3 + np.array([0.0, 0.0, 1.0])
+    feet = joints[:, :4]
+    shifted = truth_c2w.copy()
+    shifted[:, 0, 3] += 0.02  # the two-view camera centres 2 cm off, the monocular ones 20 cm
+    far = truth_c2w.copy()
+    far[:, 0, 3] += 0.2
+    two_view = view_metrics(shifted, joints + 0.01, feet, truth_c2w, joints, feet, 30.0)
+    monocular = view_metrics(far, joints + 0.03, feet, truth_c2w, joints, feet, 30.0)
     rows = {row["key"]: row for row in side_by_side(two_view, monocular)}
-    assert rows["w_mpjpe_mm"]["ratio"] == pytest.approx(3.0)
-    assert rows["cam_center_err_m"]["two_view"] == 0.02 and rows["cam_rot_err_deg"]["ratio"] == pytest.approx(4.0)
-    assert rows["jitter"]["two_view"] is None and rows["jitter"]["ratio"] is None
+    assert rows["cam_center_err_m"]["two_view"] == pytest.approx(0.02)
+    assert rows["cam_center_err_m"]["ratio"] == pytest.approx(10.0)
+    assert rows["mpjpe_mm"]["ratio"] == pytest.approx(3.0)
+    assert set(rows) == {
+        "w_mpjpe_mm",
+        "wa_mpjpe_mm",
+        "mpjpe_mm",
+        "rte_pct",
+        "jitter",
+        "foot_sliding_mm",
+        "cam_center_err_m",
+        "cam_rot_err_deg",
+    }
 
 
 def test_bodies_move_with_their_cameras_and_cameras_register_to_the_scene(model):

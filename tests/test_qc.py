@@ -1,6 +1,7 @@
 """Quality control: metrics worked out by hand, figures as valid PNGs, sequence QC, dataset stats, pages."""
 
 import base64
+from dataclasses import replace
 import html
 import re
 from pathlib import Path
@@ -11,24 +12,17 @@ from matplotlib.image import imread
 
 from capture4d.geometry import look_at, project
 from capture4d.qc import figures
-from capture4d.qc.captions import DATASET_CAPTIONS, SEQUENCE_CAPTIONS
-from capture4d.qc.dataset import FAILED_REASON, dataset_stats, plot_figure3, sequence_table, write_tsv
+from capture4d.qc.captions import figure_caption
+from capture4d.qc.dataset import FAILED_REASON, dataset_statistics, plot_figure3, sequence_table, write_tsv
 from capture4d.qc.metrics import check, floor_area_m2, foot_sliding_mm, path_length_m, reprojection_px
 from capture4d.qc.overview import key_numbers, overview_html
 from capture4d.qc.sequence import sequence_qc
+from capture4d.settings import Qc, defaults
 
 ROOT = Path(__file__).resolve().parents[1]
 K = np.array([[100.0, 0, 50], [0, 100.0, 50], [0, 0, 1]])
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-THRESHOLDS = {
-    "min_registered_ratio": 0.5,
-    "max_registration_px": 2.0,
-    "min_keypoint_conf": 0.6,
-    "max_reprojection_px": 8.0,
-    "max_foot_sliding_mm": 5.0,
-    "max_sync_disagreement_frames": 3,
-    "max_contact_residual_m": 0.03,
-}
+QC = defaults(Qc)
 
 
 def _assert_png(path):
@@ -202,7 +196,7 @@ def _synthetic_sequence(frames=12):
 
 def _run_sequence_qc(tmp_path, **overrides):
     paths = {name: tmp_path / f"{name}.png" for name in ("registration", "keypoints", "fit_losses", "feet", "top_view")}
-    qc = sequence_qc(**{**_synthetic_sequence(), **overrides}, thresholds=THRESHOLDS, figure_paths=paths)
+    qc = sequence_qc(**{**_synthetic_sequence(), **overrides}, settings=QC, figure_paths=paths)
     return qc, paths
 
 
@@ -255,7 +249,7 @@ def test_dataset_stats_on_two_sequences(tmp_path):
         ("a", "s1"): _qc_report(10.0, {"v1": 3.0, "v2": 4.0}, 6.0),
         ("b", "s2"): _qc_report(20.0, {"v1": 5.0, "v2": 2.0}, 8.0, warn=("reprojection_px_v2",)),
     }
-    stats = dataset_stats(qcs, {"a": 12.5, "b": 30.0}, failed=[("b", "s3", FAILED_REASON)])
+    stats = dataset_statistics(qcs, {"a": 12.5, "b": 30.0}, failed=[("b", "s3", FAILED_REASON)])
     quantities = stats["quantities"]
     assert quantities["camera trajectory length (m)"]["values"] == [3.0, 4.0, 5.0, 2.0]
     assert quantities["human trajectory length (m)"]["mean"] == pytest.approx(7.0)
@@ -299,7 +293,8 @@ def test_overview_embeds_figures_and_table(tmp_path):
         replay,
         evaluation={"mpjpe_mm": 22.5, "views": {"v1": {}}, "keypoints_2d": {"v1": detector}, "monocular": monocular},
     )
-    page = overview_html("QC of a/s1", qc["status"], rows, paths)
+    captions = {name: figure_caption(name, QC) for name in paths}
+    page = overview_html("QC of a/s1", qc["status"], rows, paths, captions)
     images = re.findall(r"src='data:image/png;base64,([^']+)'", page)
     assert [base64.b64decode(data) for data in images] == [Path(p).read_bytes() for p in paths.values()]
     assert "<td>mpjpe_mm</td><td>22.5</td>" in page
@@ -310,11 +305,18 @@ def test_overview_embeds_figures_and_table(tmp_path):
     assert "<td>two-view vs monocular (v1)</td><td>W-MPJPE (mm)</td><td>71.5 vs 250</td>" in page
     assert "<td>skill sit frames 1-5 (mean reward)</td><td>0.85</td>" in page
     assert "registered_ratio_v2" in page and "class='warn'" in page
-    for name in paths:
-        assert html.escape(SEQUENCE_CAPTIONS[name]) in page
+    for caption in captions.values():
+        assert html.escape(caption) in page
 
 
-def test_report_captions_repeat_the_package_captions():
-    for prefix, captions in (("qc", SEQUENCE_CAPTIONS), ("dataset", DATASET_CAPTIONS)):
-        for name, caption in captions.items():
-            assert caption in (ROOT / "report" / f"{prefix}_{name}.rst").read_text()
+def test_captions_state_the_configured_thresholds():
+    """The overview's captions are the report's caption files rendered with the QC settings, as
+    Snakemake renders them into the report: a changed threshold changes what both say."""
+    assert "at least 50% of the sampled frames registered, trajectory residuals at most 2.0 px" in figure_caption(
+        "registration", QC
+    )
+    stricter = replace(QC, min_registered_ratio=0.8, max_reprojection_px=5.0, max_foot_sliding_mm=3.0)
+    assert "at least 80% of the sampled frames" in figure_caption("registration", stricter)
+    assert "median error at most 5.0 px" in figure_caption("keypoints", stricter)
+    assert "mean sliding at most 3.0 mm per frame" in figure_caption("feet", stricter)
+    assert "{{" not in "".join(figure_caption(name, QC) for name in ("fit_losses", "sync", "top_view", "overview"))

@@ -1,16 +1,9 @@
 import numpy as np
 import pytest
 
-from capture4d.geometry import look_at, rigid, rot_z, rotation_angle_deg
-from capture4d.views.register import (
-    align_trajectory,
-    drift_correction,
-    fit_yaw_translation,
-    offsets_at,
-    ransac_yaw_translation,
-    refine_cameras,
-    ViewFit,
-)
+from capture4d.geometry import fit_yaw_translation, look_at, rigid, rot_z, rotation_angle_deg
+from capture4d.views.drift import align_trajectory, drift_correction, offsets_at, ransac_yaw_translation
+from capture4d.views.refine import ViewFit, refine_trajectories
 
 
 def _path(n=120):
@@ -108,7 +101,7 @@ def test_reprojection_refinement_fixes_a_yaw_error():
         "knot_rotations": np.zeros((3, 3)),
         "inlier_frames": np.array(sorted(details)),
     }
-    (refined,), report = refine_cameras([ViewFit(scene, details, K, parameters)], 30.0, 1.0)
+    (refined,), report = refine_trajectories([ViewFit(scene, details, K, parameters)], 30.0, 1.0)
     assert report["scene_reprojection_px_after"] < 0.5 < report["scene_reprojection_px_before"]
     assert abs(report["yaw_deg"][0]) < 0.02
     np.testing.assert_allclose(refined[:, :3, 3], scene[:, :3, 3], atol=0.005)
@@ -161,7 +154,7 @@ def test_two_view_human_consistency_pulls_a_view_without_scene_matches():
         ViewFit(cams[0], details, K, parameters(0.0, [0, 0, 0], sorted(details), t[-1])),
         ViewFit(lead, {}, K, parameters(np.radians(1.0), [0.05, -0.03, 0.0], [], (frames + 9) / 30.0)),
     ]
-    (c1, c2), report = refine_cameras(
+    (c1, c2), report = refine_trajectories(
         fits, 30.0, 1.0, keypoints, human_weight=1.0, keypoint_rows=[np.arange(frames), np.arange(frames) + 10]
     )
     assert len(c2) == frames + 10
@@ -179,7 +172,7 @@ def test_two_view_human_consistency_pulls_a_view_without_scene_matches():
 
 
 def test_person_region_prefers_the_mask_and_pads_it():
-    from capture4d.views.register import person_region
+    from capture4d.views.absolute_pose import person_region
 
     mask = np.zeros((100, 80), bool)
     mask[40:60, 30:40] = True
@@ -273,7 +266,7 @@ def test_refinement_keeps_the_centres_when_only_the_rotation_drifts():
         details[f] = _scene_matches(scene[f], points, K, rng, 0.5)
         registered[f] = _noisy(scene[f], rng, 0.003, 0.05)
     start, _, parameters = align_trajectory(phone, registered, 30.0, 0.15, False, 1.0, 1.0, rng)
-    (refined,), report = refine_cameras([ViewFit(phone, details, K, parameters)], 30.0, 1.0)
+    (refined,), report = refine_trajectories([ViewFit(phone, details, K, parameters)], 30.0, 1.0)
     centre = np.linalg.norm(refined[:, :3, 3] - scene[:, :3, 3], axis=1)
     rotation = rotation_angle_deg(refined[:, :3, :3], scene[:, :3, :3])
     assert report["scene_reprojection_px_after"] < report["scene_reprojection_px_before"]
@@ -312,7 +305,7 @@ def test_refinement_fixes_both_views_from_their_scene_points():
         phone = cams[v].copy()
         phone[:, :3, :3] = rot_z(-parameters["yaw"]) @ phone[:, :3, :3]
         fits.append(ViewFit(phone, details, K, parameters))
-    refined, report = refine_cameras(fits, 30.0, 0.3)
+    refined, report = refine_trajectories(fits, 30.0, 0.3)
     assert report["scene_reprojection_px_after"] < 0.5 < report["scene_reprojection_px_before"]
     for c2w, truth in zip(refined, cams):
         assert np.linalg.norm(c2w[:, :3, 3] - truth[:, :3, 3], axis=1).max() < 0.004

@@ -75,7 +75,7 @@ def test_a_rows_sync_index_reruns_that_sequence_from_sync_views_on(demo_run, tmp
 def test_a_config_key_reruns_the_rules_that_read_it(demo_run, tmp_path):
     workdir = _finished_copy(demo_run, tmp_path / "run")
     config = tiny_config()
-    config["register"]["human_weight"] = 0.2
+    config["refine"]["human_weight"] = 0.2
     write_config(workdir, config)
     jobs = planned(workdir)
     assert _params_changed(jobs) == {"refine_cameras"}  # register_views reads the section's other keys

@@ -9,6 +9,7 @@ from capture4d.sheet import (
     SEQUENCE_COLUMNS,
     read_markers,
     read_sequences,
+    rows_by_sequence,
     scene_is_indoor,
     sequence_row,
     write_markers,
@@ -42,7 +43,8 @@ def test_reads_typed_rows(tmp_path):
         {"frame": 200, "marker": None, "point": [1.0, 2.0, 0.0], "foot": "both"},
     ]
     assert row["skills"][1] == [120, 180, "sit"]
-    assert sequence_row(tmp_path / "sequences.tsv", "room1", "walk_a")["v2_start"] == 30
+    rows = rows_by_sequence(read_sequences(tmp_path / "sequences.tsv"))
+    assert sequence_row(rows, tmp_path / "sequences.tsv", "room1", "walk_a")["v2_start"] == 30
     assert scene_is_indoor(tmp_path / "sequences.tsv", "room1")
 
 
@@ -146,7 +148,7 @@ def test_bad_config_names_the_field(default_config, path, value, message):
     config = copy.deepcopy(default_config)
     node = config
     for key in path[:-1]:
-        node = node[key]
+        node = node.setdefault(key, {})
     node[path[-1]] = value
     with pytest.raises(InputError, match=message):
         check_config(config, "config.yaml")
@@ -154,6 +156,6 @@ def test_bad_config_names_the_field(default_config, path, value, message):
 
 def test_misspelt_config_key_is_refused(default_config):
     config = copy.deepcopy(default_config)
-    config["scene"]["tsdf"]["voxel"] = 0.02
+    config["scene"] = {"tsdf": {"voxel": 0.02}}
     with pytest.raises(InputError, match=r"field 'scene.tsdf': Additional properties are not allowed \('voxel'"):
         check_config(config, "config.yaml")

@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 CLUSTER = ROOT / "tests/slurm/cluster.sh"
 SYSTEM_CONF = Path("/etc/slurm/slurm.conf")
 PID_FILES = ("munge/munged.pid", "slurmctld.pid", "slurmd.pid")
-pytestmark = pytest.mark.workflow
+pytestmark = [pytest.mark.workflow, pytest.mark.slurm]
 
 
 @contextmanager

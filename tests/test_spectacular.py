@@ -17,7 +17,7 @@ from capture4d.demo.walk import write_walk
 from capture4d.geometry import look_at, rigid, rot_z
 from capture4d.io import InputError
 from capture4d.sheet import write_sequences
-from capture4d.views.register import fit_yaw_translation
+from capture4d.geometry import fit_yaw_translation
 from capture4d.views.spectacular import device_configuration, ingest, upright_rotation
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -193,7 +193,7 @@ def test_imported_keypoints_of_a_recording_take_the_ingested_intrinsics(tmp_path
     )
     config = yaml.safe_load((ROOT / "config.yaml").read_text())
     config["demo"]["enabled"] = False
-    config["keypoints"]["backend"] = "import"
+    config["keypoints"] = {"backend": "import"}
     config.update(data_root="data", sequences="data/sequences.tsv", markers="data/markers.tsv", truth_root="")
     (tmp_path / "config.yaml").write_text(yaml.safe_dump(config))
     result = subprocess.run(

@@ -6,9 +6,11 @@ import numpy as np
 from capture4d.body.skeleton import KEYPOINT_FLIP, KEYPOINT_INDEX, KEYPOINTS
 from capture4d.geometry import dlt, look_at, project_points, projection_matrices
 from capture4d.human.fit import keypoint_weights
-from capture4d.human.triangulate import STATUS, Settings, repair_swaps, triangulate
+from capture4d.human.triangulate import STATUS, repair_swaps, triangulate_keypoints
+from capture4d.settings import Triangulate, defaults
 
 K = np.array([[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]])
+SETTINGS = defaults(Triangulate)
 FPS = 30.0
 
 
@@ -46,7 +48,7 @@ def test_low_confidence_joints_are_kept_and_weighted():
     # product would drop most of these; every one is a good detection.
     points, P, keypoints = _setup()
     keypoints[..., 2] = np.random.default_rng(1).uniform(0.3, 0.7, keypoints.shape[:-1])
-    result = triangulate(keypoints, P, FPS)
+    result = triangulate_keypoints(keypoints, P, FPS, SETTINGS)
     assert result["valid"].all()
     assert result["status_counts"][STATUS.index("two_views")] == result["valid"].size
     assert _error(result["joints"], points).max() < 1e-3
@@ -57,7 +59,7 @@ def test_a_wrong_detection_is_outweighed_and_counted():
     rng = np.random.default_rng(3)
     keypoints[..., :2] += rng.normal(0, 1.0, keypoints[..., :2].shape)
     keypoints[1, 12, 9, :2] += 80  # one view's wrist lands on something else
-    result = triangulate(keypoints, P, FPS)
+    result = triangulate_keypoints(keypoints, P, FPS, SETTINGS)
     plain = dlt(P, keypoints[..., :2], keypoints[..., 2])
     assert _error(plain[12, 9], points[12, 9]) > 0.1
     assert _error(result["joints"][12, 9], points[12, 9]) < 0.02
@@ -68,7 +70,7 @@ def test_a_wrong_detection_is_outweighed_and_counted():
 def test_left_right_swap_in_one_view_is_repaired():
     points, P, keypoints = _setup()
     keypoints[1, 10] = keypoints[1, 10][list(KEYPOINT_FLIP)]
-    result = triangulate(keypoints, P, FPS)
+    result = triangulate_keypoints(keypoints, P, FPS, SETTINGS)
     assert result["swapped"][1, 10] and result["swapped"].sum() == 1
     np.testing.assert_allclose(result["joints"][10], points[10], atol=1e-3)
 
@@ -91,10 +93,10 @@ def test_refinement_beats_dlt_on_heavy_tailed_noise():
     rng = np.random.default_rng(6)
     keypoints[..., :2] += 2.0 * rng.standard_t(2, keypoints[..., :2].shape)  # heavy tails, like a real detector
     keypoints[..., 2] = rng.uniform(0.3, 0.9, keypoints.shape[:-1])
-    result = triangulate(keypoints, P, FPS)
+    result = triangulate_keypoints(keypoints, P, FPS, SETTINGS)
     plain = _error(dlt(P, keypoints[..., :2], keypoints[..., 2]), points)
     refined = _error(result["joints"], points)
-    assert result["converged"] and result["iterations"] < Settings().iterations
+    assert result["converged"] and result["iterations"] < SETTINGS.iterations
     assert np.median(refined) < 0.7 * np.median(plain)
     assert np.percentile(refined, 90) < 0.6 * np.percentile(plain, 90)
     assert result["valid"].mean() > 0.97
@@ -107,11 +109,11 @@ def test_short_gaps_are_filled_long_ones_dropped_with_reasons():
     keypoints[:, 20:24, knee, 2] = 0.0  # both views, 4 frames (0.13 s)
     keypoints[1, 30:80, ankle, 2] = 0.0  # one view, 50 frames (1.7 s)
     keypoints[1, 30:80:10, ankle, 2] = 0.005  # a few of them below floor_conf
-    result = triangulate(keypoints, P, FPS)
+    result = triangulate_keypoints(keypoints, P, FPS, SETTINGS)
     status = result["status"]
     assert (status[20:24, knee] == STATUS.index("filled_in_time")).all()
     assert _error(result["joints"][20:24, knee], points[20:24, knee]).max() < 0.03
-    gap = Settings().max_gap_s * FPS
+    gap = SETTINGS.max_gap_s * FPS
     near = np.r_[30 : 30 + int(gap), 80 - int(gap) : 80]  # within max_gap_s of frames 29 and 80
     assert (status[near, ankle] == STATUS.index("one_view_in_time")).all()
     assert (status[45:65, ankle] == STATUS.index("one_view_only")).all()
@@ -124,10 +126,10 @@ def test_short_gaps_are_filled_long_ones_dropped_with_reasons():
 def test_a_detector_without_feet_leaves_them_out():
     points, P, keypoints = _setup(40)
     keypoints[..., :2] += np.random.default_rng(6).normal(0, 2.0, keypoints[..., :2].shape)
-    full = triangulate(keypoints, P, FPS)["joints"]
+    full = triangulate_keypoints(keypoints, P, FPS, SETTINGS)["joints"]
     without_feet = keypoints.copy()
     without_feet[:, :, 17:, 2] = 0.0  # COCO-17 only: the feet are never detected
-    result = triangulate(without_feet, P, FPS)
+    result = triangulate_keypoints(without_feet, P, FPS, SETTINGS)
     assert not result["valid"][:, 17:].any() and np.isfinite(result["joints"]).all()
     assert (result["status"][:, 17:] == STATUS.index("not_detected")).all()
     body_error = _error(result["joints"][:, :17], points[:, :17]).mean()

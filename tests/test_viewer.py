@@ -112,7 +112,7 @@ class Page:
 @contextlib.contextmanager
 def headless_page(profile, width=1280, height=800):
     """A tab of a headless chromium; the browser and its helpers are ended whatever happens."""
-    assert CHROMIUM, "chromium is not installed: apt-get install chromium (./run pytest does)"
+    assert CHROMIUM, "chromium is not installed: apt-get install chromium (./run pytest --all does)"
     browser = subprocess.Popen(
         [CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "about:blank"],
         stdout=subprocess.DEVNULL,
@@ -184,9 +184,7 @@ def test_missing_input_is_named(tmp_path):
         serve(sequence_dir)
 
 
-@pytest.mark.skipif(
-    CHROMIUM is None and not os.environ.get("CI"), reason="chromium is not installed (./run pytest installs it)"
-)
+@pytest.mark.browser
 def test_browser_draws_the_sequence_and_follows_the_slider(tmp_path):
     viewer = serve(write_sequence(tmp_path), port=free_port(), frame=FRAMES // 2)
     try:

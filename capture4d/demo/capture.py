@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import logging
 import shutil
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +24,7 @@ from ..body.skeleton import JOINT_INDEX, canonical_to_world
 from ..body.soles import contact_point
 from ..body.standin import build_standin
 from ..io import atomic_path, write_json, write_npz
+from ..settings import DemoCapture
 from ..sheet import write_markers, write_sequences
 from .look import Look
 from .motion import VARIANTS, demo_plan, solve_motion
@@ -42,18 +42,7 @@ CUE_FROM_MARKER = np.array([0.19, 0.35, 0.001])
 CUE_TREMOR_M = (0.004, 0.04)  # the hand's tremor (frame to frame) and slow wander, standard deviations
 
 
-@dataclass
-class DemoSettings:
-    scene: str = "demo"
-    sequence: str = "seq0"
-    seed: int = 0
-    scan_frames: int = 48
-    fps: float = 30.0
-    duration_s: float | None = None  # cut the performance short (tests); None = the whole script
-    phone_format: str = "canonical"  # or "spectacular": the phones as SpectacularAI recordings
-    scenes: int = 1  # a demo dataset: this many rooms (``numbered`` names) ...
-    sequences: int = 1  # ... each with this many sequences, each with its own motion, performer and phones
-    workers: int = 1  # processes rendering frames side by side
+FPS = 30.0  # the phones' frame rate
 
 
 def sole_forward(model: BodyModel, betas: torch.Tensor) -> float:
@@ -83,20 +72,9 @@ def laser_dot(centre: np.ndarray, frames: int, fps: float, rng: np.random.Genera
     return centre + np.concatenate([path, np.zeros((frames, 1))], 1)
 
 
-# The keys of config.yaml's ``demo:`` section that are the generator's (``enabled`` is the workflow's).
-CONFIG_KEYS = ("scene", "sequence", "seed", "scan_frames", "duration_s", "phone_format", "scenes", "sequences")
-
-
-def generate_demo(data_root: str | Path, truth_root: str | Path, config: dict, workers: int) -> None:
-    """The demo_capture stage: the demo capture of config.yaml's ``demo:`` section (``config``),
-    its frames rendered by ``workers`` processes side by side; the summary logged."""
-    settings = DemoSettings(**{key: config[key] for key in CONFIG_KEYS}, workers=workers)
-    summary = generate(data_root, truth_root, settings)
-    log.info("demo capture: %s", summary)
-
-
-def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettings) -> dict:
-    """Every scene and sequence of ``names.demo_rows``; the sheet; the ground truth. A summary per sequence."""
+def generate(data_root: str | Path, truth_root: str | Path, settings: DemoCapture, workers: int = 1) -> dict:
+    """Every scene and sequence of ``names.demo_rows``, each frame rendered by ``workers`` processes side by
+    side; the sheet; the ground truth. A summary per sequence."""
     data_root, truth_root = Path(data_root), Path(truth_root)
     rows, summary = [], {}
     model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
@@ -111,7 +89,7 @@ def generate(data_root: str | Path, truth_root: str | Path, settings: DemoSettin
         sequences = [numbered(settings.sequence, j) for j in range(settings.sequences)]
         for folder in (scene_dir, *(data_root / scene / name for name in sequences)):
             shutil.rmtree(folder, ignore_errors=True)  # the demo owns them: no frame of an earlier run stays
-        with RenderPool(Renderer(room), settings.workers) as renderer:
+        with RenderPool(Renderer(room), workers) as renderer:
             scan_poses = write_scan(room, renderer, scene_dir, settings.scan_frames, rng)
             write_scene_truth(room, truth_root / scene, scene, scan_poses)
             for j, sequence in enumerate(sequences):
@@ -158,7 +136,7 @@ def write_sequence(
     model: BodyModel,
     seq_dir: Path,
     truth_seq: Path,
-    settings: DemoSettings,
+    settings: DemoCapture,
     rng: np.random.Generator,
     variant: int,
 ) -> tuple[dict, dict]:
@@ -168,10 +146,10 @@ def write_sequence(
     plan, motion, body, whole = perform(model, betas, room, settings, variant)
     log.info("demo capture: %s: the performer's motion solved (%d frames)", seq_dir.name, len(motion["transl"]))
     n = len(motion["transl"])
-    paths = camera_paths(body["joints"][:, 0], settings.fps, room.size, rng)
+    paths = camera_paths(body["joints"][:, 0], FPS, room.size, rng)
     views = plan_views(paths, rng, drift_seed=settings.seed + variant)
     first = plan.contact_markers[0]
-    cue = laser_dot(room.markers[first] + CUE_FROM_MARKER, max(v.lead_in for v in views), settings.fps, rng)
+    cue = laser_dot(room.markers[first] + CUE_FROM_MARKER, max(v.lead_in for v in views), FPS, rng)
     standin = build_standin()
     look = Look(
         standin["v_template"], standin["weights"], standin["f"], standin["v_template"][standin["coco_face_vertices"]]
@@ -186,13 +164,13 @@ def write_sequence(
             look,
             cue,
             seq_dir / view.name,
-            settings.fps,
+            FPS,
             rng,
             clock_offset_s=rng.uniform(100, 1000),
             phone_format=settings.phone_format,
         )
-    row = sheet_row(plan, view_truth, n, whole, settings.fps)
-    write_sequence_truth(truth_seq, motion, betas, body, view_truth, settings.fps)
+    row = sheet_row(plan, view_truth, n, whole, FPS)
+    write_sequence_truth(truth_seq, motion, betas, body, view_truth, FPS)
     return row, {
         "frames": n,
         "variant": variant % len(VARIANTS),
@@ -201,13 +179,13 @@ def write_sequence(
     }
 
 
-def perform(model: BodyModel, betas: np.ndarray, room, settings: DemoSettings, variant: int):
+def perform(model: BodyModel, betas: np.ndarray, room, settings: DemoCapture, variant: int):
     """The plan, the motion (cut to ``settings.duration_s``), the body it moves (vertices, joints,
     keypoints and feet per frame) and the whole script's length in frames."""
     betas_t = torch.as_tensor(betas)
-    plan, motion = demo_motion(model, betas_t, room, settings.fps, variant)
+    plan, motion = demo_motion(model, betas_t, room, FPS, variant)
     whole = len(motion["transl"])
-    n = whole if settings.duration_s is None else min(int(round(settings.duration_s * settings.fps)), whole)
+    n = whole if settings.duration_s is None else min(int(round(settings.duration_s * FPS)), whole)
     motion = {key: value[:n] for key, value in motion.items()}
     with torch.no_grad():
         out = model(

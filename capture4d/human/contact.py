@@ -21,7 +21,7 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from ..body.soles import FEET, contact_point, foot_points
-from ..geometry import rigid, rot_z
+from ..geometry import rigid, fit_yaw_translation, rot_z
 from ..io import InputError
 
 MIN_YAW_SPREAD_M = 0.5  # contacts closer together than this cannot fix the yaw: translation only
@@ -47,21 +47,21 @@ def resolve_contacts(contacts: list[dict], markers: dict[int, np.ndarray], frame
     return resolved
 
 
-def fit_yaw_translation(points: np.ndarray, targets: np.ndarray) -> tuple[float, np.ndarray]:
-    """The exact minimiser of sum ||R_z(phi) p_i + T - c_i||^2 over phi and T.
+def contact_transform(points: np.ndarray, targets: np.ndarray) -> tuple[float, np.ndarray]:
+    """The exact minimiser of sum ||R_z(phi) p_i + T - c_i||^2 over phi and T
+    (``geometry.fit_yaw_translation``).
 
     With the contacts all within MIN_YAW_SPREAD_M of each other (one contact, say) the
     yaw is not observable and stays 0: translation only.
     """
-    centre_p, centre_c = points.mean(0), targets.mean(0)
-    p, c = points[:, :2] - centre_p[:2], targets[:, :2] - centre_c[:2]
-    phi = 0.0
-    if np.linalg.norm(p, axis=1).max() * 2 >= MIN_YAW_SPREAD_M:
-        phi = float(np.arctan2((p[:, 0] * c[:, 1] - p[:, 1] * c[:, 0]).sum(), (p * c).sum()))
-    return phi, centre_c - rot_z(phi) @ centre_p
+    centre_p = points.mean(0)
+    if np.linalg.norm(points[:, :2] - centre_p[:2], axis=1).max() * 2 < MIN_YAW_SPREAD_M:
+        return 0.0, targets.mean(0) - centre_p
+    _, phi, shift = fit_yaw_translation(points, targets)
+    return phi, shift
 
 
-def fit_yaw_translation_gd(
+def contact_transform_gd(
     points: np.ndarray, targets: np.ndarray, iterations: int = 2000, learning_rate: float = 0.01
 ) -> tuple[float, np.ndarray]:
     """The paper's formulation: Adam on (phi, T) over the mean squared contact distance.
@@ -74,7 +74,7 @@ def fit_yaw_translation_gd(
     phi = torch.zeros((), dtype=torch.float64, requires_grad=True)
     shift = torch.zeros(3, dtype=torch.float64, requires_grad=True)
     optimiser = torch.optim.Adam([phi, shift], lr=learning_rate)
-    fixed_yaw = fit_yaw_translation(points, targets)[0] == 0.0
+    fixed_yaw = contact_transform(points, targets)[0] == 0.0
     for _ in range(iterations):
         optimiser.zero_grad()
         cos, sin = torch.cos(phi), torch.sin(phi)
@@ -184,7 +184,7 @@ def propose_contacts(
 
 
 def _fit(method: str):
-    return fit_yaw_translation if method == "closed_form" else fit_yaw_translation_gd
+    return contact_transform if method == "closed_form" else contact_transform_gd
 
 
 def _other_stances(feet: np.ndarray, contacts: list[dict], index: int, method: str) -> dict:

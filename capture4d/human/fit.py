@@ -50,6 +50,7 @@ from ..body.skeleton import (
 )
 from ..body.soles import foot_vertex_sets
 from ..logs import Progress
+from ..settings import FitBody, FitWeights, Stance, defaults
 from .normal import NormalEquations, solve
 from .stance import foot_contact, ground_for_feet
 
@@ -72,19 +73,6 @@ for side, sign in (("left", 1), ("right", -1)):
     _LIMITS[J[f"{side}_ankle"] - 1] = [[-1.6, 0.8], [-0.1, 0.1], [-0.1, 0.1]]
     _LIMITS[J[f"{side}_foot"] - 1] = [[-0.35, 0.35], [-0.1, 0.1], [-0.1, 0.1]]
     _LIMITS[J[f"{side}_shoulder"] - 1] = [[-1.6, 1.6], [-1.6, 1.6], [-1.8, 1.8]]
-
-
-@dataclass
-class FitWeights:
-    keypoints3d: float = 1.0
-    reprojection: float = 0.05
-    velocity: float = 0.0
-    acceleration: float = 30.0
-    pose_prior: float = 10.0
-    pose_l2: float = 0.01
-    shape: float = 0.1
-    feet_above_ground: float = 100.0
-    feet_still: float = 10.0
 
 
 def matrix_to_axis_angle(rot: torch.Tensor) -> torch.Tensor:
@@ -628,6 +616,13 @@ def _levenberg_marquardt(
     return x, betas, [first, cost], done
 
 
+def _budget(iterations: tuple[int, int] | None, tolerance: float | None) -> tuple[tuple[int, int], float]:
+    """The fit's iteration budget (stage a, stage b) and tolerance: ``fit``'s defaults where not given."""
+    config = defaults(FitBody)
+    default_iterations = (config.iterations_stage_a, config.iterations_stage_b)
+    return iterations or default_iterations, config.tolerance if tolerance is None else tolerance
+
+
 def fit(
     model: BodyModel,
     keypoints3d: np.ndarray,
@@ -636,23 +631,25 @@ def fit(
     projections: np.ndarray,
     heightmap: dict,
     fps: float,
-    fit_weights: FitWeights = FitWeights(),
+    fit_weights: FitWeights,
     gmm: GMMPrior | None = None,
-    iterations: tuple[int, int] = (20, 60),
+    iterations: tuple[int, int] | None = None,
     device: str = "cpu",
-    tolerance: float = 2e-4,
+    tolerance: float | None = None,
     contact: np.ndarray | None = None,
     dtype: torch.dtype | None = None,
 ) -> dict:
     """Fit the sequence. keypoints3d (T,23,3), weights3d (T,23), keypoints2d (V,T,23,3), projections (V,T,3,4),
     keypoints in the KEYPOINTS layout (a weight of 0 ignores a keypoint). ``contact`` (T,4) bool holds the
     feet still (left heel, left toe, right heel, right toe); by default found from the keypoints
-    (``stance.foot_contact`` with its default settings). ``dtype``: float64 unless given (the normal
+    (``stance.foot_contact`` at the default ``fit.stance`` settings). ``iterations`` (stage a, stage
+    b) and ``tolerance`` default to ``fit``'s. ``dtype``: float64 unless given (the normal
     equations square the problem's condition number)."""
     dtype = dtype or torch.float64
+    iterations, tolerance = _budget(iterations, tolerance)
     model = model.to(device=device, dtype=dtype)
     if contact is None:
-        contact = foot_contact(keypoints3d, fps, heightmap, np.asarray(weights3d) > 0)
+        contact = foot_contact(keypoints3d, fps, heightmap, np.asarray(weights3d) > 0, defaults(Stance))
     data = {"X": keypoints3d, "w3": weights3d, "kp2": keypoints2d, "P": projections}
     data = {k: torch.as_tensor(v, dtype=dtype, device=device) for k, v in data.items()}
     data["contact"] = torch.as_tensor(contact, dtype=torch.bool, device=device)

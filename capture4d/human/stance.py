@@ -22,12 +22,12 @@ frames and 2.7 mm on the true contact frames.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d, label, map_coordinates, minimum_filter
 
 from ..body.skeleton import KEYPOINT_INDEX
+from ..settings import Stance
 
 # The fit's foot contact points (FOOT_POINTS in QC, FOOT_CONTACT_FROM_KEYPOINTS in the
 # body model): left heel, left toe, right heel, right toe; each side's ankle stands in.
@@ -36,16 +36,6 @@ CONTACT_KEYPOINTS = tuple(
 )
 ANKLES = tuple(KEYPOINT_INDEX[f"{side}_ankle"] for side in ("left", "right") for _ in range(2))
 RESTING_PERCENTILE = 5.0
-
-
-@dataclass
-class StanceSettings:
-    speed_on: float = 0.25  # m/s
-    speed_off: float = 0.45
-    height_on: float = 0.08  # m above the point's resting clearance
-    height_off: float = 0.10
-    smooth_s: float = 0.05
-    min_s: float = 0.1
 
 
 def ground_for_feet(heightmap: dict) -> dict:
@@ -95,8 +85,8 @@ def foot_contact(
     keypoints: np.ndarray,
     fps: float,
     heightmap: dict,
-    valid: np.ndarray | None = None,
-    settings: StanceSettings = StanceSettings(),
+    valid: np.ndarray | None,
+    settings: Stance,
 ) -> np.ndarray:
     """(T, 4) bool contact of left heel, left toe, right heel, right toe from keypoints (T, 23, 3)
     in the KEYPOINTS layout. ``valid`` (T, 23) marks triangulated keypoints; a foot keypoint

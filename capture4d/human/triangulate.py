@@ -20,7 +20,6 @@
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, fields
 
 import numpy as np
 from scipy.linalg import lapack
@@ -29,6 +28,7 @@ from scipy.sparse.linalg import LinearOperator, cg
 from ..body.skeleton import KEYPOINT_FLIP
 from ..geometry import dlt, project_points
 from ..logs import Progress
+from ..settings import Triangulate
 
 # Bones whose length stays constant over a sequence (KEYPOINTS indices); each foot: ankle to
 # heel and big toe, heel to big toe, big to small toe.
@@ -66,26 +66,7 @@ DROPPED = ("not_detected", "below_floor_conf", "one_view_only", "views_disagree"
 STATUS = KEPT + DROPPED
 
 
-@dataclass(frozen=True)
-class Settings:
-    floor_conf: float = 0.01  # a detection below this confidence is treated as missing
-    gate_px: float = 20.0  # a view's detection this far from the refined joint disagrees with it
-    sigma_px: float = 5.0  # the detector's typical error
-    robust_px: float = 10.0  # scale of the Huber kernel on the reprojection error
-    bone_sigma_m: float = 0.015  # how much a bone's length may vary (keypoints are not rigid markers)
-    accel_sigma_mps2: float = 20.0  # typical acceleration of a joint (walking: 5-20 m/s^2)
-    start_sigma_m: float = 0.2  # a weak pull towards the start: pins what no detection does (one view's depth)
-    max_gap_s: float = 0.25  # a joint without two-view support for longer is dropped
-    iterations: int = 50  # at most; the refinement stops when it has converged
-    tolerance: float = 1e-3  # relative decrease of the cost below which it has converged
-
-    @classmethod
-    def from_config(cls, section: dict) -> Settings:
-        """From config.yaml's ``triangulate:`` (which also holds keys other stages read)."""
-        return cls(**{f.name: section[f.name] for f in fields(cls)})
-
-
-def triangulate(keypoints: np.ndarray, P: np.ndarray, fps: float, settings: Settings = Settings()) -> dict:
+def triangulate_keypoints(keypoints: np.ndarray, P: np.ndarray, fps: float, settings: Triangulate) -> dict:
     """keypoints (V, T, J, 3) with confidences, projections P (V, T, 3, 4) -> joints (T, J, 3) and figures:
     valid and status (T, J), confidence (T, J: the mean of the agreeing views'), residual_px (V, T, J),
     swapped (V, T), joints_dlt (the plain weighted DLT), the repaired keypoints, the status counts."""
@@ -212,7 +193,7 @@ def refine(
     weights: np.ndarray,
     P: np.ndarray,
     fps: float,
-    settings: Settings = Settings(),
+    settings: Triangulate,
     offset_px: np.ndarray | None = None,
 ) -> tuple[np.ndarray, dict]:
     """All keypoints (T, J, 3) refined together from ``start`` (NaN: no start, interpolated first);
@@ -269,7 +250,7 @@ class _Problem:
 
     band = 6  # two frames of three coordinates
 
-    def __init__(self, pixels, weights, P, fps, s: Settings, bone_targets, start, offset_px):
+    def __init__(self, pixels, weights, P, fps, s: Triangulate, bone_targets, start, offset_px):
         self.pixels, self.weights, self.P, self.s, self.start = pixels, weights, P, s, start
         # Huber up to the kernel's scale, linear up to the gate, constant beyond: a wrong detection
         # beyond the gate stops pulling at all.

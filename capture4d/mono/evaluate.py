@@ -44,15 +44,16 @@ def camera_metrics(c2w: np.ndarray, truth_c2w: np.ndarray) -> dict[str, float]:
     return {**errors, "cam_center_err_m": errors["centre_median_m"], "cam_rot_err_deg": errors["rotation_median_deg"]}
 
 
+def view_metrics(
+    c2w: np.ndarray, joints: np.ndarray, feet: np.ndarray, truth_c2w: np.ndarray, truth_joints, truth_feet, fps: float
+) -> dict:
+    """One view's camera errors and the body's motion metrics (``camera_metrics``, ``motion_metrics``)."""
+    return {**camera_metrics(c2w, truth_c2w), **motion_metrics(joints, feet, truth_joints, truth_feet, fps)}
+
+
 def side_by_side(two_view: dict, monocular: dict) -> list[dict]:
-    """Rows of the comparison: metric, two-view, monocular, and their ratio. The cameras are
-    compared on the monocular view (the two-view eval.json's own figures are the worse view's)."""
-    view = two_view.get("views", {}).get(monocular.get("view"), {})
-    two_view = {
-        **two_view,
-        "cam_center_err_m": view.get("centre_median_m", two_view.get("cam_center_err_m")),
-        "cam_rot_err_deg": view.get("rotation_median_deg", two_view.get("cam_rot_err_deg")),
-    }
+    """Rows of the comparison: metric, two-view, monocular, and their ratio, both on the same view
+    (``view_metrics``)."""
     rows = []
     for key, name in COMPARED:
         a, b = two_view.get(key), monocular.get(key)

@@ -37,7 +37,7 @@ def _summary(values: list[float]) -> dict:
     }
 
 
-def dataset_stats(
+def dataset_statistics(
     qcs: dict[tuple[str, str], dict], floor_areas: dict[str, float], failed: list[tuple[str, str, str]]
 ) -> dict:
     """Statistics from each finished sequence's QC report (keyed by (scene, sequence)), each scene's

@@ -6,7 +6,6 @@ import base64
 import html
 from pathlib import Path
 
-from .captions import SEQUENCE_CAPTIONS
 
 STYLE = (
     "body{font-family:sans-serif;margin:2em;max-width:1400px}table{border-collapse:collapse;margin:1em 0}"
@@ -121,7 +120,11 @@ def page_html(title: str, body: str) -> str:
 
 
 def overview_html(
-    title: str, status: str, rows: list[tuple[str, str, str]], figure_paths: dict[str, str | Path]
+    title: str,
+    status: str,
+    rows: list[tuple[str, str, str]],
+    figure_paths: dict[str, str | Path],
+    captions: dict[str, str],
 ) -> str:
     """The overview page: overall status, the key numbers, then every figure with its caption."""
     parts = [f"<p>QC status: <b>{html.escape(status)}</b></p>", table_html(["section", "quantity", "value"], rows)]
@@ -129,6 +132,6 @@ def overview_html(
         data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
         parts.append(
             f"<figure><img alt='{html.escape(name)}' src='data:image/png;base64,{data}'>"
-            f"<figcaption>{html.escape(SEQUENCE_CAPTIONS[name])}</figcaption></figure>"
+            f"<figcaption>{html.escape(captions[name])}</figcaption></figure>"
         )
     return page_html(title, "".join(parts))

@@ -10,10 +10,13 @@ fit's own contact frames: a fit whose feet slide cannot grade itself.
 
 from __future__ import annotations
 
+from dataclasses import asdict
+
 import numpy as np
 
 from ..body.skeleton import KEYPOINTS
-from ..human.stance import StanceSettings, foot_contact
+from ..human.stance import foot_contact
+from ..settings import Qc
 from . import figures
 from .metrics import FOOT_POINTS, check, foot_sliding_mm, path_length_m, reprojection_px
 
@@ -26,7 +29,7 @@ def _summary(values: np.ndarray) -> dict:
     return {"median": float(np.median(values)), "p95": float(np.percentile(values, 95)), "mean": float(values.mean())}
 
 
-def _registration(registrations: dict, thresholds: dict, path) -> tuple[dict, dict]:
+def _registration(registrations: dict, settings: Qc, path) -> tuple[dict, dict]:
     views = list(registrations)
     numbers = {
         view: {
@@ -46,22 +49,22 @@ def _registration(registrations: dict, thresholds: dict, path) -> tuple[dict, di
                 ("whole trajectory", "reprojection_px_trajectory_median"),
             )
         },
-        thresholds["min_registered_ratio"],
-        thresholds["max_registration_px"],
+        settings.min_registered_ratio,
+        settings.max_registration_px,
     )
     checks = {}
     for view in views:
         checks[f"registered_ratio_{view}"] = check(
-            numbers[view]["registered_ratio"], thresholds["min_registered_ratio"], at_most=False
+            numbers[view]["registered_ratio"], settings.min_registered_ratio, at_most=False
         )
         checks[f"registration_px_{view}"] = check(
-            numbers[view]["reprojection_px_trajectory_median"], thresholds["max_registration_px"], at_most=True
+            numbers[view]["reprojection_px_trajectory_median"], settings.max_registration_px, at_most=True
         )
     return numbers, checks
 
 
 def _keypoints(
-    keypoints3d: dict, cameras: dict, aligned_cameras: dict, body: dict, fps: float, thresholds: dict, path
+    keypoints3d: dict, cameras: dict, aligned_cameras: dict, body: dict, fps: float, settings: Qc, path
 ) -> tuple[dict, dict]:
     views = list(cameras)
     observed = keypoints3d["keypoints2d"]  # (V, T, 23, 3)
@@ -78,7 +81,7 @@ def _keypoints(
         ]
     )
     confidence = observed[..., 2]
-    trusted = confidence >= thresholds["min_keypoint_conf"]
+    trusted = confidence >= settings.min_keypoint_conf
     figures.keypoints(
         path,
         views,
@@ -87,8 +90,8 @@ def _keypoints(
         confidence,
         fitted,
         triangulated,
-        thresholds["min_keypoint_conf"],
-        thresholds["max_reprojection_px"],
+        settings.min_keypoint_conf,
+        settings.max_reprojection_px,
     )
     numbers: dict[str, dict] = {}
     checks: dict[str, dict] = {}
@@ -102,7 +105,7 @@ def _keypoints(
             "fitted_px_per_joint": dict(zip(KEYPOINTS, [_summary(column)["median"] for column in fitted_trusted.T])),
         }
         checks[f"reprojection_px_{view}"] = check(
-            numbers[view]["fitted_px"]["median"], thresholds["max_reprojection_px"], at_most=True
+            numbers[view]["fitted_px"]["median"], settings.max_reprojection_px, at_most=True
         )
     return numbers, checks
 
@@ -121,18 +124,16 @@ def _fit(report: dict, path) -> dict:
     return {"stages": stages, "terms": terms}
 
 
-def _feet(body: dict, stance: np.ndarray, fps: float, thresholds: dict, path) -> tuple[dict, dict]:
+def _feet(body: dict, stance: np.ndarray, fps: float, settings: Qc, path) -> tuple[dict, dict]:
     """The fitted feet's sliding on the ``stance`` frames (T, 4) found from the 3D keypoints."""
     sliding = foot_sliding_mm(body["feet"], stance)
-    figures.feet(path, list(FOOT_POINTS), fps, stance, sliding, thresholds["max_foot_sliding_mm"])
+    figures.feet(path, list(FOOT_POINTS), fps, stance, sliding, settings.max_foot_sliding_mm)
     numbers = {
         "contact_ratio": dict(zip(FOOT_POINTS, stance.mean(0).tolist())),
         "sliding_mm_per_frame": _summary(sliding),
     }
     checks = {
-        "foot_sliding_mm": check(
-            numbers["sliding_mm_per_frame"]["mean"], thresholds["max_foot_sliding_mm"], at_most=True
-        )
+        "foot_sliding_mm": check(numbers["sliding_mm_per_frame"]["mean"], settings.max_foot_sliding_mm, at_most=True)
     }
     return numbers, checks
 
@@ -156,19 +157,19 @@ def _trajectories(aligned_cameras: dict, body: dict, heightmap: dict, markers: d
     }
 
 
-def _sync_checks(sync: dict, thresholds: dict) -> dict:
+def _sync_checks(sync: dict, settings: Qc) -> dict:
     return {
-        f"sync_disagreement_frames_{view}": check(abs(frames), thresholds["max_sync_disagreement_frames"], at_most=True)
+        f"sync_disagreement_frames_{view}": check(abs(frames), settings.max_sync_disagreement_frames, at_most=True)
         for view, frames in sync["disagreement_frames"].items()
     }
 
 
-def _contact_checks(contact: dict, thresholds: dict) -> dict:
+def _contact_checks(contact: dict, settings: Qc) -> dict:
     """The feet-to-marker residual of the result that was kept (none when alignment was skipped)."""
     if contact["status"] == "skipped":
         return {}
     kept = contact["residual_after_m"] if contact["status"] == "aligned" else contact["residual_before_m"]
-    return {"contact_residual_m": check(kept, thresholds["max_contact_residual_m"], at_most=True)}
+    return {"contact_residual_m": check(kept, settings.max_contact_residual_m, at_most=True)}
 
 
 def sequence_qc(
@@ -181,27 +182,26 @@ def sequence_qc(
     sync: dict,
     contact: dict,
     heightmap: dict,
-    thresholds: dict,
+    settings: Qc,
     figure_paths: dict,
-    stance: StanceSettings = StanceSettings(),
 ) -> dict:
     """Draw the figures named in ``figure_paths`` (registration, keypoints, fit_losses, feet, top_view)
     and return the QC report. Per-view arguments are dicts keyed by view; npz contents as dicts of arrays
     (``Body.as_dict()`` and the like); ``fit_report`` the fit's report (fit.json)."""
     fps = float(sync["fps"])
-    stance_frames = foot_contact(keypoints3d["joints"], fps, heightmap, keypoints3d["valid"], stance)
-    registration, registration_checks = _registration(registrations, thresholds, figure_paths["registration"])
+    stance_frames = foot_contact(keypoints3d["joints"], fps, heightmap, keypoints3d["valid"], settings.stance)
+    registration, registration_checks = _registration(registrations, settings, figure_paths["registration"])
     keypoint_numbers, keypoint_checks = _keypoints(
-        keypoints3d, cameras, aligned_cameras, body, fps, thresholds, figure_paths["keypoints"]
+        keypoints3d, cameras, aligned_cameras, body, fps, settings, figure_paths["keypoints"]
     )
-    feet_numbers, feet_checks = _feet(body, stance_frames, fps, thresholds, figure_paths["feet"])
+    feet_numbers, feet_checks = _feet(body, stance_frames, fps, settings, figure_paths["feet"])
     markers = {name: marker["position"] for name, marker in contact["markers"].items()}
     checks = {
         **registration_checks,
         **keypoint_checks,
         **feet_checks,
-        **_sync_checks(sync, thresholds),
-        **_contact_checks(contact, thresholds),
+        **_sync_checks(sync, settings),
+        **_contact_checks(contact, settings),
     }
     return {
         "frames": sync["frames"],
@@ -218,7 +218,7 @@ def sequence_qc(
             "disagreement_frames": sync["disagreement_frames"],
         },
         "contact": {key: contact.get(key) for key in ("status", "residual_before_m", "residual_after_m")},
-        "thresholds": thresholds,
+        "thresholds": {key: value for key, value in asdict(settings).items() if key != "stance"},
         "checks": checks,
         "status": "warn" if any(c["flag"] == "warn" for c in checks.values()) else "pass",
     }

@@ -7,10 +7,13 @@ no frame looked at, do not count as missing.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import open3d as o3d
 
 from ..geometry import invert
+from ..sheet import read_markers
 
 
 def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, rng: np.random.Generator) -> np.ndarray:
@@ -100,3 +103,15 @@ def mesh_accuracy(
         out[f"recall_{key}"] = recall
         out[f"fscore_{key}"] = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
     return out
+
+
+def marker_errors(detected_path: str | Path, truth_path: str | Path, scene: str) -> dict:
+    """Distance of each detected marker from its true position; true markers not found are listed."""
+    truth = {m["id"]: np.array([m["x"], m["y"], m["z"]]) for m in read_markers(truth_path) if m["scene"] == scene}
+    found = {m["id"]: np.array([m["x"], m["y"], m["z"]]) for m in read_markers(detected_path) if m["scene"] == scene}
+    errors = {str(i): float(np.linalg.norm(found[i] - truth[i])) for i in sorted(truth) if i in found}
+    return {
+        "marker_error_m": errors,
+        "markers_missed": sorted(set(truth) - set(found)),
+        "markers_spurious": sorted(set(found) - set(truth)),
+    }

@@ -7,14 +7,13 @@ pixel's centre at (0, 0); nerfstudio's ``cx``, ``cy`` (centre at (0.5, 0.5)) are
 
 from __future__ import annotations
 
-import logging
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..geometry import OPENGL_TO_OPENCV
-from ..io import InputError, check_rigid, read_json, write_json
+from ..io import InputError, check_rigid, read_json
 
 CANONICAL = "cameras.json"
 NERFSTUDIO = "transforms.json"
@@ -118,16 +117,3 @@ def scan_from_json(data: dict) -> Scan:
         for f in data["frames"]
     ]
     return Scan(Path(data["root"]), frames, data["depth_scale"])
-
-
-def index_scan(scene_dir: str | Path, out: str | Path, scene: str) -> None:
-    """The scene_frames stage: the scan folder ``scene_dir`` (either layout) read and written as the
-    canonical frame index ``out`` (frames.json)."""
-    scan = read_scan(scene_dir, scene)
-    logging.getLogger("capture4d").info(
-        "scene %s: %d scan frames, %d with depth",
-        scene,
-        len(scan.frames),
-        sum(f.depth is not None for f in scan.frames),
-    )
-    write_json(out, scan.to_json())

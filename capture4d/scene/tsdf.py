@@ -2,29 +2,15 @@
 
 from __future__ import annotations
 
-import logging
-from dataclasses import dataclass
-from pathlib import Path
 
 import cv2
 import numpy as np
 import open3d as o3d
 
 from ..geometry import invert
-from ..io import read_depth, read_image, read_json
+from ..io import read_depth, read_image
 from ..logs import Progress
-from .frames import Scan, scan_from_json
-from .ply import write_mesh
-
-
-@dataclass(frozen=True)
-class TsdfSettings:
-    """config.yaml's ``scene.tsdf`` keys, with the scene's side of them (indoor or not, its depth truncation)."""
-
-    voxel_m: float
-    sdf_trunc_m: float
-    indoor: bool
-    depth_trunc_m: float
+from .frames import Scan
 
 
 def fuse(scan: Scan, scene: str, voxel_m: float, sdf_trunc_m: float, depth_trunc_m: float) -> o3d.geometry.TriangleMesh:
@@ -66,17 +52,3 @@ def fuse(scan: Scan, scene: str, voxel_m: float, sdf_trunc_m: float, depth_trunc
         )
     mesh.compute_vertex_normals()
     return mesh
-
-
-def fuse_scan(frames: str | Path, out: str | Path, s: TsdfSettings, scene: str) -> None:
-    """The scene_tsdf stage: the scan of ``frames`` (frames.json) fused into the raw mesh ``out``."""
-    mesh = fuse(scan_from_json(read_json(frames)), scene, s.voxel_m, s.sdf_trunc_m, s.depth_trunc_m)
-    logging.getLogger("capture4d").info(
-        "scene %s (%s, depth truncated at %.1f m): %d vertices, %d triangles",
-        scene,
-        "indoor" if s.indoor else "outdoor",
-        s.depth_trunc_m,
-        len(mesh.vertices),
-        len(mesh.triangles),
-    )
-    write_mesh(out, mesh)

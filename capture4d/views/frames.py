@@ -20,7 +20,7 @@ from collections.abc import Iterator
 import cv2
 import numpy as np
 
-from ..io import InputError, describe, read_image, read_json
+from ..io import InputError, describe, read_image, read_json, write_image
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
 VIDEO_NAMES = ("data.mov", "video.mp4", "video.mov", "data.mp4")
@@ -237,3 +237,42 @@ def upright_points(xy: np.ndarray, meta: ViewMeta, scale: float) -> np.ndarray:
         u, v, w, h = v, w - 1 - u, h, w
     sx, sy = round(w * scale) / w, round(h * scale) / h
     return np.stack([(u + 0.5) * sx - 0.5, (v + 0.5) * sy - 0.5], -1)
+
+
+def write_upright_frames(
+    staging: Path, view_dir: Path, meta: ViewMeta, size: tuple[int, int], jpeg_quality: int, where: tuple[str, str]
+) -> tuple[list[int], dict[int, int]]:
+    """Write every raw frame into ``staging``; (the recorded frame numbers, {filled frame: its source})."""
+    recorded: list[int] = []
+    filled: dict[int, int] = {}
+
+    def write(frame: int, image: np.ndarray) -> None:
+        write_image(staging / f"{frame:06d}.jpg", image, jpeg_quality)
+
+    previous: tuple[int, np.ndarray] | None = None  # (frame number, upright image) of the last recorded frame
+    for number, frame in iter_frames(view_dir, where[0], where[1], (meta.width, meta.height)):
+        image = upright(frame, meta.rotation, size)
+        for missing in range(previous[0] + 1 if previous else 0, number):
+            if previous is not None and fill_source(missing, previous[0], number) == previous[0]:
+                write(missing, previous[1])
+                filled[missing] = previous[0]
+            else:
+                write(missing, image)
+                filled[missing] = number
+        write(number, image)
+        recorded.append(number)
+        previous = (number, image)
+    return recorded, filled
+
+
+def check_gaps(recorded: list[int], filled: dict, max_gap_frames: int, view_dir: Path, where: tuple) -> None:
+    if not recorded:
+        raise InputError(f"{describe(view_dir, *where)}: the view has no frames")
+    holes = gaps(recorded, recorded[-1] + 1)
+    longest = max((b - a + 1 for a, b in holes), default=0)
+    if longest > max_gap_frames:
+        raise InputError(
+            f"{describe(view_dir, *where)}: frames {describe_gaps(holes)} are missing "
+            f"({len(filled)} of {recorded[-1] + 1}; the longest gap is {longest} frames, "
+            f"views.max_gap_frames allows {max_gap_frames})"
+        )

@@ -2,17 +2,16 @@
 
 from __future__ import annotations
 
-import logging
 from pathlib import Path
 
 from PIL import Image
 
-from ..io import InputError, describe, write_json
+from ..io import InputError, describe
 from .frames import find_video, numbered_images, read_meta
 from .trajectory import read_samples
 
 
-def check_recording(view_dir: str | Path, scene: str, sequence: str) -> dict:
+def check_view_recording(view_dir: str | Path, scene: str, sequence: str) -> dict:
     """Intrinsics and trajectory read and validated, the frames found and numbered (decoding
     each frame is left to view_frames, which reads them anyway); a summary of what is there."""
     view_dir = Path(view_dir)
@@ -43,11 +42,3 @@ def check_recording(view_dir: str | Path, scene: str, sequence: str) -> dict:
         "trajectory_samples": len(frames),
         "trajectory_frames": [int(frames[0]), int(frames[-1])],
     }
-
-
-def check_recordings(folders: dict[str, str], out: str | Path, scene: str, sequence: str) -> None:
-    """The check_recording stage: every view's recording folder (``folders``: view -> folder)
-    checked, and their summaries written to ``out`` (JSON, by view)."""
-    summary = {view: check_recording(folder, scene, sequence) for view, folder in folders.items()}
-    logging.getLogger("capture4d").info("%s/%s: recording %s", scene, sequence, summary)
-    write_json(out, summary)

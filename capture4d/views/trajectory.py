@@ -8,23 +8,12 @@ samples cover too few of the frames or leave too long a gap (ends included).
 
 from __future__ import annotations
 
-import logging
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from ..io import InputError, check_rigid, describe, read_json, write_json, write_npz
-from .frames import describe_gaps, gaps, sensor_to_upright
-
-
-@dataclass(frozen=True)
-class CoverageSettings:
-    """config.yaml's ``views`` keys on how much of the frames the trajectory's samples must cover."""
-
-    min_trajectory_coverage: float
-    max_trajectory_gap_frames: int
+from ..io import InputError, check_rigid, describe, read_json
+from .frames import describe_gaps, gaps
 
 
 def read_samples(path, scene: str, sequence: str) -> tuple[np.ndarray, np.ndarray]:
@@ -98,35 +87,3 @@ def fill(frames: np.ndarray, poses: np.ndarray, n_frames: int) -> tuple[np.ndarr
         "samples_after_last_frame": int((frames >= n_frames).sum()),
     }
     return out, report
-
-
-def upright_trajectory(
-    view_file: str | Path,
-    trajectory: str | Path,
-    outputs: tuple[str | Path, str | Path],
-    s: CoverageSettings,
-    where: tuple[str, str, str],
-) -> None:
-    """The view_trajectory stage: the phone's trajectory (``trajectory``) checked, filled to one pose
-    per frame of the view (``view_file``: view.json) and turned to the upright camera; ``outputs``:
-    the poses (trajectory.npz) and what was filled (trajectory.json); ``where``: (scene, sequence, view)."""
-    scene, sequence, view_name = where
-    view = read_json(view_file)
-    frames, poses = read_samples(trajectory, scene, sequence)
-    check_coverage(
-        frames,
-        view["frames"],
-        s.min_trajectory_coverage,
-        s.max_trajectory_gap_frames,
-        describe(trajectory, scene, sequence),
-    )
-    filled, report = fill(frames, poses, view["frames"])
-    filled = filled @ sensor_to_upright(view["rotate_upright_cw"])
-    logging.getLogger("capture4d").info("%s/%s %s trajectory: %s", scene, sequence, view_name, report)
-    write_npz(
-        outputs[0],
-        frame_ids=range(view["frames"]),
-        c2w=filled,
-        sampled=[f in set(frames.tolist()) for f in range(view["frames"])],
-    )
-    write_json(outputs[1], report)

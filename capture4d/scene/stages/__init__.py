@@ -1,0 +1,2 @@
+"""The scene branch's rules: one module per rule, named after it, whose function of the same
+name reads the rule's files, calls the algorithms of ``capture4d.scene``, and writes its outputs."""
