@@ -15,7 +15,7 @@ ARG PIP_CERT
 ARG PIP_FIND_LINKS
 ARG PIP_NO_INDEX
 RUN apt-get update \
- && apt-get install -y --no-install-recommends libgl1 libegl1 libgomp1 libusb-1.0-0 \
+ && apt-get install -y --no-install-recommends libgl1 libegl1 libopengl0 libgomp1 libusb-1.0-0 \
  && rm -rf /var/lib/apt/lists/*
 # --no-deps: the closure is complete and pinned, so pip has nothing to resolve; and it would not
 # install mediapipe, open3d as locked otherwise: mediapipe: uv.lock overrides its requirements;

@@ -72,11 +72,12 @@ METADATA_GAPS = {
 }
 
 # What a family needs besides Python packages: Debian packages in its image (the libraries its
-# wheels load and do not carry: Open3D's libGL, libEGL and OpenMP, librealsense's libusb), and
-# conda-forge packages beside python in its conda environment (the SpectacularAI SDK runs ffmpeg
-# and ffprobe).
+# wheels load and do not carry: Open3D's libGL, libEGL and OpenMP, librealsense's libusb,
+# pymeshlab's libOpenGL, without which its filter plugins, the meshing one included, do not
+# load; ./run checks the same libraries on a host), and conda-forge packages beside python in its
+# conda environment (the SpectacularAI SDK runs ffmpeg and ffprobe).
 DEBIAN = {"spectacularai": ["ffmpeg"]}
-DEBIAN_DEFAULT = ["libgl1", "libegl1", "libgomp1", "libusb-1.0-0"]
+DEBIAN_DEFAULT = ["libgl1", "libegl1", "libopengl0", "libgomp1", "libusb-1.0-0"]
 CONDA = {"spectacularai": ["ffmpeg"]}
 # Environment variables of an image (MuJoCo renders headless through EGL).
 IMAGE_ENV = {"sim": {"MUJOCO_GL": "egl"}}
