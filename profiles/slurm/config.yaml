@@ -5,8 +5,10 @@
 #   YOUR_PARTITION   a partition of your cluster (`sinfo -s` lists them)
 #   YOUR_ACCOUNT     your account (`sacctmgr show associations user=$USER format=account`);
 #                    delete the line on a cluster without accounts
-# A job's CPUs are its rule's threads (set-threads below; no cpus_per_task, which would
-# override them). Its memory and time limit are the rule's resources mem_mb and runtime
+# A job's CPUs are its rule's threads (`threads:` in rules/, or set-threads below; no
+# cpus_per_task, which would override them): set-threads raises only a rule whose code runs on
+# more cores than its local `threads:` (bench/results/2026-12-24-environments.md). Its memory
+# and time limit are the rule's resources mem_mb and runtime
 # (rules/resources.smk: from the demo's benchmarks/, growing with the sequence's frames)
 # times the attempt: a job killed for memory or time is resubmitted with twice as much
 # (retries), then three times.
@@ -24,11 +26,11 @@ default-resources:               # (every rule has its own mem_mb and runtime)
   # Not sent to SLURM; a constant instead of Snakemake's default (twice the inputs' size)
   # spares planning a stat of every input of every job (a fifth of a 1000-sequence plan).
   disk_mb: 1000
-set-threads:                    # the rules that use their threads (COLMAP, SIFT, PyTorch, the video)
-  scene_colmap: 8
-  register_views: 4
-  fit_body: 4
-  overlay_video: 4
+# Not raised, since given two threads each ran on one core (the tiny capture): register_views
+# (SIFT and matching frame by frame), fit_body (the LM fit's banded solve is serial) and
+# overlay_video (frames drawn one at a time, its x264 encoder included).
+set-threads:
+  scene_colmap: 8               # COLMAP's SIFT extraction, matching and triangulation run on the job's threads
 # set-resources:
 #   fit_body:
 #     slurm_partition: "YOUR_GPU_PARTITION"   # placeholder, for fit.device: cuda
