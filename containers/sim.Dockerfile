@@ -2,9 +2,9 @@
 # uv.lock or to what the rules import (tests/test_environments.py checks that this file is current).
 # The container image (snakemake --sdm apptainer) of the rule family 'sim': the simulator export:
 # humanoid MJCF, scene colliders (CoACD), the MuJoCo replay. Rules: export_scene, export_sim,
-# replay_sim. They import PIL (pillow), coacd, cv2 (opencv-python-headless), mujoco, numpy, open3d,
-# scipy, torch. Its 95 packages are those and everything they depend on in uv.lock (Linux x86_64,
-# CPython 3.11), each at its locked version.
+# replay_sim. They import PIL (pillow), coacd, cv2 (opencv-python-headless), jsonschema, mujoco,
+# numpy, open3d, scipy, torch, yaml (pyyaml). Its 95 packages are those and everything they depend
+# on in uv.lock (Linux x86_64, CPython 3.11), each at its locked version.
 # Build: containers/build.sh sim (on a local Debian 12 base; no registry needed).
 # PIP_CERT, PIP_FIND_LINKS and PIP_NO_INDEX go to pip when given (containers/build.sh --cache).
 ARG BASE=localhost/capture4d/base:bookworm

@@ -2,9 +2,9 @@
 # uv.lock or to what the rules import (tests/test_environments.py checks that this file is current).
 # The container image (snakemake --sdm apptainer) of the rule family 'spectacularai': SpectacularAI
 # recordings: the SDK's VIO (free for non-commercial use only), with ffmpeg. Rules: view_ingest.
-# They import PIL (pillow), cv2 (opencv-python-headless), numpy, spectacularAI (spectacularai). Its
-# 4 packages are those and everything they depend on in uv.lock (Linux x86_64, CPython 3.11), each
-# at its locked version.
+# They import PIL (pillow), cv2 (opencv-python-headless), jsonschema, numpy, spectacularAI
+# (spectacularai), yaml (pyyaml). Its 11 packages are those and everything they depend on in uv.lock
+# (Linux x86_64, CPython 3.11), each at its locked version.
 # Build: containers/build.sh spectacularai (on a local Debian 12 base; no registry needed).
 # PIP_CERT, PIP_FIND_LINKS and PIP_NO_INDEX go to pip when given (containers/build.sh --cache).
 ARG BASE=localhost/capture4d/base:bookworm
@@ -18,8 +18,15 @@ RUN apt-get update \
 # --no-deps: the closure is complete and pinned, so pip has nothing to resolve.
 RUN python3.11 -m venv /opt/capture4d \
  && /opt/capture4d/bin/pip install --no-cache-dir --no-deps \
+      attrs==26.1.0 \
+      jsonschema==4.26.0 \
+      jsonschema-specifications==2025.9.1 \
       numpy==2.4.6 \
       opencv-python-headless==5.1.0.95 \
       pillow==13.0.0 \
-      spectacularai==1.54.0
+      pyyaml==6.0.4 \
+      referencing==0.37.0 \
+      rpds-py==2026.9.1 \
+      spectacularai==1.54.0 \
+      typing-extensions==4.16.0
 ENV PATH=/opt/capture4d/bin:$PATH

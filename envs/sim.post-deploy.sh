@@ -3,9 +3,9 @@
 # uv.lock or to what the rules import (tests/test_environments.py checks that this file is current).
 # The post-deploy script of envs/sim.yaml of the rule family 'sim': the simulator export: humanoid
 # MJCF, scene colliders (CoACD), the MuJoCo replay. Rules: export_scene, export_sim, replay_sim.
-# They import PIL (pillow), coacd, cv2 (opencv-python-headless), mujoco, numpy, open3d, scipy,
-# torch. Its 95 packages are those and everything they depend on in uv.lock (Linux x86_64, CPython
-# 3.11), each at its locked version.
+# They import PIL (pillow), coacd, cv2 (opencv-python-headless), jsonschema, mujoco, numpy, open3d,
+# scipy, torch, yaml (pyyaml). Its 95 packages are those and everything they depend on in uv.lock
+# (Linux x86_64, CPython 3.11), each at its locked version.
 # Run by snakemake --sdm conda once the environment is created. Without their dependencies (those
 # they need are in the environment already): open3d: its Linux wheel asks for ipywidgets, Jupyter
 # widgets that no rule imports and uv.lock does not have; pip would add the newest.

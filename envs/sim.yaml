@@ -2,9 +2,9 @@
 # uv.lock or to what the rules import (tests/test_environments.py checks that this file is current).
 # The conda environment (snakemake --sdm conda) of the rule family 'sim': the simulator export:
 # humanoid MJCF, scene colliders (CoACD), the MuJoCo replay. Rules: export_scene, export_sim,
-# replay_sim. They import PIL (pillow), coacd, cv2 (opencv-python-headless), mujoco, numpy, open3d,
-# scipy, torch. Its 95 packages are those and everything they depend on in uv.lock (Linux x86_64,
-# CPython 3.11), each at its locked version.
+# replay_sim. They import PIL (pillow), coacd, cv2 (opencv-python-headless), jsonschema, mujoco,
+# numpy, open3d, scipy, torch, yaml (pyyaml). Its 95 packages are those and everything they depend
+# on in uv.lock (Linux x86_64, CPython 3.11), each at its locked version.
 # Not listed here: open3d, which sim.post-deploy.sh installs without dependencies once the
 # environment is created (Snakemake runs it).
 name: capture4d-sim

@@ -2,9 +2,9 @@
 # uv.lock or to what the rules import (tests/test_environments.py checks that this file is current).
 # The conda environment (snakemake --sdm conda) of the rule family 'spectacularai': SpectacularAI
 # recordings: the SDK's VIO (free for non-commercial use only), with ffmpeg. Rules: view_ingest.
-# They import PIL (pillow), cv2 (opencv-python-headless), numpy, spectacularAI (spectacularai). Its
-# 4 packages are those and everything they depend on in uv.lock (Linux x86_64, CPython 3.11), each
-# at its locked version.
+# They import PIL (pillow), cv2 (opencv-python-headless), jsonschema, numpy, spectacularAI
+# (spectacularai), yaml (pyyaml). Its 11 packages are those and everything they depend on in uv.lock
+# (Linux x86_64, CPython 3.11), each at its locked version.
 name: capture4d-spectacularai
 channels: [conda-forge]
 dependencies:
@@ -12,7 +12,14 @@ dependencies:
   - ffmpeg
   - pip
   - pip:
+      - attrs==26.1.0
+      - jsonschema==4.26.0
+      - jsonschema-specifications==2025.9.1
       - numpy==2.4.6
       - opencv-python-headless==5.1.0.95
       - pillow==13.0.0
+      - pyyaml==6.0.4
+      - referencing==0.37.0
+      - rpds-py==2026.9.1
       - spectacularai==1.54.0
+      - typing-extensions==4.16.0
