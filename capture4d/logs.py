@@ -28,7 +28,7 @@ THREAD_VARIABLES = (
     "VECLIB_MAXIMUM_THREADS",
 )
 # Idle OpenMP workers sleep instead of spinning: a spinning worker descheduled on a shared
-# machine burns the CPU its siblings need (two 2-thread fits on 2 cores: 6x the CPU of one).
+# machine burns the CPU its siblings need.
 PASSIVE_WAIT = {"OMP_WAIT_POLICY": "PASSIVE", "GOMP_SPINCOUNT": "0", "KMP_BLOCKTIME": "0"}
 
 

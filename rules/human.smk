@@ -48,8 +48,8 @@ rule fit_body:
     benchmark:
         "benchmarks/{scene}/{sequence}/fit_body.tsv"
     priority: PRIORITY_CHAIN
-    # One: the LM fit's banded solve is serial, and on the demo 2 threads were no faster (23.7 vs
-    # 23.4 s wall); on one core it starts beside the colliders' long job instead of waiting for it.
+    # One: the LM fit's banded solve is serial, and two threads are no faster; on one core it
+    # starts beside the colliders' long job instead of waiting for it.
     threads: 1
     resources:
         mem_mb=scaled(1500, 6),

@@ -1,8 +1,6 @@
 # The jobs' memory (mem_mb, MB) and time limit (runtime, minutes), for the local scheduler
-# (--resources mem_mb=...) and a cluster's (profiles/slurm). The figures are the demo's
-# benchmarks/ (max_rss and s, on a shared 2-core machine: 450 frames, and the test capture's
-# 15; e.g. keypoints_2d 1340/890 MB, refine_cameras 1030/700 MB, scene_tsdf and scene_mesh
-# 1.9 GB) with headroom; a job after sync_views that holds every frame of its sequence grows
+# (--resources mem_mb=...) and a cluster's (profiles/slurm): the demo's measured peak memory and
+# time (benchmarks/) with headroom; a job after sync_views that holds every frame of its sequence grows
 # with the frames of its sync.json input (a group's later members cannot: their inputs do
 # not exist when the group is submitted). Both are multiplied by the attempt, so a job killed
 # for memory or time is resubmitted (--retries) with twice, then three times as much.

@@ -163,8 +163,7 @@ rule scene_eval:
     benchmark:
         "benchmarks/{scene}/scene_eval.tsv"
     priority: PRIORITY_COLLIDERS
-    # One: two took 12.7 s against 14.0 (the demo, alone), and waited for both cores to be free,
-    # which on the demo's run was at its very end.
+    # One: two are hardly faster, and a two-thread job waits for both cores to be free.
     threads: 1
     resources:
         mem_mb=scaled(2000),

@@ -18,7 +18,8 @@ from capture4d.body.skeleton import JOINT_INDEX, KEYPOINTS
 from capture4d.body.soles import foot_vertex_sets
 from capture4d.human import evaluate as metrics
 from capture4d.human import fit as fit_module
-from capture4d.human.fit import GMMPrior, fit, foot_hull_vertices, height_lookup, initial_guess
+from capture4d.body.prior import GMMPrior
+from capture4d.human.fit import fit, foot_hull_vertices, height_lookup, initial_guess
 from capture4d.human.normal import NormalEquations, solve
 from capture4d.human.stance import foot_contact, ground_for_feet
 from capture4d.logs import Progress, heartbeat

@@ -18,7 +18,7 @@ block-banded over frames (plus the shared shape) and are solved in time linear i
 frames (``normal``), and built a chunk of frames at a time. The hinges (joint limits, feet in
 the ground) are linearised where active; a step that crosses others is solved again with them.
 A stage stops once a well-predicted step lowers its loss by less than ``tolerance`` of it (or
-at its step budget); 10-25 steps a stage on the demo. The body model skins only
+at its step budget). The body model skins only
 the vertices the terms read: the face keypoints, the foot keypoints and each foot's convex
 hull. Progress goes to the log (``capture4d.logs.Progress``).
 """
@@ -48,6 +48,7 @@ from ..body.skeleton import (
     JOINT_INDEX as J,
     canonical_to_world,
 )
+from ..body.prior import JOINT_LIMITS, GMMPrior, geman_mcclure, limit_penalty, matrix_to_axis_angle
 from ..body.soles import foot_vertex_sets
 from ..logs import Progress
 from ..settings import FitBody, FitWeights, Stance, defaults
@@ -57,30 +58,10 @@ from .stance import foot_contact, ground_for_feet
 TORSO = (5, 6, 11, 12)  # COCO shoulders and hips
 TOE_FLEX = (-0.35, 0.0, 0.35)  # the toes' joint-angle limits (below) and straight: the feet's hulls
 OVERHANG_M = 0.1  # deeper below the height map than this, a foot is under something, not in it
-# Frames whose Jacobians and rows are built together: each temporary then stays a few MB (a whole
-# 1200-frame sequence's are 50-65 MB each: above glibc's largest mmap threshold, 32 MB, every one
-# was mapped fresh and faulted in, so a step cost 1.5x per frame what it did at 300 frames).
+# Frames whose Jacobians and rows are built together: each temporary then stays a few MB, below
+# glibc's largest mmap threshold (32 MB), above which every temporary of a long sequence is mapped
+# afresh and faulted in, and a step costs more per frame the longer the sequence.
 CHUNK_FRAMES = 128
-# Joint-angle limits (radians) on each axis-angle component of the 23 body joints,
-# the built-in pose prior: knees bend one way (+x), elbows one way each (about y). Ankles
-# flex (x) but hardly twist (y) or roll (z), toes flex a little: the foot keypoints are
-# noisy (a small toe 2 cm off rolls the foot 10 degrees), a rounded sole rolls without
-# the height-map term noticing, and a simulator's box foot then digs an edge into the floor.
-_LIMITS = np.tile(np.array([[-1.6, 1.6], [-1.0, 1.0], [-1.0, 1.0]]), (23, 1, 1))
-for side, sign in (("left", 1), ("right", -1)):
-    _LIMITS[J[f"{side}_knee"] - 1] = [[-0.05, 2.6], [-0.15, 0.15], [-0.15, 0.15]]
-    _LIMITS[J[f"{side}_elbow"] - 1] = [[-0.4, 0.4], sorted([-2.6 * sign, 0.1 * sign]), [-0.6, 0.6]]
-    _LIMITS[J[f"{side}_ankle"] - 1] = [[-1.6, 0.8], [-0.1, 0.1], [-0.1, 0.1]]
-    _LIMITS[J[f"{side}_foot"] - 1] = [[-0.35, 0.35], [-0.1, 0.1], [-0.1, 0.1]]
-    _LIMITS[J[f"{side}_shoulder"] - 1] = [[-1.6, 1.6], [-1.6, 1.6], [-1.8, 1.8]]
-
-
-def matrix_to_axis_angle(rot: torch.Tensor) -> torch.Tensor:
-    from scipy.spatial.transform import Rotation
-
-    return torch.as_tensor(
-        Rotation.from_matrix(rot.detach().cpu().numpy()).as_rotvec(), dtype=rot.dtype, device=rot.device
-    )
 
 
 def initial_guess(model: BodyModel, keypoints3d: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -106,11 +87,6 @@ def initial_guess(model: BodyModel, keypoints3d: torch.Tensor) -> dict[str, torc
     }
 
 
-def _robust(sq: torch.Tensor, scale: float) -> torch.Tensor:
-    """Geman-McClure on squared residuals, in the residual's units squared."""
-    return scale**2 * sq / (sq + scale**2)
-
-
 def height_lookup(heightmap: dict, xy: torch.Tensor) -> torch.Tensor:
     """Surface height under points (..., 2), bilinear. Cells with no surface read as the floor."""
     height = torch.as_tensor(
@@ -126,36 +102,6 @@ def height_lookup(heightmap: dict, xy: torch.Tensor) -> torch.Tensor:
     h00, h01 = height[iy, ix], height[iy, ix + 1]
     h10, h11 = height[iy + 1, ix], height[iy + 1, ix + 1]
     return (1 - fy) * ((1 - fx) * h00 + fx * h01) + fy * ((1 - fx) * h10 + fx * h11)
-
-
-def _limit_penalty(body_pose: torch.Tensor) -> torch.Tensor:
-    limits = torch.as_tensor(_LIMITS, dtype=body_pose.dtype, device=body_pose.device)
-    below = torch.relu(limits[..., 0] - body_pose)
-    above = torch.relu(body_pose - limits[..., 1])
-    return (below**2 + above**2).sum(-1).sum(-1).mean()
-
-
-class GMMPrior:
-    """SMPLify's pose prior: a Gaussian mixture over the 69 body-pose values (max-mixture)."""
-
-    def __init__(self, means: np.ndarray, covars: np.ndarray, weights: np.ndarray, dtype=torch.float64):
-        self.means = torch.as_tensor(means, dtype=dtype)
-        precisions = np.linalg.inv(covars)
-        self.precisions = torch.as_tensor(precisions, dtype=dtype)
-        logdet = np.linalg.slogdet(covars)[1]
-        self.constants = torch.as_tensor(-np.log(weights) + 0.5 * logdet, dtype=dtype)
-
-    def to(self, device, dtype) -> GMMPrior:
-        """This prior on ``device`` in ``dtype`` (the fit's)."""
-        prior = object.__new__(GMMPrior)
-        for name in ("means", "precisions", "constants"):
-            setattr(prior, name, getattr(self, name).to(device=device, dtype=dtype))
-        return prior
-
-    def __call__(self, body_pose: torch.Tensor) -> torch.Tensor:
-        diff = body_pose.reshape(len(body_pose), 1, -1) - self.means[None]
-        mahalanobis = torch.einsum("tki,kij,tkj->tk", diff, self.precisions, diff)
-        return (0.5 * mahalanobis + self.constants).min(dim=1).values.mean()
 
 
 def keypoint_weights(valid: np.ndarray) -> np.ndarray:
@@ -209,7 +155,7 @@ def _stages(iterations: tuple[int, int], device: str) -> tuple[_Stage, ...]:
     with a tight one (outlying keypoints stop pulling); reprojection scales along (px). The
     tight pass keeps the shape as the wide one left it: shared by every frame, it would
     otherwise take up the scene terms, shortening the legs to lift all feet out of the floor
-    at once (on the demo by 2 cm, the ankles 2 cm above their keypoints)."""
+    at once, the ankles above their keypoints."""
     every = torch.arange(PARAMS, device=device)
     root = torch.cat([torch.arange(3, device=device), every[TRANSL]])
     return (
@@ -220,7 +166,7 @@ def _stages(iterations: tuple[int, int], device: str) -> tuple[_Stage, ...]:
 
 
 def _robust_weight(sq: torch.Tensor, scale: float) -> torch.Tensor:
-    """d _robust / d sq: the weight of a squared residual in Gauss-Newton (IRLS)."""
+    """d geman_mcclure / d sq: the weight of a squared residual in Gauss-Newton (IRLS)."""
     return scale**4 / (sq + scale**2) ** 2
 
 
@@ -275,7 +221,7 @@ class _SequenceProblem:
             return float(sum(self.terms(out, x, betas, stage).values())), hinges
 
     def _beyond_limits(self, x: torch.Tensor) -> torch.Tensor:
-        limits = torch.as_tensor(_LIMITS, dtype=x.dtype, device=x.device).reshape(-1, 2)
+        limits = torch.as_tensor(JOINT_LIMITS, dtype=x.dtype, device=x.device).reshape(-1, 2)
         pose = x[:, 3 : TRANSL.start]
         side = (pose > limits[:, 1]).to(torch.int8) - (pose < limits[:, 0]).to(torch.int8)
         return side if self.gmm is None else torch.zeros_like(side)
@@ -292,7 +238,7 @@ class _SequenceProblem:
         sq = ((out["keypoints"] - self.X) ** 2).sum(-1)
         terms = {
             "keypoints3d": fw.keypoints3d
-            * (self.w3 * _robust(sq, stage.scale_m)).sum()
+            * (self.w3 * geman_mcclure(sq, stage.scale_m)).sum()
             / self.w3.sum().clamp(min=1e-6)
             * 1e4
         }
@@ -300,7 +246,7 @@ class _SequenceProblem:
         conf = self.kp2[..., 2]
         err2 = ((pix - self.kp2[..., :2]) ** 2).sum(-1)
         terms["reprojection"] = (
-            fw.reprojection * (conf * _robust(err2, stage.scale_m * 200)).sum() / conf.sum().clamp(min=1e-6)
+            fw.reprojection * (conf * geman_mcclure(err2, stage.scale_m * 200)).sum() / conf.sum().clamp(min=1e-6)
         )
         if len(joints) > 2:
             terms["velocity"] = fw.velocity * ((joints[1:] - joints[:-1]) ** 2).sum(-1).mean() * 1e2
@@ -308,7 +254,7 @@ class _SequenceProblem:
                 fw.acceleration * ((joints[2:] - 2 * joints[1:-1] + joints[:-2]) ** 2).sum(-1).mean() * 1e2
             )
         terms["pose_prior"] = fw.pose_prior * (
-            self.gmm(body_pose) if self.gmm is not None else _limit_penalty(body_pose)
+            self.gmm(body_pose) if self.gmm is not None else limit_penalty(body_pose)
         )
         terms["pose_l2"] = fw.pose_l2 * (body_pose**2).sum(-1).sum(-1).mean()
         terms["shape"] = fw.shape * (betas**2).sum()
@@ -400,7 +346,7 @@ class _SequenceProblem:
                 self._ground_rows(normal.window(start, stop), lin, hinges["ground"][start:stop], len(x))
         side = hinges["limits"]
         if side.any():
-            limits = torch.as_tensor(_LIMITS, dtype=x.dtype, device=x.device).reshape(-1, 2)
+            limits = torch.as_tensor(JOINT_LIMITS, dtype=x.dtype, device=x.device).reshape(-1, 2)
             pose = x[:, 3 : TRANSL.start]
             excess = torch.where(side > 0, (pose - limits[:, 1]).clamp(min=0), (pose - limits[:, 0]).clamp(max=0))
             excess = excess * (side != 0)

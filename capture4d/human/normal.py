@@ -147,7 +147,7 @@ def _damping(matrix: torch.Tensor) -> torch.Tensor:
 def _one_thread() -> Iterator[None]:
     """CPU ops on one thread: the factorisation's thousands of small products gain nothing from
     more, and waking the pool's idle (sleeping, ``logs.limit_threads``) workers for each costs more
-    than the product (on 2 threads the demo's solve took 2.6x as long)."""
+    than the product."""
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:

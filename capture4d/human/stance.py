@@ -9,15 +9,15 @@ feet's ground of the height map, so a step onto a box is a stance on the box), l
 point's own resting clearance: its median over the frames where it is slow (below
 ``speed_on``; the 5th percentile of all frames for a point that never is). A heel keypoint
 sits a centimetre or two above the floor, an ankle seven, and a detector's keypoints may be
-biased by more: MediaPipe's left big toe on the demo stands about 10 cm above its lowest
-readings for most of its stance, so a resting height taken from those lowest frames put most
-of the stance above the height gate. Speed is taken from positions smoothed over ``smooth_s``.
+biased by more: MediaPipe can read a big toe well above its lowest readings for most of its
+stance, so a resting height taken from those lowest frames would put most of the stance above
+the height gate. Speed is taken from positions smoothed over ``smooth_s``.
 
 The fit holds its feet still on these frames, and QC measures sliding on them: the fit's
 own feet do not choose the frames its sliding is measured on, but the figure checks that the
 fit kept still what it was told was still. Stance the keypoints miss (mostly each contact's
-first and last frames) is not in it: on the demo the fit slides 0.6 mm per frame on these
-frames and 2.7 mm on the true contact frames.
+first and last frames) is not in it, so this figure is lower than the sliding on the true
+contact frames that the evaluation reports where there is ground truth.
 """
 
 from __future__ import annotations

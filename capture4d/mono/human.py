@@ -14,7 +14,7 @@ import torch
 
 from ..body.lbs import BodyModel
 from ..body.skeleton import COCO_BODY_FROM_SMPL, JOINT_INDEX as J
-from ..human.fit import _limit_penalty, _robust, matrix_to_axis_angle
+from ..body.prior import geman_mcclure, limit_penalty, matrix_to_axis_angle
 from ..logs import Progress
 
 TORSO = (5, 6, 11, 12)  # COCO shoulders and hips
@@ -90,11 +90,11 @@ def _frame_losses(
     pix = pix[..., :2] / pix[..., 2:3].clamp(min=1e-3)
     conf = observed[:, joints, 2]
     err2 = ((pix - observed[:, joints, :2]) ** 2).sum(-1)
-    loss = (conf * _robust(err2, scale_px)).sum(1) / conf.sum(1).clamp(min=1e-6)
+    loss = (conf * geman_mcclure(err2, scale_px)).sum(1) / conf.sum(1).clamp(min=1e-6)
     if not prior:
         return loss
     pose = params["body_pose"]  # the limits' mean over frames on every frame: summed, it is their sum
-    return loss + prior * _limit_penalty(pose) + 0.01 * prior * (pose**2).sum((1, 2))
+    return loss + prior * limit_penalty(pose) + 0.01 * prior * (pose**2).sum((1, 2))
 
 
 def _minimise(names: list[str], params: dict, losses, iterations: int, what: str) -> None:

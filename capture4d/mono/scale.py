@@ -7,8 +7,7 @@ the person, as a network's do) or the feet's soles (``feet``: for maps of the st
 only, such as structure from motion's, with the person masked out; the floor under a
 standing foot is at the sole's depth), looked up at the nearest map cell with depth within
 ``search_px`` (for the feet in the same image row: a level camera sees the floor at one
-depth along a row, where the nearest cell below the foot is nearer the camera; on the demo
-that took eq. 6's error from -11 % to -5 %).
+depth along a row, where the nearest cell below the foot is nearer the camera).
 """
 
 from __future__ import annotations

@@ -117,9 +117,7 @@ def covisible_pairs(scan: Scan, min_overlap: float, scene: str | None = None, st
     """Image name pairs whose known poses and depth show them a common surface: of each one's
     depth pixels (a grid every ``step_px``), at least ``min_overlap`` land inside the other's
     image with a depth that agrees (not hidden). Every other pair sees nothing in common, so
-    matching it can only add wrong matches; a frame without depth is paired with every frame.
-    On the demo's scan, 550 of its 1128 pairs, which hold all but 0.2 % of the verified
-    matches of every pair."""
+    matching it can only add wrong matches; a frame without depth is paired with every frame."""
     views = [_depth_view(scan, frame, scene, step_px) for frame in scan.frames]
     n = len(views)
     overlap = np.ones((n, n))

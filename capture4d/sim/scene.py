@@ -6,8 +6,8 @@ Two decompositions keep free space free: :func:`coacd_decomposition` (the defaul
 the release) runs CoACD tile by tile, each tile closed into a thin solid; and
 :func:`slab_decomposition` cuts the surface into nearly flat patches and turns each into
 a prism that reaches ``flatness_m`` at most into free space and ``thickness_m`` behind
-the surface, some fifteen times faster but standing on the highest vertex of each patch
-(8 mm above the demo's floor, CoACD 0.7 mm). CoACD on the whole room at once fills free
+the surface, much faster but standing on the highest vertex of each patch (further above
+a floor than CoACD's hulls). CoACD on the whole room at once fills free
 space: a hull over the floor and a wall fills the corner between them.
 """
 
@@ -150,13 +150,13 @@ def coacd_decomposition(
     """CoACD's approximate convex decomposition, run tile by tile.
 
     CoACD's concavity threshold is relative to the input's bounding box, so on a whole
-    room even 0.1 lets hulls bridge floor and walls and fill free space (measured on the
-    demo: 69% of the points just above the open floor fell inside a hull). Cut into
+    room even 0.1 lets hulls bridge floor and walls and fill free space above the open
+    floor. Cut into
     ``tile_m`` xy tiles of the simplified mesh (by triangle centre, so neighbouring tiles
     share edges), each tile's pieces stay close to the surface. CoACD decomposes solids:
     each open tile is closed by :func:`closed_shell` (``thickness_m`` behind the surface)
     rather than by CoACD's own manifold remeshing, whose voxel shell stands a third of a
-    voxel proud of the surface (1.2 cm over the demo's floor at its resolution 40). The
+    voxel proud of the surface. The
     other parameters are CoACD's own, set lower than its defaults for speed.
     """
     coacd.set_log_level("error")

@@ -209,8 +209,8 @@ class _JointRefinement:
         return [[float(np.degrees(h.min())), float(np.degrees(h.max()))] for h in headings]
 
 
-# refine_cameras stops once a step gains less than this share of its cost: scipy's default
-# (1e-8) ran the demo to its 50-step cap, 10 s more, no camera moving 0.02 mm after step 7.
+# The refinement stops once a step gains less than this share of its cost: at scipy's default
+# (1e-8) it runs to its step cap while the cameras no longer move.
 REFINE_TOLERANCE = 1e-6
 
 

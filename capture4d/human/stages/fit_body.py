@@ -12,7 +12,8 @@ from ...contracts import Body, Cameras, HeightMap, Keypoints3D
 from ...geometry import projection_matrices
 from ...io import read_json, read_npz, write_json
 from ...settings import FitBody
-from ..fit import GMMPrior, fit, keypoint_weights
+from ...body.prior import GMMPrior
+from ..fit import fit, keypoint_weights
 from ..stance import foot_contact
 
 log = logging.getLogger("capture4d")
