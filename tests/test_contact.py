@@ -13,6 +13,9 @@ from capture4d.geometry import look_at, project, scan_reprojection_px
 from capture4d.human import contact
 from capture4d.io import InputError
 from capture4d.scene import markers
+from capture4d.settings import AlignContact, defaults
+
+CONTACT = defaults(AlignContact)
 
 K = np.array([[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]])
 
@@ -140,7 +143,7 @@ def test_a_known_misplacement_is_undone_onto_the_markers(performance):
     )
     feet = model.feet(torch.as_tensor(model.pose(shifted)["vertices"])).numpy()
     contacts = contact.resolve_contacts([{"frame": 0, "marker": 0}, {"frame": 1, "marker": 1}], room.markers, 2, "s")
-    M, decision = contact.decide_alignment(feet, contacts, "closed_form", tolerance_m=0.03, gate_m=0.03)
+    M, decision = contact.decide_alignment(feet, contacts, "closed_form", 0.03, 0.03, None, CONTACT.scan_gate_px)
     assert decision["status"] == "aligned" and decision["residual_before_m"] > 0.05
     assert decision["residual_after_m"] < 0.01
     assert all(c["distance_after_m"] < 0.01 and c["foot"] == "both" for c in decision["contacts"])
@@ -164,7 +167,9 @@ def test_the_scan_decides_whether_the_feet_or_the_cameras_are_off():
     off = np.array([0.05, 0.0, 0.0])
     feet = np.array([_stance(MARKERS[0] + off), _stance(MARKERS[1] + off)])
     true_c2w = np.stack([look_at(np.array([1.0, -3.0, 1.5]), np.array([1.5, 2.0, 0.8]))] * 2)
-    M, decision = contact.decide_alignment(feet, contacts, "closed_form", 0.03, 0.03, _scan_check(true_c2w, true_c2w))
+    M, decision = contact.decide_alignment(
+        feet, contacts, "closed_form", 0.03, 0.03, _scan_check(true_c2w, true_c2w), CONTACT.scan_gate_px
+    )
     assert decision["status"] == "scan_disagrees" and np.array_equal(M, np.eye(4))
     assert decision["scan_px_before"] < 1e-6 and decision["scan_px_after"] > 3
     said = contact.explain_kept(decision, 0.03, 0.03, 2.0)
@@ -172,7 +177,7 @@ def test_the_scan_decides_whether_the_feet_or_the_cameras_are_off():
     # The same 5 cm in the registration (body and cameras off together): moving them agrees with the scan.
     error = contact.yaw_transform(0.0, off)
     M, decision = contact.decide_alignment(
-        feet, contacts, "closed_form", 0.03, 0.03, _scan_check(true_c2w, error @ true_c2w)
+        feet, contacts, "closed_form", 0.03, 0.03, _scan_check(true_c2w, error @ true_c2w), CONTACT.scan_gate_px
     )
     assert decision["status"] == "aligned" and decision["scan_px_after"] < 1e-6 < decision["scan_px_before"]
     np.testing.assert_allclose(M @ error, np.eye(4), atol=1e-9)
@@ -187,7 +192,7 @@ def test_a_refused_alignment_names_the_contact_and_the_foot_that_would_match():
     yaw = np.arctan2(along[1], along[0]) + np.pi / 2  # facing across: the left foot lies along -along
     feet = np.array([_stance(MARKERS[0], yaw), _stance(MARKERS[1] + 0.1 * along, yaw), _stance(MARKERS[2])])
     contacts = contact.resolve_contacts([{"frame": i, "marker": i} for i in range(3)], MARKERS, 3, "s")
-    M, decision = contact.decide_alignment(feet, contacts, "closed_form", tolerance_m=0.01, gate_m=0.03)
+    M, decision = contact.decide_alignment(feet, contacts, "closed_form", 0.01, 0.03, None, CONTACT.scan_gate_px)
     assert decision["status"] == "rejected" and np.array_equal(M, np.eye(4))
     off = decision["contacts"][decision["off_contact"]]
     assert off["distance_after_m"] > 0.03
@@ -198,12 +203,12 @@ def test_a_refused_alignment_names_the_contact_and_the_foot_that_would_match():
     assert "with contact 1 on the left foot it would match" in decision["advice"]
     # Said in the sheet, the same feet align exactly.
     contacts[1]["foot"] = "left"
-    _, decision = contact.decide_alignment(feet, contacts, "closed_form", tolerance_m=0.01, gate_m=0.03)
+    _, decision = contact.decide_alignment(feet, contacts, "closed_form", 0.01, 0.03, None, CONTACT.scan_gate_px)
     assert decision["status"] == "within_tolerance" and decision["residual_before_m"] < 1e-9
     # 30 cm off whichever foot: no stance matches, and the advice says so.
     feet[1] += 0.3 * along
     contacts[1]["foot"] = "both"
-    _, decision = contact.decide_alignment(feet, contacts, "closed_form", tolerance_m=0.01, gate_m=0.03)
+    _, decision = contact.decide_alignment(feet, contacts, "closed_form", 0.01, 0.03, None, CONTACT.scan_gate_px)
     assert decision["status"] == "rejected" and "no contact on another stance would match" in decision["advice"]
 
 

@@ -11,6 +11,9 @@ from capture4d.demo.capture import demo_motion
 from capture4d.demo.room import build_room
 from capture4d.sim.humanoid import BODY_ORDER, HINGES, C, humanoid_mjcf
 from capture4d.sim.motion import amass_motion, phc_motion, qpos_to_smpl, smpl_to_qpos
+from capture4d.settings import Humanoid, defaults
+
+HUMANOID = defaults(Humanoid)
 
 FEET = ("left_ankle", "left_foot", "right_ankle", "right_foot")
 
@@ -28,7 +31,7 @@ def demo():
             betas,
             torch.as_tensor(motion["transl"]),
         )
-    xml = humanoid_mjcf(model, betas.numpy())
+    xml = humanoid_mjcf(model, betas.numpy(), HUMANOID.kp, HUMANOID.kd)
     return {
         "motion": motion,
         "betas": betas.numpy(),

@@ -23,6 +23,9 @@ from capture4d.mono.formats import read_human, read_scene_chunk, write_human, wr
 from capture4d.mono.human import camera_translation, fit_single_view, pelvis_rest, weak_perspective
 from capture4d.mono.scale import metric_scale
 from capture4d.mono.world import bodies_in_frame, chained, register_to_scene
+from capture4d.settings import MonoAlign, MonoHuman, defaults
+
+ALIGN, HUMAN = defaults(MonoAlign), defaults(MonoHuman)
 
 K = np.array([[250.0, 0, 159.5], [0, 250.0, 119.5], [0, 0, 1]])
 SIZE = (320, 240)
@@ -126,7 +129,7 @@ def test_chained_chunks_recover_a_known_trajectory():
                 (d > 0).astype(float),
             )
         )
-    transforms, boundaries = chain_chunks(chunks, rng=rng)
+    transforms, boundaries = chain_chunks(chunks, ALIGN.threshold, rng=rng)
     result = chained(chunks, transforms, 40)
     expected = transform_cameras(similarities[0], truth)  # the first chunk's frame
     np.testing.assert_allclose(result["c2w"][:, :3, 3], expected[:, :3, 3], atol=1e-6)
@@ -137,7 +140,7 @@ def test_chained_chunks_recover_a_known_trajectory():
     wrong = chunks[2].depth * rng.uniform(0.3, 3.0, chunks[2].depth.shape)  # a chunk reconstructed wrong
     chunks[2] = ChunkScene(chunks[2].frame_ids, chunks[2].c2w, K, SIZE, wrong, chunks[2].confidence)
     with pytest.raises(ValueError, match=r"chunks 1 and 2 \(shared frames 16-19\): .* agree once aligned"):
-        chain_chunks(chunks, min_inliers=0.3, rng=rng)
+        chain_chunks(chunks, ALIGN.threshold, min_inliers=0.3, rng=rng)
 
 
 def test_metric_scale_recovers_a_known_scale():
@@ -254,7 +257,7 @@ def test_single_view_fit_finds_the_depth_from_the_body_size(model):
     pix = points @ K.T
     keypoints = np.concatenate([pix[..., :2] / pix[..., 2:], np.ones((*pix.shape[:2], 1))], -1)
     keypoints = np.concatenate([keypoints, np.zeros_like(keypoints[:1])])  # a last frame without a person
-    fitted = fit_single_view(model, keypoints, K)
+    fitted = fit_single_view(model, keypoints, K, HUMAN.min_conf, tuple(HUMAN.iterations), HUMAN.prior)
     transl = camera_translation(fitted["cam"], pelvis_rest(model, fitted["betas"]), K)
     np.testing.assert_allclose(transl[:frames, 2], body["transl"][:, 2], rtol=0.05)
     np.testing.assert_array_equal(fitted["facing_away"][:frames], away)
@@ -311,6 +314,6 @@ def test_bodies_move_with_their_cameras_and_cameras_register_to_the_scene(model)
     scene = rigid(Rotation.random(random_state=rng).as_matrix(), [3.0, -1.0, 0.5])
     anchors = {t: scene @ c2w[t] for t in range(0, frames, 2)}
     anchors[4] = rigid(np.eye(3), [9.0, 9.0, 9.0]) @ anchors[4]  # a wrong registration
-    matrix, report = register_to_scene(c2w, anchors, rng=rng)
+    matrix, report = register_to_scene(c2w, anchors, ALIGN.world.threshold_m, rng=rng)
     np.testing.assert_allclose(matrix, scene, atol=1e-9)
     assert report["inlier_anchors"] == 5 and report["scale_to_scene"] == pytest.approx(1.0)

@@ -22,6 +22,9 @@ from capture4d.qc.overlay import (
     side_by_side,
     write_overlay_video,
 )
+from capture4d.settings import OverlayVideo, defaults
+
+OVERLAY = defaults(OverlayVideo)
 
 K = np.array([[200.0, 0.0, 79.5], [0.0, 200.0, 59.5], [0.0, 0.0, 1.0]])
 C2W = look_at(np.array([0.0, -3.0, 1.0]), np.array([0.0, 0.0, 1.0]))  # looks along +y at z = 1
@@ -121,7 +124,7 @@ def test_video_is_h264_yuv420p_side_by_side(tmp_path):
     frames = [
         [rng.integers(0, 255, (41, 33, 3), np.uint8), rng.integers(0, 255, (41, 30, 3), np.uint8)] for _ in range(7)
     ]
-    assert write_overlay_video(path, iter(frames), fps=15) == 7
+    assert write_overlay_video(path, iter(frames), 15, OVERLAY.crf, OVERLAY.preset) == 7
     stream = _probe(path)
     assert "h264" in stream and "yuv420p" in stream and re.search(r"\b64x42\b", stream) and "15 fps" in stream
     reader = imageio_ffmpeg.read_frames(str(path))
@@ -135,5 +138,5 @@ def test_video_is_h264_yuv420p_side_by_side(tmp_path):
 
 def test_no_frames_is_an_error_and_writes_nothing(tmp_path):
     with pytest.raises(ValueError, match="no frames"):
-        write_overlay_video(tmp_path / "overlay.mp4", iter([]), fps=30)
+        write_overlay_video(tmp_path / "overlay.mp4", iter([]), 30, OVERLAY.crf, OVERLAY.preset)
     assert not any(tmp_path.iterdir())

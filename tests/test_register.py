@@ -4,6 +4,10 @@ import pytest
 from capture4d.geometry import fit_yaw_translation, look_at, rigid, rot_z, rotation_angle_deg
 from capture4d.views.drift import align_trajectory, drift_correction, offsets_at, ransac_yaw_translation
 from capture4d.views.refine import ViewFit, refine_trajectories
+from capture4d.settings import RefineCameras, RegisterViews, defaults
+
+REGISTER = defaults(RegisterViews)
+HUMAN_TERM = (defaults(RefineCameras).human_weight, defaults(RefineCameras).min_conf)
 
 
 def _path(n=120):
@@ -68,7 +72,9 @@ def test_align_trajectory_corrects_drift_to_millimetres():
     travelled = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(scene[:, :3, 3], axis=0), axis=1))])
     phone[:, :3, 3] += 0.01 * travelled[:, None] * np.array([0.6, 0.8, 0.0])  # 1% drift
     registered = {int(f): scene[f] for f in range(0, 300, 8)}
-    c2w, report, _ = align_trajectory(phone, registered, 30.0, 0.15, False, 2.0, 1.0, rng)
+    c2w, report, _ = align_trajectory(
+        phone, registered, 30.0, 0.15, False, 2.0, 1.0, rng, REGISTER.outlier_m, REGISTER.outlier_deg
+    )
     error = np.linalg.norm(c2w[:, :3, 3] - scene[:, :3, 3], axis=1)
     assert report["centre_residual_before_m"]["median"] > 0.01
     assert np.median(error) < 0.003 and report["centre_residual_after_m"]["max"] < 0.005
@@ -101,7 +107,7 @@ def test_reprojection_refinement_fixes_a_yaw_error():
         "knot_rotations": np.zeros((3, 3)),
         "inlier_frames": np.array(sorted(details)),
     }
-    (refined,), report = refine_trajectories([ViewFit(scene, details, K, parameters)], 30.0, 1.0)
+    (refined,), report = refine_trajectories([ViewFit(scene, details, K, parameters)], 30.0, 1.0, None, *HUMAN_TERM)
     assert report["scene_reprojection_px_after"] < 0.5 < report["scene_reprojection_px_before"]
     assert abs(report["yaw_deg"][0]) < 0.02
     np.testing.assert_allclose(refined[:, :3, 3], scene[:, :3, 3], atol=0.005)
@@ -155,7 +161,7 @@ def test_two_view_human_consistency_pulls_a_view_without_scene_matches():
         ViewFit(lead, {}, K, parameters(np.radians(1.0), [0.05, -0.03, 0.0], [], (frames + 9) / 30.0)),
     ]
     (c1, c2), report = refine_trajectories(
-        fits, 30.0, 1.0, keypoints, human_weight=1.0, keypoint_rows=[np.arange(frames), np.arange(frames) + 10]
+        fits, 30.0, 1.0, keypoints, 1.0, HUMAN_TERM[1], keypoint_rows=[np.arange(frames), np.arange(frames) + 10]
     )
     assert len(c2) == frames + 10
     c2 = c2[10:]
@@ -221,7 +227,9 @@ def test_drift_model_recovers_a_smooth_rotation_and_translation_drift():
     heading, tilt, offset = _smooth_drift(n)
     phone = _drifting_phone(scene, heading, tilt, offset)
     registered = {int(f): _noisy(scene[f], rng) for f in range(0, n, 6)}
-    c2w, report, parameters = align_trajectory(phone, registered, 30.0, 0.15, False, 1.0, 1.0, rng)
+    c2w, report, parameters = align_trajectory(
+        phone, registered, 30.0, 0.15, False, 1.0, 1.0, rng, REGISTER.outlier_m, REGISTER.outlier_deg
+    )
     centre = np.linalg.norm(c2w[:, :3, 3] - scene[:, :3, 3], axis=1)
     rotation = rotation_angle_deg(c2w[:, :3, :3], scene[:, :3, :3])
     assert report["rotation_residual_before_deg"]["median"] > 0.5
@@ -240,12 +248,25 @@ def test_a_wrong_registration_does_not_bend_the_drift():
     phone = _drifting_phone(scene, heading, tilt, offset)
     rng = np.random.default_rng(8)
     registered = {int(f): _noisy(scene[f], rng) for f in range(0, n, 6)}
-    clean, _, _ = align_trajectory(phone, registered, 30.0, 0.15, False, 1.0, 1.0, np.random.default_rng(0))
+    clean, _, _ = align_trajectory(
+        phone,
+        registered,
+        30.0,
+        0.15,
+        False,
+        1.0,
+        1.0,
+        np.random.default_rng(0),
+        REGISTER.outlier_m,
+        REGISTER.outlier_deg,
+    )
     wrong = dict(registered)
     wrong[150] = rigid(rot_z(np.radians(3.0)), np.array([0.0, 0.0, 0.0])) @ scene[150]
     wrong[150][:3, 3] = scene[150, :3, 3] + np.array([0.05, -0.03, 0.01])
     wrong[60] = scene[60] @ rigid(np.eye(3), np.array([0.4, 0.3, -0.5]))
-    c2w, report, parameters = align_trajectory(phone, wrong, 30.0, 0.15, False, 1.0, 1.0, np.random.default_rng(0))
+    c2w, report, parameters = align_trajectory(
+        phone, wrong, 30.0, 0.15, False, 1.0, 1.0, np.random.default_rng(0), REGISTER.outlier_m, REGISTER.outlier_deg
+    )
     assert report["outlier_frames"] == [60, 150] and 150 not in parameters["inlier_frames"]
     assert np.linalg.norm(c2w[:, :3, 3] - clean[:, :3, 3], axis=1).max() < 0.002
     assert rotation_angle_deg(c2w[:, :3, :3], clean[:, :3, :3]).max() < 0.03
@@ -265,8 +286,10 @@ def test_refinement_keeps_the_centres_when_only_the_rotation_drifts():
     for f in range(0, n, 8):
         details[f] = _scene_matches(scene[f], points, K, rng, 0.5)
         registered[f] = _noisy(scene[f], rng, 0.003, 0.05)
-    start, _, parameters = align_trajectory(phone, registered, 30.0, 0.15, False, 1.0, 1.0, rng)
-    (refined,), report = refine_trajectories([ViewFit(phone, details, K, parameters)], 30.0, 1.0)
+    start, _, parameters = align_trajectory(
+        phone, registered, 30.0, 0.15, False, 1.0, 1.0, rng, REGISTER.outlier_m, REGISTER.outlier_deg
+    )
+    (refined,), report = refine_trajectories([ViewFit(phone, details, K, parameters)], 30.0, 1.0, None, *HUMAN_TERM)
     centre = np.linalg.norm(refined[:, :3, 3] - scene[:, :3, 3], axis=1)
     rotation = rotation_angle_deg(refined[:, :3, :3], scene[:, :3, :3])
     assert report["scene_reprojection_px_after"] < report["scene_reprojection_px_before"]
@@ -305,7 +328,7 @@ def test_refinement_fixes_both_views_from_their_scene_points():
         phone = cams[v].copy()
         phone[:, :3, :3] = rot_z(-parameters["yaw"]) @ phone[:, :3, :3]
         fits.append(ViewFit(phone, details, K, parameters))
-    refined, report = refine_trajectories(fits, 30.0, 0.3)
+    refined, report = refine_trajectories(fits, 30.0, 0.3, None, *HUMAN_TERM)
     assert report["scene_reprojection_px_after"] < 0.5 < report["scene_reprojection_px_before"]
     for c2w, truth in zip(refined, cams):
         assert np.linalg.norm(c2w[:, :3, 3] - truth[:, :3, 3], axis=1).max() < 0.004

@@ -13,6 +13,9 @@ from capture4d.sim.motion import smpl_to_qpos
 from capture4d.sim.plan import skill_plan
 from capture4d.sim.replay import ReplayEnv, angular_velocity, foot_sliding_m, segment_rewards
 from capture4d.sim.scene import scene_mjcf
+from capture4d.settings import Humanoid, ReplaySim, defaults
+
+HUMANOID, REPLAY = defaults(Humanoid), defaults(ReplaySim)
 
 FPS = 30.0
 
@@ -31,14 +34,14 @@ def replayed(tmp_path_factory):
     with torch.no_grad():
         joints = model(clip["global_orient"], clip["body_pose"], betas, clip["transl"])["joints"].numpy()
     qpos = smpl_to_qpos(clip["global_orient"].numpy(), clip["body_pose"].numpy(), joints[:, 0])
-    (folder / "humanoid.xml").write_text(humanoid_mjcf(model, betas.numpy()))
+    (folder / "humanoid.xml").write_text(humanoid_mjcf(model, betas.numpy(), HUMANOID.kp, HUMANOID.kd))
     boxes = [
         np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
         for obj in room.objects
         for lo, hi in obj.boxes
     ]
     (folder / "scene.xml").write_text(scene_mjcf([(b, None) for b in boxes], name="room"))
-    env = ReplayEnv(folder / "humanoid.xml", folder / "scene.xml")
+    env = ReplayEnv(folder / "humanoid.xml", folder / "scene.xml", REPLAY.contact_margin_m)
     sit = [[int(a * FPS), int(b * FPS) - 1, "sit"] for a, b, label in plan.phases if label == "sit"]
     cells = np.arange(0.0, 6.0, 0.05)
     heightmap = {"height": np.zeros((100, 120)), "x": cells, "y": cells[:100], "cell_m": 0.05, "floor_z": 0.0}
@@ -48,7 +51,13 @@ def replayed(tmp_path_factory):
     )
     heightmap["height"][inside] = seat_hi[2]
     feet = joints[:, [10, 11]]
-    return env, qpos, env.replay(qpos, FPS), skill_plan(sit, joints[:, 0], feet, heightmap, FPS), heightmap
+    return (
+        env,
+        qpos,
+        env.replay(qpos, FPS, REPLAY.touch_m),
+        skill_plan(sit, joints[:, 0], feet, heightmap, FPS),
+        heightmap,
+    )
 
 
 def test_the_world_loads_with_the_humanoid_in_smpl_order(replayed):
@@ -63,7 +72,7 @@ def test_tracking_reward_is_its_maximum_against_itself_and_lower_when_perturbed(
     np.testing.assert_allclose(imitation.tracking_reward(states, states), sum(imitation.TRACK_WEIGHTS.values()))
     noisy = qpos.copy()
     noisy[:, 7:] += np.random.default_rng(0).normal(0, 0.1, noisy[:, 7:].shape)
-    perturbed = env.replay(noisy, FPS)
+    perturbed = env.replay(noisy, FPS, REPLAY.touch_m)
     reward = imitation.tracking_reward(perturbed, states)
     assert (reward < 0.95).all() and (reward > 0.2).all()
 

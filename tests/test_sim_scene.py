@@ -1,4 +1,5 @@
 import logging
+from dataclasses import asdict
 import xml.etree.ElementTree as ET
 
 import mujoco
@@ -8,6 +9,7 @@ import pytest
 from scipy.spatial import ConvexHull
 
 from capture4d.sim.scene import DECOMPOSITIONS, closed_shell, scene_mjcf, scene_urdf, write_obj
+from capture4d.settings import ExportScene, defaults
 
 
 def _grid(corner, e1, e2, cells: int) -> tuple[np.ndarray, np.ndarray]:
@@ -52,7 +54,9 @@ def room() -> tuple[np.ndarray, np.ndarray]:
 
 @pytest.fixture(scope="module", params=sorted(DECOMPOSITIONS))
 def hulls(request, room):
-    return DECOMPOSITIONS[request.param](*room)
+    colliders = defaults(ExportScene)
+    own = asdict(colliders.coacd if request.param == "coacd" else colliders.slabs)
+    return DECOMPOSITIONS[request.param](*room, target_faces=colliders.target_faces, tile_m=colliders.tile_m, **own)
 
 
 def _inside_any(hulls, points: np.ndarray) -> np.ndarray:

@@ -8,6 +8,9 @@ from capture4d.geometry import look_at, project
 from capture4d.io import InputError, write_npz
 from capture4d.views import read_synchronised
 from capture4d.views.sync import common_interval, keypoint_offset, propose_start, speed_offset, spot_candidates
+from capture4d.settings import SyncViews, defaults
+
+SYNC = defaults(SyncViews)
 
 K = np.array([[460.0, 0, 119.5], [0, 460.0, 159.5], [0, 0, 1]])
 SIZE = (240, 320)  # width, height
@@ -49,7 +52,7 @@ def test_the_laser_dot_is_found_through_texture_decoys_occlusion_and_jpeg():
     images, visible = _laser_sequence(vanish=31, frames=70, hidden=range(12, 18))
     assert (visible[12:18] == 0).all() and (visible[:12] > 0).all()  # the test's dot is hidden there
     candidates = np.stack([spot_candidates(image) for image in images])
-    proposal, signal = propose_start(candidates, np.array([image.mean() for image in images]))
+    proposal, signal = propose_start(candidates, np.array([image.mean() for image in images]), SYNC.window)
     assert proposal["cue"] == "spot" and proposal["start"] == 31
     assert proposal["hidden_frames"] == 6 and proposal["confidence"] > 0.2
     assert signal[:31].min() == 0 and signal[20:31].min() > 0  # unseen while hidden, seen up to the end
@@ -58,7 +61,7 @@ def test_the_laser_dot_is_found_through_texture_decoys_occlusion_and_jpeg():
 def test_the_dot_hidden_when_it_vanishes_gives_the_first_frame_it_was_not_seen():
     images, _ = _laser_sequence(vanish=30, frames=50, hidden=range(27, 40))
     candidates = np.stack([spot_candidates(image) for image in images])
-    proposal, _ = propose_start(candidates, np.array([image.mean() for image in images]))
+    proposal, _ = propose_start(candidates, np.array([image.mean() for image in images]), SYNC.window)
     assert proposal["start"] == 27
 
 
@@ -67,7 +70,7 @@ def test_the_proposal_falls_back_to_a_flash():
     candidates = np.zeros((70, 5, 3))
     candidates[:, 0] = np.c_[rng.uniform(0, 300, 70), rng.uniform(0, 600, 70), np.full(70, 40.0)]  # no lasting spot
     brightness = np.r_[np.full(30, 200.0), np.full(40, 90.0)]
-    proposal, _ = propose_start(candidates, brightness)
+    proposal, _ = propose_start(candidates, brightness, SYNC.window)
     assert proposal == {"start": 30, "cue": "flash", "drop": 110.0, "confidence": 1.0}
     assert common_interval({"v1": 23, "v2": 10}, {"v1": 100, "v2": 80}) == 70
 
@@ -114,7 +117,7 @@ def test_the_keypoints_give_the_offset_below_a_frame(true_offset):
     kp2 = _view(_performer(np.arange(n2) - true_offset), cams2, rng)
     kp2[100:104, :, 2] = 0  # the detector lost the person
     kp2[50, :5, :2] += 80.0  # wrong detections
-    result = keypoint_offset(kp1, kp2, K, cams1, K, cams2)
+    result = keypoint_offset(kp1, kp2, K, cams1, K, cams2, SYNC.min_overlap, SYNC.truncate_px)
     assert result["offset"] == pytest.approx(true_offset, abs=0.35)
     assert result["confidence"] > 0.5
 
@@ -144,9 +147,9 @@ def test_a_constant_epipolar_offset_does_not_move_the_keypoints_offset(true_offs
     cams2 = np.tile(look_at(np.array([3.2, -2.0, 1.4]), np.array([0.0, 0, 1.0])), (n, 1, 1))
     kp1 = _view(_straight_walk(np.arange(n, dtype=float), 4), cams1, rng, dropout=0.0)
     kp2 = _view(_straight_walk(np.arange(n) - true_offset, 4), cams2, rng, dropout=0.0)
-    clean = keypoint_offset(kp1, kp2, K, cams1, K, cams2)["offset"]
+    clean = keypoint_offset(kp1, kp2, K, cams1, K, cams2, SYNC.min_overlap, SYNC.truncate_px)["offset"]
     kp2[..., 0] += 15.0
-    shifted = keypoint_offset(kp1, kp2, K, cams1, K, cams2)["offset"]
+    shifted = keypoint_offset(kp1, kp2, K, cams1, K, cams2, SYNC.min_overlap, SYNC.truncate_px)["offset"]
     assert clean == pytest.approx(true_offset, abs=0.4)
     assert shifted == pytest.approx(clean, abs=0.05)
 
@@ -160,7 +163,7 @@ def test_a_rigid_glide_gives_no_confident_offset():
     cams2 = np.tile(look_at(np.array([3.2, -2.0, 1.4]), np.array([0.0, 0, 1.0])), (n, 1, 1))
     kp1 = _view(_straight_walk(np.arange(n, dtype=float), 1, swing_m=0.0), cams1, rng, dropout=0.0)
     kp2 = _view(_straight_walk(np.arange(n) - 9.0, 1, swing_m=0.0), cams2, rng, dropout=0.0)
-    assert keypoint_offset(kp1, kp2, K, cams1, K, cams2)["confidence"] < 0.05
+    assert keypoint_offset(kp1, kp2, K, cams1, K, cams2, SYNC.min_overlap, SYNC.truncate_px)["confidence"] < 0.05
 
 
 def test_the_keypoint_speed_baseline_finds_the_offset_of_still_cameras():
@@ -171,15 +174,15 @@ def test_the_keypoint_speed_baseline_finds_the_offset_of_still_cameras():
     kp1 = _view(_performer(np.arange(260, dtype=float)), cams1, rng)
     kp2 = _view(_performer(np.arange(240) - 17.0), cams2, rng)
     kp2[100:104, :, 2] = 0
-    assert abs(speed_offset(kp1, kp2)["offset"] - 17.0) <= 1
+    assert abs(speed_offset(kp1, kp2, SYNC.min_overlap)["offset"] - 17.0) <= 1
 
 
 def test_views_without_a_common_keypoint_are_refused():
     kp, cams = np.zeros((10, 17, 3)), np.tile(np.eye(4), (10, 1, 1))
     with pytest.raises(ValueError, match="too short"):
-        keypoint_offset(kp, kp[:1], K, cams, K, cams[:1])
+        keypoint_offset(kp, kp[:1], K, cams, K, cams[:1], SYNC.min_overlap, SYNC.truncate_px)
     with pytest.raises(ValueError, match="no frame where both views see a keypoint"):
-        keypoint_offset(kp, kp, K, cams, K, cams)
+        keypoint_offset(kp, kp, K, cams, K, cams, SYNC.min_overlap, SYNC.truncate_px)
 
 
 def test_per_frame_arrays_are_cut_to_the_synchronised_interval(tmp_path):

@@ -199,7 +199,7 @@ def write_view(
     fps: float,
     rng: np.random.Generator,
     clock_offset_s: float,
-    phone_format: str = "canonical",
+    phone_format: str,
 ) -> dict:
     """Render and write one phone's recording; return its ground truth. ``cue`` is the laser
     dot's position per frame before the sync instant, its last row the last one before it vanishes.

@@ -260,8 +260,8 @@ def decide_alignment(
     method: str,
     tolerance_m: float,
     gate_m: float,
-    scan_px: Callable[[np.ndarray], float] | None = None,
-    scan_gate_px: float = 2.0,
+    scan_px: Callable[[np.ndarray], float] | None,
+    scan_gate_px: float,
 ) -> tuple[np.ndarray, dict]:
     """Fit M to the resolved ``contacts`` for the feet (T, 4, 3: heels and big toes) and decide
     whether to apply it.

@@ -20,9 +20,9 @@ from ..geometry import project
 
 @dataclass
 class NoiseModel:
-    sigma_px: float = 3.0
-    dropout: float = 0.05  # fraction of keypoints reported missing
-    swap_frames: float = 0.02  # fraction of frames with left and right exchanged
+    sigma_px: float
+    dropout: float  # fraction of keypoints reported missing
+    swap_frames: float  # fraction of frames with left and right exchanged
     occluded_sigma_scale: float = 3.0
 
 

@@ -214,7 +214,7 @@ def _boundary(
 
 def chain_chunks(
     chunks: list[ChunkScene],
-    threshold: float = 0.02,
+    threshold: float,
     min_points: int = 30,
     min_confidence: float = 0.0,
     min_inliers: float = 0.0,

@@ -120,9 +120,9 @@ def fit_single_view(
     model: BodyModel,
     keypoints: np.ndarray,
     K: np.ndarray,
-    min_conf: float = 0.1,
-    iterations: tuple[int, int] = (40, 120),
-    prior: float = 200.0,
+    min_conf: float,
+    iterations: tuple[int, int],
+    prior: float,
 ) -> dict[str, np.ndarray]:
     """SMPL per frame (mean shape) in the camera's frame from keypoints (T, 23, 3) of one view,
     with eq. 5's weak-perspective camera. A frame whose torso was not detected is not valid

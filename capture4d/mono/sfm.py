@@ -100,8 +100,8 @@ def reconstruct_chunks(
     size: int,
     overlap: int,
     threads: int,
-    max_features: int = 2048,
-    cell_px: int = 4,
+    max_features: int,
+    cell_px: int,
     sequential_overlap: int = 10,
 ) -> list[ChunkScene]:
     """Chunks of ``size`` of the ``frames`` (frame id -> image), adjacent ones sharing ``overlap``

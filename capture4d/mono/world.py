@@ -121,7 +121,7 @@ def _camera_points(c2w: np.ndarray) -> np.ndarray:
 
 
 def register_to_scene(
-    c2w: np.ndarray, anchors: dict[int, np.ndarray], threshold_m: float = 0.3, rng: np.random.Generator | None = None
+    c2w: np.ndarray, anchors: dict[int, np.ndarray], threshold_m: float, rng: np.random.Generator | None = None
 ) -> tuple[np.ndarray, dict]:
     """The rigid transform (4x4) taking metric cameras ``c2w`` onto the anchors, robust to wrong
     registrations (rigid: the metric scale stays eq. 6's); and a report with what a similarity's

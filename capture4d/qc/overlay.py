@@ -171,7 +171,7 @@ def side_by_side(images: Sequence[np.ndarray]) -> np.ndarray:
 
 
 def write_overlay_video(
-    path: str | Path, frames: Iterable[Sequence[np.ndarray]], fps: float, crf: int = 23, preset: str = "veryfast"
+    path: str | Path, frames: Iterable[Sequence[np.ndarray]], fps: float, crf: int, preset: str
 ) -> int:
     """Write each item of ``frames`` (one RGB image per view) side by side as H.264 (yuv420p,
     ``+faststart``, x264's speed ``preset``) to ``path``, atomically; returns the number of frames written."""

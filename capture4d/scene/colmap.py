@@ -21,7 +21,7 @@ from .frames import Scan
 log = logging.getLogger(__name__)
 
 
-def extraction_options(max_features: int, threads: int, first_octave: int = -1) -> pycolmap.FeatureExtractionOptions:
+def extraction_options(max_features: int, threads: int, first_octave: int) -> pycolmap.FeatureExtractionOptions:
     """COLMAP's SIFT on the CPU; ``first_octave`` -1 (COLMAP's default) finds features on the
     image doubled in size, 0 on the image as it is (about 4x faster, fewer small features)."""
     options = pycolmap.FeatureExtractionOptions()
@@ -39,9 +39,9 @@ def extract_and_match(
     max_features: int,
     sequential_overlap: int,
     threads: int,
-    min_overlap: float = 0.01,
-    scene: str | None = None,
-    first_octave: int = -1,
+    min_overlap: float,
+    scene: str | None,
+    first_octave: int,
 ) -> None:
     """SIFT features for every scan image with its known pinhole intrinsics, then matching:
     every pair (exhaustive), each image with the next ``sequential_overlap`` (sequential), or
@@ -237,7 +237,7 @@ def reconstruct_incremental(
         image_dir,
         camera_mode=pycolmap.CameraMode.SINGLE,
         reader_options=reader,
-        extraction_options=extraction_options(max_features, threads),
+        extraction_options=extraction_options(max_features, threads, first_octave=-1),  # COLMAP's own
         device=pycolmap.Device.cpu,
     )
     matching = pycolmap.FeatureMatchingOptions()

@@ -129,9 +129,7 @@ def _overlapping_bodies(xml: str) -> list[tuple[str, str]]:
     return [(mj.body(a).name, mj.body(b).name) for a, b in sorted(pairs)]
 
 
-def humanoid_mjcf(
-    model: BodyModel, betas: np.ndarray, kp: float = 1000.0, kd: float = 50.0, name: str = "humanoid"
-) -> str:
+def humanoid_mjcf(model: BodyModel, betas: np.ndarray, kp: float, kd: float, name: str = "humanoid") -> str:
     """MJCF text of the humanoid for shape ``betas`` (10,), with PD gains ``kp``
     (N m/rad) and ``kd`` (N m s/rad) on every hinge."""
     b = torch.as_tensor(betas, dtype=model.v_template.dtype)

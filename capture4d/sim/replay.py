@@ -37,7 +37,7 @@ class ReplayEnv:
     """The humanoid in its scene. ``contact_margin_m``: collisions are reported up to this
     far apart, so a foot hovering within it counts as touching."""
 
-    def __init__(self, humanoid_xml: str, scene_xml: str, contact_margin_m: float = 0.02):
+    def __init__(self, humanoid_xml: str, scene_xml: str, contact_margin_m: float):
         world = mujoco.MjSpec.from_file(str(humanoid_xml))  # its options (time step, integrator) hold
         world.attach(mujoco.MjSpec.from_file(str(scene_xml)), frame=world.worldbody.add_frame(), prefix="scene/")
         self.model = world.compile()
@@ -56,7 +56,7 @@ class ReplayEnv:
                 f"the model has nq = {self.model.nq}"
             )
 
-    def replay(self, qpos: np.ndarray, fps: float, touch_m: float = 0.01) -> dict[str, np.ndarray]:
+    def replay(self, qpos: np.ndarray, fps: float, touch_m: float) -> dict[str, np.ndarray]:
         """Per frame: body ``pos`` (T, 24, 3), ``quat`` (T, 24, 4), ``vel``, ``angvel``
         (finite differences), ``penetration_m`` (T,) the deepest humanoid-scene overlap,
         ``foot_contact`` (T, 2) left/right foot within ``touch_m`` of the scene."""

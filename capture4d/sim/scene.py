@@ -75,13 +75,14 @@ def _triangles(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.
 def slab_decomposition(
     vertices: np.ndarray,
     faces: np.ndarray,
-    target_faces: int = 20000,
-    tile_m: float = 1.5,
-    flatness_m: float = 0.03,
-    max_gap_m: float = 0.15,
-    thickness_m: float = 0.05,
-    min_part_m: float = 0.15,
-    noise_m2: float = 0.005,
+    *,
+    target_faces: int,
+    tile_m: float,
+    flatness_m: float,
+    max_gap_m: float,
+    thickness_m: float,
+    min_part_m: float,
+    noise_m2: float,
 ) -> list[tuple[np.ndarray, np.ndarray]]:
     """Convex parts (vertices, outward triangles) covering the oriented surface mesh.
 
@@ -101,7 +102,6 @@ def slab_decomposition(
     if not len(tri):
         return []
     owner, samples = _area_samples(tri, area, max_gap_m / 3)
-
     centre = tri.mean(axis=1)
     stack = _tiles(centre, tile_m)
     parts = []
@@ -137,15 +137,16 @@ def slab_decomposition(
 def coacd_decomposition(
     vertices: np.ndarray,
     faces: np.ndarray,
-    target_faces: int = 20000,
-    tile_m: float = 1.5,
-    thickness_m: float = 0.03,
-    threshold: float = 0.03,
-    resolution: int = 1000,
-    mcts_iterations: int = 50,
-    mcts_nodes: int = 10,
-    mcts_max_depth: int = 2,
-    seed: int = 0,
+    *,
+    target_faces: int,
+    tile_m: float,
+    thickness_m: float,
+    threshold: float,
+    resolution: int,
+    mcts_iterations: int,
+    mcts_nodes: int,
+    mcts_max_depth: int,
+    seed: int,
 ) -> list[tuple[np.ndarray, np.ndarray]]:
     """CoACD's approximate convex decomposition, run tile by tile.
 

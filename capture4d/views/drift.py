@@ -123,8 +123,8 @@ def align_trajectory(
     knot_spacing_s: float,
     smoothness: float,
     rng: np.random.Generator,
-    outlier_m: float = 0.05,
-    outlier_deg: float = 1.0,
+    outlier_m: float,
+    outlier_deg: float,
 ) -> tuple[np.ndarray, dict, dict]:
     """Scene-world camera-to-world for every frame of ``phone_c2w``, a report and the fit's parameters.
 

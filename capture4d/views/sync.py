@@ -70,7 +70,7 @@ def spot_candidates(frame: np.ndarray, count: int = SPOTS_PER_FRAME) -> np.ndarr
     return out
 
 
-def cue_track(candidates: np.ndarray, window: int = 5) -> dict:
+def cue_track(candidates: np.ndarray, window: int) -> dict:
     """The cue's track through per-frame spots (T, k, 3): spots linked frame to frame
     (within LINK_PX, plus half a pixel per frame of a gap, across up to MAX_GAP hidden frames);
     of the tracks seen in at least ``window`` frames, the one of the highest typical
@@ -114,7 +114,7 @@ def cue_track(candidates: np.ndarray, window: int = 5) -> dict:
     return {"score": score, "frames": frames[scores >= SIGHTED * best["level"]], "level": best["level"]}
 
 
-def propose_start(candidates: np.ndarray, brightness: np.ndarray, window: int = 5) -> tuple[dict, np.ndarray]:
+def propose_start(candidates: np.ndarray, brightness: np.ndarray, window: int) -> tuple[dict, np.ndarray]:
     """The first frame without the cue. A laser dot: the frame after the cue track's last
     sighting, when it was sighted in at least ``window`` frames. Otherwise a flash: the
     largest lasting drop of the brightness (every frame of ``window`` before above every
@@ -212,8 +212,8 @@ def keypoint_offset(
     c2w1: np.ndarray,
     K2: np.ndarray,
     c2w2: np.ndarray,
-    min_overlap: float = 0.3,
-    truncate_px: float = 20.0,
+    min_overlap: float,
+    truncate_px: float,
 ) -> dict:
     """The offset d (frames, below a frame) at which view 2's frame f + d and view 1's frame f
     show the same instant, from the performer's keypoints (T, J, 3) per raw frame of each view
@@ -266,7 +266,7 @@ def keypoint_offset(
 
 
 def speed_offset(
-    keypoints1: np.ndarray, keypoints2: np.ndarray, min_overlap: float = 0.3, smooth_frames: float = 2.0
+    keypoints1: np.ndarray, keypoints2: np.ndarray, min_overlap: float, smooth_frames: float = 2.0
 ) -> dict:
     """Pose2Sim's baseline: the offset d that best correlates the two views' keypoint speeds
     (per frame, the median image speed of the joints seen in consecutive frames, low-passed
