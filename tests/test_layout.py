@@ -46,8 +46,7 @@ def _top_package(path: Path) -> str:
 
 def _imported_packages(path: Path) -> set[str]:
     """The top-level modules of capture4d that ``path`` imports (relative or absolute)."""
-    parts = path.relative_to(ROOT).with_suffix("").parts
-    package = parts[:-1] if path.name != "__init__.py" else parts
+    package = path.relative_to(ROOT).parent.parts  # a relative import's first dot: the module's folder
     found = set()
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.ImportFrom):
@@ -95,3 +94,21 @@ def test_only_the_monocular_branch_imports_it():
     for path in sorted(PACKAGE.rglob("*.py")):
         if _top_package(path) != "mono":
             assert "mono" not in _imported_packages(path), path.relative_to(ROOT)
+
+
+def test_every_package_import_resolves_to_a_module():
+    """Imports inside functions too (mypy is told to skip what it cannot find): each names a module
+    or a package of this checkout."""
+    unresolved = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        package = path.relative_to(ROOT).parent.parts
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and (node.level or (node.module or "").startswith("capture4d")):
+                base = list(package[: len(package) - node.level + 1]) if node.level else []
+                module = [*base, *(node.module.split(".") if node.module else [])]
+                target = ROOT.joinpath(*module)
+                if not (target.with_suffix(".py").is_file() or (target / "__init__.py").is_file()):
+                    unresolved.append(
+                        f"{path.relative_to(ROOT)}:{node.lineno}: from {'.' * node.level}{node.module or ''}"
+                    )
+    assert not unresolved, unresolved

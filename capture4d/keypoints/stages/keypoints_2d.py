@@ -71,10 +71,10 @@ def _simulated(files: KeypointFiles, s: KeypointDetector, view: dict, where: tup
     # Imported here: torch and Open3D take seconds to load, which a real detector's run does not need.
     import torch
 
-    from ..body.lbs import BodyModel
-    from ..body.model_file import load_body_model
-    from ..scene.ply import read_mesh
-    from .simulated import NoiseModel, simulate
+    from ...body.lbs import BodyModel
+    from ...body.model_file import load_body_model
+    from ...scene.ply import read_mesh
+    from ..simulated import NoiseModel, simulate
 
     truth = Body.load(str(files.truth_body)).smpl()
     cameras = read_npz(str(files.truth_cameras), ("c2w",))
