@@ -185,7 +185,7 @@ def outvoted_detections(person: str, keypoints, P_all, reference, truth, subsets
     for c in range(len(P_all)):
         seen = truth & (keypoints[c, ..., 2] > 0)
         out = seen & np.array([c not in s for s in subsets])[nearest]
-        offset = np.linalg.norm(project_points(P_all[c], np.nan_to_num(reference)) - keypoints[c, ..., :2], axis=-1)
+        offset = np.linalg.norm(project_points(np.nan_to_num(reference), P_all[c]) - keypoints[c, ..., :2], axis=-1)
         track = np.where(seen[..., None], keypoints[c, ..., :2], np.nan)
         padded = np.pad(track, ((window // 2, window // 2), (0, 0), (0, 0)), mode="edge")
         with warnings.catch_warnings():

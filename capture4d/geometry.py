@@ -53,22 +53,25 @@ def invert(transform: np.ndarray) -> np.ndarray:
     return out
 
 
+def world_to_camera(points: np.ndarray, c2w: np.ndarray) -> np.ndarray:
+    """World points (..., N, 3) in the OpenCV axes of cameras ``c2w`` (..., 4, 4): R^T (p - t)."""
+    return np.einsum("...ji,...nj->...ni", c2w[..., :3, :3], points - c2w[..., None, :3, 3])
+
+
 def project(points: np.ndarray, K: np.ndarray, c2w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Project world points (N, 3) into a camera: pixels (N, 2) and depth (N,)."""
-    w2c = invert(c2w)
-    cam = points @ w2c[:3, :3].T + w2c[:3, 3]
-    depth = cam[:, 2]
+    """Pixels (..., N, 2) and depth (..., N) of world points (..., N, 3) in cameras ``c2w``
+    (..., 4, 4): one camera and (N, 3) points, or a camera per row of points."""
+    cam = world_to_camera(points, c2w)
     pix = cam @ K.T
     with np.errstate(divide="ignore", invalid="ignore"):
-        pix = pix[:, :2] / pix[:, 2:3]
-    return pix, depth
+        pix = pix[..., :2] / pix[..., 2:3]
+    return pix, cam[..., 2]
 
 
-def project_each(c2w: np.ndarray, K: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Pixels of ``points`` (N, 3), each in its own camera ``c2w`` (N, 4, 4)."""
-    cam = np.einsum("nji,nj->ni", c2w[:, :3, :3], points - c2w[:, :3, 3])
-    pix = cam @ K.T
-    return pix[:, :2] / pix[:, 2:3]
+def reprojection_px(points: np.ndarray, K: np.ndarray, c2w: np.ndarray, pixels: np.ndarray) -> np.ndarray:
+    """Distance (..., N) in pixels between world points (..., N, 3) seen by ``c2w`` (..., 4, 4) and
+    observed ``pixels`` (..., N, 2+)."""
+    return np.linalg.norm(project(points, K, c2w)[0] - pixels[..., :2], axis=-1)
 
 
 def scan_reprojection_px(
@@ -78,8 +81,8 @@ def scan_reprojection_px(
     frame's camera: ``c2w`` (T, 4, 4) per frame, ``point_frame`` (N,) the row of ``c2w`` each
     match belongs to (rows outside 0..T-1 are left out)."""
     inside = (point_frame >= 0) & (point_frame < len(c2w))
-    pixels = project_each(c2w[point_frame[inside]], K, points3D[inside])
-    return float(np.median(np.linalg.norm(pixels - points2D[inside], axis=1)))
+    errors = reprojection_px(points3D[inside, None], K, c2w[point_frame[inside]], points2D[inside, None])
+    return float(np.median(errors))
 
 
 def pixel_corner_intrinsics(K: np.ndarray) -> np.ndarray:
@@ -95,7 +98,7 @@ def projection_matrices(K: np.ndarray, c2w: np.ndarray) -> np.ndarray:
     return np.einsum("ij,tjk->tik", K, invert(c2w)[:, :3, :])
 
 
-def project_points(P: np.ndarray, points: np.ndarray) -> np.ndarray:
+def project_points(points: np.ndarray, P: np.ndarray) -> np.ndarray:
     """(..., J, 2) pixels of points (..., J, 3) through projection matrices (..., 3, 4), one per frame."""
     pix = np.einsum("...ik,...jk->...ji", P[..., :3], points) + P[..., None, :, 3]
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -5,10 +5,12 @@
 # triangulation, the SMPL fit (PyTorch), evaluation, QC and the overlay video. Rules: align_contact,
 # dataset_stats, evaluate, fit_body, keypoints_2d, mono_align, mono_evaluate, mono_human,
 # overlay_video, qc, triangulate. They import PIL (pillow), cv2 (opencv-python-headless),
-# imageio_ffmpeg (imageio-ffmpeg), jinja2, jsonschema, matplotlib, mediapipe, numpy, scipy, torch,
-# yaml (pyyaml). Its 53 packages are those and everything they depend on in uv.lock (Linux x86_64,
-# CPython 3.11), each at its locked version.
+# imageio_ffmpeg (imageio-ffmpeg), jinja2, jsonschema, matplotlib, mediapipe, numpy, open3d, scipy,
+# torch, yaml (pyyaml). Its 92 packages are those and everything they depend on in uv.lock (Linux
+# x86_64, CPython 3.11), each at its locked version.
 # Run by snakemake --sdm conda once the environment is created. Without their dependencies (those
-# they need are in the environment already): mediapipe: uv.lock overrides its requirements.
+# they need are in the environment already): mediapipe: uv.lock overrides its requirements; open3d:
+# its Linux wheel asks for ipywidgets, Jupyter widgets that no rule imports and uv.lock does not
+# have; pip would add the newest.
 set -euo pipefail
-pip install --no-deps mediapipe==0.10.21
+pip install --no-deps mediapipe==0.10.21 open3d==0.19.0

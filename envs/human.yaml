@@ -4,11 +4,11 @@
 # triangulation, the SMPL fit (PyTorch), evaluation, QC and the overlay video. Rules: align_contact,
 # dataset_stats, evaluate, fit_body, keypoints_2d, mono_align, mono_evaluate, mono_human,
 # overlay_video, qc, triangulate. They import PIL (pillow), cv2 (opencv-python-headless),
-# imageio_ffmpeg (imageio-ffmpeg), jinja2, jsonschema, matplotlib, mediapipe, numpy, scipy, torch,
-# yaml (pyyaml). Its 53 packages are those and everything they depend on in uv.lock (Linux x86_64,
-# CPython 3.11), each at its locked version.
-# Not listed here: mediapipe, which human.post-deploy.sh installs without dependencies once the
-# environment is created (Snakemake runs it).
+# imageio_ffmpeg (imageio-ffmpeg), jinja2, jsonschema, matplotlib, mediapipe, numpy, open3d, scipy,
+# torch, yaml (pyyaml). Its 92 packages are those and everything they depend on in uv.lock (Linux
+# x86_64, CPython 3.11), each at its locked version.
+# Not listed here: mediapipe, open3d, which human.post-deploy.sh installs without dependencies once
+# the environment is created (Snakemake runs it).
 name: capture4d-human
 channels: [conda-forge]
 dependencies:
@@ -16,24 +16,46 @@ dependencies:
   - pip
   - pip:
       - absl-py==2.5.1
+      - addict==2.4.0
+      - annotated-types==0.8.0
       - attrs==26.1.0
+      - blinker==1.9.0
+      - certifi==2026.10.19.post1
+      - charset-normalizer==3.5.3
+      - click==8.5.1
+      - cloudpickle==3.1.3
+      - comm==0.2.3
+      - configargparse==1.10.2
       - contourpy==1.3.3
       - cuda-bindings==13.5.1
       - cuda-pathfinder==1.9.1
       - cuda-toolkit==13.2.2
       - cycler==0.12.1
+      - dash==4.5.0
+      - fastjsonschema==2.22.3
       - filelock==4.5.1
+      - flask==3.1.3
       - flatbuffers==25.12.19
       - fonttools==4.69.1
       - fsspec==2026.9.0
+      - idna==3.22
       - imageio-ffmpeg==0.8.2
+      - importlib-metadata==10.2.0
+      - itsdangerous==2.2.0
+      - janus==2.1.1
       - jinja2==3.1.6
+      - joblib==1.6.0
       - jsonschema==4.26.0
       - jsonschema-specifications==2025.9.1
+      - jupyter-core==5.9.1
       - kiwisolver==1.5.1
+      - lazy-importer==0.1.0
       - markupsafe==3.0.4
       - matplotlib==3.11.2
       - mpmath==1.3.0
+      - narwhals==2.31.0
+      - nbformat==5.11.1
+      - nest-asyncio==1.6.0
       - networkx==3.6.1
       - numpy==2.4.6
       - nvidia-cublas==13.4.1.3
@@ -53,17 +75,33 @@ dependencies:
       - nvidia-nvtx==13.2.86
       - opencv-python-headless==5.1.0.95
       - packaging==25.0
+      - pandas==3.1.2
       - pillow==13.0.0
+      - platformdirs==4.14.10
+      - plotly==7.2.0
       - protobuf==4.25.9
+      - pydantic==2.14.4
+      - pydantic-core==2.50.5
       - pyparsing==3.3.3
+      - pyquaternion==0.9.9
       - python-dateutil==4.0.0
       - pyyaml==6.0.4
       - referencing==0.37.0
+      - requests==2.34.2
+      - retrying==1.4.2
       - rpds-py==2026.9.1
+      - scikit-learn==1.9.1
       - scipy==1.17.1
       - setuptools==84.2.1
       - sympy==1.14.0
+      - threadpoolctl==3.8.0
       - torch==2.15.0
+      - tqdm==4.70.1
+      - traitlets==5.16.1
       - triton==3.9.0
       - typing-extensions==4.16.0
+      - typing-inspection==0.4.5
       - tzdata==2026.6
+      - urllib3==2.8.0
+      - werkzeug==3.1.9
+      - zipp==4.1.2

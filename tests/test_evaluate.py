@@ -68,7 +68,7 @@ def test_keypoints_are_measured_against_the_dlt_floor_on_the_keypoints_found():
         [projection_matrices(K, np.stack([look_at(eye, truth[t].mean(0)) for t in range(len(truth))])) for eye in eyes]
     )
     rng = np.random.default_rng(1)
-    pixels = project_points(P, truth[None]) + rng.normal(0, 4.0, (2, *truth.shape[:2], 2))
+    pixels = project_points(truth[None], P) + rng.normal(0, 4.0, (2, *truth.shape[:2], 2))
     keypoints2d = np.concatenate([pixels, np.ones((*pixels.shape[:-1], 1))], -1)
     found = np.ones(23, bool)
     found[[18, 21]] = False  # never detected: left out, whatever the estimates hold there

@@ -14,7 +14,8 @@ from capture4d.geometry import look_at, project
 from capture4d.qc import figures
 from capture4d.qc.captions import figure_caption
 from capture4d.qc.dataset import FAILED_REASON, dataset_statistics, plot_figure3, sequence_table, write_tsv
-from capture4d.qc.metrics import check, floor_area_m2, foot_sliding_mm, path_length_m, reprojection_px
+from capture4d.geometry import reprojection_px
+from capture4d.qc.metrics import check, floor_area_m2, foot_sliding_mm, path_length_m
 from capture4d.qc.overview import key_numbers, overview_html
 from capture4d.qc.sequence import sequence_qc
 from capture4d.settings import Qc, defaults

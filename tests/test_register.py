@@ -129,7 +129,7 @@ def test_two_view_human_consistency_pulls_a_view_without_scene_matches():
 
     keypoints = np.stack(
         [
-            np.concatenate([project_points(projection_matrices(K, c), body), np.full((frames, 17, 1), 0.9)], -1)
+            np.concatenate([project_points(body, projection_matrices(K, c)), np.full((frames, 17, 1), 0.9)], -1)
             for c in cams
         ]
     )

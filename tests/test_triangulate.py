@@ -24,7 +24,7 @@ def _setup(frames=30, seed=0, conf=0.9):
         np.array([look_at(np.array([3.0, 0.2 * s, 1.4]), np.array([0.0, 0.2 * s, 1.0])) for s in t]),
     ]
     P = np.stack([projection_matrices(K, c) for c in cams])
-    pix = np.stack([project_points(P[v], points) for v in range(2)])
+    pix = np.stack([project_points(points, P[v]) for v in range(2)])
     keypoints = np.concatenate([pix, np.full(pix.shape[:-1] + (1,), conf)], -1)
     return points, P, keypoints
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import open3d as o3d
 
-from ..geometry import invert, pixel_corner_intrinsics
+from ..geometry import invert, pixel_corner_intrinsics, world_to_camera
 from .room import TEXEL_M, Room
 
 _LIGHTS = (
@@ -75,8 +75,7 @@ class Renderer:
             shade[seen] = _shade(np.take(normals, seen, axis=0), np.take(rays, seen, axis=0)[:, 3:])
         colour *= shade[:, None].astype(np.float32)
         rgb = (np.clip(colour, 0, 1) * 255).astype(np.uint8).reshape(height, width, 3)
-        w2c = invert(c2w)
-        z = points @ w2c[2, :3] + w2c[2, 3]
+        z = world_to_camera(points, c2w)[:, 2]
         depth = np.where(valid, z, 0).astype(np.float32).reshape(height, width)
         return Frame(rgb, depth, person.reshape(height, width))
 

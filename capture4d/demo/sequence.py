@@ -21,7 +21,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
-from ..geometry import invert, look_at, rigid, rot_z
+from ..geometry import look_at, rigid, rot_z, world_to_camera
 from ..io import write_image, write_json
 from ..logs import Progress
 from .render import Renderer, RenderPool
@@ -167,8 +167,7 @@ def _draw_cue(rgb: np.ndarray, depth: np.ndarray, cue: np.ndarray, K: np.ndarray
     """Add a laser dot at its sub-pixel position: red light on the surface, a saturated
     white core; pixels where something is in front of the dot stay as they are.
     Returns how many of the dot's pixels were visible."""
-    w2c = invert(c2w)
-    p = w2c[:3, :3] @ cue + w2c[:3, 3]
+    p = world_to_camera(cue[None], c2w)[0]
     if p[2] <= 0.1:
         return 0
     u, v = (K @ p)[:2] / p[2]

@@ -142,7 +142,7 @@ def _masked_median(values, mask):
 
 
 def _errors(P, keypoints, points):
-    return np.linalg.norm(project_points(P, points[None]) - keypoints[..., :2], axis=-1)
+    return np.linalg.norm(project_points(points[None], P) - keypoints[..., :2], axis=-1)
 
 
 def _mirrored_frames(points: np.ndarray, min_joints: int, ratio: float, half_window: int = 7) -> np.ndarray:

@@ -4,21 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import invert
 
 FOOT_POINTS = ("left heel", "left toe", "right heel", "right toe")  # the fit's foot points, in order
 PATH_SAMPLE_S = 0.2  # trajectories are measured between positions this far apart, so jitter adds no length
 FLOOR_TOLERANCE_M = 0.05  # a height-map cell within this of the floor level is floor
-
-
-def reprojection_px(points: np.ndarray, K: np.ndarray, c2w: np.ndarray, keypoints2d: np.ndarray) -> np.ndarray:
-    """Pixel distance (T, J) between world points (T, J, 3) seen by cameras c2w (T, 4, 4) and keypoints (T, J, 2+)."""
-    w2c = invert(c2w)
-    cam = np.einsum("tij,tkj->tki", w2c[:, :3, :3], points) + w2c[:, None, :3, 3]
-    pix = cam @ K.T
-    with np.errstate(divide="ignore", invalid="ignore"):
-        pix = pix[..., :2] / pix[..., 2:3]
-    return np.linalg.norm(pix - keypoints2d[..., :2], axis=-1)
 
 
 def path_length_m(positions: np.ndarray, fps: float, sample_s: float = PATH_SAMPLE_S) -> float:

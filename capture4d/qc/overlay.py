@@ -17,7 +17,7 @@ import imageio_ffmpeg
 import numpy as np
 
 from ..body.skeleton import SMPL_JOINTS, SMPL_PARENTS
-from ..geometry import invert, project
+from ..geometry import project, world_to_camera
 from ..io import atomic_path
 
 MESH_RGB = (140, 235, 210)
@@ -70,8 +70,7 @@ def draw_mesh(
 ) -> None:
     """Blend the mesh into ``image``: faces towards the camera, shaded by a light at the camera,
     filled back to front (painter's order)."""
-    w2c = invert(c2w)
-    tri = (vertices @ w2c[:3, :3].T + w2c[:3, 3])[faces]  # (F, 3, 3) camera coordinates
+    tri = world_to_camera(vertices, c2w)[faces]  # (F, 3, 3) camera coordinates
     normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     centre = tri.mean(1)
     facing = -np.einsum("fi,fi->f", normal, centre)  # > 0: the face looks at the camera

@@ -18,7 +18,8 @@ from ..body.skeleton import KEYPOINTS
 from ..human.stance import foot_contact
 from ..settings import Qc
 from . import figures
-from .metrics import FOOT_POINTS, check, foot_sliding_mm, path_length_m, reprojection_px
+from ..geometry import reprojection_px
+from .metrics import FOOT_POINTS, check, foot_sliding_mm, path_length_m
 
 
 def _summary(values: np.ndarray) -> dict:

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import open3d as o3d
 
-from ..geometry import invert
+from ..geometry import world_to_camera
 from ..sheet import read_markers
 
 
@@ -40,8 +40,7 @@ def visible_from(
     scene = _raycasting_scene(vertices, faces)
     seen = np.zeros(len(points), bool)
     for K, c2w, width, height in cameras:
-        w2c = invert(c2w)
-        cam = points @ w2c[:3, :3].T + w2c[:3, 3]
+        cam = world_to_camera(points, c2w)
         z = cam[:, 2]
         with np.errstate(divide="ignore", invalid="ignore"):
             u = K[0, 0] * cam[:, 0] / z + K[0, 2]

@@ -11,7 +11,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ..geometry import invert, project
+from ..geometry import dlt, projection_matrices, reprojection_px
 
 DICTIONARY = cv2.aruco.DICT_4X4_50
 
@@ -35,17 +35,6 @@ def detect(image: np.ndarray) -> dict[int, np.ndarray]:
         found.setdefault(int(marker_id), []).append(c.reshape(4, 2).astype(np.float64))
     # An id seen twice in one image is ambiguous there: drop it rather than guess.
     return {marker_id: c[0] for marker_id, c in found.items() if len(c) == 1}
-
-
-def triangulate_point(Ks: np.ndarray, c2ws: np.ndarray, pixels: np.ndarray) -> np.ndarray:
-    """One world point from its pixels in several views (DLT on normalised coordinates)."""
-    rows = []
-    for K, c2w, uv in zip(Ks, c2ws, pixels):
-        P = invert(c2w)[:3]
-        x, y, _ = np.linalg.solve(K, [uv[0], uv[1], 1.0])
-        rows += [x * P[2] - P[0], y * P[2] - P[1]]
-    _, _, vt = np.linalg.svd(np.array(rows))
-    return vt[-1, :3] / vt[-1, 3]
 
 
 def _ray_distance(point: np.ndarray, K: np.ndarray, c2w: np.ndarray, uv: np.ndarray) -> float:
@@ -73,9 +62,10 @@ def triangulate_markers(
             Ks = np.array([views[i][0] for i in seen])
             c2ws = np.array([views[i][1] for i in seen])
             pixels = np.array([views[i][2][marker_id] for i in seen])  # (views, 4, 2)
-            corners = np.array([triangulate_point(Ks, c2ws, pixels[:, k]) for k in range(4)])
-            errors = np.array(
-                [np.linalg.norm(project(corners, K, c2w)[0] - uv, axis=1) for K, c2w, uv in zip(Ks, c2ws, pixels)]
+            P = np.stack([projection_matrices(K, c2w[None])[0] for K, c2w in zip(Ks, c2ws)])[:, None]
+            corners = dlt(P, pixels[:, None], np.ones(pixels.shape[:2])[:, None])[0]  # (4, 3)
+            errors = np.stack(
+                [reprojection_px(corners, K, c2w, uv) for K, c2w, uv in zip(Ks, c2ws, pixels)]
             )  # (views, 4)
             worst = int(errors.mean(1).argmax())
             if errors[worst].mean() <= max_error_px:

@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 import pycolmap
 
-from ..geometry import invert, pixel_corner_intrinsics, project
+from ..geometry import invert, pixel_corner_intrinsics, reprojection_px
 from ..io import read_image, read_npz
 from ..logs import Progress
 from ..scene.colmap import extraction_options
@@ -161,8 +161,8 @@ def register_sampled(view_files, sampled, K, bank: SceneBank, settings: Register
 def registration_figures(details: dict, c2w: np.ndarray, K: np.ndarray, sampled: int) -> dict:
     """How many frames registered, their inliers, and the scene points' reprojection error at the
     registered poses and at the fitted trajectory's."""
-    at_registered = [reprojection_px(d["c2w"], K, d["points2D"], d["points3D"]) for d in details.values()]
-    at_trajectory = [reprojection_px(c2w[i], K, d["points2D"], d["points3D"]) for i, d in details.items()]
+    at_registered = [reprojection_px(d["points3D"], K, d["c2w"], d["points2D"]) for d in details.values()]
+    at_trajectory = [reprojection_px(d["points3D"], K, c2w[i], d["points2D"]) for i, d in details.items()]
     return {
         "sampled": sampled,
         "registered": len(details),
@@ -171,7 +171,3 @@ def registration_figures(details: dict, c2w: np.ndarray, K: np.ndarray, sampled:
         "reprojection_px_registered_median": float(np.median(np.concatenate(at_registered))),
         "reprojection_px_trajectory_median": float(np.median(np.concatenate(at_trajectory))),
     }
-
-
-def reprojection_px(c2w: np.ndarray, K: np.ndarray, points2D: np.ndarray, points3D: np.ndarray) -> np.ndarray:
-    return np.linalg.norm(project(points3D, K, c2w)[0] - points2D, axis=1)

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import project_each
+from ..geometry import project
 from ..logs import Progress
 from .drift import drifted_cameras, offsets_at
 
@@ -123,7 +123,7 @@ class _JointRefinement:
 
     def scene_errors(self, cams):
         return [
-            project_each(cams[v][0][self.point_row[v]], fit.K, self.pts3d[v]) - self.pts2d[v]
+            project(self.pts3d[v][:, None], fit.K, cams[v][0][self.point_row[v]])[0][:, 0] - self.pts2d[v]
             for v, fit in enumerate(self.fits)
         ]
 
@@ -135,7 +135,7 @@ class _JointRefinement:
         P = np.stack([projection_matrices(fit.K, cams[v][1]) for v, fit in enumerate(self.fits)])
         points = dlt(P, observed, self.weights)
         errors = [
-            np.linalg.norm(project_points(P[v], np.nan_to_num(points)) - observed[v], axis=-1)
+            np.linalg.norm(project_points(np.nan_to_num(points), P[v]) - observed[v], axis=-1)
             for v in range(len(self.fits))
         ]
         return np.stack(errors)[:, self.both]
