@@ -2,6 +2,7 @@
 scripts pass ruff (pyproject.toml's rules), the repository is as `ruff format` writes it, mypy, and the length limit on functions."""
 
 import ast
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -24,10 +25,19 @@ def test_lint_is_clean():
 
 
 def test_dry_run_plans_every_stage():
-    result = _snakemake("-n", "--directory", str(ROOT), "--forceall", "--quiet", "rules")
+    """A dry run on a fresh checkout plans every rule of rules/*.smk: the default target and the
+    monocular baseline's. view_ingest is the one that waits: it reads a SpectacularAI recording,
+    which the demo writes only with demo.phone_format spectacular, and whether a phone's folder
+    holds one is known once demo_capture has run."""
+    result = _snakemake("-n", "--directory", str(ROOT), "--forceall", "--quiet", "rules", "--", "all", "mono_all")
     assert result.returncode == 0, result.stderr
-    for rule in ("demo_capture", "scene_frames", "scene_colmap", "scene_tsdf", "scene_mesh", "scene_eval"):
-        assert rule in result.stdout + result.stderr
+    planned = set(re.findall(r"^(\w+)\s+\d+$", result.stdout + result.stderr, re.M))
+    rules = set(
+        re.findall(
+            r"^\s*(?:rule|checkpoint) (\w+):", "".join(p.read_text() for p in (ROOT / "rules").glob("*.smk")), re.M
+        )
+    )
+    assert rules - planned == {"view_ingest"}, sorted(rules - planned)
 
 
 def test_ruff_finds_nothing():

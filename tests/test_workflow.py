@@ -38,10 +38,12 @@ def test_demo_and_scene_branch_outputs(demo_run):
     for rule in ("demo_capture", "demo/scene_colmap", "demo/scene_tsdf", "demo/scene_mesh", "demo/scene_eval"):
         assert (demo_run / "benchmarks" / f"{rule}.tsv").is_file()
         assert (demo_run / "logs" / f"{rule}.log").is_file()
-    assert (
-        "COLMAP" in (demo_run / "logs/demo/scene_colmap.log").read_text()
-        or (demo_run / "logs/demo/scene_colmap.log").stat().st_size > 0
-    )
+    # COLMAP's own log (glog, through pycolmap) reaches the rule's log: every scan image extracted, then the
+    # points triangulated at the known poses, then the package's summary.
+    log = (demo_run / "logs/demo/scene_colmap.log").read_text()
+    frames = json.loads((scene / "frames.json").read_text())["frames"]
+    assert f"Processed file [{len(frames)}/{len(frames)}]" in log
+    assert "triangulation" in log and "INFO capture4d: scene demo: {" in log
 
 
 def test_human_branch_outputs_and_accuracy(demo_run):

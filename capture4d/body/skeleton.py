@@ -59,7 +59,6 @@ COCO17 = (
 FOOT_KEYPOINTS = ("left_big_toe", "left_small_toe", "left_heel", "right_big_toe", "right_small_toe", "right_heel")
 KEYPOINTS = COCO17 + FOOT_KEYPOINTS
 KEYPOINT_INDEX = {name: i for i, name in enumerate(KEYPOINTS)}
-COCO_FACE = COCO17[:5]
 # COCO-17 body keypoints 5..16 taken from SMPL joints of the same name.
 COCO_BODY_FROM_SMPL = tuple(SMPL_JOINTS.index(name) for name in COCO17[5:])
 # Left/right partner of each keypoint (for flip augmentation and swap detection).
