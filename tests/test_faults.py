@@ -669,8 +669,8 @@ def test_kill_then_unlock_and_rerun_incomplete_gives_the_same_outputs(work, data
     os.killpg(process.pid, signal.SIGKILL)
     process.wait()
     assert not (folder / "view.json").exists() and not (folder / "frames").exists()  # nothing half-written in place
-    dry, text = run(work, "-n", "results/room/good/v1/view.json")
-    assert dry.returncode != 0 and "snakemake --unlock, then snakemake --cores N --rerun-incomplete" in text
+    dry, text = run(work, "-n", "results/room/good/v1/view.json")  # says the lock is there, and plans the redo
+    assert dry.returncode == 0 and "Directory cannot be locked" in text and "view_frames" in text, text[-2000:]
     assert run(work, "--unlock")[0].returncode == 0
     result, text = run(work, "--rerun-incomplete", "results/room/good/v1/view.json")
     assert result.returncode == 0, text[-3000:]
