@@ -3,11 +3,11 @@ import pytest
 
 from capture4d.geometry import fit_yaw_translation, look_at, rigid, rot_z, rotation_angle_deg
 from capture4d.views.drift import align_trajectory, drift_correction, offsets_at, ransac_yaw_translation
-from capture4d.views.refine import ViewFit, refine_trajectories
+from capture4d.views.refine import HumanTerm, ViewFit, refine_trajectories
 from capture4d.settings import RefineCameras, RegisterViews, defaults
 
 REGISTER = defaults(RegisterViews)
-HUMAN_TERM = (defaults(RefineCameras).human_weight, defaults(RefineCameras).min_conf)
+MIN_CONF = defaults(RefineCameras).min_conf
 
 
 def _path(n=120):
@@ -107,7 +107,7 @@ def test_reprojection_refinement_fixes_a_yaw_error():
         "knot_rotations": np.zeros((3, 3)),
         "inlier_frames": np.array(sorted(details)),
     }
-    (refined,), report = refine_trajectories([ViewFit(scene, details, K, parameters)], 30.0, 1.0, None, *HUMAN_TERM)
+    (refined,), report = refine_trajectories([ViewFit(scene, details, K, parameters)], 30.0, 1.0, None)
     assert report["scene_reprojection_px_after"] < 0.5 < report["scene_reprojection_px_before"]
     assert abs(report["yaw_deg"][0]) < 0.02
     np.testing.assert_allclose(refined[:, :3, 3], scene[:, :3, 3], atol=0.005)
@@ -161,7 +161,7 @@ def test_two_view_human_consistency_pulls_a_view_without_scene_matches():
         ViewFit(lead, {}, K, parameters(np.radians(1.0), [0.05, -0.03, 0.0], [], (frames + 9) / 30.0)),
     ]
     (c1, c2), report = refine_trajectories(
-        fits, 30.0, 1.0, keypoints, 1.0, HUMAN_TERM[1], keypoint_rows=[np.arange(frames), np.arange(frames) + 10]
+        fits, 30.0, 1.0, HumanTerm(keypoints, 1.0, MIN_CONF, rows=[np.arange(frames), np.arange(frames) + 10])
     )
     assert len(c2) == frames + 10
     c2 = c2[10:]
@@ -289,7 +289,7 @@ def test_refinement_keeps_the_centres_when_only_the_rotation_drifts():
     start, _, parameters = align_trajectory(
         phone, registered, 30.0, 0.15, False, 1.0, 1.0, rng, REGISTER.outlier_m, REGISTER.outlier_deg
     )
-    (refined,), report = refine_trajectories([ViewFit(phone, details, K, parameters)], 30.0, 1.0, None, *HUMAN_TERM)
+    (refined,), report = refine_trajectories([ViewFit(phone, details, K, parameters)], 30.0, 1.0, None)
     centre = np.linalg.norm(refined[:, :3, 3] - scene[:, :3, 3], axis=1)
     rotation = rotation_angle_deg(refined[:, :3, :3], scene[:, :3, :3])
     assert report["scene_reprojection_px_after"] < report["scene_reprojection_px_before"]
@@ -328,7 +328,7 @@ def test_refinement_fixes_both_views_from_their_scene_points():
         phone = cams[v].copy()
         phone[:, :3, :3] = rot_z(-parameters["yaw"]) @ phone[:, :3, :3]
         fits.append(ViewFit(phone, details, K, parameters))
-    refined, report = refine_trajectories(fits, 30.0, 0.3, None, *HUMAN_TERM)
+    refined, report = refine_trajectories(fits, 30.0, 0.3, None)
     assert report["scene_reprojection_px_after"] < 0.5 < report["scene_reprojection_px_before"]
     for c2w, truth in zip(refined, cams):
         assert np.linalg.norm(c2w[:, :3, 3] - truth[:, :3, 3], axis=1).max() < 0.004

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+# The arms, shoulder to wrist, left before right: in SMPL's joints and in COCO-17 alike.
+ARM_JOINTS = ("left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist")
 SMPL_JOINTS = (
     "pelvis",
     "left_hip",
@@ -21,12 +23,7 @@ SMPL_JOINTS = (
     "left_collar",
     "right_collar",
     "head",
-    "left_shoulder",
-    "right_shoulder",
-    "left_elbow",
-    "right_elbow",
-    "left_wrist",
-    "right_wrist",
+    *ARM_JOINTS,
     "left_hand",
     "right_hand",
 )
@@ -41,12 +38,7 @@ COCO17 = (
     "right_eye",
     "left_ear",
     "right_ear",
-    "left_shoulder",
-    "right_shoulder",
-    "left_elbow",
-    "right_elbow",
-    "left_wrist",
-    "right_wrist",
+    *ARM_JOINTS,
     "left_hip",
     "right_hip",
     "left_knee",

@@ -63,37 +63,42 @@ def _scene_matches(fits: list[ViewFit], points_per_frame: int):
     return frames, point_row, pts2d, pts3d
 
 
+@dataclass(frozen=True)
+class HumanTerm:
+    """The two-view consistency of the performer: ``keypoints`` (V, T, J, 3) of both views, the joints
+    both see with confidence >= ``min_conf`` on every ``every``-th frame, their reprojection scaled
+    by ``weight``; keypoint frame ``i`` is row ``rows[v][i]`` of view ``v``'s trajectory (None:
+    row ``i``)."""
+
+    keypoints: np.ndarray
+    weight: float
+    min_conf: float
+    every: int = 5
+    rows: list[np.ndarray] | None = None
+
+
 class _JointRefinement:
     """The least-squares problem of refine_cameras: all views' parameters in one vector (per view:
     yaw, translation, knot offsets, knot rotations), its residuals and their sparsity."""
 
-    def __init__(
-        self,
-        fits: list[ViewFit],
-        fps: float,
-        smoothness: float,
-        keypoints: np.ndarray | None,
-        human_weight: float,
-        min_conf: float,
-        every: int,
-        keypoint_rows: list[np.ndarray] | None,
-        points_per_frame: int,
-    ):
-        self.fits, self.smoothness, self.human_weight, self.keypoints = fits, smoothness, human_weight, keypoints
+    def __init__(self, fits: list[ViewFit], fps: float, smoothness: float, human: HumanTerm | None, points: int):
+        keypoints = None if human is None else human.keypoints
+        self.fits, self.smoothness, self.keypoints = fits, smoothness, keypoints
+        self.human_weight = 0.0 if human is None else human.weight
         self.times = [np.arange(len(fit.phone_c2w)) / fps for fit in fits]
-        self.frames, self.point_row, self.pts2d, self.pts3d = _scene_matches(fits, points_per_frame)
+        self.frames, self.point_row, self.pts2d, self.pts3d = _scene_matches(fits, points)
         self.n_knots = [len(fit.parameters["knots"]) for fit in fits]
         self.splits = np.cumsum([4 + 6 * k for k in self.n_knots])[:-1]
         self.first = np.concatenate([[0], self.splits])
         self.human = False
-        if keypoints is not None:
-            self.human_frames = np.arange(0, keypoints.shape[1], every)
+        if human is not None:
+            self.human_frames = np.arange(0, human.keypoints.shape[1], human.every)
             self.rows = [
-                self.human_frames if keypoint_rows is None else np.asarray(keypoint_rows[v])[self.human_frames]
+                self.human_frames if human.rows is None else np.asarray(human.rows[v])[self.human_frames]
                 for v in range(len(fits))
             ]
-            conf = keypoints[:, self.human_frames][..., 2]
-            self.weights = np.where(conf >= min_conf, conf, 0.0)
+            conf = human.keypoints[:, self.human_frames][..., 2]
+            self.weights = np.where(conf >= human.min_conf, conf, 0.0)
             self.both = (self.weights > 0).all(0)
             self.human = bool(self.both.any())
 
@@ -218,23 +223,17 @@ def refine_trajectories(
     fits: list[ViewFit],
     fps: float,
     smoothness: float,
-    keypoints: np.ndarray | None,
-    human_weight: float,
-    min_conf: float,
-    every: int = 5,
+    human: HumanTerm | None,
     robust_px: float = 2.0,
-    keypoint_rows: list[np.ndarray] | None = None,
     points_per_frame: int = 150,
 ) -> tuple[list[np.ndarray], dict]:
     """Refine every view's yaw, translation and drift (centre offset and rotation knots) together on
 
     - the reprojection of the scene points matched in each registered frame (at most
       ``points_per_frame`` of them, spread over the frame's matches), and
-    - when ``keypoints`` (V, T, J, 3) are given, the two-view consistency of the human:
-      joints both views see (confidence >= ``min_conf``, every ``every``-th frame) are
+    - with ``human``, the two-view consistency of the performer: joints both views see are
       triangulated with the current cameras and their reprojection error counts, scaled
-      by ``human_weight`` (detections are noisier than SIFT points); keypoint frame ``i``
-      is row ``keypoint_rows[v][i]`` of view ``v``'s trajectory (default: row ``i``),
+      (detections are noisier than SIFT points),
 
     robustly (soft L1, pixels), with the drift kept smooth, until a step gains less than
     REFINE_TOLERANCE of the cost. Returns the cameras per view (one per row of its
@@ -242,9 +241,7 @@ def refine_trajectories(
     """
     from scipy.optimize import least_squares
 
-    problem = _JointRefinement(
-        fits, fps, smoothness, keypoints, human_weight, min_conf, every, keypoint_rows, points_per_frame
-    )
+    problem = _JointRefinement(fits, fps, smoothness, human, points_per_frame)
     start = problem.start()
     summary = problem.report(start, "before")
     progress, evaluations = Progress("refine_cameras: least squares", unit="residual evaluations"), itertools.count(1)

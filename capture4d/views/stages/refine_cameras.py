@@ -13,7 +13,7 @@ from ...io import (
 )
 from ...settings import RefineCameras
 from .. import VIEWS, read_synchronised
-from ..refine import ViewFit, refine_trajectories
+from ..refine import HumanTerm, ViewFit, refine_trajectories
 
 log = logging.getLogger("capture4d")
 
@@ -57,7 +57,8 @@ def refine_cameras(
     fps = read_json(views[0])["fps"]
     fits = [read_view_fit(path, sync, view, fps) for path, view in zip(registrations, VIEWS)]
     observed = np.stack([Keypoints2D.load(path).synchronised(path, sync, view) for path, view in zip(keypoints, VIEWS)])
-    cameras, report = refine_trajectories(fits, fps, s.drift_smoothness, observed, s.human_weight, s.min_conf)
+    human = HumanTerm(observed, s.human_weight, s.min_conf)
+    cameras, report = refine_trajectories(fits, fps, s.drift_smoothness, human)
     log.info("%s cameras refined: %s", where, report)
     cameras_out, report_out = outputs
     for view, c2w, fit, path, meta_path in zip(VIEWS, cameras, fits, cameras_out, views):
