@@ -1,4 +1,5 @@
 # The configuration and the sheet, read once as the workflow is parsed; what each rule reads.
+import json
 import os
 from pathlib import Path
 
@@ -79,11 +80,26 @@ def _user_sheet():
     return rows
 
 
+def _demo_is_current():
+    """The demo in data_root was generated from these settings by this code (its manifest, written
+    last, says so): its sheet and recordings can be read as the workflow is parsed."""
+    try:
+        manifest = json.loads(Path(DEMO_MANIFEST).read_text())
+    except (OSError, ValueError):
+        return False
+    return manifest.get("settings") == S.as_params(DEMO) and manifest.get("code") == code("demo_capture.py")
+
+
 # The demo's sheet and recordings are written by the checkpoint demo_capture (rules/demo.smk); its
-# sequences are known before, from its settings. A rule whose params read the sheet or look into the
-# data has the demo's sheet as an input (SHEET_INPUT), as Snakemake asks of params that wait for a checkpoint.
-SHEET = None if WORKFLOW.demo else _user_sheet()
-SHEET_INPUT = [WORKFLOW.sequences] if WORKFLOW.demo else []
+# sequences are known before, from its settings. Once it has written them (and its settings and code
+# are those it was written with) they are read as a user's are. Until then a rule whose params read
+# the sheet or look into the data waits for the checkpoint, and has the demo's manifest, the
+# checkpoint's target, as an input (SHEET_INPUT), as Snakemake asks of such params. The sheet itself
+# is no rule's input, so that editing one of its rows re-runs only what that row feeds.
+DEMO_MANIFEST = f"{DATA}/demo.json"
+DEMO_WRITTEN = WORKFLOW.demo and _demo_is_current()
+SHEET = _user_sheet() if not WORKFLOW.demo or DEMO_WRITTEN else None
+SHEET_INPUT = [DEMO_MANIFEST] if WORKFLOW.demo else []
 if WORKFLOW.demo:
     SEQUENCES = demo_rows(DEMO.scene, DEMO.sequence, DEMO.scenes, DEMO.sequences)
 else:
@@ -93,13 +109,13 @@ SCENES = sorted({scene for scene, _ in SEQUENCES})
 
 def data_written():
     """Before anything looks into data_root: the demo's data is there once demo_capture has run."""
-    if WORKFLOW.demo:
+    if WORKFLOW.demo and not DEMO_WRITTEN:
         checkpoints.demo_capture.get()
 
 
 def sheet_rows():
     """The sheet's rows by (scene, sequence)."""
-    if WORKFLOW.demo:
+    if SHEET is None:
         data_written()
         return rows_by_sequence(read_sequences(WORKFLOW.sequences))
     return SHEET

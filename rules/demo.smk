@@ -7,7 +7,8 @@ if WORKFLOW.demo:
     checkpoint demo_capture:
         """Render the demo rooms' scans and their two-phone sequences; write the sheet and the ground truth."""
         output:
-            sequences=WORKFLOW.sequences,  # first: the checkpoint's target, which the sheet's readers wait for
+            manifest=DEMO_MANIFEST,  # first: the checkpoint's target, which the readers of the sheet and the data wait for
+            sequences=WORKFLOW.sequences,
             scans=[f"{DATA}/{scene}/scene/cameras.json" for scene in SCENES],
             views=[f"{DATA}/{scene}/{sequence}/{view}/{name}" for scene, sequence in SEQUENCES for view in VIEWS
                    for name in PHONE_FILES[DEMO.phone_format]],

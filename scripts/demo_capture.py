@@ -12,5 +12,10 @@ limit_threads(1)
 from capture4d.demo.stages.demo_capture import demo_capture  # noqa: E402  (after the threads are set)
 from capture4d.settings import DemoCapture  # noqa: E402
 
-p = snakemake.params
-run_stage(snakemake.log[0], lambda: demo_capture(p.data_root, p.truth_root, settings(DemoCapture), snakemake.threads))
+p, o = snakemake.params, snakemake.output
+run_stage(
+    snakemake.log[0],
+    lambda: demo_capture(
+        (p.data_root, p.truth_root), (o.sequences, o.manifest), settings(DemoCapture), snakemake.threads, p.code
+    ),
+)

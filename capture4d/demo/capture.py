@@ -25,7 +25,7 @@ from ..body.soles import contact_point
 from ..body.standin import build_standin
 from ..io import atomic_path, write_json, write_npz
 from ..settings import DemoCapture
-from ..sheet import write_markers, write_sequences
+from ..sheet import write_markers
 from .look import Look
 from .motion import VARIANTS, demo_plan, solve_motion
 from .names import numbered
@@ -72,9 +72,9 @@ def laser_dot(centre: np.ndarray, frames: int, fps: float, rng: np.random.Genera
     return centre + np.concatenate([path, np.zeros((frames, 1))], 1)
 
 
-def generate(data_root: str | Path, truth_root: str | Path, settings: DemoCapture, workers: int = 1) -> dict:
+def generate(data_root: str | Path, truth_root: str | Path, settings: DemoCapture, workers: int = 1) -> tuple:
     """Every scene and sequence of ``names.demo_rows``, each frame rendered by ``workers`` processes side by
-    side; the sheet; the ground truth. A summary per sequence."""
+    side, and their ground truth; the sheet's rows and a summary per sequence."""
     data_root, truth_root = Path(data_root), Path(truth_root)
     rows, summary = [], {}
     model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
@@ -105,8 +105,7 @@ def generate(data_root: str | Path, truth_root: str | Path, settings: DemoCaptur
                     variant=i + j,
                 )
                 rows.append({"scene": scene, "sequence": sequence, **row})
-    write_sequences(data_root / "sequences.tsv", rows)
-    return summary
+    return rows, summary
 
 
 def write_scene_truth(room, truth_scene: Path, scene: str, scan_poses: np.ndarray) -> None:

@@ -2,12 +2,15 @@
 onto the markers."""
 
 from __future__ import annotations
+
 import logging
 from collections.abc import Callable
 from dataclasses import asdict, replace
 from pathlib import Path
+
 import numpy as np
 import torch
+
 from ...body.lbs import BodyModel
 from ...body.model_file import load_body_model
 from ...contracts import Body, Cameras

@@ -2,10 +2,13 @@
 motion metrics, and the 2D detector's error."""
 
 from __future__ import annotations
+
 import logging
 from dataclasses import dataclass
 from pathlib import Path
+
 import numpy as np
+
 from ...contracts import Body, Cameras, Keypoints2D, Keypoints3D
 from ...geometry import projection_matrices
 from ...io import read_json, read_npz, write_json

@@ -2,17 +2,20 @@
 map."""
 
 from __future__ import annotations
+
 import logging
 from pathlib import Path
+
 import numpy as np
 import torch
+
 from ...body.lbs import BodyModel
 from ...body.model_file import load_body_model
+from ...body.prior import GMMPrior
 from ...contracts import Body, Cameras, HeightMap, Keypoints3D
 from ...geometry import projection_matrices
 from ...io import read_json, read_npz, write_json
 from ...settings import FitBody
-from ...body.prior import GMMPrior
 from ..fit import fit, keypoint_weights
 from ..stance import foot_contact
 

@@ -2,9 +2,12 @@
 (reprojection, bones, time)."""
 
 from __future__ import annotations
+
 import logging
 from pathlib import Path
+
 import numpy as np
+
 from ...contracts import Cameras, Keypoints2D, Keypoints3D
 from ...geometry import projection_matrices
 from ...io import read_json

@@ -2,18 +2,20 @@
 person box per raw frame."""
 
 from __future__ import annotations
+
 import logging
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
+
 import numpy as np
+
 from ...contracts import Body, Keypoints2D
 from ...io import InputError, read_image, read_json, read_npz
 from ...settings import KeypointDetector
 from ...views.frames import read_meta, sensor_to_upright, upright_points
 from ..imported import boxes_from_keypoints, read_imported
 from ..mediapipe_pose import detect
-
 
 DETECTOR_NOTE = (
     "MediaPipe BlazePose (solutions.pose, model_complexity 1), 33 landmarks mapped to COCO-17 "

@@ -2,11 +2,14 @@
 scan's world."""
 
 from __future__ import annotations
+
 import logging
 from dataclasses import dataclass
 from pathlib import Path
+
 import numpy as np
 import torch
+
 from ...body.lbs import BodyModel
 from ...body.model_file import load_body_model
 from ...io import InputError, read_json, read_npz, write_json, write_npz

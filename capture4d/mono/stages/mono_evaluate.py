@@ -2,9 +2,11 @@
 result of the same view."""
 
 from __future__ import annotations
+
 import logging
 from dataclasses import dataclass
 from pathlib import Path
+
 from ...contracts import Body, Cameras
 from ...io import read_json, read_npz, write_json
 from ...views import read_synchronised

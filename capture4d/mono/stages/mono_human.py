@@ -2,11 +2,14 @@
 (single-view fit, or imported)."""
 
 from __future__ import annotations
+
 import logging
 from dataclasses import dataclass
 from pathlib import Path
+
 import numpy as np
 import torch
+
 from ...body.lbs import BodyModel
 from ...body.model_file import load_body_model
 from ...contracts import Keypoints2D
@@ -14,7 +17,6 @@ from ...io import InputError, read_json
 from ...settings import MonoHuman
 from ..formats import read_human, write_human
 from ..human import fit_single_view
-
 
 PER_FRAME = ("frame_ids", "global_orient", "body_pose", "cam", "valid")
 

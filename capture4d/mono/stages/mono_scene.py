@@ -2,10 +2,13 @@
 (pycolmap, or imported)."""
 
 from __future__ import annotations
+
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+
 import numpy as np
+
 from ...contracts import Keypoints2D
 from ...io import InputError, atomic_dir, read_json
 from ...settings import MonoScene

@@ -3,8 +3,10 @@ and a table with the failed ones (the sheet's, and those whose inputs are missin
 run failed, with the reason)."""
 
 from __future__ import annotations
+
 import logging
 from pathlib import Path
+
 from ...contracts import HeightMap
 from ...io import atomic_path, read_json, write_json
 from ...views import VIEWS

@@ -2,13 +2,16 @@
 keypoints drawn in."""
 
 from __future__ import annotations
+
 import logging
 import time
 from dataclasses import dataclass
 from pathlib import Path
+
 import cv2
 import numpy as np
 import torch
+
 from ...body.lbs import BodyModel
 from ...body.model_file import load_body_model
 from ...contracts import Body, Cameras, Keypoints2D

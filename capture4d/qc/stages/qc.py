@@ -2,10 +2,12 @@
 sync; an overview page."""
 
 from __future__ import annotations
+
 import logging
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
+
 from ...contracts import Body, Cameras, HeightMap, Keypoints3D
 from ...io import atomic_path, read_json, write_json
 from ...settings import Qc

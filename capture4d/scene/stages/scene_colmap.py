@@ -2,10 +2,12 @@
 (pycolmap)."""
 
 from __future__ import annotations
+
 import logging
 import shutil
 import tempfile
 from pathlib import Path
+
 from ...io import atomic_dir, atomic_path, read_json, write_json
 from ...settings import SceneColmap
 from ..colmap import extract_and_match, model_statistics, triangulate_known_poses

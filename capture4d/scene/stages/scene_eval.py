@@ -1,9 +1,12 @@
 """Rule scene_eval: Mesh accuracy against the ground-truth room, and the sparse model's figures."""
 
 from __future__ import annotations
+
 import logging
 from pathlib import Path
+
 import numpy as np
+
 from ...io import read_json, write_json
 from ...settings import SceneEval
 from ..evaluate import marker_errors, mesh_accuracy, sample_surface, visible_from

@@ -2,8 +2,10 @@
 index."""
 
 from __future__ import annotations
+
 import logging
 from pathlib import Path
+
 from ...io import write_json
 from ..frames import read_scan
 

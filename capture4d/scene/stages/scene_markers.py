@@ -2,8 +2,10 @@
 poses."""
 
 from __future__ import annotations
+
 import logging
 from pathlib import Path
+
 from ...io import read_image, read_json
 from ...settings import SceneMarkers
 from ...sheet import write_markers

@@ -2,10 +2,13 @@
 simulators."""
 
 from __future__ import annotations
+
 import logging
 from pathlib import Path
+
 import numpy as np
 import open3d as o3d
+
 from ...contracts import HeightMap
 from ...io import write_json
 from ...settings import SceneMesh

@@ -1,8 +1,10 @@
 """Rule scene_tsdf: TSDF fusion of every depth frame at its pose (Open3D) into the raw mesh."""
 
 from __future__ import annotations
+
 import logging
 from pathlib import Path
+
 from ...io import read_json
 from ...settings import SceneTsdf
 from ..frames import scan_from_json

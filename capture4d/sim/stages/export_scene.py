@@ -2,6 +2,7 @@
 (MuJoCo), height map."""
 
 from __future__ import annotations
+
 import logging
 import shutil
 import time
@@ -9,6 +10,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import cast
+
 from ...io import atomic_path, write_json
 from ...scene.ply import read_mesh
 from ...settings import ExportScene

@@ -2,12 +2,15 @@
 plan."""
 
 from __future__ import annotations
+
 import logging
 import pickle
 from dataclasses import dataclass
 from pathlib import Path
+
 import numpy as np
 import torch
+
 from ...body.lbs import BodyModel
 from ...body.model_file import load_body_model
 from ...body.skeleton import JOINT_INDEX

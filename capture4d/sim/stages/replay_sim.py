@@ -2,11 +2,14 @@
 penetration, foot contact."""
 
 from __future__ import annotations
+
 import logging
 import time
 from dataclasses import dataclass
 from pathlib import Path
+
 import numpy as np
+
 from ...contracts import HeightMap
 from ...io import read_json, read_npz, write_json, write_npz
 from ...settings import ReplaySim

@@ -3,8 +3,10 @@ frames), checked in a rule of its own so that a sequence with a missing or bad f
 under --keep-going."""
 
 from __future__ import annotations
+
 import logging
 from pathlib import Path
+
 from ...io import (
     write_json,
 )

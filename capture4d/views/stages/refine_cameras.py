@@ -2,9 +2,12 @@
 two-view human consistency."""
 
 from __future__ import annotations
+
 import logging
 from pathlib import Path
+
 import numpy as np
+
 from ...contracts import Cameras, Keypoints2D
 from ...io import (
     read_json,

@@ -2,10 +2,13 @@
 model; fit and drift-correct the phone trajectory (a camera per raw frame: no sync needed)."""
 
 from __future__ import annotations
+
 import logging
 from pathlib import Path
+
 import numpy as np
 import pycolmap
+
 from ...io import (
     InputError,
     read_json,

@@ -3,11 +3,14 @@ propose both from the cue's vanishing and the offset at which the registered vie
 agree best."""
 
 from __future__ import annotations
+
 import logging
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
+
 import numpy as np
+
 from ...contracts import Keypoints2D
 from ...io import (
     InputError,

@@ -3,8 +3,10 @@ checked, turned upright and scaled, short gaps filled (listed in view.json); int
 stored image."""
 
 from __future__ import annotations
+
 import logging
 from pathlib import Path
+
 from ...io import (
     atomic_dir,
     write_json,

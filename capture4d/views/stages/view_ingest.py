@@ -2,8 +2,10 @@
 intrinsics, trajectory and video."""
 
 from __future__ import annotations
+
 import logging
 from pathlib import Path
+
 from ...io import (
     write_json,
     write_link,

@@ -2,8 +2,10 @@
 filled and reported."""
 
 from __future__ import annotations
+
 import logging
 from pathlib import Path
+
 from ...io import (
     describe,
     read_json,
