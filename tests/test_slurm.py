@@ -134,7 +134,7 @@ def jobs_in(text: str) -> set:
     members of a group job show as local rules)."""
     jobs = set()
     for block in re.split(r"\n(?=\s*\[\w{3} \w{3} +\d+ [\d:]+ \d{4}\]\n)", text):
-        rule = re.search(r"^\s*(?:local)?rule (\w+):$", block, re.M)
+        rule = re.search(r"^\s*(?:local)?(?:rule|checkpoint) (\w+):$", block, re.M)
         if rule:
             wildcards = re.search(r"^\s*wildcards: (.*)$", block, re.M)
             jobs.add((rule.group(1), wildcards.group(1) if wildcards else ""))

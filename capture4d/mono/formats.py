@@ -1,6 +1,7 @@
 """The files the monocular baseline's estimators hand over: what a GPU run elsewhere writes
-for ``import``, and what the built-in CPU backends write. Frames are the view's synchronised
-frames (0 is the frame at the view's ``start`` in sync.json).
+for ``import``, and what the built-in CPU backends write. Frames are numbered as the view's own
+(raw) frames, ``frames/NNNNNN.jpg``; the rules keep those of the synchronised interval (from the
+view's ``start`` in sync.json).
 
 Scene, one ``chunk_NNN.npz`` per chunk (a pi3 / VGGT / DUSt3R-style run over that chunk):
 
