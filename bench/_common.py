@@ -7,8 +7,19 @@ import subprocess
 import sys
 from pathlib import Path
 
+import yaml
+
+from capture4d.config import check_config
+
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = ROOT.parent / "shared" / "data"
+
+
+def checkout_config(path: Path = ROOT / "config.yaml") -> dict:
+    """A configuration as the workflow reads it: ``path`` (this checkout's config.yaml by default)
+    with the schema's defaults filled in, validated. Build a rule's settings from it with
+    ``capture4d.settings.from_config``."""
+    return check_config(yaml.safe_load(path.read_text()), str(path))
 
 
 def run_workflow(targets: list[str], force: bool, extra: list[str] = ()) -> None:

@@ -1,16 +1,20 @@
 """Triangulation on real detections: Pose2Sim's demo session S00, trial T02 (two people, four
 calibrated static phones, a real detector's BODY_25B keypoints, 100 frames at 60 fps).
 
-  ./run python bench/realdata.py [--data DIR] [--pose2sim PYTHON] [--before COMMIT]
+  ./run python bench/realdata.py [--data DIR] [--pose2sim PYTHON] [--no-fit]
+
+It measures this checkout, with this checkout's configuration (config.yaml, the schema's
+defaults for the keys it leaves out); to compare two versions, run it in both checkouts.
 
 For each of the 6 camera pairs and each person: a plain confidence-weighted DLT per frame
-(every detection, weight = confidence), the project's triangulation (config.yaml's
-``triangulate:``), the fitted body's keypoints (the fit_body rule's fit of config.yaml's body
-model on that triangulation; unless ``--no-fit``), and, with ``--before``, the triangulation
-of an earlier commit, each against Pose2Sim's own 4-camera triangulation (the reference, itself a per-frame DLT from
-all cameras) on the 19 keypoints both layouts have. Errors are taken on the same
-joint-frames: those the plain DLT triangulates. Coverage: the share of the reference's
-joint-frames a method keeps (the plain DLT: those both views detect).
+(every detection, weight = confidence), the project's triangulation (the triangulate rule's
+settings), and the fitted body's keypoints (the fit_body rule's fit, with its settings, on
+that triangulation; unless ``--no-fit``), each against Pose2Sim's own 4-camera triangulation
+(the reference, itself a per-frame DLT from all cameras) on the 19 keypoints both layouts
+have. Errors are taken on the same joint-frames: those the plain DLT triangulates. Coverage:
+the share of the reference's joint-frames a method keeps (the plain DLT: those both views
+detect). Each error is split in world axes into its constant, varying and fast parts by
+``capture4d.human.evaluate.error_parts`` (eval.json's split, there in the body's axes).
 
 First, what the reference is: the plain weighted DLT of all four cameras reproduces it (a
 camera left out where Pose2Sim dropped one as inconsistent), so each pair's error against it
@@ -37,7 +41,6 @@ correction is printed) for every method here; Pose2Sim runs with its default
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import itertools
 import json
 import subprocess
@@ -46,24 +49,24 @@ import tempfile
 import time
 import tomllib
 import warnings
+from dataclasses import asdict
 from pathlib import Path
 
 import cv2
 import numpy as np
 import torch
-import yaml
-from scipy.ndimage import uniform_filter1d
 
-from _common import ROOT, SHARED_DATA, print_table
+from _common import ROOT, SHARED_DATA, checkout_config, print_table
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import load_body_model
 from capture4d.body.skeleton import KEYPOINT_INDEX
 from capture4d.geometry import dlt, project_points
-from capture4d.human.evaluate import FAST_S, contact_recall_precision, fast_window_frames
-from capture4d.human.fit import FitWeights, fit, keypoint_weights
-from capture4d.human.stance import StanceSettings, foot_contact
-from capture4d.human.triangulate import Settings, triangulate
+from capture4d.human.evaluate import FAST_S, contact_recall_precision, error_parts, fast_window_frames
+from capture4d.human.fit import fit, keypoint_weights
+from capture4d.human.stance import foot_contact
+from capture4d.human.triangulate import triangulate_keypoints
 from capture4d.keypoints.imported import read_openpose
+from capture4d.settings import FitBody, Stance, Triangulate, from_config
 
 FPS = 60.0
 # Reference marker -> KEYPOINTS name (the reference's Neck and Head have no KEYPOINTS entry).
@@ -143,36 +146,23 @@ def errors_mm(joints: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> np
     return 1000 * np.linalg.norm(joints - reference, axis=-1)[mask]
 
 
-def constant_part_mm(joints: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> float:
-    """Median over joints of each joint's mean error vector: the part of the error that is the same
-    in every frame (the pair's calibration against the other cameras'), which neither a per-frame
-    nor a temporal method can change."""
-    means = [np.mean(joints[mask[:, j], j] - reference[mask[:, j], j], axis=0) for j in JOINTS if mask[:, j].any()]
-    return 1000 * float(np.median(np.linalg.norm(means, axis=-1)))
-
-
-def varying_errors_mm(joints: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """Each joint-frame's error less its joint's mean error vector (constant_part_mm): the part a
-    temporal method can remove, against a reference whose own per-joint offset it cannot."""
-    parts = []
-    for j in JOINTS:
-        if mask[:, j].any():
-            offsets = joints[mask[:, j], j] - reference[mask[:, j], j]
-            parts.append(np.linalg.norm(offsets - offsets.mean(0), axis=-1))
-    return 1000 * np.concatenate(parts)
-
-
-def fast_errors_mm(joints: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """Each joint-frame's error less its running mean over ``FAST_S`` (each joint's joint-frames in
-    time order): the part that changes from frame to frame (jitter, a detection wrong for a frame or
-    two), which a temporal prior removes; what changes more slowly it cannot tell from motion."""
-    window = fast_window_frames(FPS)
-    parts = []
-    for j in JOINTS:
-        if mask[:, j].any():
-            offsets = joints[mask[:, j], j] - reference[mask[:, j], j]
-            parts.append(np.linalg.norm(offsets - uniform_filter1d(offsets, window, axis=0, mode="nearest"), axis=-1))
-    return 1000 * np.concatenate(parts)
+def error_parts_mm(joints: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> dict:
+    """The error on the joint-frames ``mask`` split by ``error_parts`` in world axes (a pair's
+    calibration offset against the other cameras' is constant there), in mm: ``constant``, the
+    median over joints of each joint's constant part (what neither a per-frame nor a temporal
+    method can change); ``varying`` and ``fast``, each joint-frame's varying part (what a temporal
+    method can change, against a reference whose own per-joint offset it cannot) and its fast part
+    (what changes within ``FAST_S``: jitter, a detection wrong for a frame or two, which a temporal
+    prior removes; what changes more slowly it cannot tell from motion)."""
+    columns = [j for j in JOINTS if mask[:, j].any()]
+    errors = np.where(mask[:, columns, None], joints[:, columns] - reference[:, columns], np.nan)
+    parts = error_parts(errors, FPS)
+    measured = mask[:, columns]
+    return {
+        "constant": 1000 * float(np.median(np.linalg.norm(parts["constant"], axis=-1))),
+        "varying": 1000 * np.linalg.norm(parts["varying"], axis=-1)[measured],
+        "fast": 1000 * np.linalg.norm(parts["fast"], axis=-1)[measured],
+    }
 
 
 def outvoted_detections(person: str, keypoints, P_all, reference, truth, subsets, nearest) -> list[tuple]:
@@ -215,7 +205,7 @@ def outvoted_detections(person: str, keypoints, P_all, reference, truth, subsets
     return rows
 
 
-def pair_contact(result: dict, settings: StanceSettings) -> np.ndarray:
+def pair_contact(result: dict, settings: Stance) -> np.ndarray:
     """(T, 4) the foot contact fit_body would hold still, from a pair's triangulation ``result``."""
     floor = flat_floor(result["joints"], result["valid"])
     return foot_contact(result["joints"], FPS, floor, result["valid"], settings)
@@ -295,22 +285,22 @@ def worst_left_out(pair, e_dlt_all: np.ndarray, same: np.ndarray, subsets: list,
     return 100 * float(left_out[worst].mean())
 
 
-def fitted_keypoints(result: dict, P: np.ndarray, config: dict, contact: np.ndarray) -> np.ndarray:
-    """(T, 23, 3) the keypoints of the body fit_body would fit to this triangulation, holding the
-    feet still on ``contact`` (``pair_contact``)."""
-    section = config["fit"]
+def fitted_keypoints(result: dict, P: np.ndarray, settings: FitBody, contact: np.ndarray) -> np.ndarray:
+    """(T, 23, 3) the keypoints of the body fit_body would fit to this triangulation with its
+    ``settings`` (on the CPU, without a GMM prior), holding the feet still on ``contact``
+    (``pair_contact``)."""
     floor = flat_floor(result["joints"], result["valid"])
     out = fit(
-        BodyModel(load_body_model(config["body_model"]["path"]), dtype=torch.float64),
+        BodyModel(load_body_model(settings.body_model.path), dtype=torch.float64),
         result["joints"],
         keypoint_weights(result["valid"]),
         result["keypoints"],
         P,
         floor,
         FPS,
-        fit_weights=FitWeights(**section["weights"]),
-        iterations=(section["iterations_stage_a"], section["iterations_stage_b"]),
-        tolerance=section["tolerance"],
+        fit_weights=settings.weights,
+        iterations=(settings.iterations_stage_a, settings.iterations_stage_b),
+        tolerance=settings.tolerance,
         contact=contact,
     )
     return out["keypoints"]
@@ -320,69 +310,37 @@ def median(values: np.ndarray) -> float:
     return float(np.median(values)) if len(values) else float("nan")
 
 
-def load_before(commit: str):
-    """The triangulation module of an earlier commit (its own functions, its torch refinement)."""
-    source = subprocess.run(
-        ["git", "show", f"{commit}:capture4d/human/triangulate.py"],
-        cwd=ROOT,
-        check=True,
-        capture_output=True,
-        text=True,
-    ).stdout
-    spec = importlib.util.spec_from_loader("capture4d.human._triangulate_before", loader=None)
-    module = importlib.util.module_from_spec(spec)
-    module.__package__ = "capture4d.human"
-    exec(compile(source, f"{commit}:capture4d/human/triangulate.py", "exec"), module.__dict__)
-    return module
-
-
-def run_before(module, keypoints, P, tri):
-    result = module.triangulate(keypoints, P, 0.6, 0.36, tri["gate_px"])
-    joints = module.refine(result["start"], result["keypoints"], P)  # the release's defaults of that commit
-    return joints, result["valid"]
-
-
-def settings(config: dict) -> Settings:
-    return Settings.from_config(config["triangulate"])
-
-
 FRESH = """
 import json, sys, time
 t0 = time.perf_counter()
 sys.path[:0] = [{root!r}, {bench!r}]
 import numpy as np
 import realdata
-{import_line}
+from capture4d.human.triangulate import triangulate_keypoints
+from capture4d.settings import Triangulate
 t1 = time.perf_counter()
 cams = realdata.read_calibration(realdata.Path({data!r}) / "calibration.toml")
 kp, _ = realdata.read_detections(realdata.Path({data!r}), cams, {person})
 P = np.stack([np.tile(c["K"] @ c["Rt"], (kp.shape[1], 1, 1)) for c in cams])[list({pair})]
 kp = kp[list({pair})]
 t2 = time.perf_counter()
-{call}
+triangulate_keypoints(kp, P, {fps}, Triangulate(**{tri!r}))
 t3 = time.perf_counter()
 print(json.dumps({{"import_s": t1 - t0, "read_s": t2 - t1, "first_call_s": t3 - t2}}))
 """
-NEW = (
-    "from capture4d.human.triangulate import Settings, triangulate",
-    "triangulate(kp, P, {fps}, Settings.from_config({tri!r}))",
-)
-BEFORE = ("before = realdata.load_before({commit!r})", "realdata.run_before(before, kp, P, {tri!r})")
 
 
-def time_fresh(data: Path, pair, person: int, tri: dict, which: tuple[str, str], commit: str = "") -> dict:
-    """The first call in a fresh Python process (imports and reading timed apart)."""
-    fields = dict(
+def time_fresh(data: Path, pair, person: int, settings: Triangulate) -> dict:
+    """The first call of the triangulation in a fresh Python process (imports and reading timed apart)."""
+    code = FRESH.format(
         root=str(ROOT),
         bench=str(ROOT / "bench"),
         data=str(data),
         pair=pair,
         person=person,
         fps=FPS,
-        tri=tri,
-        commit=commit,
+        tri=asdict(settings),
     )
-    code = FRESH.format(import_line=which[0].format(**fields), call=which[1].format(**fields), **fields)
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True, cwd=ROOT)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -449,14 +407,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", type=Path, default=DATA / "pose2sim-s00-t02")
     parser.add_argument("--pose2sim", default="", help="a Python with pose2sim installed (e.g. /tmp/p2s/bin/python)")
-    parser.add_argument("--before", default="", help="a commit whose triangulation is measured beside (e.g. cd4ae9e)")
     parser.add_argument("--no-fit", action="store_true", help="leave out the fitted body (12 fits, minutes)")
     args = parser.parse_args()
-    config = yaml.safe_load((ROOT / "config.yaml").read_text())
+    config = checkout_config()
+    tri, fitting = from_config(Triangulate, config), from_config(FitBody, config)
+    stance = fitting.stance
     cams = read_calibration(args.data / "calibration.toml")
-    before = load_before(args.before) if args.before else None
     rows, speed, varying, fitted, checks, left_out, outvoted, stances = [], [], [], [], [], [], [], []
-    stance = StanceSettings(**config["fit"]["stance"])
     for person in (0, 1):
         keypoints, shift = read_detections(args.data, cams, person)
         reference = read_reference(args.data / "reference" / f"P{person + 1}.trc")
@@ -477,14 +434,18 @@ def main() -> None:
             kp, P = keypoints[list(pair)], P_all[list(pair)]
             plain = dlt(P, kp[..., :2], kp[..., 2])
             same = truth & np.isfinite(plain).all(-1)
-            result = triangulate(kp, P, FPS, settings(config))
+            result = triangulate_keypoints(kp, P, FPS, tri)
             timings = []
             for _ in range(5):
                 start = time.perf_counter()
-                triangulate(kp, P, FPS, settings(config))
+                triangulate_keypoints(kp, P, FPS, tri)
                 timings.append(time.perf_counter() - start)
             e_dlt, e_new = errors_mm(plain, reference, same), errors_mm(result["joints"], reference, same)
             e_dlt_all = 1000 * np.linalg.norm(plain - reference, axis=-1)
+            parts_dlt, parts_new = (
+                error_parts_mm(plain, reference, same),
+                error_parts_mm(result["joints"], reference, same),
+            )
             left_out.append(
                 (
                     f"{pair[0] + 1}-{pair[1] + 1}",
@@ -504,20 +465,17 @@ def main() -> None:
                 np.median(e_new) / np.median(e_dlt),
                 np.percentile(e_new, 90) / np.percentile(e_dlt, 90),
                 median(errors_mm(result["joints"], reference, truth & result["valid"] & ~same)),
-                constant_part_mm(plain, reference, same),
+                parts_dlt["constant"],
                 int(result["swapped"].sum()),
                 result["iterations"],
             ]
-            if before is not None:
-                old_joints, old_valid = run_before(before, kp, P, config["triangulate"])
-                e_old = errors_mm(old_joints, reference, same)
-                row += [np.median(e_old), np.percentile(e_old, 90), 100 * (old_valid & truth).sum() / truth.sum()]
             rows.append(tuple(row))
-            v_dlt, v_new = (
-                varying_errors_mm(plain, reference, same),
-                varying_errors_mm(result["joints"], reference, same),
+            v_dlt, v_new, f_dlt, f_new = (
+                parts_dlt["varying"],
+                parts_new["varying"],
+                parts_dlt["fast"],
+                parts_new["fast"],
             )
-            f_dlt, f_new = fast_errors_mm(plain, reference, same), fast_errors_mm(result["joints"], reference, same)
             varying.append(
                 (
                     f"{pair[0] + 1}-{pair[1] + 1}",
@@ -537,8 +495,9 @@ def main() -> None:
             contact = pair_contact(result, stance)
             stances.append(stance_rows(f"{pair[0] + 1}-{pair[1] + 1}", f"P{person + 1}", contact, on_reference))
             if not args.no_fit:
-                body = fitted_keypoints(result, P, config, contact)
-                e_fit, v_fit = errors_mm(body, reference, same), varying_errors_mm(body, reference, same)
+                body = fitted_keypoints(result, P, fitting, contact)
+                e_fit, parts_fit = errors_mm(body, reference, same), error_parts_mm(body, reference, same)
+                v_fit = parts_fit["varying"]
                 fitted.append(
                     (
                         f"{pair[0] + 1}-{pair[1] + 1}",
@@ -547,7 +506,7 @@ def main() -> None:
                         np.percentile(e_fit, 90),
                         np.median(e_fit) / np.median(e_dlt),
                         np.percentile(e_fit, 90) / np.percentile(e_dlt, 90),
-                        constant_part_mm(body, reference, same),
+                        parts_fit["constant"],
                         np.median(v_fit),
                         np.percentile(v_fit, 90),
                         np.median(v_fit) / np.median(v_dlt),
@@ -569,12 +528,10 @@ def main() -> None:
         "med_ratio",
         "p90_ratio",
         "new_med_extra_mm",
-        "dlt_constant_mm",
+        "dlt_constant_med_mm",
         "swaps",
         "iters",
     ]
-    if before is not None:
-        header += ["before_med_mm", "before_p90_mm", "before_cov_%"]
     print_table(
         "What the reference is: the plain weighted DLT of all 4 cameras against it, the share of joint-frames "
         "a subset of the cameras reproduces better (Pose2Sim left a camera out), and its mean reprojection "
@@ -607,8 +564,8 @@ def main() -> None:
     )
     print_table(
         "Two-view triangulation against the 4-camera reference (errors on the joint-frames the plain DLT "
-        "has; new_med_extra_mm: on the new method's joint-frames the plain DLT lacks; dlt_constant_mm: the plain "
-        "DLT's error that is the same in every frame, see constant_part_mm)",
+        "has; new_med_extra_mm: on the new method's joint-frames the plain DLT lacks; dlt_constant_med_mm: "
+        "the plain DLT's error that is the same in every frame, median over joints, see error_parts_mm)",
         tuple(header),
         rows,
     )
@@ -647,7 +604,7 @@ def main() -> None:
                 "fit_p90_mm",
                 "med_ratio",
                 "p90_ratio",
-                "fit_constant_mm",
+                "fit_constant_med_mm",
                 "fit_var_med_mm",
                 "fit_var_p90_mm",
                 "var_med_ratio",
@@ -662,10 +619,8 @@ def main() -> None:
         stances,
     )
     print_table("Throughput, warm (best of 5), 2 cameras, 100 frames", ("pair", "person", "frames_per_s"), speed)
-    pair, tri = (0, 1), config["triangulate"]
-    fresh = [(f"new, P{person + 1}", time_fresh(args.data, pair, person, tri, NEW)) for person in (0, 1)]
-    if args.before:
-        fresh.append((f"before ({args.before}), P1", time_fresh(args.data, pair, 0, tri, BEFORE, args.before)))
+    pair = (0, 1)
+    fresh = [(f"new, P{person + 1}", time_fresh(args.data, pair, person, tri)) for person in (0, 1)]
     rows = [(name, t["import_s"], t["first_call_s"], frames / t["first_call_s"]) for name, t in fresh]
     if args.pose2sim:
         try:
@@ -689,7 +644,7 @@ def main() -> None:
             same = np.isfinite(dlt(P, kp[..., :2], kp[..., 2])).all(-1) & np.isfinite(reference).all(-1)
             same[:, [j for j in range(same.shape[1]) if j not in JOINTS]] = False
             same &= np.isfinite(theirs).all(-1)
-            mine = triangulate(kp, P, FPS, settings(config))["joints"]
+            mine = triangulate_keypoints(kp, P, FPS, tri)["joints"]
             print_table(
                 "Cameras 1-2, P1: Pose2Sim's own two-camera triangulation against the reference",
                 ("method", "median_mm", "p90_mm", "joint_frames"),
@@ -706,8 +661,8 @@ def main() -> None:
         except (RuntimeError, subprocess.CalledProcessError, FileNotFoundError) as err:
             print(f"Pose2Sim could not be timed: {err}")
     print_table(
-        "First call in a fresh process, cameras 1-2 (imports apart; 'new' and 'before' read the JSON "
-        "before the call; Pose2Sim in its single-person mode triangulates P1)",
+        "First call in a fresh process, cameras 1-2 (imports apart; 'new' reads the JSON before "
+        "the call; Pose2Sim in its single-person mode triangulates P1)",
         ("method", "import_s", "call_s", "frames_per_s"),
         rows,
     )

@@ -223,12 +223,13 @@ def fast_window_frames(fps: float) -> int:
     return max(1, round(FAST_S * fps)) | 1
 
 
-def error_parts_mm(points: np.ndarray, truth: np.ndarray, frames: np.ndarray, fps: float) -> dict:
-    """Errors (T, J, 3) in the body ``frames`` (T, 3, 3): ``constant_mm``, the mean over joints of
-    each joint's mean error vector (the part that is the same in every frame); ``varying_mm``, the
-    mean remaining error; ``fast_mm``, the mean of what remains of that after its running mean over
-    ``FAST_S`` (the part a temporal prior can remove)."""
-    errors = np.einsum("tik,tjk->tji", frames, points - truth)
+def error_parts(errors: np.ndarray, fps: float) -> dict:
+    """Error vectors (T, J, 3; NaN where a joint-frame is not measured) at ``fps`` split in parts:
+    ``constant`` (J, 3), each joint's mean error vector (the part that is the same in every frame);
+    ``varying`` (T, J, 3), the error less it; ``fast`` (T, J, 3), the varying part less its running
+    mean over ``FAST_S`` (over the measured frames within that time: the part a temporal prior can
+    remove). In whichever frame ``errors`` are given: eval.json takes them in the body's frame,
+    ``bench/realdata.py`` in the world's (its cameras' calibration offsets are constant there)."""
     constant = np.nanmean(errors, axis=0)
     varying = errors - constant
     window = fast_window_frames(fps)
@@ -237,7 +238,16 @@ def error_parts_mm(points: np.ndarray, truth: np.ndarray, frames: np.ndarray, fp
         slow = uniform_filter1d(np.nan_to_num(varying), window, axis=0, mode="nearest") / uniform_filter1d(
             seen, window, axis=0, mode="nearest"
         )
-    fast = varying - slow
+    return {"constant": constant, "varying": varying, "fast": varying - slow}
+
+
+def error_parts_mm(points: np.ndarray, truth: np.ndarray, frames: np.ndarray, fps: float) -> dict:
+    """Errors (T, J, 3) in the body ``frames`` (T, 3, 3), split by ``error_parts``: ``constant_mm``,
+    the mean over joints of each joint's mean error vector (the part that is the same in every
+    frame); ``varying_mm``, the mean remaining error; ``fast_mm``, the mean of what remains of that
+    after its running mean over ``FAST_S`` (the part a temporal prior can remove)."""
+    parts = error_parts(np.einsum("tik,tjk->tji", frames, points - truth), fps)
+    constant, varying, fast = parts["constant"], parts["varying"], parts["fast"]
     return {
         "constant_mm": float(np.nanmean(np.linalg.norm(constant, axis=-1)) * 1000),
         "varying_mm": float(np.nanmean(np.linalg.norm(varying, axis=-1)) * 1000),
