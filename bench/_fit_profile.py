@@ -1,5 +1,5 @@
 """Where the body fit's time goes: the fit module's phases timed by wrapping them (no code of
-the fit changes), per stage. Works on any checkout's ``capture4d.human.fit`` that has them."""
+the fit changes), per stage."""
 
 from __future__ import annotations
 
@@ -12,13 +12,10 @@ from contextlib import contextmanager
 PROBLEM_METHODS = (
     ("normal_equations", "normal equations (all)"),
     ("linearise", "  Jacobian build (linearise)"),
-    ("_shape_jacobian", "    shape Jacobian"),  # before: by finite steps; after: analytic
-    ("_keypoint_rows", "  rows: keypoints3d (after: and reprojection)"),
-    ("_reprojection_rows", "  rows: reprojection"),
+    ("_keypoint_rows", "  rows: keypoints3d and reprojection"),
     ("_temporal_rows", "  rows: velocity/acceleration/feet_still"),
     ("_prior_rows", "  rows: pose prior, L2, shape"),
     ("add_hinges", "  rows: hinges (limits, ground)"),
-    ("_hinge_rows", "  rows: hinges (limits, ground)"),
     ("_ground_rows", "    ground rows"),
     ("evaluate", "trial evaluation (loss at a step)"),
 )
@@ -58,18 +55,16 @@ class FitProfile:
     def install(self) -> FitProfile:
         problem = self.module._SequenceProblem
         for attribute, name in PROBLEM_METHODS:
-            if hasattr(problem, attribute):
-                self._wrap(problem, attribute, name)
+            self._wrap(problem, attribute, name)
         self._wrap(self.module, "solve", "damped solve (factor + substitution)")
-        if hasattr(self.module, "shape_jacobian"):
-            self._wrap(self.module, "shape_jacobian", "    shape Jacobian")
+        self._wrap(self.module, "shape_jacobian", "    shape Jacobian")
         self._wrap(self.module, "_levenberg_marquardt", "stage total", sets_stage=True)
         return self
 
     def rows(self) -> list[tuple]:
-        names = list(
-            dict.fromkeys(["stage total", "damped solve (factor + substitution)", *(n for _, n in PROBLEM_METHODS)])
-        )
+        problem = [n for _, n in PROBLEM_METHODS]
+        shape = "    shape Jacobian"
+        names = ["stage total", "damped solve (factor + substitution)", *problem[:2], shape, *problem[2:]]
         out = []
         for stage in self.stages:
             total = self.seconds[stage, "stage total"]

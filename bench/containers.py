@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 import pycolmap
-import yaml
 from scipy.spatial import cKDTree
 
-from _common import ROOT, print_table
+from _common import ROOT, checkout_config, print_table
+from capture4d.settings import SceneColmap, as_params, from_config
 
 # Runs scripts/<rule>.py as Snakemake's script directive would: `snakemake` in its globals.
 DRIVER = """
@@ -41,11 +41,7 @@ runpy.run_path(a["script"], init_globals={"snakemake": snakemake}, run_name="__m
 
 
 def run(prefix: list[str], workdir: Path, out: Path, scene: str, threads: int) -> float:
-    config = (
-        yaml.safe_load((workdir / "config.yaml").read_text())
-        if (workdir / "config.yaml").is_file()
-        else yaml.safe_load((ROOT / "config.yaml").read_text())
-    )
+    config = checkout_config(workdir / "config.yaml" if (workdir / "config.yaml").is_file() else ROOT / "config.yaml")
     args = {
         "scripts": str(ROOT / "scripts"),
         "script": str(ROOT / "scripts/scene_colmap.py"),
@@ -56,7 +52,7 @@ def run(prefix: list[str], workdir: Path, out: Path, scene: str, threads: int) -
             "database": str(out / "database.db"),
             "stats": str(out / "colmap.json"),
         },
-        "params": config["scene"]["colmap"],
+        "params": {"settings": as_params(from_config(SceneColmap, config))},  # the rule's one param
         "wildcards": {"scene": scene},
         "log": str(out / "scene_colmap.log"),
     }

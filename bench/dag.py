@@ -28,10 +28,10 @@ from capture4d.sheet import write_sequences
 
 
 def write_dataset(workdir: Path, rows: int, per_scene: int) -> None:
-    config = yaml.safe_load((ROOT / "config.yaml").read_text())
+    config = yaml.safe_load((ROOT / "config.yaml").read_text())  # the other keys at the schema's defaults
     config.update(data_root="data", sequences="data/sequences.tsv", markers="data/markers.tsv", truth_root="")
-    config["demo"]["enabled"] = False
-    config["keypoints"]["backend"] = "mediapipe"  # the detector reads frames; no ground truth
+    config.setdefault("demo", {})["enabled"] = False
+    config.setdefault("keypoints", {})["backend"] = "mediapipe"  # the detector reads frames; no ground truth
     (workdir / "config.yaml").write_text(yaml.safe_dump(config))
     sheet = []
     for i in range(rows):

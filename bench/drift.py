@@ -1,6 +1,10 @@
 """Camera accuracy under phone odometry drift: a sweep of the heading drift rate.
 
-  ./run python bench/drift.py [--levels 0 0.25 0.5 1] [--before REF] [--before-results DIR]
+  ./run python bench/drift.py [--levels 0 0.25 0.5 1] [--results DIR] [--truth DIR] [--seed 0]
+
+It measures this checkout's register_views trajectory fit and refine_cameras refinement, with
+this checkout's settings (config.yaml over the schema's defaults); to compare two versions,
+run it in both checkouts (each on its own demo run).
 
 Reuses the demo's registrations (each registered frame's inlier 2D-3D matches in
 ``registration.npz``; its pose is re-estimated from them by pycolmap) and its 2D keypoints,
@@ -8,35 +12,36 @@ and regenerates only the phone trajectories: the demo's drift model (``vio_drift
 heading level, tilt 0.12 times the heading (0.03 deg/m at 0.25), 1 % translation. For each
 level, camera centre and rotation errors (median, p90 over the synchronised frames, both
 views) against the demo's true cameras, after the trajectory fit alone (register_views) and
-after the joint refinement (refine_cameras), for
-
-- ``before``: the package at git ``REF`` (default: the commit before the rotation drift
-  model), checked out into a temporary folder and run in a subprocess, with that commit's
-  ``register`` settings and ``--before-results``' registrations (default: this checkout's);
-- ``after``: this checkout, with its settings and registrations.
+after the joint refinement (refine_cameras), and the seconds each took (one thread).
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import subprocess
-import sys
-import tempfile
-import time
-from pathlib import Path
+import os
 
-import numpy as np
-import yaml
+# One thread, as the timings always were. Set before numpy loads: capture4d.logs.limit_threads
+# comes too late here, since importing capture4d.logs loads numpy (through capture4d.io).
+os.environ.update({name: "1" for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")})
 
-ROOT = Path(__file__).resolve().parents[1]
+import argparse  # noqa: E402
+import json  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from _common import ROOT, checkout_config  # noqa: E402
+from capture4d.geometry import rotation_angle_deg  # noqa: E402
+from capture4d.settings import RefineCameras, RegisterViews, from_config  # noqa: E402
+from capture4d.views.drift import align_trajectory  # noqa: E402
+from capture4d.views.refine import ViewFit, refine_trajectories  # noqa: E402
+
 SEQ = Path("demo/seq0")
 VIEWS = ("v1", "v2")
-BEFORE = "cd4ae9e"  # main before the rotation drift model
 
 
 def _inputs(results: Path, truth: Path, levels: list[float], seed: int) -> dict:
-    """Everything one model needs, as arrays: per level and view, the drifted phone
+    """Everything the sweep needs, as arrays: per level and view, the drifted phone
     trajectory and registered poses on the synchronised frames; the keypoints; the truth."""
     import pycolmap
 
@@ -104,8 +109,6 @@ def _inputs(results: Path, truth: Path, levels: list[float], seed: int) -> dict:
 
 
 def _errors(cams: np.ndarray, truth: np.ndarray) -> list[float]:
-    from capture4d.geometry import rotation_angle_deg
-
     centre = np.linalg.norm(cams[:, :3, 3] - truth[:, :3, 3], axis=1) * 1000
     rotation = rotation_angle_deg(cams[:, :3, :3], truth[:, :3, :3])
     return [
@@ -116,18 +119,11 @@ def _errors(cams: np.ndarray, truth: np.ndarray) -> list[float]:
     ]
 
 
-def worker(inputs: Path, config: Path, output: Path) -> None:
-    """One model (whichever ``capture4d`` is importable) over every level."""
-    import capture4d
-    from capture4d.views.register import ViewFit, align_trajectory, refine_cameras
-
-    data = dict(np.load(inputs))
-    settings = yaml.safe_load(config.read_text())
-    reg, min_conf = settings["register"], settings["triangulate"]["min_conf"]
+def sweep(data: dict, register: RegisterViews, refine: RefineCameras) -> dict:
+    """The trajectory fit and the refinement at every level of ``data`` (``_inputs``)."""
     fps = float(data["fps"])
     keypoints = np.stack([data[f"{view}_keypoints"] for view in VIEWS])
-    extra = {k: reg[k] for k in ("outlier_m", "outlier_deg") if k in reg}
-    result = {"package": str(Path(capture4d.__file__).parent), "levels": {}}
+    result = {}
     for level in data["levels"]:
         fits, rows, started = [], [], time.perf_counter()
         for view in VIEWS:
@@ -137,12 +133,13 @@ def worker(inputs: Path, config: Path, output: Path) -> None:
                 phone,
                 registered,
                 fps,
-                reg["ransac_threshold_m"],
-                reg["with_scale"],
-                reg["drift_knot_spacing_s"],
-                reg["drift_smoothness"],
+                register.ransac_threshold_m,
+                register.with_scale,
+                register.drift_knot_spacing_s,
+                register.drift_smoothness,
                 np.random.default_rng(0),
-                **extra,
+                register.outlier_m,
+                register.outlier_deg,
             )
             details = {
                 int(f): {
@@ -154,72 +151,44 @@ def worker(inputs: Path, config: Path, output: Path) -> None:
             fits.append(ViewFit(phone, details, data[f"{view}_K"], parameters))
             rows.append(_errors(c2w, data[f"{view}_truth"]))
         fitted = time.perf_counter() - started
-        cams, _ = refine_cameras(fits, fps, reg["drift_smoothness"], keypoints, reg["human_weight"], min_conf)
+        cams, _ = refine_trajectories(
+            fits, fps, refine.drift_smoothness, keypoints, refine.human_weight, refine.min_conf
+        )
         refined = [_errors(c, data[f"{view}_truth"]) for c, view in zip(cams, VIEWS)]
-        result["levels"][str(float(level))] = {
+        result[float(level)] = {
             "fit": rows,
             "refined": refined,
             "fit_s": fitted,
             "refine_s": time.perf_counter() - started - fitted,
         }
-    output.write_text(json.dumps(result))
-
-
-def _run(package_root: Path, inputs: Path, config: Path, work: Path, tag: str) -> dict:
-    out = work / f"{tag}.json"
-    env = {"PYTHONPATH": str(package_root), "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "PATH": "/usr/bin:/bin"}
-    subprocess.run([sys.executable, __file__, "--worker", str(inputs), str(config), str(out)], env=env, check=True)
-    return json.loads(out.read_text())
+    return result
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--levels", type=float, nargs="+", default=[0.0, 0.25, 0.5, 1.0], help="heading deg/m")
-    parser.add_argument("--before", default=BEFORE, help="git ref of the package to compare with")
-    parser.add_argument("--results", type=Path, default=ROOT / "results")
-    parser.add_argument("--before-results", type=Path, default=None, help="registrations for 'before'")
-    parser.add_argument("--truth", type=Path, default=ROOT / "groundtruth")
+    parser.add_argument("--results", type=Path, default=ROOT / "results", help="the demo run's results/")
+    parser.add_argument("--truth", type=Path, default=ROOT / "groundtruth", help="the demo run's groundtruth/")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--worker", nargs=3, type=Path, help=argparse.SUPPRESS)
     args = parser.parse_args()
-    if args.worker:
-        worker(*args.worker)
-        return
-    with tempfile.TemporaryDirectory() as work:
-        work = Path(work)
-        old = work / "before"
-        old.mkdir()
-        archive = subprocess.run(
-            ["git", "archive", args.before, "capture4d", "config.yaml"], cwd=ROOT, check=True, capture_output=True
-        ).stdout
-        subprocess.run(["tar", "-x", "-C", str(old)], input=archive, check=True)
-        results = {}
-        for tag, root, config, registrations in (
-            ("before", old, old / "config.yaml", args.before_results or args.results),
-            ("after", ROOT, ROOT / "config.yaml", args.results),
-        ):
-            inputs = work / f"{tag}.npz"
-            np.savez(inputs, **_inputs(registrations, args.truth, args.levels, args.seed))
-            results[tag] = _run(root, inputs, config, work, tag)
-            frames = [len(np.load(inputs)[f"{v}_frames"]) for v in VIEWS]
-            print(
-                f"{tag}: {results[tag]['package']} ({args.before if tag == 'before' else 'this checkout'}), "
-                f"registered frames per view {frames} from {registrations}"
-            )
+    config = checkout_config()
+    data = _inputs(args.results, args.truth, args.levels, args.seed)
+    frames = [len(data[f"{v}_frames"]) for v in VIEWS]
+    print(f"{ROOT}: registered frames per view {frames} from {args.results}")
+    results = sweep(data, from_config(RegisterViews, config), from_config(RefineCameras, config))
     print(
         "\nCamera errors against the demo's truth, synchronised frames; per view v1 | v2: "
         "centre mm median/p90, rotation deg median/p90"
     )
     print(
-        f"{'heading deg/m':>13}  {'model':6}  {'stage':8}  {'v1 centre':>11}  {'v1 rot':>11}  "
+        f"{'heading deg/m':>13}  {'stage':8}  {'v1 centre':>11}  {'v1 rot':>11}  "
         f"{'v2 centre':>11}  {'v2 rot':>11}  {'s':>5}"
     )
     for level in args.levels:
-        for tag in ("before", "after"):
-            entry = results[tag]["levels"][str(float(level))]
-            for stage, seconds in (("fit", entry["fit_s"]), ("refined", entry["refine_s"])):
-                cells = "  ".join(f"{e[0]:5.1f}/{e[1]:5.1f}  {e[2]:5.2f}/{e[3]:5.2f}" for e in entry[stage])
-                print(f"{level:13.2f}  {tag:6}  {stage:8}  {cells}  {seconds:5.1f}")
+        entry = results[float(level)]
+        for stage, seconds in (("fit", entry["fit_s"]), ("refined", entry["refine_s"])):
+            cells = "  ".join(f"{e[0]:5.1f}/{e[1]:5.1f}  {e[2]:5.2f}/{e[3]:5.2f}" for e in entry[stage])
+            print(f"{level:13.2f}  {stage:8}  {cells}  {seconds:5.1f}")
 
 
 if __name__ == "__main__":

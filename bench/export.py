@@ -24,14 +24,14 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import torch
-import yaml
 
-from _common import ROOT, print_table, rule_benchmarks, run_workflow
+from _common import ROOT, checkout_config, print_table, rule_benchmarks, run_workflow
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import STANDIN, load_body_model
 from capture4d.contracts import Body
 from capture4d.geometry import project, rotation_angle_deg
 from capture4d.human import contact
+from capture4d.settings import AlignContact, from_config
 from capture4d.sheet import read_markers, read_sequences, rows_by_sequence, sequence_row
 from capture4d.sim.humanoid import humanoid_mjcf
 from capture4d.sim.motion import smpl_to_qpos
@@ -43,7 +43,7 @@ SIM = SEQ / "sim"
 
 
 def alignment_figures(yaw_deg: float, offset: np.ndarray) -> None:
-    config = yaml.safe_load((ROOT / "config.yaml").read_text())["contact"]
+    settings = from_config(AlignContact, checkout_config())
     model = BodyModel(load_body_model(STANDIN), dtype=torch.float64)
     body = Body.load(SEQ / "body_aligned.npz").as_dict()
     cameras = [dict(np.load(SEQ / view / "cameras_aligned.npz")) for view in VIEWS]
@@ -62,9 +62,7 @@ def alignment_figures(yaw_deg: float, offset: np.ndarray) -> None:
     rows = []
     for method in ("closed_form", "gradient_descent"):
         started = time.perf_counter()
-        M, decision = contact.decide_alignment(
-            shifted["feet"], contacts, method, config["tolerance_m"], config["gate_m"]
-        )
+        M, decision = contact.decide_alignment(shifted["feet"], contacts, method, settings.tolerance_m, settings.gate_m)
         seconds = time.perf_counter() - started
         undone = M @ error
         moved = contact.move_body(M, shifted, pelvis_rest)

@@ -5,7 +5,7 @@ memory, and how the per-sequence stages scale with sequence length.
 
 1. The demo through the workflow: eval.json's figures, and each human-branch rule's
    wall time and peak memory (benchmark: files).
-2. Noise sweep: the simulated detector at several pixel noise levels, then
+2. Noise sweep: the simulated detector (keypoints.simulated's settings) at several pixel noise levels, then
    triangulation, the fit and the evaluation, on the demo's registered cameras.
 3. Scaling: triangulation and the fit on the sequence repeated 1x, 2x, 4x (played
    forwards, backwards, forwards... so the motion stays continuous), timed in one run.
@@ -21,17 +21,17 @@ import zlib
 
 import numpy as np
 import torch
-import yaml
 
-from _common import ROOT, print_table, rule_benchmarks, run_workflow
+from _common import ROOT, checkout_config, print_table, rule_benchmarks, run_workflow
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import STANDIN, load_body_model
-from capture4d.human import evaluate as metrics
-from capture4d.human.fit import FitWeights, fit, keypoint_weights
 from capture4d.geometry import projection_matrices
-from capture4d.human.triangulate import Settings, triangulate
+from capture4d.human import evaluate as metrics
+from capture4d.human.fit import fit, keypoint_weights
+from capture4d.human.triangulate import triangulate_keypoints
 from capture4d.keypoints.simulated import NoiseModel, simulate
 from capture4d.scene.ply import read_mesh
+from capture4d.settings import FitBody, SimulatedDetector, Triangulate, from_config
 from capture4d.views import VIEWS, read_synchronised
 from capture4d.views.frames import sensor_to_upright
 
@@ -129,12 +129,12 @@ def _evaluate(body_joints, feet, keypoints3d, truth, fps):
 
 
 def _pipeline(keypoints, P, heightmap, model, fps):
-    """Triangulation and the fit with the workflow's default parameters (config.yaml)."""
-    config = yaml.safe_load((ROOT / "config.yaml").read_text())
-    tri, fitting = config["triangulate"], config["fit"]
+    """Triangulation and the fit with this checkout's settings (config.yaml over the schema's defaults)."""
+    config = checkout_config()
+    tri, fitting = from_config(Triangulate, config), from_config(FitBody, config)
     timings = {}
     start = time.perf_counter()
-    result = triangulate(keypoints, P, fps, Settings.from_config(tri))
+    result = triangulate_keypoints(keypoints, P, fps, tri)
     joints = result["joints"]
     timings["triangulate_s"] = time.perf_counter() - start
     start = time.perf_counter()
@@ -146,9 +146,10 @@ def _pipeline(keypoints, P, heightmap, model, fps):
         P,
         heightmap,
         fps,
-        FitWeights(**fitting["weights"]),
+        fitting.weights,
         None,
-        (fitting["iterations_stage_a"], fitting["iterations_stage_b"]),
+        (fitting.iterations_stage_a, fitting.iterations_stage_b),
+        tolerance=fitting.tolerance,
     )
     timings["fit_s"] = time.perf_counter() - start
     return joints, body, timings
@@ -169,12 +170,13 @@ def noise_sweep(sigmas) -> None:
     scene_v, scene_f = read_mesh(ROOT / "groundtruth/demo/scene_mesh.ply")
     heightmap = dict(np.load(ROOT / "results/demo/scene/heightmap.npz"))
     P = np.stack([projection_matrices(c["K"], c["c2w"]) for c in cameras])
+    detector = from_config(SimulatedDetector, checkout_config())
     rows = []
     for sigma in sigmas:
         keypoints = []
         for view, meta, truth_c2w in zip(VIEWS, views, truth_cams):
             c2w = truth_c2w @ sensor_to_upright(meta["rotate_upright_cw"])
-            rng = np.random.default_rng([0, zlib.crc32(f"demo/seq0/{view}".encode())])
+            rng = np.random.default_rng([detector.seed, zlib.crc32(f"demo/seq0/{view}".encode())])
             kp, _ = simulate(
                 coco,
                 out["vertices"].numpy(),
@@ -184,7 +186,7 @@ def noise_sweep(sigmas) -> None:
                 np.asarray(meta["K"]),
                 c2w,
                 (meta["width"], meta["height"]),
-                NoiseModel(sigma_px=sigma),
+                NoiseModel(sigma, detector.dropout, detector.swap_frames),
                 rng,
             )
             keypoints.append(kp)

@@ -1,14 +1,16 @@
-"""Per-rule time and memory of a workflow run, and the whole run's wall time, before and after.
+"""Per-rule time and memory of workflow runs, and each whole run's wall time, side by side.
 
-  ./run python bench/rules.py [--before ../base] [--after .]
+  ./run python bench/rules.py [RUN ...]
 
-Each folder is a checkout that has run the workflow (``snakemake --cores 2 --forceall``):
-its ``benchmarks/`` give each job's wall seconds, CPU seconds and peak resident memory
-(Snakemake's benchmark: files), its newest ``.snakemake/log/*.snakemake.log`` when each job
-started and finished. Printed: a row per job, before beside after; the whole run's wall time
-(first job's start to the last one's end); and the peak of the summed peak PSS of the jobs
-running at once, an upper bound on the run's peak memory; and for each job over 10 s the
-longest time its log went without a line.
+Each RUN (default: this checkout) is a folder where the workflow has run (``snakemake --cores 2
+--forceall``); it only reads their files: its ``benchmarks/`` give each job's wall seconds, CPU
+seconds and peak resident memory (Snakemake's benchmark: files), its newest
+``.snakemake/log/*.snakemake.log`` when each job started and finished, its ``logs/`` each job's
+log lines. Printed: a row per job, the runs side by side (to compare two versions, name the
+folders of two checkouts that have each run it); each run's wall time (first job's start to
+the last one's end) and the peak of the summed peak PSS of the jobs running at once, an upper
+bound on the run's peak memory; and for each job over 10 s the longest time its log went
+without a line.
 """
 
 from __future__ import annotations
@@ -101,10 +103,11 @@ def longest_silence_s(folder: Path, spans) -> dict[str, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--before", type=Path, default=None, help="checkout of the run before")
-    parser.add_argument("--after", type=Path, default=ROOT, help="checkout of the run after")
+    parser.add_argument("runs", type=Path, nargs="*", default=[ROOT], help="folders of workflow runs")
     args = parser.parse_args()
-    runs = {"after": args.after} if args.before is None else {"before": args.before, "after": args.after}
+    names = [folder.resolve().name for folder in args.runs]
+    labels = names if len(set(names)) == len(names) else [str(folder) for folder in args.runs]
+    runs = dict(zip(labels, args.runs))
     jobs = {label: benchmarks(folder) for label, folder in runs.items()}
     names = sorted(set().union(*jobs.values()), key=lambda n: -max(j.get(n, {}).get("s", 0) for j in jobs.values()))
     header = ("job", *(f"{label} {what}" for label in runs for what in ("s", "cpu s", "RSS", "PSS")))

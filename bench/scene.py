@@ -41,7 +41,8 @@ from capture4d.scene.colmap import (
 )
 from capture4d.scene.frames import Scan, ScanFrame
 from capture4d.scene.tsdf import fuse
-from capture4d.views.register import register_frame, scene_bank
+from capture4d.views.absolute_pose import register_frame, scene_bank
+from capture4d.views.frames import ViewMeta, upright_intrinsics
 
 
 def demo(force: bool) -> None:
@@ -199,13 +200,13 @@ def herzjesu_registration(folder: Path, scale: float = 0.5) -> None:
         frames = []
         for name, (K, c2w) in truth.items():
             image = cv2.imread(str(folder / "images" / name))
+            full_height, full_width = image.shape[:2]
             image = cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
             cv2.imwrite(str(root / name), image, [cv2.IMWRITE_JPEG_QUALITY, 95])
-            # Pixel centres at (0.5, 0.5) after the resize: K scales about the image's corner.
-            Ks = np.diag([scale, scale, 1.0]) @ (K + np.array([[0, 0, 0.5], [0, 0, 0.5], [0, 0, 0]])) - np.array(
-                [[0, 0, 0.5], [0, 0, 0.5], [0, 0, 0]]
-            )
-            frames.append(ScanFrame(name, None, Ks, image.shape[1], image.shape[0], c2w))
+            # K of the resized photo as view_frames scales a phone's frames (about the pixel corner).
+            Ks, width, height = upright_intrinsics(ViewMeta(K, full_width, full_height, 0.0, 0), scale)
+            assert (width, height) == (image.shape[1], image.shape[0])
+            frames.append(ScanFrame(name, None, Ks, width, height, c2w))
         scan = Scan(root, frames[0::2], 1.0)
         for scan_octave in (-1, 0):
             start = time.perf_counter()

@@ -2,7 +2,8 @@
 
   ./run python bench/scene_colliders.py [MESH] [--method coacd|slabs] [--tile 1.5]
 
-The decomposition's parameters are config.yaml's (export.colliders).
+The decomposition's parameters are the export_scene rule's (export.colliders: config.yaml over
+the schema's defaults); --method and --tile override its method and tile size.
 
 - false solid: sample points in free space that fall inside a hull. Free space, from the
   mesh's height map: points 0.9-2.0 m above the floor, more than 0.15 m from the mesh and
@@ -17,18 +18,19 @@ The decomposition's parameters are config.yaml's (export.colliders).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import mujoco
 import numpy as np
 import open3d as o3d
-import yaml
 from scipy.spatial import ConvexHull
 
-from _common import ROOT, print_table
+from _common import ROOT, checkout_config, print_table
 from capture4d.scene.evaluate import sample_surface
 from capture4d.scene.mesh import height_map
 from capture4d.scene.ply import read_mesh
+from capture4d.settings import ExportScene, from_config
 from capture4d.sim.scene import DECOMPOSITIONS, scene_mjcf
 
 RADIUS = 0.1
@@ -123,17 +125,18 @@ def rest_heights(xml: str, hmap, count: int, rng) -> np.ndarray:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("mesh", nargs="?", default=str(ROOT / "results/demo/scene/mesh.ply"))
-    config = yaml.safe_load((ROOT / "config.yaml").read_text())["export"]["colliders"]
-    parser.add_argument("--method", choices=sorted(DECOMPOSITIONS), default=config["method"])
-    parser.add_argument("--tile", type=float, default=config["tile_m"])
+    settings = from_config(ExportScene, checkout_config())
+    parser.add_argument("--method", choices=sorted(DECOMPOSITIONS), default=settings.method)
+    parser.add_argument("--tile", type=float, default=settings.tile_m)
     parser.add_argument("--spheres", type=int, default=200)
     args = parser.parse_args()
+    settings = dataclasses.replace(settings, method=args.method, tile_m=args.tile)
     rng = np.random.default_rng(0)
     vertices, faces = read_mesh(args.mesh)
 
     start = time.perf_counter()
-    hulls = DECOMPOSITIONS[args.method](
-        vertices, faces, target_faces=config["target_faces"], tile_m=args.tile, **config[args.method]
+    hulls = DECOMPOSITIONS[settings.method](
+        vertices, faces, target_faces=settings.target_faces, tile_m=settings.tile_m, **settings.method_settings()
     )
     decompose_s = time.perf_counter() - start
     start = time.perf_counter()

@@ -23,12 +23,11 @@ from pathlib import Path
 import numpy as np
 
 from capture4d.demo.walk import write_walk
-from capture4d.geometry import rot_z, rotation_angle_deg
+from capture4d.geometry import fit_yaw_translation, rot_z, rotation_angle_deg
 from capture4d.human.evaluate import camera_errors
 from capture4d.io import read_json, read_npz
 from capture4d.views import VIEWS
 from capture4d.views.frames import sensor_to_upright
-from capture4d.geometry import fit_yaw_translation
 from capture4d.views.spectacular import ingest
 
 

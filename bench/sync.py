@@ -24,8 +24,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from _common import ROOT, SHARED_DATA, print_table
+from _common import ROOT, SHARED_DATA, checkout_config, print_table
 from capture4d.io import read_image
+from capture4d.keypoints.imported import read_openpose
+from capture4d.settings import SyncViews, from_config
 from capture4d.views import VIEWS
 from capture4d.views.sync import keypoint_offset, propose_start, speed_offset, spot_candidates
 
@@ -37,7 +39,7 @@ def _cut(shift: int) -> dict[str, int]:
     return {"v1": max(-shift, 0), "v2": max(shift, 0)}
 
 
-def demo(sequence: Path, truth: Path, config: dict) -> None:
+def demo(sequence: Path, truth: Path, config: SyncViews) -> None:
     truth_sync = json.loads((truth / "sync.json").read_text())
     views = {}
     started = time.perf_counter()
@@ -62,7 +64,7 @@ def demo(sequence: Path, truth: Path, config: dict) -> None:
         cut = _cut(shift)
         true = {v: truth_sync[f"{v}_start"] - cut[v] for v in VIEWS}
         cue = {
-            v: propose_start(views[v]["candidates"][cut[v] :], views[v]["brightness"][cut[v] :], config["window"])[0]
+            v: propose_start(views[v]["candidates"][cut[v] :], views[v]["brightness"][cut[v] :], config.window)[0]
             for v in VIEWS
         }
         started = time.perf_counter()
@@ -73,12 +75,12 @@ def demo(sequence: Path, truth: Path, config: dict) -> None:
             views["v1"]["c2w"][cut["v1"] :],
             views["v2"]["K"],
             views["v2"]["c2w"][cut["v2"] :],
-            config["min_overlap"],
-            config["truncate_px"],
+            config.min_overlap,
+            config.truncate_px,
         )
         kp_s = time.perf_counter() - started
         speed = speed_offset(
-            views["v1"]["keypoints"][cut["v1"] :], views["v2"]["keypoints"][cut["v2"] :], config["min_overlap"]
+            views["v1"]["keypoints"][cut["v1"] :], views["v2"]["keypoints"][cut["v2"] :], config.min_overlap
         )
         true_offset = true["v2"] - true["v1"]
         rows.append(
@@ -135,23 +137,18 @@ def _pose2sim_cameras(folder: Path) -> dict[str, dict]:
 
 
 def _pose2sim_keypoints(folder: Path, camera: str, K: np.ndarray, dist: np.ndarray) -> np.ndarray:
-    """(T, 2 x 25, 3): both people's BODY_25B points per frame (people[0] is P1, people[1] P2),
-    undistorted; a missing person or point has confidence 0."""
+    """(T, 2 x 23, 3): both people's keypoints per frame (people[0] is P1, people[1] P2) as the
+    import backend reads them (``read_openpose``: BODY_25B to the KEYPOINTS layout), undistorted; a
+    missing person or point has confidence 0."""
     files = sorted((folder / "keypoints" / f"{camera}_json").glob("*.json"))
-    out = np.zeros((len(files), 50, 3))
-    for f, path in enumerate(files):
-        people = json.loads(path.read_text()).get("people", [])
-        for p, person in enumerate(people[:2]):
-            points = np.asarray(person.get("pose_keypoints_2d", []), float).reshape(-1, 3)
-            if len(points) == 25:
-                out[f, 25 * p : 25 * p + 25] = points
+    out = np.concatenate([read_openpose(files, camera, layout="body_25b", person=p) for p in (0, 1)], axis=1)
     seen = out[..., 2] > 0
     undistorted = cv2.undistortPoints(out[seen][:, None, :2], K, dist, P=K)[:, 0]
     out[seen, :2] = undistorted
     return out
 
 
-def pose2sim(folder: Path, config: dict) -> None:
+def pose2sim(folder: Path, config: SyncViews) -> None:
     """Each pair's offset unshifted (its recording's own, which need not be 0: the loop
     cam01 -> cam02 -> cam03 checks it), then the error of recovering each known shift."""
     cameras = _pose2sim_cameras(folder)
@@ -163,9 +160,9 @@ def pose2sim(folder: Path, config: dict) -> None:
         c2w = {c: np.tile(cameras[c]["c2w"], (len(kp[c]), 1, 1)) for c in (a, b)}
         started = time.perf_counter()
         result = keypoint_offset(
-            kp[a], kp[b], cameras[a]["K"], c2w[a], cameras[b]["K"], c2w[b], config["min_overlap"], config["truncate_px"]
+            kp[a], kp[b], cameras[a]["K"], c2w[a], cameras[b]["K"], c2w[b], config.min_overlap, config.truncate_px
         )
-        return result, speed_offset(kp[a], kp[b], config["min_overlap"]), time.perf_counter() - started
+        return result, speed_offset(kp[a], kp[b], config.min_overlap), time.perf_counter() - started
 
     pairs = list(combinations(sorted(cameras), 2))
     native = {pair: estimate(*pair, 0) for pair in pairs}
@@ -232,8 +229,6 @@ def pose2sim(folder: Path, config: dict) -> None:
 
 
 def main() -> None:
-    import yaml
-
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--demo-only", action="store_true")
     parser.add_argument("--pose2sim-only", action="store_true")
@@ -244,7 +239,7 @@ def main() -> None:
         help="the pose2sim-s00-t02 folder (default: shared/data beside the checkout)",
     )
     args = parser.parse_args()
-    config = yaml.safe_load((ROOT / "config.yaml").read_text())["sync"]
+    config = from_config(SyncViews, checkout_config())
     if not args.demo_only:
         pose2sim(args.pose2sim, config)
     if not args.pose2sim_only:
