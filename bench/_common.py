@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import numbers
 import subprocess
 import sys
 from pathlib import Path
@@ -50,6 +51,6 @@ def print_table(title: str, header: tuple[str, ...], rows: list[tuple]) -> None:
 
 
 def _fmt(value) -> str:
-    if isinstance(value, float):
+    if isinstance(value, numbers.Real) and not isinstance(value, numbers.Integral):  # numpy's float32 too
         return f"{value:.4g}"
     return str(value)

@@ -59,7 +59,8 @@ def run(prefix: list[str], workdir: Path, out: Path, scene: str, threads: int) -
     start = time.perf_counter()
     result = subprocess.run([*prefix, "-c", DRIVER, json.dumps(args)], cwd=workdir, capture_output=True, text=True)
     if result.returncode != 0:
-        sys.exit(f"{prefix[0]}: {result.stderr[-3000:]}\n{(out / 'scene_colmap.log').read_text()[-3000:]}")
+        log = out / "scene_colmap.log"  # not there when the script never started (podman failed)
+        sys.exit(f"{prefix[0]}: {result.stderr[-3000:]}\n{log.read_text()[-3000:] if log.is_file() else ''}")
     return time.perf_counter() - start
 
 

@@ -40,11 +40,12 @@ def benchmarks(folder: Path) -> dict[str, dict[str, float]]:
 
 def timeline(folder: Path) -> list[tuple[str, datetime, datetime]]:
     """(benchmark name, start, end) of each finished job in the newest Snakemake log of a run."""
-    # The newest log of a run that ran jobs (a dry run, e.g. a test's, writes one too)
+    # The newest log of a run that ran jobs and logged them (a dry run, e.g. a test's, writes one
+    # too; a run with --quiet rules, as the bench scripts' run_workflow, logs no job's benchmark)
     logs = [
         log
         for log in sorted((folder / ".snakemake/log").glob("*.snakemake.log"))
-        if "Finished jobid" in log.read_text()
+        if "Finished jobid" in log.read_text() and "benchmark: benchmarks/" in log.read_text()
     ]
     if not logs:
         return []
@@ -155,11 +156,15 @@ def main() -> None:
             if max(jobs[label].get(name, {}).get("s", 0) for label in runs) > 10
         ],
     )
-    print_table(
-        "Whole run (newest .snakemake/log): wall s, CPU s of all jobs, peak of the jobs' summed peak PSS (MiB)",
-        ("run", "folder", "wall s", "cpu s", "peak MiB"),
-        summary,
-    )
+    if summary:
+        print_table(
+            "Whole run (newest .snakemake/log with its jobs): wall s, CPU s of all jobs, peak of the jobs' summed "
+            "peak PSS (MiB)",
+            ("run", "folder", "wall s", "cpu s", "peak MiB"),
+            summary,
+        )
+    else:
+        print("\nno run's .snakemake/log names its jobs: no whole-run figures")
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ import time
 import mujoco
 import numpy as np
 import open3d as o3d
-from scipy.spatial import ConvexHull
+from scipy.spatial import ConvexHull, QhullError
 
 from _common import ROOT, checkout_config, print_table
 from capture4d.scene.evaluate import sample_surface
@@ -65,6 +65,16 @@ def free_points(vertices, faces, hmap) -> tuple[np.ndarray, np.ndarray]:
         ]
     )
     return high, low
+
+
+def hull_planes(vertices: np.ndarray) -> tuple[np.ndarray, bool]:
+    """A hull's face planes (``ConvexHull.equations``), and whether the hull is flat: CoACD can
+    return a hull whose points all lie in a plane (a floor patch), which Qhull rejects; its planes
+    are then those of the joggled points (``QJ``), a slab about 1e-11 m thick."""
+    try:
+        return ConvexHull(vertices).equations, False
+    except QhullError:
+        return ConvexHull(vertices, qhull_options="QJ").equations, True
 
 
 def inside_any(planes, points) -> np.ndarray:
@@ -144,7 +154,7 @@ def main() -> None:
     model = mujoco.MjModel.from_xml_string(xml)
     load_s = time.perf_counter() - start
 
-    planes = [ConvexHull(V).equations for V, _ in hulls]
+    planes, flat = zip(*(hull_planes(V) for V, _ in hulls))
     hmap = height_map(vertices, faces, 0.05, 2.0)
     high, low = free_points(vertices, faces, hmap)
     tri = vertices[faces]
@@ -158,8 +168,8 @@ def main() -> None:
 
     print_table(
         f"Scene colliders ({args.method}) for {args.mesh} ({len(faces)} faces)",
-        ("decompose_s", "mjcf+load_s", "hulls", "mesh_geoms", "mean_hull_verts"),
-        [(decompose_s, load_s, len(hulls), model.ngeom, np.mean([len(V) for V, _ in hulls]))],
+        ("decompose_s", "mjcf+load_s", "hulls", "flat_hulls", "mesh_geoms", "mean_hull_verts"),
+        [(decompose_s, load_s, len(hulls), sum(flat), model.ngeom, np.mean([len(V) for V, _ in hulls]))],
     )
     print_table(
         "False solid: free-space points inside a hull",
