@@ -3,12 +3,24 @@
 from __future__ import annotations
 
 import csv
+import numbers
 import subprocess
 import sys
 from pathlib import Path
 
+import yaml
+
+from capture4d.config import check_config
+
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = ROOT.parent / "shared" / "data"
+
+
+def checkout_config(path: Path = ROOT / "config.yaml") -> dict:
+    """A configuration as the workflow reads it: ``path`` (this checkout's config.yaml by default)
+    with the schema's defaults filled in, validated. Build a rule's settings from it with
+    ``capture4d.settings.from_config``."""
+    return check_config(yaml.safe_load(path.read_text()), str(path))
 
 
 def run_workflow(targets: list[str], force: bool, extra: list[str] = ()) -> None:
@@ -39,6 +51,6 @@ def print_table(title: str, header: tuple[str, ...], rows: list[tuple]) -> None:
 
 
 def _fmt(value) -> str:
-    if isinstance(value, float):
+    if isinstance(value, numbers.Real) and not isinstance(value, numbers.Integral):  # numpy's float32 too
         return f"{value:.4g}"
     return str(value)
