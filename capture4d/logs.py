@@ -17,7 +17,6 @@ import time
 from pathlib import Path
 from collections.abc import Callable
 
-from .io import InputError, atomic_path
 
 
 THREAD_VARIABLES = (
@@ -140,6 +139,8 @@ def run_stage(log_path: str | Path, main: Callable[[], None]) -> None:
     is also recorded beside the log (``<log>.failed``, one line; removed when the stage next
     succeeds), which Snakemake does not delete, so that the dataset statistics can list it.
     """
+    from .io import InputError  # here, not at the top: it loads numpy, which limit_threads must precede
+
     _torch_threads()  # a script imports torch after limit_threads ran: set its pools now
     log_path = Path(log_path)
     log_path.parent.mkdir(parents=True, exist_ok=True)
@@ -166,5 +167,7 @@ def run_stage(log_path: str | Path, main: Callable[[], None]) -> None:
 
 
 def _record_failure(path: Path, message: str) -> None:
+    from .io import atomic_path
+
     with atomic_path(path) as tmp:
         tmp.write_text(" ".join(message.split()) + "\n")

@@ -300,15 +300,17 @@ def test_limit_threads_sizes_torch_and_sleeps_idle_workers(tmp_path):
         f"sys.path.insert(0, {str(ROOT / 'scripts')!r})\n"
         "snakemake = types.SimpleNamespace(threads=1)\n"
         "import _checkout\n"
-        "import os, torch\n"
+        "import os, torch, numpy, threadpoolctl\n"
         "from capture4d.logs import run_stage\n"
         f"run_stage({str(tmp_path / 'job.log')!r}, lambda: None)\n"
+        "blas = {pool['internal_api']: pool['num_threads'] for pool in threadpoolctl.threadpool_info()}\n"
         "print(torch.get_num_threads(), torch.get_num_interop_threads(), os.environ['OMP_WAIT_POLICY'],"
-        " os.environ['OPENBLAS_NUM_THREADS'])\n"
+        " os.environ['OPENBLAS_NUM_THREADS'], blas.get('openblas'))\n"
     )
     env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
     out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, check=True)
-    assert out.stdout.split() == ["1", "1", "PASSIVE", "1"]
+    # numpy's own OpenBLAS pool too: _checkout sizes it before anything loads numpy
+    assert out.stdout.split() == ["1", "1", "PASSIVE", "1", "1"]
 
 
 def test_progress_lines_at_most_every_few_seconds(caplog):
