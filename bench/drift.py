@@ -34,7 +34,7 @@ from _common import ROOT, checkout_config  # noqa: E402
 from capture4d.geometry import rotation_angle_deg  # noqa: E402
 from capture4d.settings import RefineCameras, RegisterViews, from_config  # noqa: E402
 from capture4d.views.drift import align_trajectory  # noqa: E402
-from capture4d.views.refine import ViewFit, refine_trajectories  # noqa: E402
+from capture4d.views.refine import HumanTerm, ViewFit, refine_trajectories  # noqa: E402
 
 SEQ = Path("demo/seq0")
 VIEWS = ("v1", "v2")
@@ -151,9 +151,8 @@ def sweep(data: dict, register: RegisterViews, refine: RefineCameras) -> dict:
             fits.append(ViewFit(phone, details, data[f"{view}_K"], parameters))
             rows.append(_errors(c2w, data[f"{view}_truth"]))
         fitted = time.perf_counter() - started
-        cams, _ = refine_trajectories(
-            fits, fps, refine.drift_smoothness, keypoints, refine.human_weight, refine.min_conf
-        )
+        human = HumanTerm(keypoints, refine.human_weight, refine.min_conf)
+        cams, _ = refine_trajectories(fits, fps, refine.drift_smoothness, human)
         refined = [_errors(c, data[f"{view}_truth"]) for c, view in zip(cams, VIEWS)]
         result[float(level)] = {
             "fit": rows,

@@ -31,12 +31,14 @@ from capture4d.body.model_file import STANDIN, load_body_model
 from capture4d.contracts import Body
 from capture4d.geometry import project, rotation_angle_deg
 from capture4d.human import contact
-from capture4d.settings import AlignContact, from_config
+from capture4d.settings import AlignContact, Humanoid, ReplaySim, from_config
 from capture4d.sheet import read_markers, read_sequences, rows_by_sequence, sequence_row
 from capture4d.sim.humanoid import humanoid_mjcf
 from capture4d.sim.motion import smpl_to_qpos
 from capture4d.sim.replay import ReplayEnv, segment_rewards
 from capture4d.views import VIEWS
+
+HUMANOID, REPLAY = from_config(Humanoid, checkout_config()), from_config(ReplaySim, checkout_config())
 
 SEQ = ROOT / "results/demo/seq0"
 SIM = SEQ / "sim"
@@ -62,7 +64,9 @@ def alignment_figures(yaw_deg: float, offset: np.ndarray) -> None:
     rows = []
     for method in ("closed_form", "gradient_descent"):
         started = time.perf_counter()
-        M, decision = contact.decide_alignment(shifted["feet"], contacts, method, settings.tolerance_m, settings.gate_m)
+        M, decision = contact.decide_alignment(
+            shifted["feet"], contacts, method, settings.tolerance_m, settings.gate_m, None, settings.scan_gate_px
+        )
         seconds = time.perf_counter() - started
         undone = M @ error
         moved = contact.move_body(M, shifted, pelvis_rest)
@@ -105,7 +109,7 @@ def export_figures(force: bool) -> None:
     mujoco.MjModel.from_xml_path(str(SIM / "humanoid.xml"))
     humanoid_s = time.perf_counter() - started
     started = time.perf_counter()
-    env = ReplayEnv(SIM / "humanoid.xml", ROOT / "results/demo/sim/scene.xml")
+    env = ReplayEnv(SIM / "humanoid.xml", ROOT / "results/demo/sim/scene.xml", REPLAY.contact_margin_m)
     world_s = time.perf_counter() - started
     print_table(
         "Colliders and loading",
@@ -182,9 +186,10 @@ def truth_replay(fps: float) -> tuple[np.ndarray, list[dict]]:
     plan = json.loads((SIM / "plan.json").read_text())["segments"]
     with tempfile.TemporaryDirectory() as folder:
         humanoid = Path(folder) / "humanoid.xml"
-        humanoid.write_text(humanoid_mjcf(model, truth["betas"]))
-        env = ReplayEnv(humanoid, ROOT / "results/demo/sim/scene.xml")
-    states = env.replay(smpl_to_qpos(truth["global_orient"], truth["body_pose"], truth["joints"][:, 0]), fps)
+        humanoid.write_text(humanoid_mjcf(model, truth["betas"], HUMANOID.kp, HUMANOID.kd))
+        env = ReplayEnv(humanoid, ROOT / "results/demo/sim/scene.xml", REPLAY.contact_margin_m)
+    qpos = smpl_to_qpos(truth["global_orient"], truth["body_pose"], truth["joints"][:, 0])
+    states = env.replay(qpos, fps, REPLAY.touch_m)
     within = [s for s in plan if s["end"] < len(truth["joints"])]
     return states["penetration_m"], segment_rewards(states, within, fps)
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from _common import ROOT, print_table, rule_benchmarks
+from _common import ROOT, checkout_config, print_table, rule_benchmarks
 from capture4d.body.lbs import BodyModel
 from capture4d.body.model_file import STANDIN, load_body_model
 from capture4d.geometry import invert, umeyama
@@ -27,6 +27,7 @@ from capture4d.io import read_json, read_npz
 from capture4d.mono import world
 from capture4d.mono.align import chain_chunks, to_synchronised
 from capture4d.mono.formats import read_human, read_scene_chunk
+from capture4d.settings import MonoAlign, from_config
 from capture4d.views.frames import sensor_to_upright
 
 
@@ -37,7 +38,7 @@ def scale_check(results: Path, truth: Path, view: str, sync: dict, report: dict)
         to_synchronised(read_scene_chunk(p), start, frames)
         for p in sorted((results / "mono" / view / "chunks").glob("chunk_*.npz"))
     ]
-    transforms, _ = chain_chunks(chunks)
+    transforms, _ = chain_chunks(chunks, from_config(MonoAlign, checkout_config()).threshold)
     chained = world.chained(chunks, transforms, frames)
     upright = sensor_to_upright(read_json(results / view / "view.json")["rotate_upright_cw"])
     true_c2w = read_npz(truth / f"cameras_{view}.npz")["c2w"][start : start + frames] @ upright

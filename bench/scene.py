@@ -211,7 +211,7 @@ def herzjesu_registration(folder: Path, scale: float = 0.5) -> None:
         for scan_octave in (-1, 0):
             start = time.perf_counter()
             database = root / f"database_{scan_octave}.db"
-            extract_and_match(scan, database, "exhaustive", 4096, 0, 2, first_octave=scan_octave)
+            extract_and_match(scan, database, "exhaustive", 4096, 0, 2, 0.01, None, first_octave=scan_octave)
             model = triangulate_known_poses(scan, database, root / f"model_{scan_octave}", 2)
             scene_s = time.perf_counter() - start
             bank = scene_bank(model, database)
