@@ -3,7 +3,7 @@
   ./run --spectacularai python bench/spectacular.py [--frames 150]
   ./run python bench/spectacular.py --demo-main DIR --demo-sai DIR
 
-1. A phone walked through the demo room (capture4d.demo.walk), written as a SpectacularAI
+1. A phone walked through the demo room (tests/spectacular_walk.py), written as a SpectacularAI
    recording (video, IMU with phone-grade noise and bias, calibration) and read by
    view_ingest's code (capture4d.views.spectacular.ingest): frames tracked, VIO time, and
    the camera error against the truth after the registration's yaw + translation fit
@@ -18,17 +18,20 @@ from __future__ import annotations
 import argparse
 import tempfile
 import time
+import sys
 from pathlib import Path
 
 import numpy as np
 
-from capture4d.demo.walk import write_walk
 from capture4d.geometry import fit_yaw_translation, rot_z, rotation_angle_deg
 from capture4d.human.evaluate import camera_errors
 from capture4d.io import read_json, read_npz
 from capture4d.views import VIEWS
 from capture4d.views.frames import sensor_to_upright
 from capture4d.views.spectacular import ingest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # the generated walk the test uses too
+from spectacular_walk import write_walk  # noqa: E402
 
 
 def walk(frames: int) -> None:

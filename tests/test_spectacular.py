@@ -9,11 +9,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from spectacular_walk import write_walk
 import yaml
 
 from capture4d.demo.sequence import SENSOR_SIZE, UPRIGHT_TO_SENSOR, sensor_K
 from capture4d.demo.spectacular import GRAVITY, ImuNoise, imu_samples, write_recording
-from capture4d.demo.walk import write_walk
 from capture4d.geometry import look_at, rigid, rot_z
 from capture4d.io import InputError
 from capture4d.sheet import write_sequences

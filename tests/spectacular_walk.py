@@ -1,5 +1,5 @@
-"""A small generated capture for the SpectacularAI tests and benchmark: one phone walked
-through the demo room, written as a SpectacularAI recording."""
+"""A small generated capture for the SpectacularAI test and benchmark (bench/spectacular.py imports
+it from here): one phone walked through the demo room, written as a SpectacularAI recording."""
 
 from __future__ import annotations
 
@@ -7,11 +7,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..geometry import look_at
-from .render import Renderer
-from .room import build_room
-from .sequence import SENSOR_SIZE, UPRIGHT_TO_SENSOR, sensor_K
-from .spectacular import write_recording
+from capture4d.demo.render import Renderer
+from capture4d.demo.room import build_room
+from capture4d.demo.sequence import SENSOR_SIZE, UPRIGHT_TO_SENSOR, sensor_K
+from capture4d.demo.spectacular import write_recording
+from capture4d.geometry import look_at
 
 
 def walking_phone(n: int, fps: float) -> np.ndarray:
