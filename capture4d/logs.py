@@ -18,7 +18,6 @@ from pathlib import Path
 from collections.abc import Callable
 
 
-
 THREAD_VARIABLES = (
     "OMP_NUM_THREADS",
     "MKL_NUM_THREADS",
