@@ -24,7 +24,7 @@ default-resources:               # (every rule has its own mem_mb and runtime)
   slurm_partition: "YOUR_PARTITION"   # placeholder: replace (see above)
   slurm_account: "YOUR_ACCOUNT"       # placeholder: replace or delete (see above)
   # Not sent to SLURM; a constant instead of Snakemake's default (twice the inputs' size)
-  # spares planning a stat of every input of every job (a fifth of a 1000-sequence plan).
+  # spares planning a stat of every input of every job.
   disk_mb: 1000
 # Not raised, since given two threads each ran on one core (the tiny capture): register_views
 # (SIFT and matching frame by frame), fit_body (the LM fit's banded solve is serial) and
