@@ -277,6 +277,12 @@ def _snakemake_sdm_apptainer(workdir: Path, family: str, targets: list[str], tmp
     prefix.mkdir()
     bin_dir.mkdir()
     (prefix / simg).write_text(image + "\n")  # for the stand-in: the podman image's name
+    # The rules upstream of RULE are in the DAG too (not run: their outputs are there), so Snakemake
+    # looks for their families' images as well; those images are not built here (they carry PyTorch).
+    listed = subprocess.run([str(ROOT / "containers/build.sh"), "--list"], capture_output=True, text=True, check=True)
+    for other, *_, other_simg in (line.split() for line in listed.stdout.splitlines()):
+        if other != family:
+            (prefix / other_simg).write_text(f"not-built/{other}\n")  # the stand-in would fail to run it
     (bin_dir / "apptainer").symlink_to(STAND_IN)
     run = subprocess.run(
         [
