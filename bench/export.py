@@ -32,7 +32,7 @@ from capture4d.contracts import Body
 from capture4d.geometry import project, rotation_angle_deg
 from capture4d.human import contact
 from capture4d.settings import AlignContact, Humanoid, ReplaySim, from_config
-from capture4d.sheet import read_markers, read_sequences, rows_by_sequence, sequence_row
+from capture4d.sheet import marker_positions, read_sequences, rows_by_sequence, sequence_row
 from capture4d.sim.humanoid import humanoid_mjcf
 from capture4d.sim.motion import smpl_to_qpos
 from capture4d.sim.replay import ReplayEnv, segment_rewards
@@ -54,9 +54,7 @@ def alignment_figures(yaw_deg: float, offset: np.ndarray) -> None:
     shifted = contact.move_body(error, body, pelvis_rest)
     shifted_c2w = [contact.transform_cameras(error, cam["c2w"]) for cam in cameras]
 
-    markers = {
-        m["id"]: np.array([m["x"], m["y"], m["z"]]) for m in read_markers(ROOT / "results/demo/scene/markers.tsv")
-    }
+    markers = marker_positions(ROOT / "results/demo/scene/markers.tsv", "demo")
     sheet = ROOT / "data/sequences.tsv"
     annotated = sequence_row(rows_by_sequence(read_sequences(sheet)), sheet, "demo", "seq0")["contacts"]
     contacts = contact.resolve_contacts(annotated, markers, len(body["transl"]), "demo/seq0")

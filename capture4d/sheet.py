@@ -190,6 +190,13 @@ def read_markers(path: str | Path) -> list[dict[str, Any]]:
     return [row for _, row in rows]
 
 
+def marker_positions(path: str | Path, scene: str) -> dict:
+    """``{marker id: position (3,) array}`` of one scene's rows of a markers table."""
+    import numpy as np  # not at the top: the workflow reads this module at parse time
+
+    return {row["id"]: np.array([row["x"], row["y"], row["z"]]) for row in read_markers(path) if row["scene"] == scene}
+
+
 def _format(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"

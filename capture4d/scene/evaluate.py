@@ -13,7 +13,7 @@ import numpy as np
 import open3d as o3d
 
 from ..geometry import world_to_camera
-from ..sheet import read_markers
+from ..sheet import marker_positions
 
 
 def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, rng: np.random.Generator) -> np.ndarray:
@@ -106,8 +106,8 @@ def mesh_accuracy(
 
 def marker_errors(detected_path: str | Path, truth_path: str | Path, scene: str) -> dict:
     """Distance of each detected marker from its true position; true markers not found are listed."""
-    truth = {m["id"]: np.array([m["x"], m["y"], m["z"]]) for m in read_markers(truth_path) if m["scene"] == scene}
-    found = {m["id"]: np.array([m["x"], m["y"], m["z"]]) for m in read_markers(detected_path) if m["scene"] == scene}
+    truth = marker_positions(truth_path, scene)
+    found = marker_positions(detected_path, scene)
     errors = {str(i): float(np.linalg.norm(found[i] - truth[i])) for i in sorted(truth) if i in found}
     return {
         "marker_error_m": errors,

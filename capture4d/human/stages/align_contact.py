@@ -17,7 +17,7 @@ from ...contracts import Body, Cameras
 from ...geometry import project, scan_reprojection_px
 from ...io import read_json, read_npz, write_json
 from ...settings import AlignContact
-from ...sheet import read_markers
+from ...sheet import marker_positions
 from ...views import VIEWS
 from .. import contact
 
@@ -32,10 +32,9 @@ def read_scene_markers(scene: str, detected: str | Path, annotated: str | Path |
     positions, sources = {}, {}
     files = [("detected", detected)] + ([("markers.tsv", annotated)] if annotated else [])
     for source, path in files:
-        for row in read_markers(path):
-            if row["scene"] == scene:
-                positions[row["id"]] = np.array([row["x"], row["y"], row["z"]])
-                sources[row["id"]] = source
+        found = marker_positions(path, scene)
+        positions.update(found)
+        sources.update(dict.fromkeys(found, source))
     return positions, sources
 
 
